@@ -1,0 +1,19 @@
+//! # ifprs-core
+//!
+//! The small leaf crate every other ifprs crate depends on. It owns:
+//! - [`math`]: the scalar type ([`Real`] = `f64`) and the small vector types used
+//!   outside hot loops (hot loops use structure-of-arrays `Vec<Real>` per component);
+//! - [`rng`]: a seeded, platform-independent random number generator, so a fixed
+//!   seed gives the same run on every machine and every thread count;
+//! - [`consts`]: physical constants and the reference fluids used in verification.
+//!
+//! It must not know about particles, grids or coupling: those belong to
+//! `ifprs-dem`, `ifprs-fvm` and `ifprs-coupling`.
+
+pub mod column;
+pub mod consts;
+pub mod math;
+pub mod rng;
+
+pub use column::Column;
+pub use math::{Real, Vec3};

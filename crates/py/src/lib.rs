@@ -1,0 +1,21 @@
+//! # ifprs-py
+//!
+//! The Python binding (module `ifprs._core`). It holds every `#[pyclass]`,
+//! converts engine errors to the Python exception tree in one place
+//! ([`errors`]) and exports snapshots through the Arrow C data interface
+//! ([`arrow`]). It contains no physics.
+
+use pyo3::prelude::*;
+
+/// Engine version string (the crate version).
+#[pyfunction]
+fn version() -> &'static str {
+    env!("CARGO_PKG_VERSION")
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(version, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
