@@ -2,10 +2,13 @@
 //!
 //! The Python binding (module `ifprs._core`). It holds every `#[pyclass]`,
 //! converts engine errors to the Python exception tree in one place
-//! ([`errors`]) and exports snapshots through the Arrow C data interface
-//! ([`arrow`]). It contains no physics.
+//! ([`errors`]) and exposes snapshots through the Arrow PyCapsule protocol
+//! ([`snapshot`]). It contains no physics and no engine logic.
 
 use pyo3::prelude::*;
+
+pub mod errors;
+pub mod snapshot;
 
 /// Engine version string (the crate version).
 #[pyfunction]
@@ -17,5 +20,6 @@ fn version() -> &'static str {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(version, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<snapshot::PyArrowBatch>()?;
     Ok(())
 }

@@ -1,0 +1,64 @@
+//! The one place where engine errors become Python exceptions. The exception
+//! classes are defined in `ifprs.errors` (Python), so that they can inherit
+//! from both `IfprsError` and the matching built-in exception.
+
+use pyo3::prelude::*;
+use pyo3::types::PyModule;
+
+/// Which Python exception class an engine error maps to.
+#[derive(Clone, Copy, Debug)]
+pub enum Kind {
+    /// Invalid scene, argument or array -> `SceneError` (a `ValueError`).
+    Scene,
+    /// Stability limit crossed -> `StabilityError` (an `ArithmeticError`).
+    Stability,
+    /// Solver did not converge -> `SolverError` (a `RuntimeError`).
+    Solver,
+    /// Output failure -> `OutputError` (an `OSError`).
+    Output,
+}
+
+impl Kind {
+    fn class_name(self) -> &'static str {
+        match self {
+            Kind::Scene => "SceneError",
+            Kind::Stability => "StabilityError",
+            Kind::Solver => "SolverError",
+            Kind::Output => "OutputError",
+        }
+    }
+}
+
+/// Builds the Python exception of `kind` with `message`.
+pub fn error(kind: Kind, message: impl Into<String>) -> PyErr {
+    let message = message.into();
+    Python::attach(|py| {
+        let class = PyModule::import(py, "ifprs.errors").and_then(|m| m.getattr(kind.class_name()));
+        match class {
+            Ok(class) => match class.call1((message.clone(),)) {
+                Ok(instance) => PyErr::from_value(instance),
+                Err(e) => e,
+            },
+            // The package is always importable when the extension is; fall back defensively.
+            Err(_) => pyo3::exceptions::PyValueError::new_err(message),
+        }
+    })
+}
+
+/// Conversion of each crate's error enum into a Python exception.
+pub trait IntoPyErr {
+    /// The Python exception for this error.
+    fn into_pyerr(self) -> PyErr;
+}
+
+/// `Result` extension: `.py()?` converts an engine error at the boundary.
+pub trait PyResultExt<T> {
+    /// Converts the error with [`IntoPyErr`].
+    fn py(self) -> PyResult<T>;
+}
+
+impl<T, E: IntoPyErr> PyResultExt<T> for Result<T, E> {
+    fn py(self) -> PyResult<T> {
+        self.map_err(IntoPyErr::into_pyerr)
+    }
+}
