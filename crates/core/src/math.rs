@@ -42,7 +42,11 @@ pub fn normalize_or_none(v: Vec3, eps: Real) -> Option<Vec3> {
 
 /// Any unit vector perpendicular to the unit vector `a`.
 pub fn any_perpendicular(a: Vec3) -> Vec3 {
-    let t = if a.x.abs() < 0.9 { vec3(1.0, 0.0, 0.0) } else { vec3(0.0, 1.0, 0.0) };
+    let t = if a.x.abs() < 0.9 {
+        vec3(1.0, 0.0, 0.0)
+    } else {
+        vec3(0.0, 1.0, 0.0)
+    };
     let p = a.cross(&t);
     p / p.norm()
 }
@@ -58,7 +62,11 @@ mod tests {
 
     #[test]
     fn perpendicular_is_unit_and_orthogonal() {
-        for a in [vec3(1.0, 0.0, 0.0), vec3(0.0, 0.0, 1.0), vec3(0.3, -0.4, 0.866).normalize()] {
+        for a in [
+            vec3(1.0, 0.0, 0.0),
+            vec3(0.0, 0.0, 1.0),
+            vec3(0.3, -0.4, 0.866).normalize(),
+        ] {
             let p = any_perpendicular(a);
             assert!((p.norm() - 1.0).abs() < 1e-14);
             assert!(p.dot(&a).abs() < 1e-14);

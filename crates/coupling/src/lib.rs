@@ -1,9 +1,97 @@
 //! # ifprs-coupling
 //!
 //! Semi-resolved coupling (thesis section 4.3): kernels that spread particle
-//! volume and force to the grid and sample the undisturbed fluid at particles,
-//! the fluid-particle force models (thesis eq. 3.1-3.15, 4.2, 4.4, 5.4) and the
-//! coupled time step (fluid step, then DEM sub-cycles).
+//! volume and force to the grid and sample the undisturbed fluid at particles
+//! ([`kernel`], [`transfer`]), the fluid-particle force models (thesis eq.
+//! 3.1-3.15, 4.2, 4.4, 5.4; [`forces`]) and the coupled time step.
 //!
 //! It owns no state of its own beyond kernel scratch: particle state lives in
-//! `ifprs-dem`, fluid state in `ifprs-fvm`.
+//! `ifprs-dem`, fluid state in `ifprs-fvm`. The grid is seen through the
+//! read-only [`geometry::CellGeometry`] view.
+
+pub mod forces;
+pub mod geometry;
+pub mod kernel;
+pub mod transfer;
+
+use ifprs_core::Real;
+
+/// Errors of the coupling. Each variant names the offending value and,
+/// where one exists, the allowed range.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum CouplingError {
+    /// A parameter lies outside its allowed range.
+    #[error("{field} = {value} is outside the allowed range [{min}, {max}]")]
+    OutOfRange {
+        /// Parameter name (scene key).
+        field: &'static str,
+        /// Offending value.
+        value: Real,
+        /// Smallest allowed value.
+        min: Real,
+        /// Largest allowed value.
+        max: Real,
+    },
+    /// The grid view is inconsistent.
+    #[error("invalid grid for coupling: {0}")]
+    Grid(String),
+    /// No fluid cell near a particle (it sits inside a solid).
+    #[error(
+        "no fluid cell within 4 cells of the particle at ({x}, {y}, {z}) m: is it inside a wall?"
+    )]
+    NoFluidNearParticle {
+        /// x [m]
+        x: Real,
+        /// y [m]
+        y: Real,
+        /// z [m]
+        z: Real,
+    },
+    /// A particle is larger than the domain.
+    #[error("particle {index} has diameter {diameter} m, larger than the domain length {length} m along axis {axis}")]
+    ParticleLargerThanDomain {
+        /// Particle index.
+        index: usize,
+        /// Diameter [m].
+        diameter: Real,
+        /// Axis (0 = x, 1 = y, 2 = z).
+        axis: usize,
+        /// Domain length [m].
+        length: Real,
+    },
+    /// The kernel support is wider than a non-periodic domain.
+    #[error(
+        "kernel support 6 gamma d_p = {support} m (gamma = {gamma}, d_p = {diameter} m) is wider than the domain length {length} m along axis {axis}; reduce gamma"
+    )]
+    SupportWiderThanDomain {
+        /// Diameter [m].
+        diameter: Real,
+        /// Distance factor.
+        gamma: Real,
+        /// Support width [m].
+        support: Real,
+        /// Axis.
+        axis: usize,
+        /// Domain length [m].
+        length: Real,
+    },
+    /// gamma d_p / dx below the accuracy threshold in strict mode.
+    #[error(
+        "gamma d_p / dx = {ratio:.3} is below the threshold {threshold} (gamma = {gamma}, d_p = {diameter} m, dx = {dx} m): the kernel covers too few cells and the settling velocity error exceeds 2%; raise gamma to at least {gamma_min:.3} or refine the grid"
+    )]
+    KernelTooNarrow {
+        /// gamma d_p / dx.
+        ratio: Real,
+        /// Threshold.
+        threshold: Real,
+        /// Distance factor.
+        gamma: Real,
+        /// Diameter [m].
+        diameter: Real,
+        /// Cell size [m].
+        dx: Real,
+        /// Smallest gamma passing the threshold.
+        gamma_min: Real,
+    },
+}

@@ -119,7 +119,11 @@ pub struct Field {
 impl Field {
     /// A float64 column with a unit.
     pub fn f64(name: &str, unit: &str, data: Arc<Vec<f64>>) -> Self {
-        Field { name: name.into(), data: ColumnData::F64(data), metadata: vec![("unit".into(), unit.into())] }
+        Field {
+            name: name.into(),
+            data: ColumnData::F64(data),
+            metadata: vec![("unit".into(), unit.into())],
+        }
     }
 }
 
@@ -157,8 +161,18 @@ impl Batch {
         let mut child_schemas = Vec::with_capacity(self.fields.len());
         let mut child_arrays = Vec::with_capacity(self.fields.len());
         for f in &self.fields {
-            child_schemas.push(Box::into_raw(Box::new(make_schema(f.data.format(), &f.name, &f.metadata, Vec::new())?)));
-            child_arrays.push(Box::into_raw(Box::new(make_array(n, vec![std::ptr::null(), f.data.ptr()], Vec::new(), Some(f.data.owner())))));
+            child_schemas.push(Box::into_raw(Box::new(make_schema(
+                f.data.format(),
+                &f.name,
+                &f.metadata,
+                Vec::new(),
+            )?)));
+            child_arrays.push(Box::into_raw(Box::new(make_array(
+                n,
+                vec![std::ptr::null(), f.data.ptr()],
+                Vec::new(),
+                Some(f.data.owner()),
+            ))));
         }
         let schema = make_schema("+s", "", &self.metadata, child_schemas)?;
         let array = make_array(n, vec![std::ptr::null()], child_arrays, None);
@@ -198,12 +212,24 @@ fn make_schema(
     let cformat = CString::new(format).map_err(|e| BatchError(e.to_string()))?;
     let cname = CString::new(name).map_err(|e| BatchError(format!("column name {name:?}: {e}")))?;
     let md = encode_metadata(metadata);
-    let mut private = Box::new(SchemaPrivate { _format: cformat, _name: cname, _metadata: md, children });
+    let mut private = Box::new(SchemaPrivate {
+        _format: cformat,
+        _name: cname,
+        _metadata: md,
+        children,
+    });
     let format_ptr = private._format.as_ptr();
     let name_ptr = private._name.as_ptr();
-    let md_ptr = private._metadata.as_ref().map_or(std::ptr::null(), |m| m.as_ptr().cast());
+    let md_ptr = private
+        ._metadata
+        .as_ref()
+        .map_or(std::ptr::null(), |m| m.as_ptr().cast());
     let n_children = private.children.len() as i64;
-    let children_ptr = if private.children.is_empty() { std::ptr::null_mut() } else { private.children.as_mut_ptr() };
+    let children_ptr = if private.children.is_empty() {
+        std::ptr::null_mut()
+    } else {
+        private.children.as_mut_ptr()
+    };
     Ok(FfiSchema {
         format: format_ptr,
         name: name_ptr,
@@ -248,11 +274,19 @@ fn make_array(
     children: Vec<*mut FfiArray>,
     owner: Option<Box<dyn Any + Send + Sync>>,
 ) -> FfiArray {
-    let mut private = Box::new(ArrayPrivate { buffers, children, _owner: owner });
+    let mut private = Box::new(ArrayPrivate {
+        buffers,
+        children,
+        _owner: owner,
+    });
     let n_buffers = private.buffers.len() as i64;
     let n_children = private.children.len() as i64;
     let buffers_ptr = private.buffers.as_mut_ptr();
-    let children_ptr = if private.children.is_empty() { std::ptr::null_mut() } else { private.children.as_mut_ptr() };
+    let children_ptr = if private.children.is_empty() {
+        std::ptr::null_mut()
+    } else {
+        private.children.as_mut_ptr()
+    };
     FfiArray {
         length: length as i64,
         null_count: 0,
@@ -307,7 +341,10 @@ mod tests {
     #[test]
     fn export_points_at_the_engine_buffer_and_release_frees_it() {
         let data = Arc::new(vec![1.0, 2.0, 3.0]);
-        let batch = Batch { fields: vec![Field::f64("x", "m", Arc::clone(&data))], metadata: vec![] };
+        let batch = Batch {
+            fields: vec![Field::f64("x", "m", Arc::clone(&data))],
+            metadata: vec![],
+        };
         let (schema, array) = batch.export().unwrap();
         assert_eq!(Arc::strong_count(&data), 3); // ours, the batch's, the export's
         unsafe {
@@ -324,7 +361,10 @@ mod tests {
     #[test]
     fn mismatched_column_lengths_are_rejected() {
         let batch = Batch {
-            fields: vec![Field::f64("a", "m", Arc::new(vec![1.0])), Field::f64("b", "m", Arc::new(vec![1.0, 2.0]))],
+            fields: vec![
+                Field::f64("a", "m", Arc::new(vec![1.0])),
+                Field::f64("b", "m", Arc::new(vec![1.0, 2.0])),
+            ],
             metadata: vec![],
         };
         assert!(batch.export().is_err());

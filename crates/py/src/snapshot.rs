@@ -25,7 +25,10 @@ impl PyArrowBatch {
         requested_schema: Option<Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyTuple>> {
         let _ = requested_schema; // the engine's schema is fixed; consumers cast if they must
-        let (schema, array) = self.batch.export().map_err(|e| PyValueError::new_err(e.0))?;
+        let (schema, array) = self
+            .batch
+            .export()
+            .map_err(|e| PyValueError::new_err(e.0))?;
         let schema_capsule = PyCapsule::new_with_destructor(
             py,
             schema,
@@ -44,7 +47,9 @@ impl PyArrowBatch {
     /// Number of rows.
     #[getter]
     fn num_rows(&self) -> PyResult<usize> {
-        self.batch.num_rows().map_err(|e| PyValueError::new_err(e.0))
+        self.batch
+            .num_rows()
+            .map_err(|e| PyValueError::new_err(e.0))
     }
 
     /// Column names in order.
