@@ -1,0 +1,1 @@
+//! Reference scenes of the benchmarks (placeholder, filled below).

@@ -1,0 +1,1787 @@
+//! The DEM system ([`DemSystem`]): parameters ([`DemParams`]), validation,
+//! sub-cycled time stepping ([`DemSystem::advance`]) and step reports
+//! ([`StepReport`]).
+//!
+//! # Sub-cycling (thesis sec. 4.2; OpenFOAM-style)
+//! One call of [`DemSystem::advance`] covers one fluid step `dt_outer`. It is
+//! split into `n = ceil(dt_outer / dt_max)` equal sub-steps, where
+//! `dt_max = t_c / collision_resolution_steps` and `t_c` is the shortest
+//! collision time of the scene: for every material, the particles of least
+//! mass and of least `m^2/R` are taken as representatives, and `t_c` is the
+//! minimum over all representative pairs (including a representative with a
+//! copy of itself, the stiffest like-like pair) and representative-wall pairs:
+//! * linear: `t_c = pi / sqrt(k/m* - (c/(2 m*))^2)` (dry restitution);
+//! * Hertz: `t_c = 2.87 (m*^2 / (R* E*^2 v))^(1/5)` with
+//!   `v = max(impact_velocity_ref_m_s, 2 max|u|)` (the reference speed is a floor
+//!   on the current largest relative speed).
+//!
+//! With [`DemParams::dt_fixed`] the sub-step is `dt_outer / ceil(dt_outer / dt_fixed)`,
+//! and a `dt_fixed` above `dt_max` is an error naming both values.
+//!
+//! # Integration: velocity Verlet (kick-drift-kick)
+//! Per sub-step of length `dt`, with `h = dt/2` and `m_eff = m + added_mass`:
+//! 1. kick: `u <- (m_eff u + h (F + beta u_drag)) / (m_eff + h beta)`,
+//!    `omega <- omega + h T / I`, with `F = F_contact + m g + F_ext`,
+//!    `T = T_contact + T_ext`, `I = m d^2/10` (no added inertia for rotation);
+//! 2. drift: `x <- x + dt u`;
+//! 3. contact forces at the new positions (see [`crate::contact`]);
+//! 4. kick again with the new forces.
+//!
+//! The implicit treatment of the drag `beta (u_drag - u)` (Su/Sp split) makes
+//! each kick unconditionally stable however short the particle response time
+//! `m_eff / beta` is compared with `dt`: the velocity relaxes monotonically
+//! towards `u_drag + F / beta`. Without drag the scheme is the symplectic
+//! velocity Verlet. The second kick of one sub-step and the first kick of the
+//! next are done in one pass over memory (same arithmetic).
+//!
+//! # Parallelism and determinism
+//! Hot loops run over fixed-size chunks with rayon. Pair forces go to a
+//! per-pair array and every particle gathers them in a fixed order (the pair
+//! order); with one thread the same sums are formed by scattering in pair
+//! order, which is bitwise the same. Energy and wall-force sums are taken per
+//! chunk and added in chunk order. The results are therefore identical for
+//! any thread count.
+
+use crate::contact::{
+    contact, hertz_collision_time, linear_collision_time, ContactHist, ContactInput, ContactModel,
+    ContactOutput, KernelCfg, WetRestitution,
+};
+use crate::error::{ensure, non_negative, positive, DemError};
+use crate::insert::{Inserter, InserterState, Remover};
+use crate::material::{linear_stiffness_from_modulus, pair_table, Material, PairProperties};
+use crate::neighbor::{BuildInput, PairList, PairOut, NO_INDEX, WHOLE_WALL};
+use crate::par::{chunk_range, n_chunks, SharedMut, PAIR_CHUNK, PARTICLE_CHUNK};
+use crate::particles::Particles;
+use crate::walls::{Geom, Wall, WallDef};
+use ifprs_core::{Column, Real, Vec3};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Simulation parameters.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub struct DemParams {
+    /// Gravitational acceleration [m/s^2] (default (0, 0, -9.81)).
+    pub gravity: Vec3,
+    /// Normal contact model (default Hertz).
+    pub contact_model: ContactModel,
+    /// Sub-steps per shortest collision (default 20; the thesis used 12-20).
+    pub collision_resolution_steps: u32,
+    /// Fixed sub-step [s]; must not exceed the collision resolution.
+    pub dt_fixed: Option<Real>,
+    /// Reference impact speed [m/s] (default 1): floor of the speed in the Hertz
+    /// collision time, and the speed at which the linear stiffness is derived
+    /// from E when no direct stiffness is given.
+    pub impact_velocity_ref_m_s: Real,
+    /// Wet restitution (Legendre); `None` = dry contacts.
+    pub wet_restitution: Option<WetRestitution>,
+    /// Linear model: `k_t / k_n` (default 2/7).
+    pub tangential_stiffness_ratio: Real,
+    /// Viscous damping of the tangential spring (default true).
+    pub tangential_damping: bool,
+    /// Rolling damping ratio `eta_r` of the rolling spring (default 0.3, Ai et al. 2011).
+    pub rolling_damping_ratio: Real,
+    /// Integrate rotation (default true). `false` locks all angular velocities
+    /// (block-like particles that can only slide).
+    pub rotation: bool,
+    /// Verlet skin as a fraction of the largest diameter (default 0.1).
+    pub skin_ratio: Real,
+    /// Largest overlap accepted in the initial state, as a fraction of the
+    /// smaller diameter (particles) or of the diameter (walls) (default 0.01).
+    pub initial_overlap_tolerance: Real,
+}
+
+impl Default for DemParams {
+    fn default() -> Self {
+        DemParams {
+            gravity: Vec3::new(0.0, 0.0, -ifprs_core::consts::G),
+            contact_model: ContactModel::Hertz,
+            collision_resolution_steps: 20,
+            dt_fixed: None,
+            impact_velocity_ref_m_s: 1.0,
+            wet_restitution: None,
+            tangential_stiffness_ratio: 2.0 / 7.0,
+            tangential_damping: true,
+            rolling_damping_ratio: 0.3,
+            rotation: true,
+            skin_ratio: 0.1,
+            initial_overlap_tolerance: 0.01,
+        }
+    }
+}
+
+impl DemParams {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), DemError> {
+        let bad =
+            |field: &'static str, value: Real, allowed: &'static str| DemError::InvalidParameter {
+                field,
+                value,
+                allowed,
+            };
+        ensure!(
+            self.gravity.iter().all(|g| g.is_finite()),
+            bad("gravity", self.gravity.norm(), "finite")
+        );
+        ensure!(
+            self.collision_resolution_steps >= 1,
+            bad(
+                "collision_resolution_steps",
+                self.collision_resolution_steps as Real,
+                ">= 1"
+            )
+        );
+        if let Some(dt) = self.dt_fixed {
+            ensure!(positive(dt), bad("dt_fixed", dt, "finite and > 0 s"));
+        }
+        ensure!(
+            positive(self.impact_velocity_ref_m_s),
+            bad(
+                "impact_velocity_ref_m_s",
+                self.impact_velocity_ref_m_s,
+                "finite and > 0 m/s"
+            )
+        );
+        ensure!(
+            positive(self.tangential_stiffness_ratio),
+            bad(
+                "tangential_stiffness_ratio",
+                self.tangential_stiffness_ratio,
+                "finite and > 0"
+            )
+        );
+        ensure!(
+            non_negative(self.rolling_damping_ratio),
+            bad(
+                "rolling_damping_ratio",
+                self.rolling_damping_ratio,
+                "finite and >= 0"
+            )
+        );
+        ensure!(
+            non_negative(self.skin_ratio),
+            bad("skin_ratio", self.skin_ratio, "finite and >= 0")
+        );
+        ensure!(
+            non_negative(self.initial_overlap_tolerance) && self.initial_overlap_tolerance < 1.0,
+            bad(
+                "initial_overlap_tolerance",
+                self.initial_overlap_tolerance,
+                "0 <= tol < 1"
+            )
+        );
+        if let Some(w) = &self.wet_restitution {
+            ensure!(
+                positive(w.fluid_density),
+                bad(
+                    "wet_restitution.fluid_density",
+                    w.fluid_density,
+                    "finite and > 0 kg/m^3"
+                )
+            );
+            ensure!(
+                positive(w.fluid_dynamic_viscosity),
+                bad(
+                    "wet_restitution.fluid_dynamic_viscosity",
+                    w.fluid_dynamic_viscosity,
+                    "finite and > 0 Pa s"
+                )
+            );
+            ensure!(
+                non_negative(w.added_mass_coeff),
+                bad(
+                    "wet_restitution.added_mass_coeff",
+                    w.added_mass_coeff,
+                    "finite and >= 0"
+                )
+            );
+            ensure!(
+                non_negative(w.beta_l),
+                bad("wet_restitution.beta_l", w.beta_l, "finite and >= 0")
+            );
+        }
+        Ok(())
+    }
+}
+
+/// What one [`DemSystem::advance`] did.
+#[derive(Clone, Debug, Default, PartialEq)]
+#[non_exhaustive]
+pub struct StepReport {
+    /// Number of sub-steps.
+    pub substeps: u32,
+    /// Sub-step length [s].
+    pub dt_sub: Real,
+    /// Shortest collision time of the scene [s].
+    pub collision_time: Real,
+    /// Largest allowed sub-step `collision_time / collision_resolution_steps` [s].
+    pub dt_max: Real,
+    /// Active contacts (overlap > 0) after the last sub-step, pairs plus walls.
+    pub n_contacts: usize,
+    /// Particle-particle contacts among them.
+    pub n_particle_contacts: usize,
+    /// Particle-wall contacts among them.
+    pub n_wall_contacts: usize,
+    /// Contacts that started during this advance (collisions).
+    pub n_new_contacts: usize,
+    /// Largest overlap over all sub-steps divided by the smaller diameter of the pair.
+    pub max_overlap_ratio: Real,
+    /// Kinetic energy (translational + rotational, without added mass) at the end [J].
+    pub kinetic_energy: Real,
+    /// Particles at the end of the advance.
+    pub n_particles: usize,
+    /// Neighbour-list rebuilds during this advance.
+    pub neighbor_rebuilds: u32,
+    /// Particles inserted / removed at the end of this advance.
+    pub inserted: usize,
+    /// Mass inserted [kg].
+    pub inserted_mass_kg: Real,
+    /// Particles removed.
+    pub removed: usize,
+    /// Mass removed [kg].
+    pub removed_mass_kg: Real,
+    /// Simulation time at the end [s].
+    pub time: Real,
+    /// Force exerted by the particles on each wall after the last sub-step [N].
+    pub wall_forces: Vec<Vec3>,
+}
+
+/// Accumulated wall time per phase [s] (for benchmarks).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PhaseTimes {
+    /// Kicks and drifts.
+    pub integrate_s: f64,
+    /// Neighbour-list rebuilds.
+    pub neighbor_s: f64,
+    /// Particle-particle contact forces.
+    pub pair_forces_s: f64,
+    /// Wall contacts and per-particle force gather.
+    pub wall_gather_s: f64,
+    /// Sub-steps done.
+    pub substeps: u64,
+}
+
+/// Mutable access to the coupling slots only (no re-validation needed).
+pub struct CouplingSlots<'a> {
+    /// External force [N].
+    pub force_x: &'a mut Column<Real>,
+    /// External force [N].
+    pub force_y: &'a mut Column<Real>,
+    /// External force [N].
+    pub force_z: &'a mut Column<Real>,
+    /// External torque [N m].
+    pub torque_x: &'a mut Column<Real>,
+    /// External torque [N m].
+    pub torque_y: &'a mut Column<Real>,
+    /// External torque [N m].
+    pub torque_z: &'a mut Column<Real>,
+    /// Added mass [kg].
+    pub added_mass: &'a mut Column<Real>,
+    /// Implicit drag coefficient [kg/s].
+    pub drag_coeff: &'a mut Column<Real>,
+    /// Drag target velocity [m/s].
+    pub drag_u: &'a mut Column<Real>,
+    /// Drag target velocity [m/s].
+    pub drag_v: &'a mut Column<Real>,
+    /// Drag target velocity [m/s].
+    pub drag_w: &'a mut Column<Real>,
+}
+
+/// Key of mesh contacts in the wall history (matched by normal, not by key).
+const MESH_KEY: u32 = u32::MAX - 1;
+
+/// History of one particle-wall contact.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct WallContact {
+    wall: u32,
+    key: u32,
+    n: Vec3,
+    hist: ContactHist,
+}
+
+#[derive(Default, Clone)]
+struct WallChunk {
+    start: Vec<u32>,
+    entries: Vec<WallContact>,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct MeshHit {
+    tri: u32,
+    n: Vec3,
+    dist: Real,
+}
+
+#[derive(Default)]
+struct ChunkStats {
+    wall_forces: Vec<Vec3>,
+    wall_contacts: usize,
+    new_contacts: usize,
+    max_ratio: Real,
+}
+
+/// Read-only particle data for the kernels.
+#[derive(Clone, Copy)]
+struct View<'a> {
+    x: &'a [Real],
+    y: &'a [Real],
+    z: &'a [Real],
+    u: &'a [Real],
+    v: &'a [Real],
+    w: &'a [Real],
+    ox: &'a [Real],
+    oy: &'a [Real],
+    oz: &'a [Real],
+    d: &'a [Real],
+    rho: &'a [Real],
+    am: &'a [Real],
+    mat: &'a [u32],
+}
+
+impl<'a> View<'a> {
+    fn of(p: &'a Particles) -> Self {
+        View {
+            x: p.x.as_slice(),
+            y: p.y.as_slice(),
+            z: p.z.as_slice(),
+            u: p.u.as_slice(),
+            v: p.v.as_slice(),
+            w: p.w.as_slice(),
+            ox: p.omega_x.as_slice(),
+            oy: p.omega_y.as_slice(),
+            oz: p.omega_z.as_slice(),
+            d: p.diameter.as_slice(),
+            rho: p.density.as_slice(),
+            am: p.added_mass.as_slice(),
+            mat: p.material.as_slice(),
+        }
+    }
+    #[inline(always)]
+    fn pos(&self, i: usize) -> Vec3 {
+        Vec3::new(self.x[i], self.y[i], self.z[i])
+    }
+    #[inline(always)]
+    fn vel(&self, i: usize) -> Vec3 {
+        Vec3::new(self.u[i], self.v[i], self.w[i])
+    }
+    #[inline(always)]
+    fn omega(&self, i: usize) -> Vec3 {
+        Vec3::new(self.ox[i], self.oy[i], self.oz[i])
+    }
+    #[inline(always)]
+    fn mass(&self, i: usize) -> Real {
+        let d = self.d[i];
+        self.rho[i] * (std::f64::consts::PI / 6.0) * d * d * d
+    }
+}
+
+struct PairEval {
+    f: Vec3,
+    ti: Vec3,
+    tj: Vec3,
+    ratio: Real,
+    touching: bool,
+    new_contact: bool,
+}
+
+/// Shared constants of one force evaluation.
+struct ForceCtx<'a> {
+    cfg: KernelCfg,
+    table: &'a [PairProperties],
+    nmat: usize,
+    /// Upper bound of `|delta_dot| dt / 2` for any pair [m].
+    window: Real,
+}
+
+#[inline(always)]
+fn eval_pair(
+    i: usize,
+    j: usize,
+    s: &View<'_>,
+    ctx: &ForceCtx<'_>,
+    h: &mut ContactHist,
+) -> Option<PairEval> {
+    let dx = s.x[j] - s.x[i];
+    let dy = s.y[j] - s.y[i];
+    let dz = s.z[j] - s.z[i];
+    let (di, dj) = (s.d[i], s.d[j]);
+    let (ri, rj) = (0.5 * di, 0.5 * dj);
+    let sum = ri + rj;
+    let lim = sum + ctx.window;
+    let d2 = dx * dx + dy * dy + dz * dz;
+    if d2 >= lim * lim {
+        if h.is_active() {
+            *h = ContactHist::INACTIVE;
+        }
+        return None;
+    }
+    let dist = d2.sqrt();
+    let n = if dist > 0.0 {
+        Vec3::new(dx, dy, dz) / dist
+    } else {
+        Vec3::new(1.0, 0.0, 0.0)
+    };
+    let delta = sum - dist;
+    let li = ri - 0.5 * delta;
+    let lj = rj - 0.5 * delta;
+    let wi = s.omega(i);
+    let wj = s.omega(j);
+    let v_c = s.vel(i) - s.vel(j) + (li * wi + lj * wj).cross(&n);
+    let (mi, mj) = (s.mass(i), s.mass(j));
+    let (mei, mej) = (mi + s.am[i], mj + s.am[j]);
+    let ia = 0.1 * mi * di * di + mi * li * li;
+    let ib = 0.1 * mj * dj * dj + mj * lj * lj;
+    let m_am_star = match &ctx.cfg.wet {
+        Some(wet) if !h.is_active() => {
+            let vol = std::f64::consts::PI / 6.0;
+            let a = mi + wet.added_mass(vol * di * di * di);
+            let b = mj + wet.added_mass(vol * dj * dj * dj);
+            a * b / (a + b)
+        }
+        _ => 0.0,
+    };
+    let inp = ContactInput {
+        n,
+        delta,
+        v_c,
+        w_rel: wi - wj,
+        r_star: ri * rj / sum,
+        m_star: mei * mej / (mei + mej),
+        m_star_dry: mi * mj / (mi + mj),
+        i_roll: ia * ib / (ia + ib),
+        m_am_star,
+    };
+    let pp = &ctx.table[s.mat[i] as usize * ctx.nmat + s.mat[j] as usize];
+    let out = contact(&inp, pp, &ctx.cfg, h)?;
+    let nf = n.cross(&out.f_t);
+    Some(PairEval {
+        f: out.f,
+        ti: li * nf + out.m_roll,
+        tj: lj * nf - out.m_roll,
+        ratio: delta / di.min(dj),
+        touching: delta > 0.0,
+        new_contact: out.new_contact,
+    })
+}
+
+/// A particle as the first body of wall contacts.
+struct WallBody {
+    pos: Vec3,
+    u: Vec3,
+    om: Vec3,
+    d: Real,
+    r: Real,
+    m: Real,
+    me: Real,
+    inertia: Real,
+    m_am: Real,
+    mat: usize,
+}
+
+impl WallBody {
+    #[inline(always)]
+    fn new(view: &View<'_>, k: usize, wet: Option<&WetRestitution>) -> Self {
+        let d = view.d[k];
+        let m = view.mass(k);
+        WallBody {
+            pos: view.pos(k),
+            u: view.vel(k),
+            om: view.omega(k),
+            d,
+            r: 0.5 * d,
+            m,
+            me: m + view.am[k],
+            inertia: 0.1 * m * d * d,
+            m_am: wet.map_or(0.0, |w| {
+                m + w.added_mass(std::f64::consts::PI / 6.0 * d * d * d)
+            }),
+            mat: view.mat[k] as usize,
+        }
+    }
+
+    /// Contact with a wall feature at signed distance `dist` along the unit normal `nrm`.
+    #[inline(always)]
+    fn contact(
+        &self,
+        nrm: Vec3,
+        dist: Real,
+        pp: &PairProperties,
+        cfg: &KernelCfg,
+        h: &mut ContactHist,
+    ) -> Option<ContactOutput> {
+        let lever = dist.max(0.0);
+        let inp = ContactInput {
+            n: nrm,
+            delta: self.r - dist,
+            v_c: self.u + (lever * self.om).cross(&nrm),
+            w_rel: self.om,
+            r_star: self.r,
+            m_star: self.me,
+            m_star_dry: self.m,
+            i_roll: self.inertia + self.m * lever * lever,
+            m_am_star: self.m_am,
+        };
+        contact(&inp, pp, cfg, h)
+    }
+}
+
+/// The DEM engine: particles, materials, walls and their contacts.
+pub struct DemSystem {
+    particles: Particles,
+    materials: Vec<Material>,
+    walls: Vec<WallDef>,
+    geoms: Vec<Geom>,
+    params: DemParams,
+    table: Vec<PairProperties>,
+    list: PairList,
+    list_valid: bool,
+    pending_map: Option<Vec<u32>>,
+    fc: [Vec<Real>; 3],
+    tc: [Vec<Real>; 3],
+    forces_valid: bool,
+    wall_hist: Vec<WallChunk>,
+    wall_next: Vec<WallChunk>,
+    stats: Vec<ChunkStats>,
+    mesh_hits: Vec<Vec<MeshHit>>,
+    reps: Vec<usize>,
+    wall_materials: Vec<u32>,
+    v_max_last: Real,
+    time: Real,
+    inserters: Vec<InserterState>,
+    removers: Vec<Remover>,
+    dirty: bool,
+    ids_snapshot: Vec<u64>,
+    timings: PhaseTimes,
+    inserted_total: (usize, Real),
+    removed_total: (usize, Real),
+}
+
+impl std::fmt::Debug for DemSystem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DemSystem")
+            .field("particles", &self.particles.len())
+            .field("materials", &self.materials.len())
+            .field("walls", &self.walls.len())
+            .field("time", &self.time)
+            .finish()
+    }
+}
+
+impl DemSystem {
+    /// Validates the input and builds the system. Errors name the offending
+    /// field and value: bad parameters, materials or walls, non-positive
+    /// diameter or density, unknown material, duplicate ids, particles
+    /// overlapping each other or a wall by more than
+    /// [`DemParams::initial_overlap_tolerance`], a particle centre outside a
+    /// wall (or inside a solid).
+    pub fn new(
+        mut particles: Particles,
+        materials: Vec<Material>,
+        walls: Vec<WallDef>,
+        params: DemParams,
+    ) -> Result<DemSystem, DemError> {
+        params.validate()?;
+        for (i, m) in materials.iter().enumerate() {
+            m.validate(i)?;
+        }
+        if materials.is_empty() && (!particles.is_empty() || !walls.is_empty()) {
+            return Err(DemError::InvalidParameter {
+                field: "materials.len()",
+                value: 0.0,
+                allowed: ">= 1 when there are particles or walls",
+            });
+        }
+        let mut geoms = Vec::with_capacity(walls.len());
+        for (i, w) in walls.iter().enumerate() {
+            ensure!(
+                (w.material as usize) < materials.len(),
+                DemError::InvalidWall {
+                    index: i,
+                    field: "material",
+                    value: w.material as Real,
+                    allowed: "an index into the material table",
+                }
+            );
+            geoms.push(Geom::new(&w.wall, i)?);
+        }
+        particles.validate(materials.len())?;
+        particles.bump_next_id();
+        let table = pair_table(&materials);
+        let mut wall_materials: Vec<u32> = walls.iter().map(|w| w.material).collect();
+        wall_materials.sort_unstable();
+        wall_materials.dedup();
+        let mut sys = DemSystem {
+            particles,
+            materials,
+            walls,
+            geoms,
+            params,
+            table,
+            list: PairList::default(),
+            list_valid: false,
+            pending_map: None,
+            fc: Default::default(),
+            tc: Default::default(),
+            forces_valid: false,
+            wall_hist: Vec::new(),
+            wall_next: Vec::new(),
+            stats: Vec::new(),
+            mesh_hits: Vec::new(),
+            reps: Vec::new(),
+            wall_materials,
+            v_max_last: 0.0,
+            time: 0.0,
+            inserters: Vec::new(),
+            removers: Vec::new(),
+            dirty: false,
+            ids_snapshot: Vec::new(),
+            timings: PhaseTimes::default(),
+            inserted_total: (0, 0.0),
+            removed_total: (0, 0.0),
+        };
+        sys.resize_buffers();
+        sys.compute_reps();
+        sys.rebuild(None);
+        sys.check_initial_overlaps()?;
+        sys.v_max_last = sys.max_speed();
+        Ok(sys)
+    }
+
+    // ----- accessors -------------------------------------------------------
+
+    /// The particles.
+    pub fn particles(&self) -> &Particles {
+        &self.particles
+    }
+
+    /// Mutable particles. Any change is allowed (positions, sizes, removal,
+    /// reordering); the next [`DemSystem::advance`] re-validates everything and
+    /// keeps the contact history of particles whose ids it finds again. For
+    /// the coupling slots alone use the cheaper [`DemSystem::coupling_mut`].
+    pub fn particles_mut(&mut self) -> &mut Particles {
+        if !self.dirty {
+            self.dirty = true;
+            self.ids_snapshot.clear();
+            self.ids_snapshot
+                .extend_from_slice(self.particles.id.as_slice());
+        }
+        &mut self.particles
+    }
+
+    /// The coupling slots (external force and torque, added mass, implicit
+    /// drag), constant over the sub-steps of the next advance.
+    pub fn coupling_mut(&mut self) -> CouplingSlots<'_> {
+        let p = &mut self.particles;
+        CouplingSlots {
+            force_x: &mut p.force_x,
+            force_y: &mut p.force_y,
+            force_z: &mut p.force_z,
+            torque_x: &mut p.torque_x,
+            torque_y: &mut p.torque_y,
+            torque_z: &mut p.torque_z,
+            added_mass: &mut p.added_mass,
+            drag_coeff: &mut p.drag_coeff,
+            drag_u: &mut p.drag_u,
+            drag_v: &mut p.drag_v,
+            drag_w: &mut p.drag_w,
+        }
+    }
+
+    /// Material table.
+    pub fn materials(&self) -> &[Material] {
+        &self.materials
+    }
+
+    /// Walls.
+    pub fn walls(&self) -> &[WallDef] {
+        &self.walls
+    }
+
+    /// Parameters.
+    pub fn params(&self) -> &DemParams {
+        &self.params
+    }
+
+    /// Simulation time [s].
+    pub fn time(&self) -> Real {
+        self.time
+    }
+
+    /// Accumulated time per phase (benchmarks).
+    pub fn phase_times(&self) -> &PhaseTimes {
+        &self.timings
+    }
+
+    /// Resets [`DemSystem::phase_times`].
+    pub fn reset_phase_times(&mut self) {
+        self.timings = PhaseTimes::default();
+    }
+
+    /// Number of neighbour-list builds so far.
+    pub fn neighbor_builds(&self) -> u64 {
+        self.list.builds
+    }
+
+    /// Pair properties of materials `a` and `b`.
+    pub fn pair_properties(&self, a: u32, b: u32) -> Option<PairProperties> {
+        let n = self.materials.len();
+        ((a as usize) < n && (b as usize) < n).then(|| self.table[a as usize * n + b as usize])
+    }
+
+    /// Shortest collision time of the current scene [s] (see the module docs).
+    pub fn collision_time(&self) -> Real {
+        self.collision_time_estimate()
+    }
+
+    /// Largest sub-step the collision resolution allows,
+    /// `collision_time / collision_resolution_steps` [s].
+    pub fn contact_time_step(&self) -> Real {
+        self.collision_time_estimate() / self.params.collision_resolution_steps as Real
+    }
+
+    /// Kinetic energy (translational + rotational, particle mass only) [J].
+    pub fn kinetic_energy(&self) -> Real {
+        self.particles.kinetic_energy()
+    }
+
+    /// Gravitational potential energy `-sum m g . x` [J].
+    pub fn potential_energy(&self) -> Real {
+        let g = self.params.gravity;
+        (0..self.particles.len())
+            .map(|i| -self.particles.mass(i) * g.dot(&self.particles.position(i)))
+            .sum()
+    }
+
+    /// Adds an inserter (validated); returns its index.
+    pub fn add_inserter(&mut self, ins: Inserter) -> Result<usize, DemError> {
+        let idx = self.inserters.len();
+        ins.validate(idx, self.materials.len())?;
+        self.inserters.push(InserterState::new(ins));
+        Ok(idx)
+    }
+
+    /// Adds a remover (validated); returns its index.
+    pub fn add_remover(&mut self, rem: Remover) -> Result<usize, DemError> {
+        let idx = self.removers.len();
+        rem.validate(idx)?;
+        self.removers.push(rem);
+        Ok(idx)
+    }
+
+    /// Totals of inserter `k`: (particles, mass [kg], mass still owed [kg]).
+    pub fn insertion_totals(&self, k: usize) -> Option<(usize, Real, Real)> {
+        self.inserters
+            .get(k)
+            .map(|s| (s.inserted, s.inserted_kg, s.owed_kg))
+    }
+
+    /// All inserted (count, mass [kg]) and removed (count, mass [kg]).
+    pub fn exchange_totals(&self) -> ((usize, Real), (usize, Real)) {
+        (self.inserted_total, self.removed_total)
+    }
+
+    /// Removes every particle for which `pred(particles, index)` is true and
+    /// keeps the contact history of the others. Returns (count, mass [kg]).
+    pub fn remove_particles_where(
+        &mut self,
+        pred: impl FnMut(&Particles, usize) -> bool,
+    ) -> (usize, Real) {
+        let r = self.particles.remove_where(pred);
+        let out = (r.ids.len(), r.mass_kg);
+        // While particles_mut edits are pending, the id matching of the next
+        // advance covers this removal too.
+        if !r.ids.is_empty() && !self.dirty {
+            self.topology_changed(r.kept_old_index);
+        }
+        out
+    }
+
+    // ----- stepping -------------------------------------------------------
+
+    /// Advances the system by `dt_outer` [s] (one fluid step), sub-cycling as
+    /// described in the module docs, then applies removers and inserters.
+    pub fn advance(&mut self, dt_outer: Real) -> Result<StepReport, DemError> {
+        ensure!(
+            positive(dt_outer),
+            DemError::InvalidParameter {
+                field: "dt_outer",
+                value: dt_outer,
+                allowed: "finite and > 0 s"
+            }
+        );
+        if self.dirty {
+            self.revalidate()?;
+        }
+        self.particles.check_columns()?;
+        let t_c = self.collision_time_estimate();
+        let steps = self.params.collision_resolution_steps;
+        let dt_max = t_c / steps as Real;
+        let n_sub: u64 = match self.params.dt_fixed {
+            Some(dtf) => {
+                ensure!(
+                    dtf <= dt_max * (1.0 + 1e-12),
+                    DemError::TimeStepTooLarge {
+                        dt_fixed: dtf,
+                        dt_max,
+                        collision_time: t_c,
+                        steps
+                    }
+                );
+                ((dt_outer / dtf) * (1.0 - 1e-12)).ceil().max(1.0) as u64
+            }
+            None => {
+                if dt_max.is_finite() {
+                    (dt_outer / dt_max).ceil().max(1.0) as u64
+                } else {
+                    1
+                }
+            }
+        };
+        ensure!(
+            n_sub <= 1_000_000_000,
+            DemError::InvalidParameter {
+                field: "dt_outer",
+                value: dt_outer,
+                allowed: "at most 1e9 sub-steps of the contact time step",
+            }
+        );
+        let dt = dt_outer / n_sub as Real;
+        let mut report = StepReport {
+            substeps: n_sub as u32,
+            dt_sub: dt,
+            collision_time: t_c,
+            dt_max,
+            ..Default::default()
+        };
+        let builds0 = self.list.builds;
+
+        if !self.list_valid {
+            let map = self.pending_map.take();
+            self.rebuild(map.as_deref());
+        }
+        if !self.forces_valid {
+            self.compute_forces(0.0, 0.0);
+            self.forces_valid = true;
+        }
+        let mut max_ratio: Real = 0.0;
+        let mut new_contacts = 0usize;
+        let mut counts = (0usize, 0usize);
+        for s in 0..n_sub {
+            let t0 = Instant::now();
+            let (disp2, v2, bad) = self.kick_drift(dt, s > 0);
+            self.timings.integrate_s += t0.elapsed().as_secs_f64();
+            if let Some(i) = bad {
+                self.forces_valid = false;
+                return Err(self.non_finite_error(i, self.time + s as Real * dt));
+            }
+            if 2.0 * disp2.sqrt() + v2.sqrt() * dt >= self.list.skin {
+                let map = self.pending_map.take();
+                self.rebuild(map.as_deref());
+            }
+            let (pc, wc, nc, mr) = self.compute_forces(dt, v2.sqrt() * dt);
+            counts = (pc, wc);
+            new_contacts += nc;
+            max_ratio = max_ratio.max(mr);
+            self.timings.substeps += 1;
+        }
+        let t0 = Instant::now();
+        let (ke, v2, bad) = self.final_kick(dt);
+        self.timings.integrate_s += t0.elapsed().as_secs_f64();
+        if let Some(i) = bad {
+            self.forces_valid = false;
+            return Err(self.non_finite_error(i, self.time + dt_outer));
+        }
+        self.v_max_last = v2.sqrt();
+        self.time += dt_outer;
+        report.n_particle_contacts = counts.0;
+        report.n_wall_contacts = counts.1;
+        report.n_contacts = counts.0 + counts.1;
+        report.n_new_contacts = new_contacts;
+        report.max_overlap_ratio = max_ratio;
+        report.kinetic_energy = ke;
+        report.wall_forces = self.wall_force_sum();
+        report.neighbor_rebuilds = (self.list.builds - builds0) as u32;
+
+        // Outlets, then inlets.
+        if !self.removers.is_empty() {
+            let n = self.particles.len();
+            let keep: Vec<bool> = (0..n)
+                .map(|i| {
+                    let p = self.particles.position(i);
+                    !self.removers.iter().any(|r| r.region.contains(p))
+                })
+                .collect();
+            if keep.iter().any(|k| !k) {
+                let r = self.particles.retain_mask(&keep);
+                report.removed = r.ids.len();
+                report.removed_mass_kg = r.mass_kg;
+                self.removed_total.0 += r.ids.len();
+                self.removed_total.1 += r.mass_kg;
+                self.topology_changed(r.kept_old_index);
+            }
+        }
+        if !self.inserters.is_empty() {
+            let n0 = self.particles.len();
+            let t_start = self.time - dt_outer;
+            for st in &mut self.inserters {
+                let (k, m) = st.run(
+                    &mut self.particles,
+                    &self.walls,
+                    &self.geoms,
+                    t_start,
+                    dt_outer,
+                );
+                report.inserted += k;
+                report.inserted_mass_kg += m;
+            }
+            if self.particles.len() > n0 {
+                self.inserted_total.0 += report.inserted;
+                self.inserted_total.1 += report.inserted_mass_kg;
+                let mut map: Vec<u32> = (0..n0 as u32).collect();
+                map.resize(self.particles.len(), NO_INDEX);
+                self.topology_changed(map);
+            }
+        }
+        report.n_particles = self.particles.len();
+        report.time = self.time;
+        Ok(report)
+    }
+
+    // ----- internals ------------------------------------------------------
+
+    fn resize_buffers(&mut self) {
+        let n = self.particles.len();
+        for a in self.fc.iter_mut().chain(self.tc.iter_mut()) {
+            a.resize(n, 0.0);
+        }
+        let nc = n_chunks(n, PARTICLE_CHUNK);
+        self.wall_hist.resize_with(nc, WallChunk::default);
+        for (c, ch) in self.wall_hist.iter_mut().enumerate() {
+            let len = chunk_range(c, PARTICLE_CHUNK, n).len();
+            if ch.start.len() != len + 1 {
+                ch.start.clear();
+                ch.start.resize(len + 1, 0);
+                ch.entries.clear();
+            }
+        }
+        self.wall_next.resize_with(nc, WallChunk::default);
+        let nw = self.walls.len();
+        self.stats.resize_with(nc, ChunkStats::default);
+        self.mesh_hits.resize_with(nc, Vec::new);
+        for s in &mut self.stats {
+            s.wall_forces.resize(nw, Vec3::zeros());
+        }
+    }
+
+    /// Representatives for the collision-time estimate: per material, the
+    /// particle of least mass and the one of least m^2/R.
+    fn compute_reps(&mut self) {
+        let nm = self.materials.len();
+        let mut best: Vec<[(Real, usize); 2]> = vec![[(Real::INFINITY, usize::MAX); 2]; nm];
+        let p = &self.particles;
+        for i in 0..p.len() {
+            let m = p.mass(i);
+            let r = 0.5 * p.diameter[i];
+            let b = &mut best[p.material[i] as usize];
+            if m < b[0].0 {
+                b[0] = (m, i);
+            }
+            if m * m / r < b[1].0 {
+                b[1] = (m * m / r, i);
+            }
+        }
+        self.reps = best
+            .iter()
+            .flat_map(|b| b.iter().map(|x| x.1))
+            .filter(|&i| i != usize::MAX)
+            .collect();
+        self.reps.sort_unstable();
+        self.reps.dedup();
+    }
+
+    fn max_speed(&self) -> Real {
+        let p = &self.particles;
+        (0..p.len())
+            .map(|i| p.velocity(i).norm_squared())
+            .fold(0.0, Real::max)
+            .sqrt()
+    }
+
+    fn collision_time_estimate(&self) -> Real {
+        let p = &self.particles;
+        let prm = &self.params;
+        let nm = self.materials.len();
+        let v = prm.impact_velocity_ref_m_s.max(2.0 * self.v_max_last);
+        let tc_pair = |m_star: Real, r_star: Real, pp: &PairProperties| -> Real {
+            match prm.contact_model {
+                ContactModel::LinearSpringDashpot => {
+                    let k = pp.normal_stiffness.unwrap_or_else(|| {
+                        linear_stiffness_from_modulus(
+                            pp.e_star,
+                            r_star,
+                            m_star,
+                            prm.impact_velocity_ref_m_s,
+                        )
+                    });
+                    linear_collision_time(k, m_star, pp.linear_damping_ratio)
+                }
+                ContactModel::Hertz => hertz_collision_time(m_star, r_star, pp.e_star, v),
+            }
+        };
+        let mut t = Real::INFINITY;
+        for (ai, &a) in self.reps.iter().enumerate() {
+            if a >= p.len() {
+                continue;
+            }
+            let (ma, ra, mata) = (p.mass(a), 0.5 * p.diameter[a], p.material[a] as usize);
+            for &b in &self.reps[ai..] {
+                if b >= p.len() {
+                    continue;
+                }
+                let (mb, rb, matb) = (p.mass(b), 0.5 * p.diameter[b], p.material[b] as usize);
+                // b == a stands for two like particles.
+                let pp = &self.table[mata * nm + matb];
+                t = t.min(tc_pair(ma * mb / (ma + mb), ra * rb / (ra + rb), pp));
+            }
+            for &wm in &self.wall_materials {
+                t = t.min(tc_pair(ma, ra, &self.table[mata * nm + wm as usize]));
+            }
+        }
+        t
+    }
+
+    fn check_initial_overlaps(&self) -> Result<(), DemError> {
+        let p = &self.particles;
+        let tol = self.params.initial_overlap_tolerance;
+        for k in 0..self.list.len() {
+            let (i, j) = (self.list.pi[k] as usize, self.list.pj[k] as usize);
+            let dist = (p.position(j) - p.position(i)).norm();
+            let overlap = 0.5 * (p.diameter[i] + p.diameter[j]) - dist;
+            let dmin = p.diameter[i].min(p.diameter[j]);
+            if overlap > tol * dmin {
+                return Err(DemError::OverlappingParticles {
+                    id_a: p.id[i],
+                    id_b: p.id[j],
+                    overlap_m: overlap,
+                    ratio: overlap / dmin,
+                    allowed_ratio: tol,
+                });
+            }
+        }
+        for i in 0..p.len() {
+            let c = p.position(i);
+            let r = 0.5 * p.diameter[i];
+            for (w, (def, g)) in self.walls.iter().zip(&self.geoms).enumerate() {
+                let dist = match &def.wall {
+                    Wall::Mesh(m) => m.distance(c),
+                    _ => {
+                        let s = g.min_signed_distance(c);
+                        if s < 0.0 {
+                            return Err(DemError::ParticleOutsideWall {
+                                id: p.id[i],
+                                wall: w,
+                                signed_distance_m: s,
+                            });
+                        }
+                        s
+                    }
+                };
+                let overlap = r - dist;
+                if overlap > tol * p.diameter[i] {
+                    return Err(DemError::ParticleWallOverlap {
+                        id: p.id[i],
+                        wall: w,
+                        overlap_m: overlap,
+                        allowed_m: tol * p.diameter[i],
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Re-validates after `particles_mut` and transfers history by id.
+    fn revalidate(&mut self) -> Result<(), DemError> {
+        self.particles.validate(self.materials.len())?;
+        self.particles.bump_next_id();
+        self.dirty = false;
+        let ids = self.particles.id.as_slice();
+        let map: Vec<u32> = if ids == self.ids_snapshot.as_slice() {
+            (0..ids.len() as u32).collect()
+        } else {
+            let old: std::collections::HashMap<u64, u32> = self
+                .ids_snapshot
+                .iter()
+                .enumerate()
+                .map(|(k, &id)| (id, k as u32))
+                .collect();
+            ids.iter()
+                .map(|id| old.get(id).copied().unwrap_or(NO_INDEX))
+                .collect()
+        };
+        self.topology_changed(map);
+        self.check_initial_overlaps_soft()
+    }
+
+    /// After `particles_mut`, only positions on the wrong side of a wall are
+    /// rejected (overlaps created by the user are resolved by the contacts).
+    fn check_initial_overlaps_soft(&self) -> Result<(), DemError> {
+        let p = &self.particles;
+        for i in 0..p.len() {
+            let c = p.position(i);
+            for (w, (def, g)) in self.walls.iter().zip(&self.geoms).enumerate() {
+                if !def.wall.is_mesh() {
+                    let s = g.min_signed_distance(c);
+                    if s < 0.0 {
+                        return Err(DemError::ParticleOutsideWall {
+                            id: p.id[i],
+                            wall: w,
+                            signed_distance_m: s,
+                        });
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Particles were removed, inserted or reordered: `map[new] = old` (or NO_INDEX).
+    fn topology_changed(&mut self, map: Vec<u32>) {
+        let composed = match self.pending_map.take() {
+            None => map.clone(),
+            Some(prev) => map
+                .iter()
+                .map(|&o| {
+                    if o == NO_INDEX {
+                        NO_INDEX
+                    } else {
+                        prev[o as usize]
+                    }
+                })
+                .collect(),
+        };
+        // Wall history: regroup by the new indices.
+        let n = self.particles.len();
+        let old = std::mem::take(&mut self.wall_hist);
+        let mut fresh: Vec<WallChunk> = vec![WallChunk::default(); n_chunks(n, PARTICLE_CHUNK)];
+        for (c, ch) in fresh.iter_mut().enumerate() {
+            ch.start.push(0);
+            for k in chunk_range(c, PARTICLE_CHUNK, n) {
+                // Wall history is indexed by the previous topology: one-step map.
+                let o = map[k];
+                if o != NO_INDEX {
+                    let (oc, ol) = (o as usize / PARTICLE_CHUNK, o as usize % PARTICLE_CHUNK);
+                    if let Some(och) = old.get(oc) {
+                        if ol + 1 < och.start.len() {
+                            let r = och.start[ol] as usize..och.start[ol + 1] as usize;
+                            ch.entries.extend_from_slice(&och.entries[r]);
+                        }
+                    }
+                }
+                ch.start.push(ch.entries.len() as u32);
+            }
+        }
+        self.wall_hist = fresh;
+        self.pending_map = Some(composed);
+        self.list_valid = false;
+        self.forces_valid = false;
+        self.resize_buffers();
+        self.compute_reps();
+    }
+
+    fn rebuild(&mut self, map: Option<&[u32]>) {
+        let t0 = Instant::now();
+        let p = &self.particles;
+        let d_max = p
+            .diameter
+            .as_slice()
+            .iter()
+            .fold(0.0, |a: Real, &b| a.max(b));
+        let inp = BuildInput {
+            x: p.x.as_slice(),
+            y: p.y.as_slice(),
+            z: p.z.as_slice(),
+            diameter: p.diameter.as_slice(),
+            walls: &self.walls,
+            geoms: &self.geoms,
+            skin: self.params.skin_ratio * d_max,
+        };
+        self.list.build(&inp, map);
+        self.list_valid = true;
+        self.timings.neighbor_s += t0.elapsed().as_secs_f64();
+    }
+
+    fn kernel_cfg(&self, dt: Real) -> KernelCfg {
+        KernelCfg {
+            model: self.params.contact_model,
+            dt,
+            kt_ratio: self.params.tangential_stiffness_ratio,
+            tangential_damping: self.params.tangential_damping,
+            rolling_damping_ratio: self.params.rolling_damping_ratio,
+            v_ref: self.params.impact_velocity_ref_m_s,
+            wet: self.params.wet_restitution,
+        }
+    }
+
+    /// Contact forces at the current state into `fc`/`tc`. Returns
+    /// (pair contacts, wall contacts, new contacts, max overlap ratio).
+    fn compute_forces(&mut self, dt: Real, window: Real) -> (usize, usize, usize, Real) {
+        let ctx = ForceCtx {
+            cfg: self.kernel_cfg(dt),
+            table: &self.table,
+            nmat: self.materials.len(),
+            window,
+        };
+        let view = View::of(&self.particles);
+        let n = self.particles.len();
+        let serial = rayon::current_num_threads() == 1;
+        let t0 = Instant::now();
+        let list = &mut self.list;
+        let np = list.len();
+        let (mut pair_contacts, mut new_contacts, mut max_ratio) = (0usize, 0usize, 0.0 as Real);
+        if serial {
+            for a in self.fc.iter_mut().chain(self.tc.iter_mut()) {
+                a.fill(0.0);
+            }
+            let [fx, fy, fz] = &mut self.fc;
+            let [tx, ty, tz] = &mut self.tc;
+            for p in 0..np {
+                let (i, j) = (list.pi[p] as usize, list.pj[p] as usize);
+                if let Some(e) = eval_pair(i, j, &view, &ctx, &mut list.hist[p]) {
+                    fx[i] += e.f.x;
+                    fy[i] += e.f.y;
+                    fz[i] += e.f.z;
+                    fx[j] -= e.f.x;
+                    fy[j] -= e.f.y;
+                    fz[j] -= e.f.z;
+                    tx[i] += e.ti.x;
+                    ty[i] += e.ti.y;
+                    tz[i] += e.ti.z;
+                    tx[j] += e.tj.x;
+                    ty[j] += e.tj.y;
+                    tz[j] += e.tj.z;
+                    pair_contacts += e.touching as usize;
+                    new_contacts += e.new_contact as usize;
+                    max_ratio = max_ratio.max(e.ratio);
+                }
+            }
+        } else {
+            let hist = SharedMut::new(&mut list.hist);
+            let out = SharedMut::new(&mut list.out);
+            let active = SharedMut::new(&mut list.active);
+            let (pi, pj) = (&list.pi, &list.pj);
+            let (a, b, c) = (0..n_chunks(np, PAIR_CHUNK))
+                .into_par_iter()
+                .map(|c| {
+                    let (mut k, mut nc, mut mr) = (0usize, 0usize, 0.0 as Real);
+                    for p in chunk_range(c, PAIR_CHUNK, np) {
+                        // SAFETY: pair p belongs to chunk c only.
+                        let h = unsafe { hist.get_mut(p) };
+                        match eval_pair(pi[p] as usize, pj[p] as usize, &view, &ctx, h) {
+                            Some(e) => unsafe {
+                                out.write(
+                                    p,
+                                    PairOut {
+                                        f: e.f,
+                                        ti: e.ti,
+                                        tj: e.tj,
+                                    },
+                                );
+                                active.write(p, 1);
+                                k += e.touching as usize;
+                                nc += e.new_contact as usize;
+                                mr = mr.max(e.ratio);
+                            },
+                            None => unsafe { active.write(p, 0) },
+                        }
+                    }
+                    (k, nc, mr)
+                })
+                .reduce(|| (0, 0, 0.0), |x, y| (x.0 + y.0, x.1 + y.1, x.2.max(y.2)));
+            pair_contacts = a;
+            new_contacts = b;
+            max_ratio = c;
+        }
+        let t1 = Instant::now();
+        self.timings.pair_forces_s += (t1 - t0).as_secs_f64();
+
+        // Per particle: gather pair forces (parallel path), add wall contacts.
+        let list = &self.list;
+        let [f0, f1, f2] = &mut self.fc;
+        let [t0_, t1_, t2_] = &mut self.tc;
+        let fcs = [SharedMut::new(f0), SharedMut::new(f1), SharedMut::new(f2)];
+        let tcs = [
+            SharedMut::new(t0_),
+            SharedMut::new(t1_),
+            SharedMut::new(t2_),
+        ];
+        let walls = &self.walls;
+        let geoms = &self.geoms;
+        let old = &self.wall_hist;
+        let wet = self.params.wet_restitution;
+        let ctxr = &ctx;
+        self.wall_next.resize_with(old.len(), WallChunk::default);
+        self.wall_next
+            .par_iter_mut()
+            .zip(self.stats.par_iter_mut())
+            .zip(self.mesh_hits.par_iter_mut())
+            .enumerate()
+            .for_each(|(c, ((next, st), hits))| {
+                next.start.clear();
+                next.entries.clear();
+                next.start.push(0);
+                st.wall_forces.iter_mut().for_each(|f| *f = Vec3::zeros());
+                st.wall_contacts = 0;
+                st.new_contacts = 0;
+                st.max_ratio = 0.0;
+                let och = &old[c];
+                for (local, k) in chunk_range(c, PARTICLE_CHUNK, n).enumerate() {
+                    // SAFETY: particle k belongs to chunk c only.
+                    let (mut f, mut t) = if serial {
+                        unsafe {
+                            (
+                                Vec3::new(fcs[0].read(k), fcs[1].read(k), fcs[2].read(k)),
+                                Vec3::new(tcs[0].read(k), tcs[1].read(k), tcs[2].read(k)),
+                            )
+                        }
+                    } else {
+                        let (mut f, mut t) = (Vec3::zeros(), Vec3::zeros());
+                        for &p in
+                            &list.t_list[list.t_start[k] as usize..list.t_start[k + 1] as usize]
+                        {
+                            if list.active[p as usize] != 0 {
+                                let o = &list.out[p as usize];
+                                f -= o.f;
+                                t += o.tj;
+                            }
+                        }
+                        for p in list.row_start[k] as usize..list.row_start[k + 1] as usize {
+                            if list.active[p] != 0 {
+                                let o = &list.out[p];
+                                f += o.f;
+                                t += o.ti;
+                            }
+                        }
+                        (f, t)
+                    };
+                    let cands = &list.wc[list.wc_start[k] as usize..list.wc_start[k + 1] as usize];
+                    if !cands.is_empty() {
+                        let olds =
+                            &och.entries[och.start[local] as usize..och.start[local + 1] as usize];
+                        let b = WallBody::new(&view, k, wet.as_ref());
+                        let reach = b.r + ctxr.window;
+                        let mut used: u64 = 0;
+                        let mut q = 0usize;
+                        while q < cands.len() {
+                            let w = cands[q].0 as usize;
+                            let def = &walls[w];
+                            let pp = &ctxr.table[b.mat * ctxr.nmat + def.material as usize];
+                            let mut apply = |out: &ContactOutput, nrm: Vec3, dist: Real| {
+                                let lever = dist.max(0.0);
+                                if b.r - dist > 0.0 {
+                                    st.wall_contacts += 1;
+                                    st.max_ratio = st.max_ratio.max((b.r - dist) / b.d);
+                                }
+                                st.new_contacts += out.new_contact as usize;
+                                f += out.f;
+                                t += lever * nrm.cross(&out.f_t) + out.m_roll;
+                                st.wall_forces[w] -= out.f;
+                            };
+                            match &def.wall {
+                                Wall::Mesh(mesh) => {
+                                    hits.clear();
+                                    while q < cands.len() && cands[q].0 as usize == w {
+                                        let tri = cands[q].1;
+                                        let dv = mesh.closest_point(tri, b.pos) - b.pos;
+                                        let dist = dv.norm();
+                                        if dist < reach {
+                                            let nrm = if dist > 0.0 {
+                                                dv / dist
+                                            } else {
+                                                -mesh.face_normal(tri)
+                                            };
+                                            hits.push(MeshHit { tri, n: nrm, dist });
+                                        }
+                                        q += 1;
+                                    }
+                                    hits.sort_unstable_by(|a, c| {
+                                        a.dist.total_cmp(&c.dist).then(a.tri.cmp(&c.tri))
+                                    });
+                                    let cosm = mesh.cos_merge();
+                                    let mut acc_n: [Vec3; 16] = [Vec3::zeros(); 16];
+                                    let mut na = 0usize;
+                                    for hit in hits.iter() {
+                                        if acc_n[..na].iter().any(|a| a.dot(&hit.n) >= cosm) {
+                                            continue;
+                                        }
+                                        if na < acc_n.len() {
+                                            acc_n[na] = hit.n;
+                                            na += 1;
+                                        }
+                                        // History of the unused old contact of this mesh with the closest normal.
+                                        let mut best: Option<(usize, Real)> = None;
+                                        for (oi, o) in olds.iter().enumerate() {
+                                            let free = oi >= 64 || used & (1u64 << oi) == 0;
+                                            if free && o.wall as usize == w && o.key == MESH_KEY {
+                                                let cs = o.n.dot(&hit.n);
+                                                if cs >= cosm && best.is_none_or(|bb| cs > bb.1) {
+                                                    best = Some((oi, cs));
+                                                }
+                                            }
+                                        }
+                                        let mut h = match best {
+                                            Some((oi, _)) => {
+                                                if oi < 64 {
+                                                    used |= 1u64 << oi;
+                                                }
+                                                olds[oi].hist
+                                            }
+                                            None => ContactHist::INACTIVE,
+                                        };
+                                        if let Some(out) =
+                                            b.contact(hit.n, hit.dist, pp, &ctxr.cfg, &mut h)
+                                        {
+                                            apply(&out, hit.n, hit.dist);
+                                            next.entries.push(WallContact {
+                                                wall: w as u32,
+                                                key: MESH_KEY,
+                                                n: hit.n,
+                                                hist: h,
+                                            });
+                                        }
+                                    }
+                                }
+                                _ => {
+                                    debug_assert_eq!(cands[q].1, WHOLE_WALL);
+                                    geoms[w].hits(b.pos, reach, |hit| {
+                                        let mut h = olds
+                                            .iter()
+                                            .find(|o| o.wall as usize == w && o.key == hit.key)
+                                            .map(|o| o.hist)
+                                            .unwrap_or(ContactHist::INACTIVE);
+                                        if let Some(out) =
+                                            b.contact(hit.n, hit.dist, pp, &ctxr.cfg, &mut h)
+                                        {
+                                            apply(&out, hit.n, hit.dist);
+                                            next.entries.push(WallContact {
+                                                wall: w as u32,
+                                                key: hit.key,
+                                                n: hit.n,
+                                                hist: h,
+                                            });
+                                        }
+                                    });
+                                    q += 1;
+                                }
+                            }
+                        }
+                    }
+                    next.start.push(next.entries.len() as u32);
+                    // SAFETY: particle k belongs to chunk c only.
+                    unsafe {
+                        fcs[0].write(k, f.x);
+                        fcs[1].write(k, f.y);
+                        fcs[2].write(k, f.z);
+                        tcs[0].write(k, t.x);
+                        tcs[1].write(k, t.y);
+                        tcs[2].write(k, t.z);
+                    }
+                }
+            });
+        std::mem::swap(&mut self.wall_hist, &mut self.wall_next);
+        self.timings.wall_gather_s += t1.elapsed().as_secs_f64();
+        let (mut wc, mut nc2, mut mr2) = (0usize, 0usize, 0.0 as Real);
+        for s in &self.stats {
+            wc += s.wall_contacts;
+            nc2 += s.new_contacts;
+            mr2 = mr2.max(s.max_ratio);
+        }
+        (pair_contacts, wc, new_contacts + nc2, max_ratio.max(mr2))
+    }
+
+    fn wall_force_sum(&self) -> Vec<Vec3> {
+        let mut out = vec![Vec3::zeros(); self.walls.len()];
+        for s in &self.stats {
+            for (o, f) in out.iter_mut().zip(&s.wall_forces) {
+                *o += f;
+            }
+        }
+        out
+    }
+
+    /// Kick(s) and drift. Returns (max squared displacement since the last
+    /// build, max squared speed, first particle with a non-finite state).
+    fn kick_drift(&mut self, dt: Real, double_kick: bool) -> (Real, Real, Option<usize>) {
+        let n = self.particles.len();
+        let g = self.params.gravity;
+        let rot = self.params.rotation;
+        let h = 0.5 * dt;
+        let (fc, tc) = (&self.fc, &self.tc);
+        let x0 = &self.list.x0;
+        let (ro, mv) = split_cols(&mut self.particles);
+        (0..n_chunks(n, PARTICLE_CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let (mut dmax, mut vmax, mut bad) = (0.0 as Real, 0.0 as Real, None);
+                for i in chunk_range(c, PARTICLE_CHUNK, n) {
+                    let d = ro.d[i];
+                    let m = ro.rho[i] * (std::f64::consts::PI / 6.0) * d * d * d;
+                    let me = m + ro.am[i];
+                    let beta = ro.dc[i];
+                    let fx = fc[0][i] + m * g.x + ro.fx[i] + beta * ro.du[i];
+                    let fy = fc[1][i] + m * g.y + ro.fy[i] + beta * ro.dv[i];
+                    let fz = fc[2][i] + m * g.z + ro.fz[i] + beta * ro.dw[i];
+                    let inv = 1.0 / (me + h * beta);
+                    // SAFETY: particle i belongs to chunk c only.
+                    unsafe {
+                        let (mut u, mut v, mut w) = (mv.u.read(i), mv.v.read(i), mv.w.read(i));
+                        let kicks = if double_kick { 2 } else { 1 };
+                        for _ in 0..kicks {
+                            u = (me * u + h * fx) * inv;
+                            v = (me * v + h * fy) * inv;
+                            w = (me * w + h * fz) * inv;
+                        }
+                        if rot {
+                            let ii = (h * kicks as Real) / (0.1 * m * d * d);
+                            mv.ox.write(i, mv.ox.read(i) + ii * (tc[0][i] + ro.tx[i]));
+                            mv.oy.write(i, mv.oy.read(i) + ii * (tc[1][i] + ro.ty[i]));
+                            mv.oz.write(i, mv.oz.read(i) + ii * (tc[2][i] + ro.tz[i]));
+                        }
+                        mv.u.write(i, u);
+                        mv.v.write(i, v);
+                        mv.w.write(i, w);
+                        let x = mv.x.read(i) + dt * u;
+                        let y = mv.y.read(i) + dt * v;
+                        let z = mv.z.read(i) + dt * w;
+                        mv.x.write(i, x);
+                        mv.y.write(i, y);
+                        mv.z.write(i, z);
+                        let (ex, ey, ez) = (x - x0[0][i], y - x0[1][i], z - x0[2][i]);
+                        dmax = dmax.max(ex * ex + ey * ey + ez * ez);
+                        let s2 = u * u + v * v + w * w;
+                        vmax = vmax.max(s2);
+                        if bad.is_none()
+                            && !((x + y + z + s2).is_finite()
+                                && (mv.ox.read(i) + mv.oy.read(i) + mv.oz.read(i)).is_finite()
+                                && beta >= 0.0
+                                && ro.am[i] >= 0.0)
+                        {
+                            bad = Some(i);
+                        }
+                    }
+                }
+                (dmax, vmax, bad)
+            })
+            .reduce(
+                || (0.0, 0.0, None),
+                |a, b| {
+                    let bad = match (a.2, b.2) {
+                        (Some(x), Some(y)) => Some(x.min(y)),
+                        (x, y) => x.or(y),
+                    };
+                    (a.0.max(b.0), a.1.max(b.1), bad)
+                },
+            )
+    }
+
+    /// The last half kick of an advance. Returns (kinetic energy, max squared
+    /// speed, first particle with a non-finite state).
+    fn final_kick(&mut self, dt: Real) -> (Real, Real, Option<usize>) {
+        let n = self.particles.len();
+        let g = self.params.gravity;
+        let rot = self.params.rotation;
+        let h = 0.5 * dt;
+        let (fc, tc) = (&self.fc, &self.tc);
+        let (ro, mv) = split_cols(&mut self.particles);
+        let parts: Vec<(Real, Real, Option<usize>)> = (0..n_chunks(n, PARTICLE_CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let (mut ke, mut vmax, mut bad) = (0.0 as Real, 0.0 as Real, None);
+                for i in chunk_range(c, PARTICLE_CHUNK, n) {
+                    let d = ro.d[i];
+                    let m = ro.rho[i] * (std::f64::consts::PI / 6.0) * d * d * d;
+                    let me = m + ro.am[i];
+                    let beta = ro.dc[i];
+                    let inv = 1.0 / (me + h * beta);
+                    let inertia = 0.1 * m * d * d;
+                    // SAFETY: particle i belongs to chunk c only.
+                    unsafe {
+                        let u = (me * mv.u.read(i)
+                            + h * (fc[0][i] + m * g.x + ro.fx[i] + beta * ro.du[i]))
+                            * inv;
+                        let v = (me * mv.v.read(i)
+                            + h * (fc[1][i] + m * g.y + ro.fy[i] + beta * ro.dv[i]))
+                            * inv;
+                        let w = (me * mv.w.read(i)
+                            + h * (fc[2][i] + m * g.z + ro.fz[i] + beta * ro.dw[i]))
+                            * inv;
+                        mv.u.write(i, u);
+                        mv.v.write(i, v);
+                        mv.w.write(i, w);
+                        if rot {
+                            mv.ox
+                                .write(i, mv.ox.read(i) + h * (tc[0][i] + ro.tx[i]) / inertia);
+                            mv.oy
+                                .write(i, mv.oy.read(i) + h * (tc[1][i] + ro.ty[i]) / inertia);
+                            mv.oz
+                                .write(i, mv.oz.read(i) + h * (tc[2][i] + ro.tz[i]) / inertia);
+                        }
+                        let (ox, oy, oz) = (mv.ox.read(i), mv.oy.read(i), mv.oz.read(i));
+                        let s2 = u * u + v * v + w * w;
+                        ke += 0.5 * m * s2 + 0.5 * inertia * (ox * ox + oy * oy + oz * oz);
+                        vmax = vmax.max(s2);
+                        if bad.is_none() && !(s2 + ox + oy + oz).is_finite() {
+                            bad = Some(i);
+                        }
+                    }
+                }
+                (ke, vmax, bad)
+            })
+            .collect();
+        let mut out = (0.0, 0.0, None);
+        for (ke, v, b) in parts {
+            out.0 += ke;
+            out.1 = Real::max(out.1, v);
+            if out.2.is_none() {
+                out.2 = b;
+            }
+        }
+        out
+    }
+
+    fn non_finite_error(&self, i: usize, time: Real) -> DemError {
+        let p = &self.particles;
+        let fields: [(&'static str, Real); 13] = [
+            ("x", p.x[i]),
+            ("y", p.y[i]),
+            ("z", p.z[i]),
+            ("u", p.u[i]),
+            ("v", p.v[i]),
+            ("w", p.w[i]),
+            ("omega_x", p.omega_x[i]),
+            ("omega_y", p.omega_y[i]),
+            ("omega_z", p.omega_z[i]),
+            ("force_x", p.force_x[i]),
+            ("force_y", p.force_y[i]),
+            ("force_z", p.force_z[i]),
+            ("torque_x", p.torque_x[i]),
+        ];
+        if p.drag_coeff[i] < 0.0 || !p.drag_coeff[i].is_finite() {
+            return DemError::InvalidParticle {
+                index: i,
+                id: p.id[i],
+                field: "drag_coeff",
+                value: p.drag_coeff[i],
+                allowed: "finite and >= 0 kg/s",
+            };
+        }
+        if p.added_mass[i] < 0.0 || !p.added_mass[i].is_finite() {
+            return DemError::InvalidParticle {
+                index: i,
+                id: p.id[i],
+                field: "added_mass",
+                value: p.added_mass[i],
+                allowed: "finite and >= 0 kg",
+            };
+        }
+        let (field, value) = fields
+            .iter()
+            .copied()
+            .find(|(_, v)| !v.is_finite())
+            .unwrap_or(("state", Real::NAN));
+        DemError::NonFiniteState {
+            index: i,
+            id: p.id[i],
+            field,
+            value,
+            time,
+        }
+    }
+}
+
+/// Read-only columns for the integration loops.
+struct RoCols<'a> {
+    d: &'a [Real],
+    rho: &'a [Real],
+    am: &'a [Real],
+    dc: &'a [Real],
+    du: &'a [Real],
+    dv: &'a [Real],
+    dw: &'a [Real],
+    fx: &'a [Real],
+    fy: &'a [Real],
+    fz: &'a [Real],
+    tx: &'a [Real],
+    ty: &'a [Real],
+    tz: &'a [Real],
+}
+
+/// Mutable columns for the integration loops.
+struct MutCols<'a> {
+    x: SharedMut<'a, Real>,
+    y: SharedMut<'a, Real>,
+    z: SharedMut<'a, Real>,
+    u: SharedMut<'a, Real>,
+    v: SharedMut<'a, Real>,
+    w: SharedMut<'a, Real>,
+    ox: SharedMut<'a, Real>,
+    oy: SharedMut<'a, Real>,
+    oz: SharedMut<'a, Real>,
+}
+
+/// Splits the particle columns into the read-only and the mutable ones.
+fn split_cols(p: &mut Particles) -> (RoCols<'_>, MutCols<'_>) {
+    let Particles {
+        x,
+        y,
+        z,
+        u,
+        v,
+        w,
+        omega_x,
+        omega_y,
+        omega_z,
+        diameter,
+        density,
+        added_mass,
+        drag_coeff,
+        drag_u,
+        drag_v,
+        drag_w,
+        force_x,
+        force_y,
+        force_z,
+        torque_x,
+        torque_y,
+        torque_z,
+        ..
+    } = p;
+    (
+        RoCols {
+            d: diameter.as_slice(),
+            rho: density.as_slice(),
+            am: added_mass.as_slice(),
+            dc: drag_coeff.as_slice(),
+            du: drag_u.as_slice(),
+            dv: drag_v.as_slice(),
+            dw: drag_w.as_slice(),
+            fx: force_x.as_slice(),
+            fy: force_y.as_slice(),
+            fz: force_z.as_slice(),
+            tx: torque_x.as_slice(),
+            ty: torque_y.as_slice(),
+            tz: torque_z.as_slice(),
+        },
+        MutCols {
+            x: SharedMut::new(x.as_mut_slice()),
+            y: SharedMut::new(y.as_mut_slice()),
+            z: SharedMut::new(z.as_mut_slice()),
+            u: SharedMut::new(u.as_mut_slice()),
+            v: SharedMut::new(v.as_mut_slice()),
+            w: SharedMut::new(w.as_mut_slice()),
+            ox: SharedMut::new(omega_x.as_mut_slice()),
+            oy: SharedMut::new(omega_y.as_mut_slice()),
+            oz: SharedMut::new(omega_z.as_mut_slice()),
+        },
+    )
+}

@@ -1,0 +1,475 @@
+//! Wall geometry: infinite planes, axis-aligned boxes (particles kept inside,
+//! or a solid block), the inside of a finite circular pipe with optional flat
+//! end caps, and triangle meshes ([`crate::TriMeshWall`]). Each wall carries
+//! its own material index ([`WallDef`]).
+//!
+//! Analytic walls are exact shapes. For a particle centre `p` they produce
+//! *hits*: a feature key (which face of the wall), the unit normal `n` from
+//! `p` towards the wall surface and the signed distance of `p` from the
+//! surface (positive on the side where particles belong). A particle of
+//! radius `R` overlaps a feature by `R - dist`. A particle in a concave corner
+//! (inside a box corner, at the junction of a pipe and its cap) gets one
+//! contact per face, as it should.
+//!
+//! Pipe features: 0 the cylinder (used while the centre's axial position is
+//! within `[0, L]`), 1 the cap at `a`, 2 the cap at `b`, 3 and 4 the circular
+//! rim edges of an open end at `a` and `b` (a thin-walled pipe mouth).
+
+use crate::error::{ensure, DemError};
+use crate::mesh::TriMeshWall;
+use ifprs_core::math::any_perpendicular;
+use ifprs_core::{Real, Vec3};
+
+/// Wall shapes. Vectors are in metres; normals need not be unit length.
+#[derive(Clone, Debug)]
+#[non_exhaustive]
+pub enum Wall {
+    /// Infinite plane through `point`; particles live on the side `normal` points to.
+    Plane {
+        /// A point of the plane [m].
+        point: Vec3,
+        /// Normal pointing into the particle side (any non-zero length).
+        normal: Vec3,
+    },
+    /// Axis-aligned box `[min, max]`. `inside = true`: particles are kept inside
+    /// (six inward faces); `inside = false`: a solid block particles bounce off.
+    Box {
+        /// Lower corner [m].
+        min: Vec3,
+        /// Upper corner [m].
+        max: Vec3,
+        /// Particles inside (container) or outside (solid block).
+        inside: bool,
+    },
+    /// Inside of the finite circular cylinder with axis from `a` to `b` (any
+    /// direction) and inner `radius`, with optional flat end caps.
+    Pipe {
+        /// Axis start [m].
+        a: Vec3,
+        /// Axis end [m].
+        b: Vec3,
+        /// Inner radius [m].
+        radius: Real,
+        /// Closed at `a`.
+        cap_a: bool,
+        /// Closed at `b`.
+        cap_b: bool,
+    },
+    /// Triangle mesh (e.g. from STL), contacts on either side of each triangle.
+    Mesh(TriMeshWall),
+}
+
+/// A wall with its material index.
+#[derive(Clone, Debug)]
+pub struct WallDef {
+    /// Geometry.
+    pub wall: Wall,
+    /// Index into the material table.
+    pub material: u32,
+}
+
+impl Wall {
+    /// This wall made of material `material`.
+    pub fn with_material(self, material: u32) -> WallDef {
+        WallDef {
+            wall: self,
+            material,
+        }
+    }
+
+    /// True for triangle meshes.
+    pub fn is_mesh(&self) -> bool {
+        matches!(self, Wall::Mesh(_))
+    }
+}
+
+impl From<Wall> for WallDef {
+    /// The wall made of material 0.
+    fn from(wall: Wall) -> Self {
+        WallDef { wall, material: 0 }
+    }
+}
+
+/// One contact candidate of a particle centre with an analytic wall.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct WallHit {
+    /// Feature key (face index).
+    pub key: u32,
+    /// Unit normal from the particle centre towards the wall surface.
+    pub n: Vec3,
+    /// Signed distance of the centre from the surface (positive on the particle side) [m].
+    pub dist: Real,
+}
+
+/// Precomputed analytic wall.
+#[derive(Clone, Debug)]
+pub(crate) enum Geom {
+    Plane {
+        p: Vec3,
+        n: Vec3,
+    },
+    Box {
+        min: Vec3,
+        max: Vec3,
+        inside: bool,
+    },
+    Pipe {
+        a: Vec3,
+        e: Vec3,
+        len: Real,
+        radius: Real,
+        cap_a: bool,
+        cap_b: bool,
+        perp: Vec3,
+    },
+    Mesh,
+}
+
+const AXES: [Vec3; 3] = [
+    Vec3::new(1.0, 0.0, 0.0),
+    Vec3::new(0.0, 1.0, 0.0),
+    Vec3::new(0.0, 0.0, 1.0),
+];
+
+impl Geom {
+    /// Validates `w` (index `index`) and precomputes it.
+    pub(crate) fn new(w: &Wall, index: usize) -> Result<Geom, DemError> {
+        let bad = |field: &'static str, value: Real, allowed: &'static str| DemError::InvalidWall {
+            index,
+            field,
+            value,
+            allowed,
+        };
+        let finite = |v: &Vec3| v.iter().all(|c| c.is_finite());
+        Ok(match w {
+            Wall::Plane { point, normal } => {
+                ensure!(finite(point), bad("point", point.norm(), "finite"));
+                let len = normal.norm();
+                ensure!(
+                    len.is_finite() && len > 0.0,
+                    bad("normal", len, "finite, non-zero length")
+                );
+                Geom::Plane {
+                    p: *point,
+                    n: normal / len,
+                }
+            }
+            Wall::Box { min, max, inside } => {
+                ensure!(finite(min), bad("min", min.norm(), "finite"));
+                ensure!(finite(max), bad("max", max.norm(), "finite"));
+                for k in 0..3 {
+                    ensure!(
+                        max[k] > min[k],
+                        bad("max - min", max[k] - min[k], "> 0 on every axis")
+                    );
+                }
+                Geom::Box {
+                    min: *min,
+                    max: *max,
+                    inside: *inside,
+                }
+            }
+            Wall::Pipe {
+                a,
+                b,
+                radius,
+                cap_a,
+                cap_b,
+            } => {
+                ensure!(finite(a), bad("a", a.norm(), "finite"));
+                ensure!(finite(b), bad("b", b.norm(), "finite"));
+                ensure!(
+                    radius.is_finite() && *radius > 0.0,
+                    bad("radius", *radius, "finite and > 0 m")
+                );
+                let len = (b - a).norm();
+                ensure!(len > 0.0, bad("|b - a|", len, "> 0 m"));
+                let e = (b - a) / len;
+                Geom::Pipe {
+                    a: *a,
+                    e,
+                    len,
+                    radius: *radius,
+                    cap_a: *cap_a,
+                    cap_b: *cap_b,
+                    perp: any_perpendicular(e),
+                }
+            }
+            Wall::Mesh(_) => Geom::Mesh,
+        })
+    }
+
+    /// Calls `f` for every feature whose signed distance from `p` is below `reach`.
+    #[inline]
+    pub(crate) fn hits(&self, p: Vec3, reach: Real, mut f: impl FnMut(WallHit)) {
+        match *self {
+            Geom::Plane { p: q, n } => {
+                let dist = (p - q).dot(&n);
+                if dist < reach {
+                    f(WallHit {
+                        key: 0,
+                        n: -n,
+                        dist,
+                    });
+                }
+            }
+            Geom::Box {
+                min,
+                max,
+                inside: true,
+            } => {
+                for k in 0..3 {
+                    let lo = p[k] - min[k];
+                    if lo < reach {
+                        f(WallHit {
+                            key: 2 * k as u32,
+                            n: -AXES[k],
+                            dist: lo,
+                        });
+                    }
+                    let hi = max[k] - p[k];
+                    if hi < reach {
+                        f(WallHit {
+                            key: 2 * k as u32 + 1,
+                            n: AXES[k],
+                            dist: hi,
+                        });
+                    }
+                }
+            }
+            Geom::Box {
+                min,
+                max,
+                inside: false,
+            } => {
+                let q = Vec3::new(
+                    p.x.clamp(min.x, max.x),
+                    p.y.clamp(min.y, max.y),
+                    p.z.clamp(min.z, max.z),
+                );
+                let dv = q - p;
+                let d2 = dv.norm_squared();
+                if d2 > 0.0 {
+                    let dist = d2.sqrt();
+                    if dist < reach {
+                        f(WallHit {
+                            key: 0,
+                            n: dv / dist,
+                            dist,
+                        });
+                    }
+                } else {
+                    // Centre inside the solid: nearest face.
+                    let mut best = (Real::INFINITY, Vec3::zeros());
+                    for k in 0..3 {
+                        let lo = p[k] - min[k];
+                        if lo < best.0 {
+                            best = (lo, -AXES[k]);
+                        }
+                        let hi = max[k] - p[k];
+                        if hi < best.0 {
+                            best = (hi, AXES[k]);
+                        }
+                    }
+                    f(WallHit {
+                        key: 0,
+                        n: best.1,
+                        dist: -best.0,
+                    });
+                }
+            }
+            Geom::Pipe {
+                a,
+                e,
+                len,
+                radius,
+                cap_a,
+                cap_b,
+                perp,
+            } => {
+                let ap = p - a;
+                let s = ap.dot(&e);
+                let radial = ap - s * e;
+                let r = radial.norm();
+                let rho = if r > 0.0 { radial / r } else { perp };
+                if (0.0..=len).contains(&s) {
+                    let dist = radius - r;
+                    if dist < reach {
+                        f(WallHit {
+                            key: 0,
+                            n: rho,
+                            dist,
+                        });
+                    }
+                } else {
+                    let (open, end, key) = if s < 0.0 {
+                        (!cap_a, a, 3)
+                    } else {
+                        (!cap_b, a + len * e, 4)
+                    };
+                    if open {
+                        let dv = end + radius * rho - p;
+                        let dist = dv.norm();
+                        if dist < reach && dist > 0.0 {
+                            f(WallHit {
+                                key,
+                                n: dv / dist,
+                                dist,
+                            });
+                        }
+                    }
+                }
+                if r <= radius {
+                    if cap_a && s < reach {
+                        f(WallHit {
+                            key: 1,
+                            n: -e,
+                            dist: s,
+                        });
+                    }
+                    if cap_b && len - s < reach {
+                        f(WallHit {
+                            key: 2,
+                            n: e,
+                            dist: len - s,
+                        });
+                    }
+                }
+            }
+            Geom::Mesh => {}
+        }
+    }
+
+    /// Smallest signed distance of `p` from any feature (+inf when none applies).
+    pub(crate) fn min_signed_distance(&self, p: Vec3) -> Real {
+        let mut m = Real::INFINITY;
+        self.hits(p, Real::INFINITY, |h| m = m.min(h.dist));
+        m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn collect(g: &Geom, p: Vec3, reach: Real) -> Vec<WallHit> {
+        let mut v = Vec::new();
+        g.hits(p, reach, |h| v.push(h));
+        v
+    }
+
+    #[test]
+    fn plane_distance_and_normal() {
+        let g = Geom::new(
+            &Wall::Plane {
+                point: Vec3::new(0.0, 0.0, 1.0),
+                normal: Vec3::new(0.0, 0.0, 2.0),
+            },
+            0,
+        )
+        .unwrap();
+        let h = collect(&g, Vec3::new(3.0, 4.0, 1.25), 1.0);
+        assert_eq!(h.len(), 1);
+        assert!((h[0].dist - 0.25).abs() < 1e-15);
+        assert_eq!(h[0].n, Vec3::new(0.0, 0.0, -1.0));
+        assert!(collect(&g, Vec3::new(0.0, 0.0, 3.0), 1.0).is_empty());
+    }
+
+    #[test]
+    fn box_corner_gives_three_faces_inside_and_one_contact_outside() {
+        let w = Wall::Box {
+            min: Vec3::zeros(),
+            max: Vec3::new(1.0, 1.0, 1.0),
+            inside: true,
+        };
+        let g = Geom::new(&w, 0).unwrap();
+        assert_eq!(collect(&g, Vec3::new(0.1, 0.1, 0.1), 0.2).len(), 3);
+        let w = Wall::Box {
+            min: Vec3::zeros(),
+            max: Vec3::new(1.0, 1.0, 1.0),
+            inside: false,
+        };
+        let g = Geom::new(&w, 0).unwrap();
+        let h = collect(&g, Vec3::new(1.1, 1.1, 0.5), 0.2);
+        assert_eq!(h.len(), 1);
+        assert!((h[0].dist - 0.02f64.sqrt()).abs() < 1e-12);
+        // Inside the solid: negative distance to the nearest face.
+        let h = collect(&g, Vec3::new(0.5, 0.5, 0.9), 0.2);
+        assert!((h[0].dist + 0.1).abs() < 1e-12);
+        assert_eq!(h[0].n, Vec3::new(0.0, 0.0, 1.0));
+    }
+
+    #[test]
+    fn tilted_pipe_side_and_caps() {
+        let a = Vec3::new(0.0, 0.0, 0.0);
+        let b = Vec3::new(1.0, 1.0, 0.0);
+        let w = Wall::Pipe {
+            a,
+            b,
+            radius: 0.1,
+            cap_a: true,
+            cap_b: false,
+        };
+        let g = Geom::new(&w, 0).unwrap();
+        let e = (b - a).normalize();
+        let side = Vec3::new(0.0, 0.0, 1.0);
+        // Near the wall in the middle.
+        let p = a + 0.5 * (b - a) + 0.08 * side;
+        let h = collect(&g, p, 0.05);
+        assert_eq!(h.len(), 1);
+        assert!((h[0].dist - 0.02).abs() < 1e-12);
+        assert!((h[0].n - side).norm() < 1e-12);
+        // Near cap a and the side: two contacts.
+        let p = a + 0.01 * e + 0.08 * side;
+        assert_eq!(collect(&g, p, 0.05).len(), 2);
+        // Outside the pipe radially: negative distance.
+        assert!(g.min_signed_distance(a + 0.5 * e + 0.2 * side) < 0.0);
+        // Beyond the open end near the rim: rim contact (key 4).
+        let p = b + 0.01 * e + 0.095 * side;
+        let h = collect(&g, p, 0.05);
+        assert_eq!(h.len(), 1);
+        assert_eq!(h[0].key, 4);
+    }
+
+    #[test]
+    fn invalid_walls_are_rejected_with_the_field_name() {
+        let w = Wall::Plane {
+            point: Vec3::zeros(),
+            normal: Vec3::zeros(),
+        };
+        assert!(matches!(
+            Geom::new(&w, 2),
+            Err(DemError::InvalidWall {
+                index: 2,
+                field: "normal",
+                ..
+            })
+        ));
+        let w = Wall::Pipe {
+            a: Vec3::zeros(),
+            b: Vec3::zeros(),
+            radius: 1.0,
+            cap_a: false,
+            cap_b: false,
+        };
+        assert!(matches!(
+            Geom::new(&w, 0),
+            Err(DemError::InvalidWall {
+                field: "|b - a|",
+                ..
+            })
+        ));
+        let w = Wall::Box {
+            min: Vec3::zeros(),
+            max: Vec3::new(1.0, 0.0, 1.0),
+            inside: true,
+        };
+        assert!(matches!(
+            Geom::new(&w, 0),
+            Err(DemError::InvalidWall {
+                field: "max - min",
+                ..
+            })
+        ));
+    }
+}
