@@ -1,0 +1,728 @@
+//! Momentum kernels of the MAC discretisation.
+//!
+//! Owns the explicit operator of the predictor for one velocity component on
+//! its faces:
+//!
+//! * advection `N(u) = (1/V_u) sum_e F_e (u_e - u_P)` (conservative flux form
+//!   minus u times the discrete continuity error, i.e. `alpha u.grad u`;
+//!   `F_e` are the alpha- and aperture-weighted volume fluxes averaged from
+//!   the pressure-cell faces, `u_e` the face value of the chosen
+//!   [`AdvectionScheme`]);
+//! * viscous and sub-grid stress `(1/rho) div(alpha tau)` with
+//!   `tau = rho nu_eff (grad u + grad u^T - 2/3 div u I)`, written as a
+//!   variable-coefficient Laplacian (`alpha nu_eff` at cell centres and edge
+//!   means) plus the transpose / dilatation part;
+//! * the embedded no-slip wall: at a node whose neighbour lies across the
+//!   wall the Laplacian uses the Shortley-Weller stencil with the wall at its
+//!   sub-cell distance `xi h` (linear interpolation of the signed distance
+//!   between the two nodes); the wall term `-a_w u_P` is returned separately
+//!   and treated point-implicitly by the predictor;
+//! * the WALE / Smagorinsky sub-grid viscosity and kinetic energy;
+//! * ghost layers of face and cell arrays for the domain boundary conditions.
+//!
+//! It must not know about the pressure solve or the coupling.
+
+use crate::geometry::face_index;
+use crate::grid::Layout;
+use crate::par::SyncPtr;
+use crate::params::{AdvectionScheme, BoundaryCondition, EmbeddedWall, Turbulence};
+use crate::solver::{FluidSolver, GV};
+use ifprs_core::Real;
+use rayon::prelude::*;
+
+/// A velocity node next to an embedded wall.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct CutNode {
+    /// Padded index in the component layout.
+    pub p: usize,
+    /// Wall position as a fraction of the node spacing towards
+    /// (-x, +x, -y, +y, -z, +z); infinity where the neighbour is fluid.
+    pub xi: [Real; 6],
+    /// Implicit wall coefficient a_w [alpha / s] of the current level.
+    pub aw: Real,
+    /// Explicit viscous term of the current level.
+    pub vis: Real,
+}
+
+/// Ghost rule of a cell array on one domain face.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum CellGhost {
+    ZeroGradient,
+    Value(Real),
+}
+
+/// Fills the one-layer ghosts of a cell array (periodic axes wrap).
+pub(crate) fn fill_cell_ghosts<F: Fn(usize, usize) -> CellGhost>(
+    lay: &Layout,
+    n: [usize; 3],
+    per: [bool; 3],
+    v: &mut [Real],
+    rule: F,
+) {
+    debug_assert_eq!(lay.g, 1);
+    for a in 0..3 {
+        let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+        let rb = if b < a {
+            -1..n[b] as isize + 1
+        } else {
+            0..n[b] as isize
+        };
+        let rc = if c < a {
+            -1..n[c] as isize + 1
+        } else {
+            0..n[c] as isize
+        };
+        let na = n[a] as isize;
+        let (r0, r1) = if per[a] {
+            (CellGhost::ZeroGradient, CellGhost::ZeroGradient)
+        } else {
+            (rule(a, 0), rule(a, 1))
+        };
+        for jc in rc.clone() {
+            for jb in rb.clone() {
+                let at = |t: isize| {
+                    let mut q = [0isize; 3];
+                    q[a] = t;
+                    q[b] = jb;
+                    q[c] = jc;
+                    lay.idx(q[0], q[1], q[2])
+                };
+                if per[a] {
+                    v[at(-1)] = v[at(na - 1)];
+                    v[at(na)] = v[at(0)];
+                } else {
+                    v[at(-1)] = match r0 {
+                        CellGhost::ZeroGradient => v[at(0)],
+                        CellGhost::Value(x) => x,
+                    };
+                    v[at(na)] = match r1 {
+                        CellGhost::ZeroGradient => v[at(na - 1)],
+                        CellGhost::Value(x) => x,
+                    };
+                }
+            }
+        }
+    }
+}
+
+/// Face value of the advected velocity between `l` and `r` (neighbours `ll`, `rr`)
+/// for a volume flux `f` (> 0 from l to r).
+#[inline(always)]
+fn interp(scheme: AdvectionScheme, ll: Real, l: Real, r: Real, rr: Real, f: Real) -> Real {
+    match scheme {
+        AdvectionScheme::Central => 0.5 * (l + r),
+        AdvectionScheme::LimitedLinear => {
+            let (u, c, d) = if f >= 0.0 { (ll, l, r) } else { (rr, r, l) };
+            let dd = d - c;
+            let du = c - u;
+            let psi = if du * dd <= 0.0 {
+                0.0
+            } else if 2.0 * du.abs() >= dd.abs() {
+                1.0
+            } else {
+                2.0 * du / dd
+            };
+            c + 0.5 * psi * dd
+        }
+    }
+}
+
+impl FluidSolver {
+    /// Fills the velocity ghost layers of component `a` from the boundary
+    /// conditions (walls: mirror about the wall with the wall velocity; free
+    /// slip: symmetric; open: zero gradient; periodic: wrap), and sets wall
+    /// boundary nodes to zero.
+    pub(crate) fn fill_velocity_ghosts(&mut self, a: usize) {
+        let n = self.n;
+        let per = self.per;
+        let bcs = self.params.boundaries;
+        let comp = &mut self.comps[a];
+        if !comp.solved {
+            return;
+        }
+        fill_face_ghosts(&comp.lay, a, n, per, &bcs, &mut comp.u, false);
+    }
+
+    /// Volume fluxes A S alpha u of component `a` (with periodic ghosts).
+    pub(crate) fn compute_flux(&mut self, a: usize) {
+        let n = self.n;
+        let per = self.per;
+        let bcs = self.params.boundaries;
+        let grid = &self.grid;
+        let comp = &mut self.comps[a];
+        if !comp.solved {
+            return;
+        }
+        let lay = comp.lay;
+        let m = lay.m;
+        let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+        let slab = lay.slab();
+        let (u, ap, af) = (&comp.u, &comp.ap, &comp.af);
+        comp.flux
+            .par_chunks_mut(slab)
+            .with_min_len(crate::par::slabs_min(slab))
+            .enumerate()
+            .for_each(|(kk, out)| {
+                out.fill(0.0);
+                if kk < GV || kk >= GV + m[2] {
+                    return;
+                }
+                let k = kk - GV;
+                for j in 0..m[1] {
+                    for i in 0..m[0] {
+                        let q = [i, j, k];
+                        let p = lay.at(i, j, k);
+                        let s = grid.widths(b)[q[b]] * grid.widths(c)[q[c]];
+                        out[p - kk * slab] = ap[p] * s * af[p] * u[p];
+                    }
+                }
+            });
+        fill_face_ghosts(&lay, a, n, per, &bcs, &mut comp.flux, true);
+    }
+
+    /// alpha * (nu + nu_sgs) at cell centres (solid cells: nu), ghosts zero-gradient.
+    pub(crate) fn compute_kc(&mut self) {
+        let n = self.n;
+        let lc = self.lay_c;
+        let nu = self.params.kinematic_viscosity;
+        let grid = &self.grid;
+        let (th, al, sgs) = (&self.th, &self.alpha_pad, self.nu_sgs.as_slice());
+        let slab = lc.slab();
+        self.kc
+            .par_chunks_mut(slab)
+            .with_min_len(crate::par::slabs_min(slab))
+            .enumerate()
+            .for_each(|(kk, out)| {
+                if kk < 1 || kk > n[2] {
+                    return;
+                }
+                let k = kk - 1;
+                for j in 0..n[1] {
+                    for i in 0..n[0] {
+                        let c = lc.at(i, j, k);
+                        out[c - kk * slab] = if th[c] > 0.0 {
+                            al[c] * (nu + sgs[grid.index(i, j, k)])
+                        } else {
+                            nu
+                        };
+                    }
+                }
+            });
+        fill_cell_ghosts(&lc, n, self.per, &mut self.kc, |_, _| {
+            CellGhost::ZeroGradient
+        });
+    }
+
+    /// Sub-grid viscosity and kinetic energy at cell centres from the current velocity.
+    pub(crate) fn les(&mut self) {
+        let (coef, wale) = match self.params.turbulence {
+            Turbulence::Laminar => {
+                if self.steps == 0 || self.nu_sgs.as_slice().iter().any(|&v| v != 0.0) {
+                    self.nu_sgs.as_mut_slice().fill(0.0);
+                    self.k_sgs.as_mut_slice().fill(0.0);
+                }
+                return;
+            }
+            Turbulence::Smagorinsky { cs } => (cs, false),
+            Turbulence::Wale { cw } => (cw, true),
+        };
+        const CK: Real = 0.094;
+        let n = self.n;
+        let lc = self.lay_c;
+        let grid = &self.grid;
+        let th = &self.th;
+        let comps = &self.comps;
+        let sv = &self.sv;
+        let is2d = self.is2d;
+        let nptr = SyncPtr(self.nu_sgs.as_mut_slice().as_mut_ptr());
+        let kptr = SyncPtr(self.k_sgs.as_mut_slice().as_mut_ptr());
+        (0..n[2])
+            .into_par_iter()
+            .with_min_len(crate::par::slabs_min(n[0] * n[1]))
+            .for_each(|k| {
+                for j in 0..n[1] {
+                    for i in 0..n[0] {
+                        let flat = grid.index(i, j, k);
+                        let q = [i, j, k];
+                        let mut nu_t = 0.0;
+                        let mut delta = 1.0;
+                        if th[lc.at(i, j, k)] > 0.0 {
+                            let mut g = [[0.0 as Real; 3]; 3];
+                            for a in 0..3 {
+                                if a == 1 && is2d {
+                                    continue;
+                                }
+                                let c = &comps[a];
+                                let p0 = c.lay.at(i, j, k);
+                                let p1 = p0 + c.lay.s[a];
+                                g[a][a] = (c.u[p1] - c.u[p0]) / grid.widths(a)[q[a]];
+                                for b in 0..3 {
+                                    if b == a || (b == 1 && is2d) {
+                                        continue;
+                                    }
+                                    let sb = c.lay.s[b];
+                                    let ucp = 0.5 * (c.u[p0 + sb] + c.u[p1 + sb]);
+                                    let ucm = 0.5 * (c.u[p0 - sb] + c.u[p1 - sb]);
+                                    let jb = q[b] as isize;
+                                    g[a][b] = (ucp - ucm) / (sv.dc(b, jb) + sv.dc(b, jb + 1));
+                                }
+                            }
+                            delta = if is2d {
+                                (grid.widths(0)[i] * grid.widths(2)[k]).sqrt()
+                            } else {
+                                (grid.widths(0)[i] * grid.widths(1)[j] * grid.widths(2)[k]).cbrt()
+                            };
+                            let mut ss = 0.0;
+                            for a in 0..3 {
+                                for b in 0..3 {
+                                    let s = 0.5 * (g[a][b] + g[b][a]);
+                                    ss += s * s;
+                                }
+                            }
+                            nu_t = if !wale {
+                                (coef * delta).powi(2) * (2.0 * ss).sqrt()
+                            } else {
+                                let mut g2 = [[0.0 as Real; 3]; 3];
+                                for a in 0..3 {
+                                    for b in 0..3 {
+                                        g2[a][b] = (0..3).map(|c| g[a][c] * g[c][b]).sum();
+                                    }
+                                }
+                                let tr = (g2[0][0] + g2[1][1] + g2[2][2]) / 3.0;
+                                let mut sd = 0.0;
+                                for a in 0..3 {
+                                    for b in 0..3 {
+                                        let v = 0.5 * (g2[a][b] + g2[b][a])
+                                            - if a == b { tr } else { 0.0 };
+                                        sd += v * v;
+                                    }
+                                }
+                                let den = ss.powf(2.5) + sd.powf(1.25);
+                                if den > 0.0 {
+                                    (coef * delta).powi(2) * sd.powf(1.5) / den
+                                } else {
+                                    0.0
+                                }
+                            };
+                            if !nu_t.is_finite() {
+                                nu_t = 0.0;
+                            }
+                        }
+                        let kk = (nu_t / (CK * delta)).powi(2);
+                        // SAFETY: each flat cell index is written by the task of its slab only.
+                        unsafe {
+                            nptr.write(flat, nu_t);
+                            kptr.write(flat, kk);
+                        }
+                    }
+                }
+            });
+    }
+
+    /// Explicit advection and viscous terms of component `a` at the current level.
+    pub(crate) fn explicit_terms(&mut self, a: usize) {
+        let mut adv = std::mem::take(&mut self.comps[a].adv);
+        let mut vis = std::mem::take(&mut self.comps[a].vis);
+        if self.comps[a].solved {
+            self.explicit_kernel(a, &mut adv, &mut vis);
+        } else {
+            adv.fill(0.0);
+            vis.fill(0.0);
+        }
+        self.comps[a].adv = adv;
+        self.comps[a].vis = vis;
+        if self.comps[a].solved {
+            self.cut_node_terms(a);
+        }
+    }
+
+    fn explicit_kernel(&self, a: usize, adv: &mut [Real], vis: &mut [Real]) {
+        let lc = self.lay_c;
+        let comps = &self.comps;
+        let comp = &comps[a];
+        let la = comp.lay;
+        let sa = la.s;
+        let range = comp.range;
+        let (th, kc) = (&self.th, &self.kc);
+        let sv = &self.sv;
+        let scheme = self.params.advection;
+        let is2d = self.is2d;
+        let u = &comp.u;
+        let fl = &comp.flux;
+        let ap = &comp.ap;
+        let slab = la.slab();
+        let others: [usize; 2] = [(a + 1) % 3, (a + 2) % 3];
+        adv.par_chunks_mut(slab)
+            .with_min_len(crate::par::slabs_min(slab))
+            .zip(vis.par_chunks_mut(slab))
+            .enumerate()
+            .for_each(|(kk, (ao, vo))| {
+                ao.fill(0.0);
+                vo.fill(0.0);
+                if kk < GV + range[2][0] || kk >= GV + range[2][1] {
+                    return;
+                }
+                let k = kk - GV;
+                for j in range[1][0]..range[1][1] {
+                    for i in range[0][0]..range[0][1] {
+                        let p = la.at(i, j, k);
+                        if ap[p] <= 0.0 {
+                            continue;
+                        }
+                        let l = p - kk * slab;
+                        let q = [i, j, k];
+                        let fa = q[a] as isize;
+                        let cp = lc.at(i, j, k);
+                        let cm = cp - lc.s[a];
+                        let up = u[p];
+                        let s_a = sa[a];
+                        // control volume
+                        let mut vol = sv.dc(a, fa);
+                        for &b in &others {
+                            vol *= sv.w(b, q[b] as isize);
+                        }
+                        let veff = vol * (0.5 * (th[cm] + th[cp])).max(0.5);
+                        // advection, direction a
+                        let fp = 0.5 * (fl[p] + fl[p + s_a]);
+                        let fm = 0.5 * (fl[p - s_a] + fl[p]);
+                        let ue_p = interp(scheme, u[p - s_a], up, u[p + s_a], u[p + 2 * s_a], fp);
+                        let ue_m = interp(scheme, u[p - 2 * s_a], u[p - s_a], up, u[p + s_a], fm);
+                        let mut nsum = fp * (ue_p - up) - fm * (ue_m - up);
+                        // viscous, direction a
+                        let (hp, hm, cvw) = (sv.w(a, fa), sv.w(a, fa - 1), sv.dc(a, fa));
+                        let mut lap = (kc[cp] * (u[p + s_a] - up) / hp
+                            - kc[cm] * (up - u[p - s_a]) / hm)
+                            / cvw;
+                        // transpose part: dilatation of cells cp and cm
+                        let dua_p = (u[p + s_a] - up) / hp;
+                        let dua_m = (up - u[p - s_a]) / hm;
+                        let mut div_p = dua_p;
+                        let mut div_m = dua_m;
+                        let mut tr_edges = 0.0;
+                        for &b in &others {
+                            if b == 1 && is2d {
+                                continue;
+                            }
+                            let cb = &comps[b];
+                            let lb = cb.lay;
+                            let ub = &cb.u;
+                            let flb = &cb.flux;
+                            let nb0 = lb.at(i, j, k);
+                            let cp_m = nb0;
+                            let cp_p = nb0 + lb.s[b];
+                            let cm_m = nb0 - lb.s[a];
+                            let cm_p = cm_m + lb.s[b];
+                            let s_b = sa[b];
+                            // advection, direction b
+                            let fpb = 0.5 * (flb[cm_p] + flb[cp_p]);
+                            let fmb = 0.5 * (flb[cm_m] + flb[cp_m]);
+                            let e_p =
+                                interp(scheme, u[p - s_b], up, u[p + s_b], u[p + 2 * s_b], fpb);
+                            let e_m =
+                                interp(scheme, u[p - 2 * s_b], u[p - s_b], up, u[p + s_b], fmb);
+                            nsum += fpb * (e_p - up) - fmb * (e_m - up);
+                            // viscous Laplacian, direction b
+                            let jb = q[b] as isize;
+                            let (hpb, hmb, cvb) = (sv.dc(b, jb + 1), sv.dc(b, jb), sv.w(b, jb));
+                            let lsb = lc.s[b];
+                            let kp = 0.25 * (kc[cm] + kc[cp] + kc[cm + lsb] + kc[cp + lsb]);
+                            let km = 0.25 * (kc[cm] + kc[cp] + kc[cm - lsb] + kc[cp - lsb]);
+                            lap +=
+                                (kp * (u[p + s_b] - up) / hpb - km * (up - u[p - s_b]) / hmb) / cvb;
+                            // transpose: d/db (k du_b/da) and dilatation
+                            tr_edges += (kp * (ub[cp_p] - ub[cm_p]) - km * (ub[cp_m] - ub[cm_m]))
+                                / (cvw * cvb);
+                            div_p += (ub[cp_p] - ub[cp_m]) / cvb;
+                            div_m += (ub[cm_p] - ub[cm_m]) / cvb;
+                        }
+                        let two3 = 2.0 / 3.0;
+                        let tr = (kc[cp] * (dua_p - two3 * div_p)
+                            - kc[cm] * (dua_m - two3 * div_m))
+                            / cvw
+                            + tr_edges;
+                        ao[l] = nsum / veff;
+                        vo[l] = lap + tr;
+                    }
+                }
+            });
+    }
+
+    /// Shortley-Weller viscous terms at nodes next to embedded walls; the
+    /// transpose part is dropped there.
+    fn cut_node_terms(&mut self, a: usize) {
+        let lc = self.lay_c;
+        let kc = &self.kc;
+        let sv = &self.sv;
+        let is2d = self.is2d;
+        let free_slip = self.params.embedded_wall == EmbeddedWall::FreeSlip;
+        let mut cut = std::mem::take(&mut self.comps[a].cut);
+        let comp = &self.comps[a];
+        let la = comp.lay;
+        let u = &comp.u;
+        cut.par_iter_mut()
+            .with_min_len(crate::par::MIN_LEN)
+            .for_each(|cn| {
+                let p = cn.p;
+                let [i, j, k] = unpack(&la, p);
+                let q = [i, j, k];
+                let cp = lc.at(i, j, k);
+                let cm = cp - lc.s[a];
+                let up = u[p];
+                let kp_node = 0.5 * (kc[cm] + kc[cp]);
+                let mut lap = 0.0;
+                let mut aw = 0.0;
+                for b in 0..3 {
+                    if b == 1 && is2d {
+                        continue;
+                    }
+                    let s_b = la.s[b];
+                    let (hm, hp, cvw, km, kp) = if b == a {
+                        let fa = q[a] as isize;
+                        (sv.w(a, fa - 1), sv.w(a, fa), sv.dc(a, fa), kc[cm], kc[cp])
+                    } else {
+                        let jb = q[b] as isize;
+                        let lsb = lc.s[b];
+                        (
+                            sv.dc(b, jb),
+                            sv.dc(b, jb + 1),
+                            sv.w(b, jb),
+                            0.25 * (kc[cm] + kc[cp] + kc[cm - lsb] + kc[cp - lsb]),
+                            0.25 * (kc[cm] + kc[cp] + kc[cm + lsb] + kc[cp + lsb]),
+                        )
+                    };
+                    let (xm, xp) = (cn.xi[2 * b], cn.xi[2 * b + 1]);
+                    let (wm, wp) = (xm.is_finite(), xp.is_finite());
+                    let (um, upl) = (u[p - s_b], u[p + s_b]);
+                    if !wm && !wp {
+                        lap += (kp * (upl - up) / hp - km * (up - um) / hm) / cvw;
+                    } else if free_slip {
+                        if !wp {
+                            lap += kp * (upl - up) / hp / cvw;
+                        }
+                        if !wm {
+                            lap -= km * (up - um) / hm / cvw;
+                        }
+                    } else {
+                        let hme = if wm { xm * hm } else { hm };
+                        let hpe = if wp { xp * hp } else { hp };
+                        let fac = 2.0 / (hme + hpe);
+                        if wp {
+                            aw += fac * kp_node / hpe;
+                        } else {
+                            lap += fac * kp * (upl - up) / hpe;
+                        }
+                        if wm {
+                            aw += fac * kp_node / hme;
+                        } else {
+                            lap -= fac * km * (up - um) / hme;
+                        }
+                    }
+                }
+                cn.vis = lap;
+                cn.aw = aw;
+            });
+        let vis = &mut self.comps[a].vis;
+        for cn in cut.iter() {
+            vis[cn.p] = cn.vis;
+        }
+        self.comps[a].cut = cut;
+    }
+
+    /// Finds the velocity nodes whose viscous stencil crosses an embedded wall.
+    pub(crate) fn build_cut_nodes(&mut self) {
+        let n = self.n;
+        let per = self.per;
+        let is2d = self.is2d;
+        for a in 0..3 {
+            if !self.comps[a].solved {
+                continue;
+            }
+            let nd = self.geometry.node_distance(a);
+            let mut list = Vec::new();
+            {
+                let comp = &self.comps[a];
+                let la = comp.lay;
+                let r = comp.range;
+                for k in r[2][0]..r[2][1] {
+                    for j in r[1][0]..r[1][1] {
+                        for i in r[0][0]..r[0][1] {
+                            let p = la.at(i, j, k);
+                            if comp.ap[p] <= 0.0 {
+                                continue;
+                            }
+                            let q = [i, j, k];
+                            let dp = nd[face_index(n, a, i, j, k)];
+                            let mut xi = [Real::INFINITY; 6];
+                            let mut any = false;
+                            for b in 0..3 {
+                                if b == 1 && is2d {
+                                    continue;
+                                }
+                                let top = if b == a { n[a] } else { n[b] - 1 } as isize;
+                                for (side, s) in [(0usize, -1isize), (1, 1)] {
+                                    let mut t = q[b] as isize + s;
+                                    if t < 0 || t > top {
+                                        if !per[b] {
+                                            continue; // domain boundary: ghost values
+                                        }
+                                        let period =
+                                            if b == a { n[a] as isize } else { n[b] as isize };
+                                        t = t.rem_euclid(period);
+                                    }
+                                    let mut nq = q;
+                                    nq[b] = t as usize;
+                                    let pn = la.at(nq[0], nq[1], nq[2]);
+                                    let dn = nd[face_index(n, a, nq[0], nq[1], nq[2])];
+                                    if comp.ap[pn] > 0.0 && dn < 0.0 {
+                                        continue;
+                                    }
+                                    let x = if dn > 0.0 && dp < 0.0 {
+                                        dp / (dp - dn)
+                                    } else {
+                                        1.0
+                                    };
+                                    xi[2 * b + side] = x.clamp(1e-3, 1.0);
+                                    any = true;
+                                }
+                            }
+                            if any {
+                                list.push(CutNode {
+                                    p,
+                                    xi,
+                                    aw: 0.0,
+                                    vis: 0.0,
+                                });
+                            }
+                        }
+                    }
+                }
+            }
+            self.comps[a].cut = list;
+        }
+    }
+
+    /// Number of velocity nodes treated with the embedded-wall stencil, per component.
+    pub fn cut_nodes(&self) -> [usize; 3] {
+        [
+            self.comps[0].cut.len(),
+            self.comps[1].cut.len(),
+            self.comps[2].cut.len(),
+        ]
+    }
+}
+
+#[inline]
+fn unpack(lay: &Layout, c: usize) -> [usize; 3] {
+    let i = c % lay.p[0];
+    let r = c / lay.p[0];
+    [i - lay.g, r % lay.p[1] - lay.g, r / lay.p[1] - lay.g]
+}
+
+/// Ghost layers of a face array of component `a` ([`GV`] layers). `flux`:
+/// non-periodic ghosts are zero and the boundary node is left alone.
+pub(crate) fn fill_face_ghosts(
+    lay: &Layout,
+    a: usize,
+    n: [usize; 3],
+    per: [bool; 3],
+    bcs: &crate::params::Boundaries,
+    v: &mut [Real],
+    flux: bool,
+) {
+    let g = lay.g as isize;
+    let m = lay.m;
+    for b in 0..3 {
+        let (c1, c2) = ((b + 1) % 3, (b + 2) % 3);
+        let r1 = if c1 < b {
+            -g..m[c1] as isize + g
+        } else {
+            0..m[c1] as isize
+        };
+        let r2 = if c2 < b {
+            -g..m[c2] as isize + g
+        } else {
+            0..m[c2] as isize
+        };
+        let nb = n[b] as isize;
+        for t2 in r2.clone() {
+            for t1 in r1.clone() {
+                let at = |t: isize| {
+                    let mut q = [0isize; 3];
+                    q[b] = t;
+                    q[c1] = t1;
+                    q[c2] = t2;
+                    lay.idx(q[0], q[1], q[2])
+                };
+                if a == b {
+                    // nodes 0..=nb on the faces
+                    if per[b] {
+                        v[at(nb)] = v[at(0)];
+                        for s in 1..=g {
+                            v[at(-s)] = v[at(nb - s)];
+                            v[at(nb + s)] = v[at(s)];
+                        }
+                        continue;
+                    }
+                    for side in 0..2 {
+                        let (node, dir) = if side == 0 { (0, -1) } else { (nb, 1) };
+                        let bc = bcs.get(b, side);
+                        if flux {
+                            for s in 1..=g {
+                                v[at(node + dir * s)] = 0.0;
+                            }
+                            continue;
+                        }
+                        match bc {
+                            BoundaryCondition::Open { .. } => {
+                                let x = v[at(node)];
+                                for s in 1..=g {
+                                    v[at(node + dir * s)] = x;
+                                }
+                            }
+                            _ => {
+                                v[at(node)] = 0.0;
+                                for s in 1..=g {
+                                    v[at(node + dir * s)] = -v[at(node - dir * s)];
+                                }
+                            }
+                        }
+                    }
+                } else {
+                    // nodes 0..nb at cell centres along b
+                    if per[b] {
+                        for s in 1..=g {
+                            v[at(-s)] = v[at(nb - s)];
+                            v[at(nb - 1 + s)] = v[at(s - 1)];
+                        }
+                        continue;
+                    }
+                    for side in 0..2 {
+                        let bc = bcs.get(b, side);
+                        for s in 1..=g {
+                            let (ghost, mirror, edge) = if side == 0 {
+                                (-s, s - 1, 0)
+                            } else {
+                                (nb - 1 + s, nb - s, nb - 1)
+                            };
+                            let val = if flux {
+                                0.0
+                            } else {
+                                match bc {
+                                    BoundaryCondition::NoSlipWall { velocity } => {
+                                        2.0 * velocity[a] - v[at(mirror.clamp(0, nb - 1))]
+                                    }
+                                    BoundaryCondition::FreeSlipWall => {
+                                        v[at(mirror.clamp(0, nb - 1))]
+                                    }
+                                    BoundaryCondition::Open { .. } => v[at(edge)],
+                                    BoundaryCondition::Periodic => v[at(edge)],
+                                }
+                            };
+                            v[at(ghost)] = val;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,1465 @@
+//! The fluid solver: state, coupling inputs and outputs, and the projection
+//! time step.
+//!
+//! Owns [`FluidSolver`] and [`FluidStepReport`]. One [`FluidSolver::step`]
+//! advances the volume-averaged equations (thesis eq. 4.1, pressure on the
+//! fluid fraction, see `docs/formulation.md` "Fluid")
+//!
+//! ```text
+//!   d(alpha rho u)/dt + div(alpha rho u u) = -alpha grad p + div(alpha tau)
+//!                                            + alpha rho g + f_exp - K u
+//!   d(alpha)/dt + div(alpha u) = 0
+//! ```
+//!
+//! with `p = rho g.(x - x_ref) + p_dyn`, so gravity and the hydrostatic
+//! gradient cancel identically and only `p_dyn` is solved for:
+//!
+//! 1. predictor (per face, implicit in `K` and in the embedded-wall viscous term):
+//!    `(alpha/dt + K/rho + a_w) u* = alpha u^n/dt + AB2[-N(u) + V(u)] + f/rho - alpha grad p_dyn^n / rho`;
+//! 2. pressure Poisson for the increment `phi` (multigrid, [`crate::Multigrid`]):
+//!    `sum_f A_f S_f alpha_f c_f (phi_nb - phi_P) / d_f = sum_f A_f S_f alpha_f u*_f + theta V (alpha^{n+1} - alpha^n)/dt`,
+//!    `c_f = alpha_f / (rho (alpha_f/dt + K_f/rho + a_w))`;
+//! 3. correction `u = u* - c_f grad phi`, `p_dyn += phi`.
+//!
+//! The kernels of step 1 (advection, viscous stress, embedded walls, LES)
+//! live in [`crate::momentum`]. The solver must not know about particles:
+//! the coupling writes `alpha_c`, the force density and the drag coefficient
+//! into the input columns before each step.
+
+use crate::error::{ensure, FvmError};
+use crate::geometry::{face_index, Geometry};
+use crate::grid::{Grid, Layout, Spacing};
+use crate::momentum::{fill_cell_ghosts, CellGhost, CutNode};
+use crate::multigrid::{MgReport, Multigrid};
+use crate::par::{argmax_slabs, sum_max_slabs, SyncPtr};
+use crate::params::{BoundaryCondition, FluidParams};
+use crate::{COURANT_LIMIT, VISCOUS_LIMIT};
+use ifprs_core::{Column, Real, Vec3};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Ghost layers of the face (velocity) arrays.
+pub(crate) const GV: usize = 2;
+
+/// What one [`FluidSolver::step`] did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FluidStepReport {
+    /// Time step taken [s].
+    pub dt: Real,
+    /// Simulated time after the step [s].
+    pub time: Real,
+    /// Largest Courant number `dt * sum_a |u_a| / dx_a` at the start of the step.
+    pub courant: Real,
+    /// Cell `[i, j, k]` of that Courant number.
+    pub courant_cell: [usize; 3],
+    /// Largest explicit viscous number `dt * nu_eff * sum_a 4 / dx_a^2`.
+    pub viscous_number: Real,
+    /// Pressure solve: cycles, initial/final residual and reduction factor per cycle.
+    pub pressure: MgReport,
+    /// Velocity scale of the step [m/s]: `max(|u*|, |theta V dalpha/dt| / S)`.
+    pub velocity_scale: Real,
+    /// Discrete continuity residual after the projection, max over cells of
+    /// `|theta V dalpha/dt + sum_f A_f S_f alpha_f u_f| / S_c`, divided by the
+    /// velocity scale.
+    pub continuity_residual: Real,
+    /// Net volume source removed from closed (pure-Neumann) regions [m^3/s]
+    /// (non-zero when `alpha_c` changes the total fluid volume of a closed box).
+    pub closed_volume_defect: Real,
+    /// Wall time of the momentum part (inputs, predictor, explicit terms, outputs) [s].
+    pub time_momentum_s: Real,
+    /// Wall time of the pressure part (Poisson setup, solve, correction) [s].
+    pub time_pressure_s: Real,
+}
+
+/// One velocity component on its faces (padded, [`GV`] ghost layers).
+pub(crate) struct Comp {
+    pub lay: Layout,
+    /// Velocity u^n [m/s].
+    pub u: Vec<Real>,
+    /// Predictor / scratch.
+    pub us: Vec<Real>,
+    /// Advection N(u) = (1/V) sum F_e (u_e - u_P) [alpha m/s^2].
+    pub adv: Vec<Real>,
+    /// Explicit viscous term (1/rho) div(alpha tau) [alpha m/s^2].
+    pub vis: Vec<Real>,
+    /// Explicit terms of the previous level (AB2 history).
+    pub eprev: Vec<Real>,
+    /// Volume flux A S alpha u [m^3/s].
+    pub flux: Vec<Real>,
+    /// Effective aperture (0 = no unknown).
+    pub ap: Vec<Real>,
+    /// alpha at the face.
+    pub af: Vec<Real>,
+    /// Velocity-correction coefficient c_f = alpha_f / (rho D_f) [m^3 s / kg].
+    pub cf: Vec<Real>,
+    /// Nodes next to embedded walls.
+    pub cut: Vec<CutNode>,
+    /// False for v in 2D mode.
+    pub solved: bool,
+    /// Node index range per axis [lo, hi) of momentum nodes.
+    pub range: [[usize; 2]; 3],
+}
+
+/// The volume-averaged incompressible fluid on a staggered cut-cell grid.
+pub struct FluidSolver {
+    pub(crate) grid: Grid,
+    pub(crate) geometry: Geometry,
+    pub(crate) params: FluidParams,
+    pub(crate) n: [usize; 3],
+    pub(crate) is2d: bool,
+    /// Periodic per axis (y counts as periodic in 2D mode).
+    pub(crate) per: [bool; 3],
+    pub(crate) lay_c: Layout,
+    pub(crate) sv: Spacing,
+    pub(crate) sp: Spacing,
+    pub(crate) comps: [Comp; 3],
+    // padded cell arrays
+    pub(crate) th: Vec<Real>,
+    pub(crate) alpha_pad: Vec<Real>,
+    pub(crate) drag_pad: Vec<Real>,
+    pub(crate) fpad: [Vec<Real>; 3],
+    pub(crate) kc: Vec<Real>,
+    pub(crate) pd: Vec<Real>,
+    pub(crate) inv_area: Vec<Real>,
+    // coupling inputs (flat)
+    pub(crate) alpha_c: Column<Real>,
+    pub(crate) alpha_prev: Column<Real>,
+    pub(crate) force: [Column<Real>; 3],
+    pub(crate) drag: Column<Real>,
+    // outputs (flat)
+    pub(crate) vel: [Column<Real>; 3],
+    pub(crate) p: Column<Real>,
+    pub(crate) p_dyn: Column<Real>,
+    pub(crate) grad_p: [Column<Real>; 3],
+    pub(crate) visc: [Column<Real>; 3],
+    pub(crate) dudt: [Column<Real>; 3],
+    pub(crate) nu_sgs: Column<Real>,
+    pub(crate) k_sgs: Column<Real>,
+    pub(crate) mg: Multigrid,
+    pub(crate) time: Real,
+    pub(crate) steps: u64,
+    pub(crate) dt_prev: Real,
+    pub(crate) explicit_valid: bool,
+    pub(crate) part_arg: Vec<(Real, usize)>,
+    pub(crate) part_sm: Vec<(Real, Real)>,
+}
+
+impl FluidSolver {
+    /// Solver on `grid` with cut-cell `geometry` (built on the same grid) and
+    /// `params`; the fluid starts at rest with `alpha_c = 1`, no forcing.
+    pub fn new(
+        grid: Grid,
+        geometry: Geometry,
+        params: FluidParams,
+    ) -> Result<FluidSolver, FvmError> {
+        params.validate()?;
+        ensure!(
+            geometry.grid() == &grid,
+            FvmError::SizeMismatch {
+                what: "geometry grid (cells)",
+                expected: grid.cells(),
+                got: geometry.grid().cells()
+            }
+        );
+        let n = grid.n();
+        let is2d = grid.is_2d();
+        let mut per = params.boundaries.periodic_axes();
+        if is2d {
+            per[1] = true;
+        }
+        let lay_c = Layout::new(n, 1);
+        let sv = Spacing::new(&grid, per, GV, false);
+        let sp = Spacing::new(&grid, per, GV, true);
+        let cells = grid.cells();
+        let lc = lay_c.len();
+
+        let mut comps: Vec<Comp> = Vec::with_capacity(3);
+        for a in 0..3 {
+            let mut m = n;
+            m[a] += 1;
+            let lay = Layout::new(m, GV);
+            let len = lay.len();
+            let mut ap = vec![0.0; len];
+            let solved = !(is2d && a == 1);
+            if solved {
+                let gap = geometry.face_aperture(a);
+                for k in 0..m[2] {
+                    for j in 0..m[1] {
+                        for i in 0..m[0] {
+                            let mut v = gap[face_index(n, a, i, j, k)];
+                            let f = [i, j, k][a];
+                            if per[a] && f == n[a] {
+                                let mut q = [i, j, k];
+                                q[a] = 0;
+                                v = gap[face_index(n, a, q[0], q[1], q[2])];
+                            }
+                            ap[lay.at(i, j, k)] = v;
+                        }
+                    }
+                }
+            }
+            let mut range = [[0usize; 2]; 3];
+            for b in 0..3 {
+                range[b] = if b == a {
+                    if per[a] {
+                        [0, n[a]]
+                    } else {
+                        [1, n[a]]
+                    }
+                } else {
+                    [0, n[b]]
+                };
+            }
+            let z = || vec![0.0; len];
+            comps.push(Comp {
+                lay,
+                u: z(),
+                us: z(),
+                adv: z(),
+                vis: z(),
+                eprev: z(),
+                flux: z(),
+                ap,
+                af: vec![1.0; len],
+                cf: z(),
+                cut: Vec::new(),
+                solved,
+                range,
+            });
+        }
+        let comps: [Comp; 3] = comps.try_into().ok().expect("three components");
+
+        // padded theta: periodic wrap, zero in non-periodic ghosts
+        let mut th = vec![0.0; lc];
+        let theta = geometry.cell_fluid_fraction();
+        for k in 0..n[2] {
+            for j in 0..n[1] {
+                for i in 0..n[0] {
+                    th[lay_c.at(i, j, k)] = if geometry.is_fluid(grid.index(i, j, k)) {
+                        theta[grid.index(i, j, k)]
+                    } else {
+                        0.0
+                    };
+                }
+            }
+        }
+        fill_cell_ghosts(&lay_c, n, per, &mut th, |_, _| CellGhost::Value(0.0));
+
+        // the pressure unknowns: fluid cells with at least one flux-carrying face
+        let mut mg_active = vec![false; cells];
+        for k in 0..n[2] {
+            for j in 0..n[1] {
+                for i in 0..n[0] {
+                    let c = grid.index(i, j, k);
+                    if !geometry.is_fluid(c) {
+                        continue;
+                    }
+                    let mut open = false;
+                    for (a, comp) in comps.iter().enumerate() {
+                        if !comp.solved {
+                            continue;
+                        }
+                        for s in 0..2 {
+                            let mut q = [i, j, k];
+                            q[a] += s;
+                            let f = q[a];
+                            let bnd = (f == 0 || f == n[a]) && !per[a];
+                            let carries =
+                                !bnd || params.boundaries.get(a, (f == n[a]) as usize).is_open();
+                            open |= carries && comp.ap[comp.lay.at(q[0], q[1], q[2])] > 0.0;
+                        }
+                    }
+                    mg_active[c] = open;
+                }
+            }
+        }
+        // the flat y axis of 2D mode carries no pressure coupling: not periodic for the solver
+        let mg = Multigrid::new(
+            &grid,
+            &mg_active,
+            params.boundaries.periodic_axes(),
+            params.pressure,
+        )?;
+        let mut inv_area = vec![0.0; lc];
+        for k in 0..n[2] {
+            for j in 0..n[1] {
+                for i in 0..n[0] {
+                    let (wx, wy, wz) = (grid.widths(0)[i], grid.widths(1)[j], grid.widths(2)[k]);
+                    let mut s: Real = (wx * wy).max(wy * wz);
+                    if !is2d {
+                        s = s.max(wx * wz);
+                    }
+                    inv_area[lay_c.at(i, j, k)] = 1.0 / s;
+                }
+            }
+        }
+        let zc = || Column::filled(cells, 0.0);
+        let nz = n[2] + 2 * GV + 2;
+        let mut s = FluidSolver {
+            grid,
+            geometry,
+            params,
+            n,
+            is2d,
+            per,
+            lay_c,
+            sv,
+            sp,
+            comps,
+            th,
+            alpha_pad: vec![1.0; lc],
+            drag_pad: vec![0.0; lc],
+            fpad: [vec![0.0; lc], vec![0.0; lc], vec![0.0; lc]],
+            kc: vec![0.0; lc],
+            pd: vec![0.0; lc],
+            inv_area,
+            alpha_c: Column::filled(cells, 1.0),
+            alpha_prev: Column::filled(cells, 1.0),
+            force: [zc(), zc(), zc()],
+            drag: zc(),
+            vel: [zc(), zc(), zc()],
+            p: zc(),
+            p_dyn: zc(),
+            grad_p: [zc(), zc(), zc()],
+            visc: [zc(), zc(), zc()],
+            dudt: [zc(), zc(), zc()],
+            nu_sgs: zc(),
+            k_sgs: zc(),
+            mg,
+            time: 0.0,
+            steps: 0,
+            dt_prev: 0.0,
+            explicit_valid: false,
+            part_arg: Vec::with_capacity(nz),
+            part_sm: Vec::with_capacity(nz),
+        };
+        s.build_cut_nodes();
+        s.set_pd_ghosts();
+        s.load_inputs()?;
+        s.refresh(0.0);
+        Ok(s)
+    }
+
+    // ------------------------------------------------------------------ access
+
+    /// The grid.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+    /// The cut-cell geometry.
+    pub fn geometry(&self) -> &Geometry {
+        &self.geometry
+    }
+    /// The parameters.
+    pub fn params(&self) -> &FluidParams {
+        &self.params
+    }
+    /// Simulated time [s].
+    pub fn time(&self) -> Real {
+        self.time
+    }
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    /// The pressure solver (levels, history of the last solve).
+    pub fn multigrid(&self) -> &Multigrid {
+        &self.mg
+    }
+
+    /// Fluid volume fraction alpha_c at the end of the coming step (t^{n+1}), per cell.
+    pub fn alpha_c(&self) -> &Column<Real> {
+        &self.alpha_c
+    }
+    /// Write access to alpha_c (t^{n+1}); values in fluid cells must lie in `[alpha_min, 1]`.
+    pub fn alpha_c_mut(&mut self) -> &mut [Real] {
+        self.alpha_c.as_mut_slice()
+    }
+    /// alpha_c at the start of the coming step (t^n). After each step it is set
+    /// to alpha_c, so by default d(alpha)/dt = 0 unless the coupling writes a new alpha_c.
+    pub fn alpha_c_prev(&self) -> &Column<Real> {
+        &self.alpha_prev
+    }
+    /// Write access to alpha_c at t^n (e.g. to prescribe d(alpha)/dt in a test).
+    pub fn alpha_c_prev_mut(&mut self) -> &mut [Real] {
+        self.alpha_prev.as_mut_slice()
+    }
+    /// Explicit force density on the fluid along `axis` [N/m^3], per cell.
+    pub fn force_density(&self, axis: usize) -> &Column<Real> {
+        &self.force[axis]
+    }
+    /// Write access to the explicit force density along `axis` [N/m^3].
+    pub fn force_density_mut(&mut self, axis: usize) -> &mut [Real] {
+        self.force[axis].as_mut_slice()
+    }
+    /// Write access to `f_exp,x` [N/m^3].
+    pub fn force_density_x_mut(&mut self) -> &mut [Real] {
+        self.force_density_mut(0)
+    }
+    /// Write access to `f_exp,y` [N/m^3].
+    pub fn force_density_y_mut(&mut self) -> &mut [Real] {
+        self.force_density_mut(1)
+    }
+    /// Write access to `f_exp,z` [N/m^3].
+    pub fn force_density_z_mut(&mut self) -> &mut [Real] {
+        self.force_density_mut(2)
+    }
+    /// Implicit drag coefficient K >= 0 [kg/(m^3 s)]: the fluid feels `-K u`.
+    pub fn drag_coeff(&self) -> &Column<Real> {
+        &self.drag
+    }
+    /// Write access to K [kg/(m^3 s)].
+    pub fn drag_coeff_mut(&mut self) -> &mut [Real] {
+        self.drag.as_mut_slice()
+    }
+
+    /// Cell-centred velocity x-component [m/s] (mean of the two face values).
+    pub fn u(&self) -> &Column<Real> {
+        &self.vel[0]
+    }
+    /// Cell-centred velocity y-component [m/s].
+    pub fn v(&self) -> &Column<Real> {
+        &self.vel[1]
+    }
+    /// Cell-centred velocity z-component [m/s].
+    pub fn w(&self) -> &Column<Real> {
+        &self.vel[2]
+    }
+    /// Cell-centred velocity component `axis` [m/s].
+    pub fn velocity(&self, axis: usize) -> &Column<Real> {
+        &self.vel[axis]
+    }
+    /// Full pressure `p = rho g.(x - x_ref) + p_dyn` at cell centres [Pa].
+    pub fn p(&self) -> &Column<Real> {
+        &self.p
+    }
+    /// Dynamic pressure (the part solved for) [Pa].
+    pub fn p_dyn(&self) -> &Column<Real> {
+        &self.p_dyn
+    }
+    /// Full-pressure gradient at cell centres [Pa/m] along `axis`
+    /// (`rho g + grad p_dyn`; a particle feels `-V_p grad p`).
+    pub fn grad_p(&self, axis: usize) -> &Column<Real> {
+        &self.grad_p[axis]
+    }
+    /// Viscous (+ sub-grid) stress divergence per unit fluid volume at cell
+    /// centres, `div(alpha tau) / alpha` [N/m^3], along `axis`.
+    pub fn visc(&self, axis: usize) -> &Column<Real> {
+        &self.visc[axis]
+    }
+    /// Fluid material acceleration `Du/Dt = du/dt + u.grad u` at cell centres [m/s^2].
+    pub fn dudt(&self, axis: usize) -> &Column<Real> {
+        &self.dudt[axis]
+    }
+    /// Sub-grid kinematic viscosity [m^2/s] (0 when laminar).
+    pub fn nu_sgs(&self) -> &Column<Real> {
+        &self.nu_sgs
+    }
+    /// Sub-grid kinetic energy estimate `k = (nu_sgs / (C_k Delta))^2`, `C_k = 0.094` [m^2/s^2].
+    pub fn k_sgs(&self) -> &Column<Real> {
+        &self.k_sgs
+    }
+    /// Face velocities normal to `axis` [m/s], flat face index
+    /// [`crate::geometry::face_index`].
+    pub fn face_velocity(&self, axis: usize) -> Vec<Real> {
+        let c = &self.comps[axis];
+        let m = c.lay.m;
+        let mut out = vec![0.0; m[0] * m[1] * m[2]];
+        for k in 0..m[2] {
+            for j in 0..m[1] {
+                for i in 0..m[0] {
+                    out[i + m[0] * (j + m[1] * k)] = c.u[c.lay.at(i, j, k)];
+                }
+            }
+        }
+        out
+    }
+
+    /// Sets the face velocities from `f(position) -> velocity` sampled at each
+    /// face centre (component normal to the face); zero where no unknown
+    /// lives (solid, closed faces, walls). Resets the AB2 history.
+    pub fn set_velocity<F: Fn(Vec3) -> Vec3 + Sync>(&mut self, f: F) -> Result<(), FvmError> {
+        let n = self.n;
+        for a in 0..3 {
+            let grid = &self.grid;
+            let per = self.per;
+            let bcs = self.params.boundaries;
+            let comp = &mut self.comps[a];
+            if !comp.solved {
+                continue;
+            }
+            let m = comp.lay.m;
+            for k in 0..m[2] {
+                for j in 0..m[1] {
+                    for i in 0..m[0] {
+                        let q = [i, j, k];
+                        let mut x = Vec3::zeros();
+                        for b in 0..3 {
+                            x[b] = if b == a {
+                                grid.faces(b)[q[b]]
+                            } else {
+                                grid.centers(b)[q[b]]
+                            };
+                        }
+                        let idx = comp.lay.at(i, j, k);
+                        let f_idx = q[a];
+                        let wall = (f_idx == 0 || f_idx == n[a])
+                            && !per[a]
+                            && !bcs.get(a, (f_idx == n[a]) as usize).is_open();
+                        let v = if comp.ap[idx] > 0.0 && !wall {
+                            f(x)[a]
+                        } else {
+                            0.0
+                        };
+                        ensure!(
+                            v.is_finite(),
+                            FvmError::NonFinite {
+                                field: "initial velocity",
+                                cell: q
+                            }
+                        );
+                        comp.u[idx] = v;
+                    }
+                }
+            }
+            if per[a] {
+                for k in 0..m[2] {
+                    for j in 0..m[1] {
+                        for i in 0..m[0] {
+                            let q = [i, j, k];
+                            if q[a] == n[a] {
+                                let mut z = q;
+                                z[a] = 0;
+                                comp.u[comp.lay.at(i, j, k)] =
+                                    comp.u[comp.lay.at(z[0], z[1], z[2])];
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        self.explicit_valid = false;
+        self.load_inputs()?;
+        self.refresh(0.0);
+        Ok(())
+    }
+
+    // ---------------------------------------------------------------- stability
+
+    /// (max over fluid cells of `sum_a max|u_a| / dx_a` [1/s], its flat cell index).
+    pub(crate) fn max_rate(&mut self) -> (Real, usize) {
+        let n = self.n;
+        let (lc, grid) = (self.lay_c, &self.grid);
+        let th = &self.th;
+        let comps = &self.comps;
+        let is2d = self.is2d;
+        argmax_slabs(n[2], n[0] * n[1], &mut self.part_arg, |k| {
+            let mut best = (0.0, grid.index(0, 0, k));
+            for j in 0..n[1] {
+                for i in 0..n[0] {
+                    if th[lc.at(i, j, k)] <= 0.0 {
+                        continue;
+                    }
+                    let mut r = 0.0;
+                    for (a, c) in comps.iter().enumerate() {
+                        if a == 1 && is2d {
+                            continue;
+                        }
+                        let p0 = c.lay.at(i, j, k);
+                        let p1 = p0 + c.lay.s[a];
+                        r += c.u[p0].abs().max(c.u[p1].abs()) / grid.widths(a)[[i, j, k][a]];
+                    }
+                    if r > best.0 || r.is_nan() {
+                        best = (r, grid.index(i, j, k));
+                    }
+                }
+            }
+            best
+        })
+    }
+
+    /// (max over fluid cells of `nu_eff sum_a 4 / dx_a^2` [1/s], its flat cell index).
+    pub(crate) fn max_viscous_rate(&mut self) -> (Real, usize) {
+        let n = self.n;
+        let grid = &self.grid;
+        let nu = self.params.kinematic_viscosity;
+        let sgs = self.nu_sgs.as_slice();
+        let solid = self.geometry.solid_mask();
+        let is2d = self.is2d;
+        argmax_slabs(n[2], n[0] * n[1], &mut self.part_arg, |k| {
+            let mut best = (0.0, grid.index(0, 0, k));
+            for j in 0..n[1] {
+                for i in 0..n[0] {
+                    let c = grid.index(i, j, k);
+                    if solid[c] {
+                        continue;
+                    }
+                    let mut s = 0.0;
+                    for a in 0..3 {
+                        if a == 1 && is2d {
+                            continue;
+                        }
+                        let w = grid.widths(a)[[i, j, k][a]];
+                        s += 4.0 / (w * w);
+                    }
+                    let r = (nu + sgs[c]) * s;
+                    if r > best.0 {
+                        best = (r, c);
+                    }
+                }
+            }
+            best
+        })
+    }
+
+    /// Largest stable time step [s]: `min(courant_max / max(sum |u|/dx),
+    /// viscous_number_max * VISCOUS_LIMIT / max(nu_eff sum 4/dx^2), max_dt)`.
+    pub fn stable_dt(&mut self) -> Real {
+        let (rate, _) = self.max_rate();
+        let (vrate, _) = self.max_viscous_rate();
+        let mut dt = self.params.max_dt;
+        if rate > 0.0 {
+            dt = dt.min(self.params.courant_max / rate);
+        }
+        if vrate > 0.0 {
+            dt = dt.min(self.params.viscous_number_max * VISCOUS_LIMIT / vrate);
+        }
+        dt
+    }
+
+    /// One step with `dt = stable_dt()`.
+    pub fn step_adaptive(&mut self) -> Result<FluidStepReport, FvmError> {
+        let dt = self.stable_dt();
+        self.step(dt)
+    }
+
+    // --------------------------------------------------------------------- step
+
+    /// Advances the fluid by `dt` [s] (t^n -> t^{n+1}).
+    ///
+    /// Uses the current inputs: `alpha_c` (t^{n+1}), `alpha_c_prev` (t^n),
+    /// force density and drag coefficient. On error the state is unchanged
+    /// (nothing is committed).
+    pub fn step(&mut self, dt: Real) -> Result<FluidStepReport, FvmError> {
+        // run the whole step on a rayon worker: nested parallel loops then cost no
+        // cross-thread hand-off each, which dominates on small grids
+        rayon::scope(|_| self.step_inner(dt))
+    }
+
+    fn step_inner(&mut self, dt: Real) -> Result<FluidStepReport, FvmError> {
+        let t0 = Instant::now();
+        ensure!(dt.is_finite() && dt > 0.0, FvmError::InvalidTimeStep { dt });
+        let (rate, rc) = self.max_rate();
+        let courant = rate * dt;
+        let courant_cell = self.grid.ijk(rc);
+        ensure!(
+            courant <= COURANT_LIMIT,
+            FvmError::CourantAboveLimit {
+                cell: courant_cell,
+                courant,
+                limit: COURANT_LIMIT,
+                dt
+            }
+        );
+        let (vrate, vc) = self.max_viscous_rate();
+        let viscous_number = vrate * dt;
+        ensure!(
+            viscous_number <= VISCOUS_LIMIT,
+            FvmError::ViscousNumberAboveLimit {
+                cell: self.grid.ijk(vc),
+                number: viscous_number,
+                limit: VISCOUS_LIMIT,
+                dt
+            }
+        );
+        self.load_inputs()?;
+        if !self.explicit_valid {
+            self.refresh_explicit();
+            for c in self.comps.iter_mut() {
+                let (e, v, a) = (&mut c.eprev, &c.vis, &c.adv);
+                e.par_iter_mut()
+                    .with_min_len(crate::par::MIN_LEN)
+                    .zip(v.par_iter().zip(a.par_iter()))
+                    .for_each(|(e, (v, a))| *e = v - a);
+            }
+            self.dt_prev = 0.0;
+            self.explicit_valid = true;
+        }
+        // AB2 weights for variable steps; forward Euler without history
+        let (c1, c0) = if self.dt_prev > 0.0 {
+            let ratio = dt / self.dt_prev;
+            (1.0 + 0.5 * ratio, -0.5 * ratio)
+        } else {
+            (1.0, 0.0)
+        };
+        self.predictor(dt, c1, c0);
+        let t1 = Instant::now();
+        self.poisson_coefficients();
+        self.mg.update_coefficients()?;
+        let (uref, defect) = self.poisson_rhs(dt);
+        let tol = self.params.pressure.tolerance;
+        let pressure = if uref > 0.0 {
+            self.mg.solve_padded(tol * uref, uref)?
+        } else {
+            self.mg.rhs_mut().fill(0.0);
+            let r = self.mg.solve_padded(0.0, 1.0);
+            r.unwrap_or_default()
+        };
+        self.correct()?;
+        let cont = self.continuity_residual(dt);
+        let continuity_residual = if uref > 0.0 { cont / uref } else { cont };
+        let t2 = Instant::now();
+        // commit
+        for c in self.comps.iter_mut() {
+            std::mem::swap(&mut c.u, &mut c.us);
+            let (e, v, a) = (&mut c.eprev, &c.vis, &c.adv);
+            e.par_iter_mut()
+                .with_min_len(crate::par::MIN_LEN)
+                .zip(v.par_iter().zip(a.par_iter()))
+                .for_each(|(e, (v, a))| *e = v - a);
+        }
+        {
+            let phi = self.mg.solution();
+            let th = &self.th;
+            self.pd
+                .par_iter_mut()
+                .with_min_len(crate::par::MIN_LEN)
+                .zip(phi.par_iter().zip(th.par_iter()))
+                .for_each(|(p, (f, t))| {
+                    if *t > 0.0 {
+                        *p += f
+                    }
+                });
+        }
+        self.set_pd_ghosts();
+        let alpha = self.alpha_c.as_slice();
+        self.alpha_prev.as_mut_slice().copy_from_slice(alpha);
+        self.time += dt;
+        self.steps += 1;
+        self.dt_prev = dt;
+        let t3 = Instant::now();
+        self.refresh(dt);
+        let t4 = Instant::now();
+        Ok(FluidStepReport {
+            dt,
+            time: self.time,
+            courant,
+            courant_cell,
+            viscous_number,
+            pressure,
+            velocity_scale: uref,
+            continuity_residual,
+            closed_volume_defect: defect,
+            time_momentum_s: (t1 - t0).as_secs_f64() + (t4 - t3).as_secs_f64(),
+            time_pressure_s: (t2 - t1).as_secs_f64(),
+        })
+    }
+
+    /// Recomputes LES viscosity, fluxes, explicit terms and all cell outputs
+    /// from the committed velocity (`dt > 0`: Du/Dt uses the previous cell velocity).
+    fn refresh(&mut self, dt: Real) {
+        if dt <= 0.0 {
+            // no history: the next step starts with forward Euler
+            self.dt_prev = 0.0;
+        }
+        self.refresh_explicit();
+        self.explicit_valid = true;
+        self.outputs(dt);
+    }
+
+    /// Ghosts, LES, fluxes and the explicit operator at the current level.
+    pub(crate) fn refresh_explicit(&mut self) {
+        for a in 0..3 {
+            self.fill_velocity_ghosts(a);
+        }
+        self.les();
+        self.compute_kc();
+        for a in 0..3 {
+            self.compute_flux(a);
+        }
+        for a in 0..3 {
+            self.explicit_terms(a);
+        }
+    }
+
+    /// Copies the coupling inputs into padded arrays (with ghosts), checking
+    /// them on fluid cells; computes alpha at the faces.
+    pub(crate) fn load_inputs(&mut self) -> Result<(), FvmError> {
+        let n = self.n;
+        let lc = self.lay_c;
+        let amin = self.params.alpha_min;
+        let grid = &self.grid;
+        let solid = self.geometry.solid_mask();
+        // validation (first offending cell in index order)
+        let checks: [(&'static str, &[Real], Real, Real); 6] = [
+            ("alpha_c", self.alpha_c.as_slice(), amin, 1.0 + 1e-9),
+            ("alpha_c_prev", self.alpha_prev.as_slice(), amin, 1.0 + 1e-9),
+            (
+                "force_density_x",
+                self.force[0].as_slice(),
+                -Real::MAX,
+                Real::MAX,
+            ),
+            (
+                "force_density_y",
+                self.force[1].as_slice(),
+                -Real::MAX,
+                Real::MAX,
+            ),
+            (
+                "force_density_z",
+                self.force[2].as_slice(),
+                -Real::MAX,
+                Real::MAX,
+            ),
+            ("drag_coeff", self.drag.as_slice(), 0.0, Real::MAX),
+        ];
+        for (name, v, lo, hi) in checks {
+            ensure!(
+                v.len() == grid.cells(),
+                FvmError::SizeMismatch {
+                    what: name,
+                    expected: grid.cells(),
+                    got: v.len()
+                }
+            );
+            let bad = v
+                .par_iter()
+                .enumerate()
+                .filter(|(c, x)| !solid[*c] && !(**x >= lo && **x <= hi))
+                .map(|(c, _)| c)
+                .min();
+            if let Some(c) = bad {
+                return Err(FvmError::InvalidField {
+                    field: name,
+                    cell: grid.ijk(c),
+                    value: v[c],
+                    min: lo,
+                    max: hi,
+                });
+            }
+        }
+        let copy = |dst: &mut Vec<Real>, src: &[Real], solid_value: Real| {
+            let slab = lc.slab();
+            dst.par_chunks_mut(slab)
+                .with_min_len(crate::par::slabs_min(slab))
+                .enumerate()
+                .for_each(|(kk, out)| {
+                    if kk < 1 || kk > n[2] {
+                        return;
+                    }
+                    let k = kk - 1;
+                    for j in 0..n[1] {
+                        for i in 0..n[0] {
+                            let c = grid.index(i, j, k);
+                            out[lc.at(i, j, k) - kk * slab] =
+                                if solid[c] { solid_value } else { src[c] };
+                        }
+                    }
+                });
+        };
+        copy(&mut self.alpha_pad, self.alpha_c.as_slice(), 1.0);
+        copy(&mut self.drag_pad, self.drag.as_slice(), 0.0);
+        for a in 0..3 {
+            copy(&mut self.fpad[a], self.force[a].as_slice(), 0.0);
+        }
+        let per = self.per;
+        fill_cell_ghosts(&lc, n, per, &mut self.alpha_pad, |_, _| {
+            CellGhost::ZeroGradient
+        });
+        fill_cell_ghosts(&lc, n, per, &mut self.drag_pad, |_, _| {
+            CellGhost::ZeroGradient
+        });
+        for a in 0..3 {
+            fill_cell_ghosts(&lc, n, per, &mut self.fpad[a], |_, _| {
+                CellGhost::ZeroGradient
+            });
+        }
+        // alpha at faces (solid-aware mean of the two cells)
+        for a in 0..3 {
+            let comp = &mut self.comps[a];
+            if !comp.solved {
+                continue;
+            }
+            let lay = comp.lay;
+            let (th, al) = (&self.th, &self.alpha_pad);
+            let m = lay.m;
+            let slab = lay.slab();
+            comp.af
+                .par_chunks_mut(slab)
+                .with_min_len(crate::par::slabs_min(slab))
+                .enumerate()
+                .for_each(|(kk, out)| {
+                    if kk < GV || kk >= GV + m[2] {
+                        return;
+                    }
+                    let k = kk - GV;
+                    for j in 0..m[1] {
+                        for i in 0..m[0] {
+                            let cp = lc.at(i, j, k);
+                            let cm = cp - lc.s[a];
+                            out[lay.at(i, j, k) - kk * slab] =
+                                face_mean(th[cm], th[cp], al[cm], al[cp], 1.0);
+                        }
+                    }
+                });
+        }
+        Ok(())
+    }
+
+    /// Dynamic-pressure ghosts: the open-boundary value, periodic copies, or zero gradient.
+    pub(crate) fn set_pd_ghosts(&mut self) {
+        let bcs = self.params.boundaries;
+        let is2d = self.is2d;
+        fill_cell_ghosts(
+            &self.lay_c,
+            self.n,
+            self.per,
+            &mut self.pd,
+            |a, s| match bcs.get(a, s) {
+                BoundaryCondition::Open { p_dyn } if !(is2d && a == 1) => CellGhost::Value(p_dyn),
+                _ => CellGhost::ZeroGradient,
+            },
+        );
+    }
+
+    /// Predictor u* and the correction coefficients c_f.
+    fn predictor(&mut self, dt: Real, c1: Real, c0: Real) {
+        let rho = self.params.density;
+        let inv_rho = 1.0 / rho;
+        let lc = self.lay_c;
+        for a in 0..3 {
+            let (th, dr, fp, pd) = (&self.th, &self.drag_pad, &self.fpad[a], &self.pd);
+            let sp = &self.sp;
+            let comp = &mut self.comps[a];
+            if !comp.solved {
+                comp.us.fill(0.0);
+                comp.cf.fill(0.0);
+                continue;
+            }
+            let lay = comp.lay;
+            let range = comp.range;
+            let slab = lay.slab();
+            let (u, ap, af, adv, vis, ep) = (
+                &comp.u,
+                &comp.ap,
+                &comp.af,
+                &comp.adv,
+                &comp.vis,
+                &comp.eprev,
+            );
+            comp.us
+                .par_chunks_mut(slab)
+                .with_min_len(crate::par::slabs_min(slab))
+                .zip(comp.cf.par_chunks_mut(slab))
+                .enumerate()
+                .for_each(|(kk, (uo, co))| {
+                    uo.fill(0.0);
+                    co.fill(0.0);
+                    if kk < GV + range[2][0] || kk >= GV + range[2][1] {
+                        return;
+                    }
+                    let k = kk - GV;
+                    for j in range[1][0]..range[1][1] {
+                        for i in range[0][0]..range[0][1] {
+                            let pidx = lay.at(i, j, k);
+                            let l = pidx - kk * slab;
+                            if ap[pidx] <= 0.0 {
+                                continue;
+                            }
+                            let cp = lc.at(i, j, k);
+                            let cm = cp - lc.s[a];
+                            let alpha = af[pidx];
+                            let kf = face_mean(th[cm], th[cp], dr[cm], dr[cp], 0.0);
+                            let ff = face_mean(th[cm], th[cp], fp[cm], fp[cp], 0.0);
+                            let fi = [i, j, k][a] as isize;
+                            let gp = (pd[cp] - pd[cm]) / sp.dc(a, fi);
+                            let e = c1 * (vis[pidx] - adv[pidx]) + c0 * ep[pidx];
+                            let d = alpha / dt + kf * inv_rho;
+                            let rhs =
+                                alpha * u[pidx] / dt + e + ff * inv_rho - alpha * gp * inv_rho;
+                            uo[l] = rhs / d;
+                            co[l] = alpha * inv_rho / d;
+                        }
+                    }
+                });
+            // embedded-wall term, point implicit: D -> D + a_w
+            for cn in comp.cut.iter() {
+                let p = cn.p;
+                if comp.cf[p] > 0.0 {
+                    let d = af[p] * inv_rho / comp.cf[p];
+                    let f = d / (d + cn.aw);
+                    comp.us[p] *= f;
+                    comp.cf[p] *= f;
+                }
+            }
+        }
+        self.boundary_predictor(dt);
+    }
+
+    /// Boundary nodes: walls 0, open zero-gradient u* (c_f from the boundary cell), periodic copies.
+    fn boundary_predictor(&mut self, dt: Real) {
+        let n = self.n;
+        let inv_rho = 1.0 / self.params.density;
+        let lc = self.lay_c;
+        let bcs = self.params.boundaries;
+        for a in 0..3 {
+            let comp = &mut self.comps[a];
+            if !comp.solved {
+                continue;
+            }
+            let lay = comp.lay;
+            let m = lay.m;
+            let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+            for jc in 0..m[c] {
+                for jb in 0..m[b] {
+                    let mut q = [0usize; 3];
+                    q[b] = jb;
+                    q[c] = jc;
+                    let at = |q: [usize; 3]| lay.at(q[0], q[1], q[2]);
+                    if self.per[a] {
+                        let mut qn = q;
+                        qn[a] = n[a];
+                        let (i0, i1) = (at(q), at(qn));
+                        comp.us[i1] = comp.us[i0];
+                        comp.cf[i1] = comp.cf[i0];
+                        continue;
+                    }
+                    for side in 0..2 {
+                        let mut qb = q;
+                        qb[a] = if side == 0 { 0 } else { n[a] };
+                        let ib = at(qb);
+                        match bcs.get(a, side) {
+                            BoundaryCondition::Open { .. } if comp.ap[ib] > 0.0 => {
+                                let mut qi = qb;
+                                qi[a] = if side == 0 { 1 } else { n[a] - 1 };
+                                let mut qc = qb;
+                                if side == 1 {
+                                    qc[a] -= 1;
+                                }
+                                let cell = lc.at(qc[0], qc[1], qc[2]);
+                                let alpha = comp.af[ib];
+                                let d = alpha / dt + self.drag_pad[cell] * inv_rho;
+                                comp.us[ib] = if n[a] > 1 {
+                                    comp.us[at(qi)]
+                                } else {
+                                    comp.u[ib]
+                                };
+                                comp.cf[ib] = alpha * inv_rho / d;
+                            }
+                            _ => {
+                                comp.us[ib] = 0.0;
+                                comp.cf[ib] = 0.0;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Fine-level conductances T_f = A S alpha c / d and Dirichlet terms.
+    fn poisson_coefficients(&mut self) {
+        let n = self.n;
+        let lc = self.lay_c;
+        let per = self.per;
+        let bcs = self.params.boundaries;
+        let sp = &self.sp;
+        let grid = &self.grid;
+        let comps = &self.comps;
+        let (t, tdir) = self.mg.fine_coefficients_mut();
+        for a in 0..3 {
+            let comp = &comps[a];
+            let lay = comp.lay;
+            let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+            let slab = lc.slab();
+            let kmax = if a == 2 { n[2] + 1 } else { n[2] };
+            t[a].par_chunks_mut(slab)
+                .with_min_len(crate::par::slabs_min(slab))
+                .enumerate()
+                .for_each(|(kk, out)| {
+                    out.fill(0.0);
+                    if !comp.solved || kk < 1 || kk > kmax {
+                        return;
+                    }
+                    let k = kk - 1;
+                    let jmax = if a == 1 { n[1] + 1 } else { n[1] };
+                    let imax = if a == 0 { n[0] + 1 } else { n[0] };
+                    for j in 0..jmax {
+                        for i in 0..imax {
+                            let q = [i, j, k];
+                            let fa = q[a];
+                            if (fa == 0 || fa == n[a]) && (!per[a] || n[a] == 1) {
+                                continue;
+                            }
+                            let pidx = lay.at(i, j, k);
+                            let s = grid.widths(b)[q[b]] * grid.widths(c)[q[c]];
+                            out[lc.at(i, j, k) - kk * slab] =
+                                comp.ap[pidx] * s * comp.af[pidx] * comp.cf[pidx]
+                                    / sp.dc(a, fa as isize);
+                        }
+                    }
+                });
+            tdir[a]
+                .par_iter_mut()
+                .with_min_len(crate::par::MIN_LEN)
+                .for_each(|v| *v = 0.0);
+            if !comp.solved || per[a] {
+                continue;
+            }
+            for side in 0..2 {
+                if !bcs.get(a, side).is_open() {
+                    continue;
+                }
+                for jc in 0..n[c] {
+                    for jb in 0..n[b] {
+                        let mut q = [0usize; 3];
+                        q[b] = jb;
+                        q[c] = jc;
+                        q[a] = if side == 0 { 0 } else { n[a] };
+                        let pidx = lay.at(q[0], q[1], q[2]);
+                        let s = grid.widths(b)[jb] * grid.widths(c)[jc];
+                        let tv = comp.ap[pidx] * s * comp.af[pidx] * comp.cf[pidx]
+                            / sp.dc(a, q[a] as isize);
+                        if side == 1 {
+                            q[a] -= 1;
+                        }
+                        tdir[a][lc.at(q[0], q[1], q[2])] += tv;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Writes b = -(sum_f A S alpha u* + theta V dalpha/dt) into the solver and
+    /// returns (velocity scale, net source of closed regions).
+    fn poisson_rhs(&mut self, dt: Real) -> (Real, Real) {
+        let n = self.n;
+        let lc = self.lay_c;
+        let grid = &self.grid;
+        let comps = &self.comps;
+        let th = &self.th;
+        let inv_area = &self.inv_area;
+        let (alpha, alpha0) = (self.alpha_c.as_slice(), self.alpha_prev.as_slice());
+        let is2d = self.is2d;
+        // max |u*| over faces
+        let mut umax: Real = 0.0;
+        for c in comps.iter() {
+            if !c.solved {
+                continue;
+            }
+            let m =
+                c.us.par_iter()
+                    .zip(c.ap.par_iter())
+                    .map(|(u, a)| if *a > 0.0 { u.abs() } else { 0.0 })
+                    .reduce(|| 0.0, Real::max);
+            umax = umax.max(m);
+        }
+        let b = self.mg.rhs_mut();
+        let slab = lc.slab();
+        let (_, smax) = {
+            let bp = SyncPtr(b.as_mut_ptr());
+            sum_max_slabs(n[2], n[0] * n[1], &mut self.part_sm, |k| {
+                let mut smax: Real = 0.0;
+                for j in 0..n[1] {
+                    for i in 0..n[0] {
+                        let cc = lc.at(i, j, k);
+                        let mut val = 0.0;
+                        if th[cc] > 0.0 {
+                            let flat = grid.index(i, j, k);
+                            let src =
+                                th[cc] * grid.cell_volume(i, j, k) * (alpha[flat] - alpha0[flat])
+                                    / dt;
+                            smax = smax.max(src.abs() * inv_area[cc]);
+                            let mut div = src;
+                            for (a, comp) in comps.iter().enumerate() {
+                                if a == 1 && is2d {
+                                    continue;
+                                }
+                                let (bb, c2) = ((a + 1) % 3, (a + 2) % 3);
+                                let q = [i, j, k];
+                                let s = grid.widths(bb)[q[bb]] * grid.widths(c2)[q[c2]];
+                                let p0 = comp.lay.at(i, j, k);
+                                let p1 = p0 + comp.lay.s[a];
+                                div += s
+                                    * (comp.ap[p1] * comp.af[p1] * comp.us[p1]
+                                        - comp.ap[p0] * comp.af[p0] * comp.us[p0]);
+                            }
+                            val = -div;
+                        }
+                        // SAFETY: slab k of the cell array is written by this task only.
+                        unsafe { bp.write(cc, val) };
+                    }
+                }
+                (0.0, smax)
+            })
+        };
+        let _ = slab;
+        // closed-region net source (before the solver's projection)
+        let mut defect = 0.0;
+        if self.mg.closed_regions() > 0 {
+            let b = self.mg.rhs_mut();
+            let s: Real = b.iter().sum();
+            defect = s.abs();
+        }
+        (umax.max(smax), defect)
+    }
+
+    /// u = u* - c grad phi on every flux-carrying face; checks for non-finite values.
+    fn correct(&mut self) -> Result<(), FvmError> {
+        let lc = self.lay_c;
+        let phi = self.mg.solution();
+        let sp = &self.sp;
+        for a in 0..3 {
+            let comp = &mut self.comps[a];
+            if !comp.solved {
+                continue;
+            }
+            let lay = comp.lay;
+            let m = lay.m;
+            let slab = lay.slab();
+            let cf = &comp.cf;
+            // one periodic cell along a: the face couples the cell to itself, grad phi = 0
+            let flat_axis = self.per[a] && self.n[a] == 1;
+            let bad = comp
+                .us
+                .par_chunks_mut(slab)
+                .with_min_len(crate::par::slabs_min(slab))
+                .enumerate()
+                .map(|(kk, uo)| {
+                    if kk < GV || kk >= GV + m[2] {
+                        return None;
+                    }
+                    let k = kk - GV;
+                    for j in 0..m[1] {
+                        for i in 0..m[0] {
+                            let pidx = lay.at(i, j, k);
+                            let l = pidx - kk * slab;
+                            let c = cf[pidx];
+                            if c > 0.0 && !flat_axis {
+                                let cp = lc.at(i, j, k);
+                                let cm = cp - lc.s[a];
+                                let fa = [i, j, k][a] as isize;
+                                uo[l] -= c * (phi[cp] - phi[cm]) / sp.dc(a, fa);
+                            }
+                            if !uo[l].is_finite() {
+                                return Some([i, j, k]);
+                            }
+                        }
+                    }
+                    None
+                })
+                .reduce(|| None, |x, y| x.or(y));
+            if let Some(cell) = bad {
+                return Err(FvmError::NonFinite {
+                    field: ["u", "v", "w"][a],
+                    cell,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// max_c |theta V dalpha/dt + sum_f A S alpha u| / S_c with the corrected velocity [m/s].
+    fn continuity_residual(&mut self, dt: Real) -> Real {
+        let n = self.n;
+        let lc = self.lay_c;
+        let grid = &self.grid;
+        let comps = &self.comps;
+        let th = &self.th;
+        let inv_area = &self.inv_area;
+        let (alpha, alpha0) = (self.alpha_c.as_slice(), self.alpha_prev.as_slice());
+        let is2d = self.is2d;
+        let (_, m) = sum_max_slabs(n[2], n[0] * n[1], &mut self.part_sm, |k| {
+            let mut mx: Real = 0.0;
+            for j in 0..n[1] {
+                for i in 0..n[0] {
+                    let cc = lc.at(i, j, k);
+                    if th[cc] <= 0.0 {
+                        continue;
+                    }
+                    let flat = grid.index(i, j, k);
+                    let mut div =
+                        th[cc] * grid.cell_volume(i, j, k) * (alpha[flat] - alpha0[flat]) / dt;
+                    for (a, comp) in comps.iter().enumerate() {
+                        if a == 1 && is2d {
+                            continue;
+                        }
+                        let (bb, c2) = ((a + 1) % 3, (a + 2) % 3);
+                        let q = [i, j, k];
+                        let s = grid.widths(bb)[q[bb]] * grid.widths(c2)[q[c2]];
+                        let p0 = comp.lay.at(i, j, k);
+                        let p1 = p0 + comp.lay.s[a];
+                        div += s
+                            * (comp.ap[p1] * comp.af[p1] * comp.us[p1]
+                                - comp.ap[p0] * comp.af[p0] * comp.us[p0]);
+                    }
+                    mx = mx.max(div.abs() * inv_area[cc]);
+                }
+            }
+            (0.0, mx)
+        });
+        m
+    }
+
+    /// Cell-centred outputs from the committed state (`dt > 0`: Du/Dt includes
+    /// (u_c^{n+1} - u_c^n)/dt, else only the advective part).
+    fn outputs(&mut self, dt: Real) {
+        let n = self.n;
+        let lc = self.lay_c;
+        let grid = &self.grid;
+        let rho = self.params.density;
+        let g = self.params.gravity;
+        let x0 = self.params.hydrostatic_origin;
+        let bcs = self.params.boundaries;
+        let per = self.per;
+        let is2d = self.is2d;
+        let sp = &self.sp;
+        // viscous output on faces (explicit + implicit wall part) into the scratch `us`
+        for comp in self.comps.iter_mut() {
+            let (us, vis) = (&mut comp.us, &comp.vis);
+            us.par_iter_mut()
+                .with_min_len(crate::par::MIN_LEN)
+                .zip(vis.par_iter())
+                .for_each(|(s, v)| *s = *v);
+            for cn in comp.cut.iter() {
+                comp.us[cn.p] -= cn.aw * comp.u[cn.p];
+            }
+        }
+        let comps = &self.comps;
+        let pd = &self.pd;
+        let th = &self.th;
+        let solid = self.geometry.solid_mask();
+        let slab = n[0] * n[1];
+        // face weight for the pressure gradient: flux-carrying faces only
+        let face_w = |a: usize, q: [usize; 3], pidx: usize| -> Real {
+            let f = q[a];
+            if (f == 0 || f == n[a]) && !per[a] && !bcs.get(a, (f == n[a]) as usize).is_open() {
+                0.0
+            } else {
+                comps[a].ap[pidx]
+            }
+        };
+        let [v0, v1, v2] = &mut self.vel;
+        let [g0, g1, g2] = &mut self.grad_p;
+        let [s0, s1, s2] = &mut self.visc;
+        let [d0, d1, d2] = &mut self.dudt;
+        let vel = [v0.as_mut_slice(), v1.as_mut_slice(), v2.as_mut_slice()];
+        let gpo = [g0.as_mut_slice(), g1.as_mut_slice(), g2.as_mut_slice()];
+        let vso = [s0.as_mut_slice(), s1.as_mut_slice(), s2.as_mut_slice()];
+        let ddo = [d0.as_mut_slice(), d1.as_mut_slice(), d2.as_mut_slice()];
+        let pptr = SyncPtr(self.p.as_mut_slice().as_mut_ptr());
+        let pdptr = SyncPtr(self.p_dyn.as_mut_slice().as_mut_ptr());
+        let vptr = [
+            SyncPtr(vel[0].as_mut_ptr()),
+            SyncPtr(vel[1].as_mut_ptr()),
+            SyncPtr(vel[2].as_mut_ptr()),
+        ];
+        let gptr = [
+            SyncPtr(gpo[0].as_mut_ptr()),
+            SyncPtr(gpo[1].as_mut_ptr()),
+            SyncPtr(gpo[2].as_mut_ptr()),
+        ];
+        let sptr = [
+            SyncPtr(vso[0].as_mut_ptr()),
+            SyncPtr(vso[1].as_mut_ptr()),
+            SyncPtr(vso[2].as_mut_ptr()),
+        ];
+        let dptr = [
+            SyncPtr(ddo[0].as_mut_ptr()),
+            SyncPtr(ddo[1].as_mut_ptr()),
+            SyncPtr(ddo[2].as_mut_ptr()),
+        ];
+        let _ = slab;
+        (0..n[2])
+            .into_par_iter()
+            .with_min_len(crate::par::slabs_min(n[0] * n[1]))
+            .for_each(|k| {
+                for j in 0..n[1] {
+                    for i in 0..n[0] {
+                        let flat = grid.index(i, j, k);
+                        let cc = lc.at(i, j, k);
+                        let xc = grid.cell_center(i, j, k);
+                        let hyd = rho * g.dot(&(xc - x0));
+                        // SAFETY: every flat cell index is written by the task of its slab only.
+                        unsafe {
+                            if solid[flat] || th[cc] <= 0.0 {
+                                pptr.write(flat, hyd);
+                                pdptr.write(flat, 0.0);
+                                for a in 0..3 {
+                                    let old = vptr[a].read(flat);
+                                    let _ = old;
+                                    vptr[a].write(flat, 0.0);
+                                    gptr[a].write(flat, rho * g[a]);
+                                    sptr[a].write(flat, 0.0);
+                                    dptr[a].write(flat, 0.0);
+                                }
+                                continue;
+                            }
+                            pptr.write(flat, hyd + pd[cc]);
+                            pdptr.write(flat, pd[cc]);
+                            for (a, comp) in comps.iter().enumerate() {
+                                if a == 1 && is2d {
+                                    vptr[a].write(flat, 0.0);
+                                    gptr[a].write(flat, rho * g[a]);
+                                    sptr[a].write(flat, 0.0);
+                                    dptr[a].write(flat, 0.0);
+                                    continue;
+                                }
+                                let q = [i, j, k];
+                                let mut q1 = q;
+                                q1[a] += 1;
+                                let p0 = comp.lay.at(i, j, k);
+                                let p1 = comp.lay.at(q1[0], q1[1], q1[2]);
+                                let uc = 0.5 * (comp.u[p0] + comp.u[p1]);
+                                // pressure gradient
+                                let (w0, w1) = (face_w(a, q, p0), face_w(a, q1, p1));
+                                let gm = (pd[cc] - pd[cc - lc.s[a]]) / sp.dc(a, q[a] as isize);
+                                let gpp = (pd[cc + lc.s[a]] - pd[cc]) / sp.dc(a, q1[a] as isize);
+                                let gp = if w0 + w1 > 0.0 {
+                                    (w0 * gm + w1 * gpp) / (w0 + w1)
+                                } else {
+                                    0.0
+                                };
+                                // face means over active faces
+                                let (a0, a1) = (comp.ap[p0] > 0.0, comp.ap[p1] > 0.0);
+                                let cnt = a0 as usize + a1 as usize;
+                                let mut vs = 0.0;
+                                let mut ad = 0.0;
+                                if a0 {
+                                    vs += comp.us[p0] / comp.af[p0];
+                                    ad += comp.adv[p0] / comp.af[p0];
+                                }
+                                if a1 {
+                                    vs += comp.us[p1] / comp.af[p1];
+                                    ad += comp.adv[p1] / comp.af[p1];
+                                }
+                                if cnt > 0 {
+                                    vs /= cnt as Real;
+                                    ad /= cnt as Real;
+                                }
+                                let old = vptr[a].read(flat);
+                                let dd = if dt > 0.0 { (uc - old) / dt + ad } else { ad };
+                                vptr[a].write(flat, uc);
+                                gptr[a].write(flat, rho * g[a] + gp);
+                                sptr[a].write(flat, rho * vs);
+                                dptr[a].write(flat, dd);
+                            }
+                        }
+                    }
+                }
+            });
+    }
+}
+
+/// Mean of a cell quantity at a face between cells m and p, using only fluid
+/// cells (`th > 0`); `none` when neither is fluid.
+#[inline(always)]
+pub(crate) fn face_mean(thm: Real, thp: Real, vm: Real, vp: Real, none: Real) -> Real {
+    match (thm > 0.0, thp > 0.0) {
+        (true, true) => 0.5 * (vm + vp),
+        (true, false) => vm,
+        (false, true) => vp,
+        (false, false) => none,
+    }
+}

@@ -1,0 +1,49 @@
+//! Lid-driven cavity centreline velocities of
+//! U. Ghia, K. N. Ghia and C. T. Shin (1982), "High-Re solutions for
+//! incompressible flow using the Navier-Stokes equations and a multigrid
+//! method", J. Comput. Phys. 48(3), 387-411: Table I (u along the vertical
+//! line through the cavity centre, x = 0.5) and Table II (v along the
+//! horizontal line, y = 0.5), lid speed 1 at y = 1, 129 x 129 grid.
+//!
+//! Transcribed from the published tables; cross-checked against two
+//! independent public copies of the tables, which agree digit by digit for the
+//! columns used here (Re = 100 and 1000). Known slips in other circulating
+//! copies (e.g. -0.31996 for v(0.8047) at Re = 1000, or swapped u values near
+//! the lid) were checked against the majority and are *not* used.
+#![allow(dead_code)]
+
+/// y coordinates of Table I (top to bottom).
+pub const Y: [f64; 17] = [
+    1.0000, 0.9766, 0.9688, 0.9609, 0.9531, 0.8516, 0.7344, 0.6172, 0.5000, 0.4531, 0.2813, 0.1719,
+    0.1016, 0.0703, 0.0625, 0.0547, 0.0000,
+];
+
+/// u(0.5, y) at Re = 100.
+pub const U_RE100: [f64; 17] = [
+    1.00000, 0.84123, 0.78871, 0.73722, 0.68717, 0.23151, 0.00332, -0.13641, -0.20581, -0.21090,
+    -0.15662, -0.10150, -0.06434, -0.04775, -0.04192, -0.03717, 0.00000,
+];
+
+/// u(0.5, y) at Re = 1000.
+pub const U_RE1000: [f64; 17] = [
+    1.00000, 0.65928, 0.57492, 0.51117, 0.46604, 0.33304, 0.18719, 0.05702, -0.06080, -0.10648,
+    -0.27805, -0.38289, -0.29730, -0.22220, -0.20196, -0.18109, 0.00000,
+];
+
+/// x coordinates of Table II (right to left).
+pub const X: [f64; 17] = [
+    1.0000, 0.9688, 0.9609, 0.9531, 0.9453, 0.9063, 0.8594, 0.8047, 0.5000, 0.2344, 0.2266, 0.1563,
+    0.0938, 0.0781, 0.0703, 0.0625, 0.0000,
+];
+
+/// v(x, 0.5) at Re = 100.
+pub const V_RE100: [f64; 17] = [
+    0.00000, -0.05906, -0.07391, -0.08864, -0.10313, -0.16914, -0.22445, -0.24533, 0.05454,
+    0.17527, 0.17507, 0.16077, 0.12317, 0.10890, 0.10091, 0.09233, 0.00000,
+];
+
+/// v(x, 0.5) at Re = 1000.
+pub const V_RE1000: [f64; 17] = [
+    0.00000, -0.21388, -0.27669, -0.33714, -0.39188, -0.51550, -0.42665, -0.31966, 0.02526,
+    0.32235, 0.33075, 0.37095, 0.32627, 0.30353, 0.29012, 0.27485, 0.00000,
+];

@@ -1,0 +1,100 @@
+//! Hagen-Poiseuille flow in a circular pipe on the Cartesian cut-cell grid:
+//! the pipe (axis along z, periodic, driven by a uniform body force G) must
+//! carry Q = pi G R^4 / (8 mu) within 2 % at 16 cells across the diameter;
+//! the observed order of the flow-rate error is reported over 8-64 cells.
+
+mod common;
+use ifprs_fvm::sdf::PipeInterior;
+use ifprs_fvm::*;
+
+pub struct PipeRun {
+    pub cells_across: usize,
+    pub q: Real,
+    pub q_exact: Real,
+    pub umax: Real,
+    pub steps: u64,
+}
+
+/// Steady pipe flow at `d` cells across the diameter (R = 0.5, nu = 1, rho = 1,
+/// G = 16 so that u_max = 1), pipe axis through `offset` (fractions of a cell).
+pub fn pipe_flow(d: usize, offset: (Real, Real)) -> PipeRun {
+    let r = 0.5;
+    let h = 2.0 * r / d as Real;
+    let nx = d + 4;
+    let lo = Vec3::new(-(nx as Real) * h / 2.0, -(nx as Real) * h / 2.0, 0.0);
+    let hi = Vec3::new(nx as Real * h / 2.0, nx as Real * h / 2.0, h);
+    let grid = Grid::uniform([nx, nx, 1], lo, hi).unwrap();
+    let c = Vec3::new(offset.0 * h, offset.1 * h, 0.0);
+    let pipe = PipeInterior::new(
+        c - Vec3::new(0.0, 0.0, 1.0),
+        c + Vec3::new(0.0, 0.0, 1.0),
+        r,
+    )
+    .closed_ends(false, false);
+    let geo = Geometry::from_sdf(&grid, &pipe, CutCellOptions::default()).unwrap();
+    let mut p = FluidParams::default();
+    p.density = 1.0;
+    p.kinematic_viscosity = 1.0;
+    p.gravity = Vec3::zeros();
+    p.boundaries = Boundaries::default().periodic(2);
+    p.max_dt = 1.0;
+    p.viscous_number_max = 0.9;
+    let g = 16.0;
+    let mut s = FluidSolver::new(grid.clone(), geo, p).unwrap();
+    s.force_density_z_mut().fill(g);
+    let t_end = 3.0 * r * r;
+    let (mut tm, mut tp) = (0.0, 0.0);
+    let t0 = std::time::Instant::now();
+    while s.time() < t_end {
+        let dt = s.stable_dt().min(t_end - s.time() + 1e-15);
+        let r = s.step(dt).unwrap();
+        tm += r.time_momentum_s;
+        tp += r.time_pressure_s;
+    }
+    eprintln!(
+        "momentum {tm:.3} pressure {tp:.3} total {:.3}",
+        t0.elapsed().as_secs_f64()
+    );
+    let w = s.face_velocity(2);
+    let ap = s.geometry().face_aperture(2);
+    let mut q = 0.0;
+    let mut umax: Real = 0.0;
+    for c in 0..nx * nx {
+        q += ap[c] * h * h * w[c];
+        umax = umax.max(w[c]);
+    }
+    let q_exact = std::f64::consts::PI * g * r.powi(4) / 8.0;
+    PipeRun {
+        cells_across: d,
+        q,
+        q_exact,
+        umax,
+        steps: s.steps(),
+    }
+}
+
+#[test]
+fn poiseuille_flow_rate_within_2_percent_at_16_cells() {
+    let run = pipe_flow(16, (0.0, 0.0));
+    let err = run.q / run.q_exact - 1.0;
+    eprintln!(
+        "Q {} exact {} err {err:.4e} umax {} steps {}",
+        run.q, run.q_exact, run.umax, run.steps
+    );
+    assert!(err.abs() < 0.02, "flow-rate error {err}");
+    // off-centre axis: a different cut pattern
+    let run = pipe_flow(16, (0.31, 0.17));
+    let err = run.q / run.q_exact - 1.0;
+    eprintln!("offset: err {err:.4e}");
+    assert!(err.abs() < 0.02, "flow-rate error {err} (offset axis)");
+}
+
+#[test]
+#[ignore]
+fn scratch_order() {
+    for d in [8, 16, 32, 64] {
+        let run = pipe_flow(d, (0.0, 0.0));
+        let err = run.q / run.q_exact - 1.0;
+        eprintln!("d {d} err {err:.4e} umax {} steps {}", run.umax, run.steps);
+    }
+}
