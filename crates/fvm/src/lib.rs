@@ -9,6 +9,7 @@
 //! alpha_c, an explicit force field and an implicit drag-coefficient field
 //! from `ifprs-coupling`, and hands back cell-centred fields.
 
+pub mod cases;
 pub mod error;
 pub mod geometry;
 pub mod grid;

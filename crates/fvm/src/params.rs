@@ -215,8 +215,8 @@ impl Default for MultigridParams {
         MultigridParams {
             tolerance: 1e-11,
             max_cycles: 100,
-            pre_smooth: 2,
-            post_smooth: 2,
+            pre_smooth: 3,
+            post_smooth: 3,
             max_coarse_cells: 96,
             mode: MultigridMode::Pcg,
         }

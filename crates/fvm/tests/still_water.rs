@@ -1,0 +1,111 @@
+//! A closed box of still water with a prescribed, non-uniform (static) fluid
+//! fraction stays at rest, and the full pressure is exactly hydrostatic:
+//! gravity and the hydrostatic gradient cancel identically in the
+//! "pressure on the fluid fraction" form with p = rho g.(x - x_ref) + p_dyn.
+
+use ifprs_core::rng::Rng;
+use ifprs_fvm::sdf::{BoxShape, Complement, Difference, Sphere};
+use ifprs_fvm::*;
+
+fn still_box(turb: Turbulence, gravity: Vec3, open_top: bool, seed: u64) -> (Real, Real, Real) {
+    let grid = Grid::uniform(
+        [14, 10, 18],
+        Vec3::new(0.0, 0.0, 0.0),
+        Vec3::new(0.14, 0.10, 0.18),
+    )
+    .unwrap();
+    // a tank with a solid ball inside: cut cells everywhere around the ball
+    let shape = Difference(
+        BoxShape::new(Vec3::new(-1.0, -1.0, -1.0), Vec3::new(1.0, 1.0, 1.0)),
+        Sphere {
+            center: Vec3::new(0.07, 0.05, 0.08),
+            radius: 0.031,
+        },
+    );
+    let _ = Complement(Sphere {
+        center: Vec3::zeros(),
+        radius: 1.0,
+    });
+    let geo = Geometry::from_sdf(&grid, &shape, CutCellOptions::default()).unwrap();
+    let mut p = FluidParams::default();
+    p.gravity = gravity;
+    p.hydrostatic_origin = Vec3::new(0.0, 0.0, 0.18);
+    p.turbulence = turb;
+    if open_top {
+        p.boundaries = Boundaries::default().with(Side::ZMax, BoundaryCondition::OPEN);
+    }
+    let mut s = FluidSolver::new(grid.clone(), geo, p.clone()).unwrap();
+    let mut rng = Rng::new(seed);
+    let (k1, k2, ph) = (
+        rng.uniform_in(20.0, 60.0),
+        rng.uniform_in(20.0, 60.0),
+        rng.uniform_in(0.0, 6.0),
+    );
+    for c in 0..grid.cells() {
+        let [i, j, k] = grid.ijk(c);
+        let x = grid.cell_center(i, j, k);
+        let a = 0.65 + 0.3 * (k1 * x.x + ph).sin() * (k2 * x.z).cos() * (30.0 * x.y).cos();
+        s.alpha_c_mut()[c] = a;
+        s.alpha_c_prev_mut()[c] = a;
+        s.drag_coeff_mut()[c] = 1e3 * (1.0 - a);
+    }
+    let mut umax: Real = 0.0;
+    for _ in 0..20 {
+        let r = s.step(2e-3).unwrap();
+        assert!(r.continuity_residual < 1e-9 || r.velocity_scale == 0.0);
+        for a in 0..3 {
+            umax = umax.max(
+                s.velocity(a)
+                    .as_slice()
+                    .iter()
+                    .fold(0.0, |m: Real, v| m.max(v.abs())),
+            );
+        }
+    }
+    // full pressure against rho g.(x - x_ref), gradient against rho g
+    let mut perr: Real = 0.0;
+    let mut gerr: Real = 0.0;
+    let rho = p.density;
+    for c in 0..grid.cells() {
+        if s.geometry().solid_mask()[c] {
+            continue;
+        }
+        let [i, j, k] = grid.ijk(c);
+        let x = grid.cell_center(i, j, k);
+        let exact = rho * gravity.dot(&(x - p.hydrostatic_origin));
+        perr = perr.max((s.p()[c] - exact).abs());
+        for a in 0..3 {
+            gerr = gerr.max((s.grad_p(a)[c] - rho * gravity[a]).abs());
+        }
+    }
+    (umax, perr, gerr)
+}
+
+#[test]
+fn still_water_with_non_uniform_alpha_stays_at_rest() {
+    for (i, turb) in [
+        Turbulence::Laminar,
+        Turbulence::Wale { cw: 0.325 },
+        Turbulence::Smagorinsky { cs: 0.17 },
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        for (g, open) in [
+            (Vec3::new(0.0, 0.0, -9.81), false),
+            (Vec3::new(4.9, 1.0, -8.5), false),
+            (Vec3::new(0.0, 0.0, -9.81), true),
+        ] {
+            let (umax, perr, gerr) = still_box(turb, g, open, 11 + i as u64);
+            assert!(
+                umax < 1e-8,
+                "{turb:?} g {g:?} open {open}: spurious velocity {umax}"
+            );
+            assert!(perr <= 1e-9 * 998.2 * 9.81 * 0.2, "pressure error {perr}");
+            assert!(
+                gerr <= 1e-9 * 998.2 * 9.81,
+                "pressure-gradient error {gerr}"
+            );
+        }
+    }
+}
