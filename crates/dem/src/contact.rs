@@ -380,13 +380,18 @@ pub(crate) struct ContactInput {
     pub w_rel: Vec3,
     /// Reduced radius [m].
     pub r_star: Real,
+    /// `sqrt(r_star)`.
+    pub sqrt_r_star: Real,
     /// Reduced translational inertia (with added mass) [kg].
     pub m_star: Real,
-    /// Reduced mass of the bodies alone [kg] (linear stiffness from E).
+    /// `1 / m_star` [1/kg].
+    pub inv_m_star: Real,
+    /// Reduced mass of the bodies alone [kg]; only read at first touch of a
+    /// linear contact whose stiffness comes from E.
     pub m_star_dry: Real,
-    /// Reduced rolling inertia [kg m^2].
+    /// Reduced rolling inertia [kg m^2]; only read when rolling friction > 0.
     pub i_roll: Real,
-    /// Reduced mass including `C_AM rho_f V` [kg] (wet restitution only).
+    /// Reduced mass including `C_AM rho_f V` [kg]; only read at first touch of a wet contact.
     pub m_am_star: Real,
 }
 
@@ -456,14 +461,17 @@ pub(crate) fn window_linear(d: Real, w: Real) -> (Real, Real) {
     }
 }
 
-/// Rotates `v` into the plane normal to `n`, keeping its length.
+/// Rotates `v` into the plane normal to `n`, keeping its length. When the
+/// normal component is below 1e-8 of the length the rescaling would change
+/// the length by less than 1e-16 and is skipped.
 #[inline(always)]
 fn to_tangent_plane(v: Vec3, n: &Vec3) -> Vec3 {
+    let a = v.dot(n);
+    let p = v - a * n;
     let old2 = v.norm_squared();
-    if old2 == 0.0 {
-        return v;
+    if a * a <= 1e-16 * old2 {
+        return p;
     }
-    let p = v - v.dot(n) * n;
     let new2 = p.norm_squared();
     if new2 > 0.0 {
         p * (old2 / new2).sqrt()
@@ -528,42 +536,21 @@ pub(crate) fn contact(
             let kn = h.kn;
             let zeta = h.damp;
             let kt = cfg.kt_ratio * kn;
-            let eta = if cfg.tangential_damping {
-                2.0 * zeta * (m * kt).sqrt() * phi
-            } else {
-                0.0
-            };
-            (
-                kn * a1,
-                2.0 * zeta * (m * kn).sqrt() * phi,
-                kt * phi,
-                eta,
-                kn * phi,
-                phi,
-            )
+            let smk = (m * kn).sqrt();
+            let eta = if cfg.tangential_damping { 2.0 * zeta * cfg.kt_ratio.sqrt() * smk * phi } else { 0.0 };
+            (kn * a1, 2.0 * zeta * smk * phi, kt * phi, eta, kn * phi, phi)
         }
         ContactModel::Hertz => {
             let (a15, a05, a025, phi) = window_hertz(d, w);
-            let sr = inp.r_star.sqrt();
+            let sr = inp.sqrt_r_star;
+            // sqrt(m* S) = sqrt(stiffness modulus) * sqrt(m* sqrt(R*)) * delta^(1/4)
+            let smr = (m * sr).sqrt() * a025 * h.damp;
+            let eta = if cfg.tangential_damping { pp.sqrt_8g_star * smr } else { 0.0 };
             let es = pp.e_star * sr;
-            let gs = 8.0 * pp.g_star * sr;
-            let cd = h.damp;
-            let eta = if cfg.tangential_damping {
-                cd * (m * gs).sqrt() * a025
-            } else {
-                0.0
-            };
-            (
-                4.0 / 3.0 * es * a15,
-                cd * (2.0 * m * es).sqrt() * a025,
-                gs * a05,
-                eta,
-                2.0 * es * a05,
-                phi,
-            )
+            (4.0 / 3.0 * es * a15, pp.sqrt_2e_star * smr, 8.0 * pp.g_star * sr * a05, eta, 2.0 * es * a05, phi)
         }
     };
-    let dtm = cfg.dt / (2.0 * m);
+    let dtm = 0.5 * cfg.dt * inp.inv_m_star;
     let f_d = c_n * (rate - f_el * dtm) / (1.0 + c_n * dtm);
     let mut f_n = f_el + f_d;
     if cfg.model == ContactModel::Hertz && f_n < 0.0 {

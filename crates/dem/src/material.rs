@@ -166,6 +166,10 @@ pub struct PairProperties {
     /// Hertz model: dimensionless Tsuji-type damping coefficient of the dry
     /// restitution (see [`hertz_damping_coefficient`]).
     pub hertz_damping: Real,
+    /// `sqrt(2 E*)` [Pa^0.5] (kernel shortcut).
+    pub sqrt_2e_star: Real,
+    /// `sqrt(8 G*)` [Pa^0.5] (kernel shortcut).
+    pub sqrt_8g_star: Real,
 }
 
 /// Mixes materials `a` and `b` into pair properties.
@@ -183,6 +187,8 @@ pub fn pair_properties(a: &Material, b: &Material) -> PairProperties {
     PairProperties {
         e_star: 1.0 / inv_e,
         g_star: 1.0 / inv_g,
+        sqrt_2e_star: (2.0 / inv_e).sqrt(),
+        sqrt_8g_star: (8.0 / inv_g).sqrt(),
         restitution,
         sliding_friction: 0.5 * (a.sliding_friction + b.sliding_friction),
         rolling_friction: 0.5 * (a.rolling_friction + b.rolling_friction),

@@ -282,6 +282,24 @@ impl Particles {
         out
     }
 
+    /// Reorders the particles: new index `k` takes the particle at old index
+    /// `perm[k]`. `perm` must be a permutation of `0..len`.
+    pub(crate) fn permute(&mut self, perm: &[u32]) {
+        fn apply<T: Clone>(c: &mut Column<T>, perm: &[u32]) {
+            let old = c.as_slice();
+            let v: Vec<T> = perm.iter().map(|&k| old[k as usize].clone()).collect();
+            *c = Column::from_vec(v);
+        }
+        macro_rules! perm {
+            ($s:ident, $c:ident) => {
+                apply(&mut $s.$c, perm);
+            };
+        }
+        for_each_real_column!(self, perm);
+        apply(&mut self.id, perm);
+        apply(&mut self.material, perm);
+    }
+
     /// Particle volume `pi d^3 / 6` [m^3].
     #[inline]
     pub fn volume(&self, i: usize) -> Real {

@@ -320,60 +320,27 @@ struct ChunkStats {
     max_ratio: Real,
 }
 
-/// Read-only particle data for the kernels.
-#[derive(Clone, Copy)]
-struct View<'a> {
-    x: &'a [Real],
-    y: &'a [Real],
-    z: &'a [Real],
-    u: &'a [Real],
-    v: &'a [Real],
-    w: &'a [Real],
-    ox: &'a [Real],
-    oy: &'a [Real],
-    oz: &'a [Real],
-    d: &'a [Real],
-    rho: &'a [Real],
-    am: &'a [Real],
-    mat: &'a [u32],
+/// Packed per-particle state for the contact kernels (one record per particle,
+/// two cache lines), refreshed by the drift and before any force evaluation.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(32))]
+pub(crate) struct PState {
+    /// Position [m].
+    p: Vec3,
+    /// Radius [m].
+    r: Real,
+    /// Velocity [m/s].
+    v: Vec3,
+    /// Translational inertia m + added mass [kg].
+    me: Real,
+    /// Angular velocity [rad/s].
+    w: Vec3,
+    /// Mass [kg].
+    m: Real,
 }
 
-impl<'a> View<'a> {
-    fn of(p: &'a Particles) -> Self {
-        View {
-            x: p.x.as_slice(),
-            y: p.y.as_slice(),
-            z: p.z.as_slice(),
-            u: p.u.as_slice(),
-            v: p.v.as_slice(),
-            w: p.w.as_slice(),
-            ox: p.omega_x.as_slice(),
-            oy: p.omega_y.as_slice(),
-            oz: p.omega_z.as_slice(),
-            d: p.diameter.as_slice(),
-            rho: p.density.as_slice(),
-            am: p.added_mass.as_slice(),
-            mat: p.material.as_slice(),
-        }
-    }
-    #[inline(always)]
-    fn pos(&self, i: usize) -> Vec3 {
-        Vec3::new(self.x[i], self.y[i], self.z[i])
-    }
-    #[inline(always)]
-    fn vel(&self, i: usize) -> Vec3 {
-        Vec3::new(self.u[i], self.v[i], self.w[i])
-    }
-    #[inline(always)]
-    fn omega(&self, i: usize) -> Vec3 {
-        Vec3::new(self.ox[i], self.oy[i], self.oz[i])
-    }
-    #[inline(always)]
-    fn mass(&self, i: usize) -> Real {
-        let d = self.d[i];
-        self.rho[i] * (std::f64::consts::PI / 6.0) * d * d * d
-    }
-}
+/// Contact force and torque accumulators of one particle: (fx, fy, fz, tx, ty, tz).
+type Acc6 = [Real; 6];
 
 struct PairEval {
     f: Vec3,
@@ -397,46 +364,69 @@ struct ForceCtx<'a> {
 fn eval_pair(
     i: usize,
     j: usize,
-    s: &View<'_>,
+    st: &[PState],
+    mat: &[u32],
     ctx: &ForceCtx<'_>,
     h: &mut ContactHist,
 ) -> Option<PairEval> {
-    let dx = s.x[j] - s.x[i];
-    let dy = s.y[j] - s.y[i];
-    let dz = s.z[j] - s.z[i];
-    let (di, dj) = (s.d[i], s.d[j]);
-    let (ri, rj) = (0.5 * di, 0.5 * dj);
-    let sum = ri + rj;
+    let (a, b) = (&st[i], &st[j]);
+    let dv = b.p - a.p;
+    let sum = a.r + b.r;
     let lim = sum + ctx.window;
-    let d2 = dx * dx + dy * dy + dz * dz;
+    let d2 = dv.norm_squared();
     if d2 >= lim * lim {
         if h.is_active() {
             *h = ContactHist::INACTIVE;
         }
         return None;
     }
+    if d2 == 0.0 {
+        // Coincident centres: no defined normal; push apart along x.
+        return eval_pair_dir(a, b, Vec3::new(1.0, 0.0, 0.0), 0.0, mat[i], mat[j], ctx, h);
+    }
     let dist = d2.sqrt();
-    let n = if dist > 0.0 {
-        Vec3::new(dx, dy, dz) / dist
-    } else {
-        Vec3::new(1.0, 0.0, 0.0)
-    };
+    eval_pair_dir(a, b, dv * (1.0 / dist), dist, mat[i], mat[j], ctx, h)
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn eval_pair_dir(
+    a: &PState,
+    b: &PState,
+    n: Vec3,
+    dist: Real,
+    mat_a: u32,
+    mat_b: u32,
+    ctx: &ForceCtx<'_>,
+    h: &mut ContactHist,
+) -> Option<PairEval> {
+    let sum = a.r + b.r;
     let delta = sum - dist;
-    let li = ri - 0.5 * delta;
-    let lj = rj - 0.5 * delta;
-    let wi = s.omega(i);
-    let wj = s.omega(j);
-    let v_c = s.vel(i) - s.vel(j) + (li * wi + lj * wj).cross(&n);
-    let (mi, mj) = (s.mass(i), s.mass(j));
-    let (mei, mej) = (mi + s.am[i], mj + s.am[j]);
-    let ia = 0.1 * mi * di * di + mi * li * li;
-    let ib = 0.1 * mj * dj * dj + mj * lj * lj;
+    let li = a.r - 0.5 * delta;
+    let lj = b.r - 0.5 * delta;
+    let v_c = a.v - b.v + (li * a.w + lj * b.w).cross(&n);
+    let (ma, mb) = (a.me, b.me);
+    // One division for 1/(R_a + R_b), 1/(m_a + m_b) and 1/(m_a m_b).
+    let q = 1.0 / (sum * (ma + mb) * ma * mb);
+    let r_star = a.r * b.r * q * (ma + mb) * ma * mb;
+    let m_star = ma * mb * q * sum * ma * mb;
+    let inv_m_star = (ma + mb) * q * sum * (ma + mb);
+    let pp = &ctx.table[mat_a as usize * ctx.nmat + mat_b as usize];
+    let first = !h.is_active();
+    let m_star_dry = if first { a.m * b.m / (a.m + b.m) } else { 0.0 };
+    let i_roll = if pp.rolling_friction > 0.0 {
+        let ia = 0.4 * a.m * a.r * a.r + a.m * li * li;
+        let ib = 0.4 * b.m * b.r * b.r + b.m * lj * lj;
+        ia * ib / (ia + ib)
+    } else {
+        0.0
+    };
     let m_am_star = match &ctx.cfg.wet {
-        Some(wet) if !h.is_active() => {
-            let vol = std::f64::consts::PI / 6.0;
-            let a = mi + wet.added_mass(vol * di * di * di);
-            let b = mj + wet.added_mass(vol * dj * dj * dj);
-            a * b / (a + b)
+        Some(wet) if first => {
+            let vol = 4.0 / 3.0 * std::f64::consts::PI;
+            let x = a.m + wet.added_mass(vol * a.r * a.r * a.r);
+            let y = b.m + wet.added_mass(vol * b.r * b.r * b.r);
+            x * y / (x + y)
         }
         _ => 0.0,
     };
@@ -444,21 +434,22 @@ fn eval_pair(
         n,
         delta,
         v_c,
-        w_rel: wi - wj,
-        r_star: ri * rj / sum,
-        m_star: mei * mej / (mei + mej),
-        m_star_dry: mi * mj / (mi + mj),
-        i_roll: ia * ib / (ia + ib),
+        w_rel: a.w - b.w,
+        r_star,
+        sqrt_r_star: r_star.sqrt(),
+        m_star,
+        inv_m_star,
+        m_star_dry,
+        i_roll,
         m_am_star,
     };
-    let pp = &ctx.table[s.mat[i] as usize * ctx.nmat + s.mat[j] as usize];
     let out = contact(&inp, pp, &ctx.cfg, h)?;
     let nf = n.cross(&out.f_t);
     Some(PairEval {
         f: out.f,
         ti: li * nf + out.m_roll,
         tj: lj * nf - out.m_roll,
-        ratio: delta / di.min(dj),
+        ratio: delta / (2.0 * a.r.min(b.r)),
         touching: delta > 0.0,
         new_contact: out.new_contact,
     })
@@ -480,22 +471,19 @@ struct WallBody {
 
 impl WallBody {
     #[inline(always)]
-    fn new(view: &View<'_>, k: usize, wet: Option<&WetRestitution>) -> Self {
-        let d = view.d[k];
-        let m = view.mass(k);
+    fn new(s: &PState, mat: u32, wet: Option<&WetRestitution>) -> Self {
+        let r = s.r;
         WallBody {
-            pos: view.pos(k),
-            u: view.vel(k),
-            om: view.omega(k),
-            d,
-            r: 0.5 * d,
-            m,
-            me: m + view.am[k],
-            inertia: 0.1 * m * d * d,
-            m_am: wet.map_or(0.0, |w| {
-                m + w.added_mass(std::f64::consts::PI / 6.0 * d * d * d)
-            }),
-            mat: view.mat[k] as usize,
+            pos: s.p,
+            u: s.v,
+            om: s.w,
+            d: 2.0 * r,
+            r,
+            m: s.m,
+            me: s.me,
+            inertia: 0.4 * s.m * r * r,
+            m_am: wet.map_or(0.0, |w| s.m + w.added_mass(4.0 / 3.0 * std::f64::consts::PI * r * r * r)),
+            mat: mat as usize,
         }
     }
 
@@ -516,7 +504,9 @@ impl WallBody {
             v_c: self.u + (lever * self.om).cross(&nrm),
             w_rel: self.om,
             r_star: self.r,
+            sqrt_r_star: self.r.sqrt(),
             m_star: self.me,
+            inv_m_star: 1.0 / self.me,
             m_star_dry: self.m,
             i_roll: self.inertia + self.m * lever * lever,
             m_am_star: self.m_am,
@@ -536,8 +526,10 @@ pub struct DemSystem {
     list: PairList,
     list_valid: bool,
     pending_map: Option<Vec<u32>>,
-    fc: [Vec<Real>; 3],
-    tc: [Vec<Real>; 3],
+    /// Contact force and torque of each particle from the last evaluation.
+    fct: Vec<Acc6>,
+    /// Packed state for the kernels.
+    st: Vec<PState>,
     forces_valid: bool,
     wall_hist: Vec<WallChunk>,
     wall_next: Vec<WallChunk>,
@@ -620,8 +612,8 @@ impl DemSystem {
             list: PairList::default(),
             list_valid: false,
             pending_map: None,
-            fc: Default::default(),
-            tc: Default::default(),
+            fct: Vec::new(),
+            st: Vec::new(),
             forces_valid: false,
             wall_hist: Vec::new(),
             wall_next: Vec::new(),
@@ -722,6 +714,11 @@ impl DemSystem {
         self.list.builds
     }
 
+    /// Candidate pairs in the current neighbour list.
+    pub fn neighbor_pairs(&self) -> usize {
+        self.list.len()
+    }
+
     /// Pair properties of materials `a` and `b`.
     pub fn pair_properties(&self, a: u32, b: u32) -> Option<PairProperties> {
         let n = self.materials.len();
@@ -796,11 +793,61 @@ impl DemSystem {
         out
     }
 
+    /// Reorders the particles along the cells of the neighbour grid (cells of
+    /// one diameter, x fastest, then y, then z; index order inside a cell), so
+    /// that neighbours are close in memory. Contact history is kept; particle
+    /// indices change (ids do not). Returns the permutation (new -> old index).
+    pub fn sort_spatially(&mut self) -> Vec<u32> {
+        let p = &self.particles;
+        let n = p.len();
+        if n == 0 {
+            return Vec::new();
+        }
+        let d_max = p.diameter.as_slice().iter().fold(0.0, |a: Real, &b| a.max(b));
+        let cell = d_max * (1.0 + self.params.skin_ratio);
+        let mut lo = Vec3::repeat(Real::INFINITY);
+        let mut hi = Vec3::repeat(Real::NEG_INFINITY);
+        for i in 0..n {
+            lo = lo.inf(&p.position(i));
+            hi = hi.sup(&p.position(i));
+        }
+        let dims: Vec<u64> = (0..3).map(|k| (((hi[k] - lo[k]) / cell).floor() as u64).min(1 << 20) + 1).collect();
+        let key = |i: usize| -> u64 {
+            let c: Vec<u64> = (0..3)
+                .map(|k| (((p.position(i)[k] - lo[k]) / cell).floor().max(0.0) as u64).min(dims[k] - 1))
+                .collect();
+            c[0] + dims[0] * (c[1] + dims[1] * c[2])
+        };
+        let mut order: Vec<(u64, u32)> = (0..n).map(|i| (key(i), i as u32)).collect();
+        order.sort_unstable();
+        let perm: Vec<u32> = order.iter().map(|o| o.1).collect();
+        if perm.iter().enumerate().all(|(k, &o)| k as u32 == o) {
+            return perm;
+        }
+        if self.dirty {
+            // Pending particles_mut edits: the id matching of the next advance covers the reorder.
+            self.particles.permute(&perm);
+        } else {
+            self.particles.permute(&perm);
+            self.topology_changed(perm.clone());
+        }
+        perm
+    }
+
     // ----- stepping -------------------------------------------------------
 
     /// Advances the system by `dt_outer` [s] (one fluid step), sub-cycling as
     /// described in the module docs, then applies removers and inserters.
     pub fn advance(&mut self, dt_outer: Real) -> Result<StepReport, DemError> {
+        // Run the whole advance on a rayon worker (one hand-off per call
+        // instead of one per parallel loop).
+        if rayon::current_thread_index().is_none() {
+            return rayon::scope(|_| self.advance_on_worker(dt_outer));
+        }
+        self.advance_on_worker(dt_outer)
+    }
+
+    fn advance_on_worker(&mut self, dt_outer: Real) -> Result<StepReport, DemError> {
         ensure!(
             positive(dt_outer),
             DemError::InvalidParameter {
@@ -860,6 +907,7 @@ impl DemSystem {
             self.rebuild(map.as_deref());
         }
         if !self.forces_valid {
+            self.pack_state();
             self.compute_forces(0.0, 0.0);
             self.forces_valid = true;
         }
@@ -951,9 +999,8 @@ impl DemSystem {
 
     fn resize_buffers(&mut self) {
         let n = self.particles.len();
-        for a in self.fc.iter_mut().chain(self.tc.iter_mut()) {
-            a.resize(n, 0.0);
-        }
+        self.fct.resize(n, [0.0; 6]);
+        self.st.resize(n, PState::default());
         let nc = n_chunks(n, PARTICLE_CHUNK);
         self.wall_hist.resize_with(nc, WallChunk::default);
         for (c, ch) in self.wall_hist.iter_mut().enumerate() {
@@ -1232,7 +1279,8 @@ impl DemSystem {
             nmat: self.materials.len(),
             window,
         };
-        let view = View::of(&self.particles);
+        let pst = &self.st;
+        let mat = self.particles.material.as_slice();
         let n = self.particles.len();
         let serial = rayon::current_num_threads() == 1;
         let t0 = Instant::now();
@@ -1240,26 +1288,25 @@ impl DemSystem {
         let np = list.len();
         let (mut pair_contacts, mut new_contacts, mut max_ratio) = (0usize, 0usize, 0.0 as Real);
         if serial {
-            for a in self.fc.iter_mut().chain(self.tc.iter_mut()) {
-                a.fill(0.0);
-            }
-            let [fx, fy, fz] = &mut self.fc;
-            let [tx, ty, tz] = &mut self.tc;
+            self.fct.fill([0.0; 6]);
+            let fct = &mut self.fct;
             for p in 0..np {
                 let (i, j) = (list.pi[p] as usize, list.pj[p] as usize);
-                if let Some(e) = eval_pair(i, j, &view, &ctx, &mut list.hist[p]) {
-                    fx[i] += e.f.x;
-                    fy[i] += e.f.y;
-                    fz[i] += e.f.z;
-                    fx[j] -= e.f.x;
-                    fy[j] -= e.f.y;
-                    fz[j] -= e.f.z;
-                    tx[i] += e.ti.x;
-                    ty[i] += e.ti.y;
-                    tz[i] += e.ti.z;
-                    tx[j] += e.tj.x;
-                    ty[j] += e.tj.y;
-                    tz[j] += e.tj.z;
+                if let Some(e) = eval_pair(i, j, pst, mat, &ctx, &mut list.hist[p]) {
+                    let fi = &mut fct[i];
+                    fi[0] += e.f.x;
+                    fi[1] += e.f.y;
+                    fi[2] += e.f.z;
+                    fi[3] += e.ti.x;
+                    fi[4] += e.ti.y;
+                    fi[5] += e.ti.z;
+                    let fj = &mut fct[j];
+                    fj[0] -= e.f.x;
+                    fj[1] -= e.f.y;
+                    fj[2] -= e.f.z;
+                    fj[3] += e.tj.x;
+                    fj[4] += e.tj.y;
+                    fj[5] += e.tj.z;
                     pair_contacts += e.touching as usize;
                     new_contacts += e.new_contact as usize;
                     max_ratio = max_ratio.max(e.ratio);
@@ -1277,7 +1324,7 @@ impl DemSystem {
                     for p in chunk_range(c, PAIR_CHUNK, np) {
                         // SAFETY: pair p belongs to chunk c only.
                         let h = unsafe { hist.get_mut(p) };
-                        match eval_pair(pi[p] as usize, pj[p] as usize, &view, &ctx, h) {
+                        match eval_pair(pi[p] as usize, pj[p] as usize, pst, mat, &ctx, h) {
                             Some(e) => unsafe {
                                 out.write(
                                     p,
@@ -1307,14 +1354,7 @@ impl DemSystem {
 
         // Per particle: gather pair forces (parallel path), add wall contacts.
         let list = &self.list;
-        let [f0, f1, f2] = &mut self.fc;
-        let [t0_, t1_, t2_] = &mut self.tc;
-        let fcs = [SharedMut::new(f0), SharedMut::new(f1), SharedMut::new(f2)];
-        let tcs = [
-            SharedMut::new(t0_),
-            SharedMut::new(t1_),
-            SharedMut::new(t2_),
-        ];
+        let fct = SharedMut::new(&mut self.fct);
         let walls = &self.walls;
         let geoms = &self.geoms;
         let old = &self.wall_hist;
@@ -1338,12 +1378,8 @@ impl DemSystem {
                 for (local, k) in chunk_range(c, PARTICLE_CHUNK, n).enumerate() {
                     // SAFETY: particle k belongs to chunk c only.
                     let (mut f, mut t) = if serial {
-                        unsafe {
-                            (
-                                Vec3::new(fcs[0].read(k), fcs[1].read(k), fcs[2].read(k)),
-                                Vec3::new(tcs[0].read(k), tcs[1].read(k), tcs[2].read(k)),
-                            )
-                        }
+                        let a = unsafe { fct.read(k) };
+                        (Vec3::new(a[0], a[1], a[2]), Vec3::new(a[3], a[4], a[5]))
                     } else {
                         let (mut f, mut t) = (Vec3::zeros(), Vec3::zeros());
                         for &p in
@@ -1368,7 +1404,7 @@ impl DemSystem {
                     if !cands.is_empty() {
                         let olds =
                             &och.entries[och.start[local] as usize..och.start[local + 1] as usize];
-                        let b = WallBody::new(&view, k, wet.as_ref());
+                        let b = WallBody::new(&pst[k], mat[k], wet.as_ref());
                         let reach = b.r + ctxr.window;
                         let mut used: u64 = 0;
                         let mut q = 0usize;
@@ -1478,14 +1514,7 @@ impl DemSystem {
                     }
                     next.start.push(next.entries.len() as u32);
                     // SAFETY: particle k belongs to chunk c only.
-                    unsafe {
-                        fcs[0].write(k, f.x);
-                        fcs[1].write(k, f.y);
-                        fcs[2].write(k, f.z);
-                        tcs[0].write(k, t.x);
-                        tcs[1].write(k, t.y);
-                        tcs[2].write(k, t.z);
-                    }
+                    unsafe { fct.write(k, [f.x, f.y, f.z, t.x, t.y, t.z]) };
                 }
             });
         std::mem::swap(&mut self.wall_hist, &mut self.wall_next);
@@ -1509,15 +1538,42 @@ impl DemSystem {
         out
     }
 
-    /// Kick(s) and drift. Returns (max squared displacement since the last
-    /// build, max squared speed, first particle with a non-finite state).
+    /// Refreshes the packed kernel state from the particle columns.
+    fn pack_state(&mut self) {
+        let p = &self.particles;
+        let n = p.len();
+        self.st.resize(n, PState::default());
+        let st = SharedMut::new(&mut self.st);
+        (0..n_chunks(n, PARTICLE_CHUNK)).into_par_iter().for_each(|c| {
+            for i in chunk_range(c, PARTICLE_CHUNK, n) {
+                let d = p.diameter[i];
+                let m = p.density[i] * (std::f64::consts::PI / 6.0) * d * d * d;
+                let s = PState {
+                    p: p.position(i),
+                    r: 0.5 * d,
+                    v: p.velocity(i),
+                    me: m + p.added_mass[i],
+                    w: p.angular_velocity(i),
+                    m,
+                };
+                // SAFETY: particle i belongs to chunk c only.
+                unsafe { st.write(i, s) };
+            }
+        });
+    }
+
+    /// Kick(s) and drift, refreshing the packed state. Returns (max squared
+    /// displacement since the last build, max squared speed, first particle
+    /// with a non-finite state or an invalid coupling slot).
     fn kick_drift(&mut self, dt: Real, double_kick: bool) -> (Real, Real, Option<usize>) {
         let n = self.particles.len();
         let g = self.params.gravity;
         let rot = self.params.rotation;
         let h = 0.5 * dt;
-        let (fc, tc) = (&self.fc, &self.tc);
+        let kicks = if double_kick { 2 } else { 1 };
+        let fct = &self.fct;
         let x0 = &self.list.x0;
+        let st = SharedMut::new(&mut self.st);
         let (ro, mv) = split_cols(&mut self.particles);
         (0..n_chunks(n, PARTICLE_CHUNK))
             .into_par_iter()
@@ -1528,41 +1584,41 @@ impl DemSystem {
                     let m = ro.rho[i] * (std::f64::consts::PI / 6.0) * d * d * d;
                     let me = m + ro.am[i];
                     let beta = ro.dc[i];
-                    let fx = fc[0][i] + m * g.x + ro.fx[i] + beta * ro.du[i];
-                    let fy = fc[1][i] + m * g.y + ro.fy[i] + beta * ro.dv[i];
-                    let fz = fc[2][i] + m * g.z + ro.fz[i] + beta * ro.dw[i];
+                    let fc = &fct[i];
+                    let f = Vec3::new(
+                        fc[0] + m * g.x + ro.fx[i] + beta * ro.du[i],
+                        fc[1] + m * g.y + ro.fy[i] + beta * ro.dv[i],
+                        fc[2] + m * g.z + ro.fz[i] + beta * ro.dw[i],
+                    );
                     let inv = 1.0 / (me + h * beta);
                     // SAFETY: particle i belongs to chunk c only.
                     unsafe {
-                        let (mut u, mut v, mut w) = (mv.u.read(i), mv.v.read(i), mv.w.read(i));
-                        let kicks = if double_kick { 2 } else { 1 };
+                        let mut u = Vec3::new(mv.u.read(i), mv.v.read(i), mv.w.read(i));
                         for _ in 0..kicks {
-                            u = (me * u + h * fx) * inv;
-                            v = (me * v + h * fy) * inv;
-                            w = (me * w + h * fz) * inv;
+                            u = (me * u + h * f) * inv;
                         }
+                        let mut om = Vec3::new(mv.ox.read(i), mv.oy.read(i), mv.oz.read(i));
                         if rot {
                             let ii = (h * kicks as Real) / (0.1 * m * d * d);
-                            mv.ox.write(i, mv.ox.read(i) + ii * (tc[0][i] + ro.tx[i]));
-                            mv.oy.write(i, mv.oy.read(i) + ii * (tc[1][i] + ro.ty[i]));
-                            mv.oz.write(i, mv.oz.read(i) + ii * (tc[2][i] + ro.tz[i]));
+                            om += ii * Vec3::new(fc[3] + ro.tx[i], fc[4] + ro.ty[i], fc[5] + ro.tz[i]);
+                            mv.ox.write(i, om.x);
+                            mv.oy.write(i, om.y);
+                            mv.oz.write(i, om.z);
                         }
-                        mv.u.write(i, u);
-                        mv.v.write(i, v);
-                        mv.w.write(i, w);
-                        let x = mv.x.read(i) + dt * u;
-                        let y = mv.y.read(i) + dt * v;
-                        let z = mv.z.read(i) + dt * w;
-                        mv.x.write(i, x);
-                        mv.y.write(i, y);
-                        mv.z.write(i, z);
-                        let (ex, ey, ez) = (x - x0[0][i], y - x0[1][i], z - x0[2][i]);
-                        dmax = dmax.max(ex * ex + ey * ey + ez * ez);
-                        let s2 = u * u + v * v + w * w;
+                        mv.u.write(i, u.x);
+                        mv.v.write(i, u.y);
+                        mv.w.write(i, u.z);
+                        let x = Vec3::new(mv.x.read(i), mv.y.read(i), mv.z.read(i)) + dt * u;
+                        mv.x.write(i, x.x);
+                        mv.y.write(i, x.y);
+                        mv.z.write(i, x.z);
+                        st.write(i, PState { p: x, r: 0.5 * d, v: u, me, w: om, m });
+                        let e = x - Vec3::new(x0[0][i], x0[1][i], x0[2][i]);
+                        dmax = dmax.max(e.norm_squared());
+                        let s2 = u.norm_squared();
                         vmax = vmax.max(s2);
                         if bad.is_none()
-                            && !((x + y + z + s2).is_finite()
-                                && (mv.ox.read(i) + mv.oy.read(i) + mv.oz.read(i)).is_finite()
+                            && !((x.x + x.y + x.z + s2 + om.x + om.y + om.z).is_finite()
                                 && beta >= 0.0
                                 && ro.am[i] >= 0.0)
                         {
@@ -1591,7 +1647,7 @@ impl DemSystem {
         let g = self.params.gravity;
         let rot = self.params.rotation;
         let h = 0.5 * dt;
-        let (fc, tc) = (&self.fc, &self.tc);
+        let fct = &self.fct;
         let (ro, mv) = split_cols(&mut self.particles);
         let parts: Vec<(Real, Real, Option<usize>)> = (0..n_chunks(n, PARTICLE_CHUNK))
             .into_par_iter()
@@ -1604,33 +1660,29 @@ impl DemSystem {
                     let beta = ro.dc[i];
                     let inv = 1.0 / (me + h * beta);
                     let inertia = 0.1 * m * d * d;
+                    let fc = &fct[i];
+                    let f = Vec3::new(
+                        fc[0] + m * g.x + ro.fx[i] + beta * ro.du[i],
+                        fc[1] + m * g.y + ro.fy[i] + beta * ro.dv[i],
+                        fc[2] + m * g.z + ro.fz[i] + beta * ro.dw[i],
+                    );
                     // SAFETY: particle i belongs to chunk c only.
                     unsafe {
-                        let u = (me * mv.u.read(i)
-                            + h * (fc[0][i] + m * g.x + ro.fx[i] + beta * ro.du[i]))
-                            * inv;
-                        let v = (me * mv.v.read(i)
-                            + h * (fc[1][i] + m * g.y + ro.fy[i] + beta * ro.dv[i]))
-                            * inv;
-                        let w = (me * mv.w.read(i)
-                            + h * (fc[2][i] + m * g.z + ro.fz[i] + beta * ro.dw[i]))
-                            * inv;
-                        mv.u.write(i, u);
-                        mv.v.write(i, v);
-                        mv.w.write(i, w);
+                        let u = (me * Vec3::new(mv.u.read(i), mv.v.read(i), mv.w.read(i)) + h * f) * inv;
+                        mv.u.write(i, u.x);
+                        mv.v.write(i, u.y);
+                        mv.w.write(i, u.z);
+                        let mut om = Vec3::new(mv.ox.read(i), mv.oy.read(i), mv.oz.read(i));
                         if rot {
-                            mv.ox
-                                .write(i, mv.ox.read(i) + h * (tc[0][i] + ro.tx[i]) / inertia);
-                            mv.oy
-                                .write(i, mv.oy.read(i) + h * (tc[1][i] + ro.ty[i]) / inertia);
-                            mv.oz
-                                .write(i, mv.oz.read(i) + h * (tc[2][i] + ro.tz[i]) / inertia);
+                            om += (h / inertia) * Vec3::new(fc[3] + ro.tx[i], fc[4] + ro.ty[i], fc[5] + ro.tz[i]);
+                            mv.ox.write(i, om.x);
+                            mv.oy.write(i, om.y);
+                            mv.oz.write(i, om.z);
                         }
-                        let (ox, oy, oz) = (mv.ox.read(i), mv.oy.read(i), mv.oz.read(i));
-                        let s2 = u * u + v * v + w * w;
-                        ke += 0.5 * m * s2 + 0.5 * inertia * (ox * ox + oy * oy + oz * oz);
+                        let s2 = u.norm_squared();
+                        ke += 0.5 * m * s2 + 0.5 * inertia * om.norm_squared();
                         vmax = vmax.max(s2);
-                        if bad.is_none() && !(s2 + ox + oy + oz).is_finite() {
+                        if bad.is_none() && !(s2 + om.x + om.y + om.z).is_finite() {
                             bad = Some(i);
                         }
                     }
