@@ -12,6 +12,7 @@
 pub mod forces;
 pub mod geometry;
 pub mod kernel;
+pub mod step;
 pub mod transfer;
 
 use ifprs_core::Real;
@@ -94,4 +95,19 @@ pub enum CouplingError {
         /// Smallest gamma passing the threshold.
         gamma_min: Real,
     },
+}
+
+/// Errors of a coupled step: from the DEM, the fluid or the coupling itself.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum StepError {
+    /// The DEM failed (e.g. a non-finite particle state, a too-large sub-step).
+    #[error(transparent)]
+    Dem(#[from] ifprs_dem::DemError),
+    /// The fluid failed (e.g. Courant limit, pressure solve not converged).
+    #[error(transparent)]
+    Fluid(#[from] ifprs_fvm::FvmError),
+    /// The coupling failed.
+    #[error(transparent)]
+    Coupling(#[from] CouplingError),
 }

@@ -1,11 +1,99 @@
 //! # ifprs-engine
 //!
 //! The engine layer between the physics crates and the Python binding. It
-//! owns the assembled simulation (DEM system, fluid solver and coupling
-//! settings built from a resolved scene), advances it, and produces
-//! snapshots ([`arrow`]: Arrow C data interface, zero-copy) and checkpoints.
+//! owns the assembled simulation ([`Engine`]: DEM system, fluid solver and
+//! coupling settings built from a resolved [`spec::SceneSpec`] by [`build`]),
+//! advances it, and produces snapshots ([`arrow`]: Arrow C data interface,
+//! zero-copy) and checkpoints.
 //!
 //! It must not contain physics (that lives in `ifprs-dem`, `ifprs-fvm`,
 //! `ifprs-coupling`) nor Python types (those live in `ifprs-py`).
 
 pub mod arrow;
+pub mod build;
+pub mod engine;
+pub mod placement;
+pub mod spec;
+
+pub use engine::{AdvanceReport, Engine, Physics, StepSummary};
+
+use ifprs_coupling::{CouplingError, StepError};
+use ifprs_dem::DemError;
+use ifprs_fvm::FvmError;
+
+/// What kind of failure an [`EngineError`] is (maps to the Python exception tree).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ErrorKind {
+    /// Invalid scene or input.
+    Scene,
+    /// A stability limit was crossed during a run.
+    Stability,
+    /// A solver did not converge.
+    Solver,
+    /// Reading or writing failed.
+    Output,
+}
+
+/// Errors of the engine.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum EngineError {
+    /// The scene is inconsistent.
+    #[error("{0}")]
+    Scene(String),
+    /// Initial placement failed.
+    #[error("{0}")]
+    Placement(String),
+    /// A run crossed a stability limit.
+    #[error("{0}")]
+    Stability(String),
+    /// A checkpoint could not be read.
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
+    /// From the DEM.
+    #[error(transparent)]
+    Dem(#[from] DemError),
+    /// From the fluid.
+    #[error(transparent)]
+    Fluid(#[from] FvmError),
+    /// From the coupling.
+    #[error(transparent)]
+    Coupling(#[from] CouplingError),
+}
+
+impl From<StepError> for EngineError {
+    fn from(e: StepError) -> Self {
+        match e {
+            StepError::Dem(e) => EngineError::Dem(e),
+            StepError::Fluid(e) => EngineError::Fluid(e),
+            StepError::Coupling(e) => EngineError::Coupling(e),
+            other => EngineError::Stability(other.to_string()),
+        }
+    }
+}
+
+impl EngineError {
+    /// The kind of failure.
+    pub fn kind(&self) -> ErrorKind {
+        match self {
+            EngineError::Scene(_) | EngineError::Placement(_) => ErrorKind::Scene,
+            EngineError::Stability(_) => ErrorKind::Stability,
+            EngineError::Checkpoint(_) => ErrorKind::Output,
+            EngineError::Dem(e) => match e {
+                DemError::NonFiniteState { .. } | DemError::TimeStepTooLarge { .. } => {
+                    ErrorKind::Stability
+                }
+                DemError::Stl { .. } => ErrorKind::Output,
+                _ => ErrorKind::Scene,
+            },
+            EngineError::Fluid(e) => match e {
+                FvmError::CourantAboveLimit { .. }
+                | FvmError::ViscousNumberAboveLimit { .. }
+                | FvmError::NonFinite { .. } => ErrorKind::Stability,
+                FvmError::SolverNotConverged { .. } => ErrorKind::Solver,
+                _ => ErrorKind::Scene,
+            },
+            EngineError::Coupling(_) => ErrorKind::Scene,
+        }
+    }
+}

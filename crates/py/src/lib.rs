@@ -7,7 +7,9 @@
 
 use pyo3::prelude::*;
 
+pub mod engine;
 pub mod errors;
+pub mod scene;
 pub mod snapshot;
 
 /// Engine version string (the crate version).
@@ -21,5 +23,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(version, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<snapshot::PyArrowBatch>()?;
+    m.add_class::<engine::PyEngine>()?;
     Ok(())
 }

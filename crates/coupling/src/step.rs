@@ -1,0 +1,684 @@
+//! The coupled CFD-DEM time step ([`CoupledSystem::step`]).
+//!
+//! One outer step of length `dt` (the fluid step) does, in order:
+//!
+//! 1. **spread** (particle -> grid, [`crate::transfer::spread`]): particle
+//!    volumes give alpha_p and alpha_c = 1 - alpha_p at t^{n+1} (eq. 4.6);
+//!    the reactions of the interaction forces the particles received during
+//!    the previous DEM advance (drag and added mass) give the force density
+//!    on the fluid (eq. 4.9), and in semi-implicit mode the drag coefficient
+//!    field K;
+//! 2. **fluid step** (`ifprs-fvm`) with d(alpha_c)/dt from the change of
+//!    alpha_c;
+//! 3. **sample** (grid -> particle, [`crate::transfer::sample`]) the
+//!    undisturbed velocity, fluid fraction, pressure gradient, viscous stress
+//!    and material acceleration at every particle (eq. 4.10-4.12);
+//! 4. **forces** ([`crate::forces::assemble`]) into the DEM's coupling slots,
+//!    constant over the DEM sub-steps, drag implicit (Su/Sp split);
+//! 5. **DEM advance** over `dt` in sub-steps resolving every collision;
+//! 6. the **interaction force** of each particle over the step is recovered
+//!    exactly from the DEM's accumulated drag impulse and the added-mass
+//!    terms, and kept for step 1 of the next step.
+//!
+//! Because step 6 uses the impulse the particle actually received and step
+//! 1 spreads it with weights that sum to one, the momentum the fluid gets is
+//! exactly the momentum the particles gave, up to round-off (reported by
+//! [`CoupledReport::momentum_imbalance`]).
+
+use ifprs_core::{Real, Vec3};
+use ifprs_dem::system::{DemSystem, StepReport};
+use ifprs_fvm::{FluidSolver, FluidStepReport};
+
+use crate::forces::{assemble, FluidProps, ForceModels, SampledFluid};
+use crate::geometry::CellGeometry;
+use crate::kernel::KernelParams;
+use crate::transfer::{check_particles, integrate, sample, spread, ParticleView};
+use crate::CouplingError;
+
+/// How the drag reaction enters the fluid momentum equation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FluidSideDrag {
+    /// Explicit: the fluid receives exactly minus the impulse the particles got (exact balance).
+    Explicit,
+    /// Semi-implicit (DPMFoam-style): adds `K (u^n - u^{n+1})` with `K` the spread drag
+    /// coefficient, which damps stiff coupling; balance exact in steady state.
+    SemiImplicit,
+    /// Explicit unless `max(K dt / (rho alpha)) > 1` in a step.
+    Auto,
+}
+
+/// Threshold of gamma d_p / dx below which the kernel is too narrow and the
+/// single-particle settling velocity error exceeds 2% (see
+/// `docs/verification.md`, distance-factor study; pinned by a test).
+pub const GAMMA_RATIO_THRESHOLD: Real = 0.5;
+
+/// Settings of the coupling.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub struct CouplingParams {
+    /// Kernel and sampling.
+    pub kernel: KernelParams,
+    /// Force models.
+    pub forces: ForceModels,
+    /// Drag reaction on the fluid.
+    pub fluid_side_drag: FluidSideDrag,
+    /// Refuse settings known to be inaccurate instead of warning.
+    pub strict: bool,
+}
+
+impl Default for CouplingParams {
+    fn default() -> Self {
+        CouplingParams {
+            kernel: KernelParams::default(),
+            forces: ForceModels::default(),
+            fluid_side_drag: FluidSideDrag::Auto,
+            strict: false,
+        }
+    }
+}
+
+/// Diagnostics of one coupled step.
+#[derive(Clone, Debug, Default)]
+pub struct CoupledReport {
+    /// Outer step [s].
+    pub dt: Real,
+    /// Time after the step [s].
+    pub time: Real,
+    /// The DEM's report (sub-steps, contacts, ...).
+    pub dem: StepReport,
+    /// The fluid's report (Courant number, pressure solve, continuity residual).
+    pub fluid: FluidStepReport,
+    /// Momentum given to the fluid by the interaction forces this step [N s]
+    /// (grid integral of the spread force density times dt).
+    pub momentum_to_fluid: Vec3,
+    /// Momentum the particles received from drag and added mass in the previous step [N s].
+    pub momentum_from_particles: Vec3,
+    /// |to_fluid + from_particles| / max(|from_particles|, tiny) [-].
+    pub momentum_imbalance: Real,
+    /// Particle volume on the grid (integral of alpha_p) [m^3].
+    pub volume_on_grid: Real,
+    /// Sum of particle volumes [m^3].
+    pub volume_of_particles: Real,
+    /// Largest alpha_p in a cell [-].
+    pub max_alpha_p: Real,
+    /// Cells where alpha_c was clamped to the fluid's alpha_min.
+    pub clamped_cells: usize,
+    /// Whether the drag reaction was semi-implicit this step.
+    pub semi_implicit: bool,
+    /// Wall time of spreading, sampling and force assembly [s].
+    pub time_coupling_s: Real,
+}
+
+/// Per-particle arrays of the coupling (indexed like the DEM particles).
+#[derive(Clone, Debug, Default)]
+struct PerParticle {
+    u: [Vec<Real>; 3],
+    alpha: Vec<Real>,
+    grad_p: [Vec<Real>; 3],
+    visc: [Vec<Real>; 3],
+    dudt: [Vec<Real>; 3],
+    /// Interaction force (drag + added mass) on each particle over the last DEM advance [N].
+    f_int: [Vec<Real>; 3],
+    /// Reaction quantities spread to the fluid: -f_int, drag coefficient, drag coefficient * u_p.
+    neg_f: [Vec<Real>; 3],
+    beta: Vec<Real>,
+    volume: Vec<Real>,
+}
+
+impl PerParticle {
+    fn resize(&mut self, n: usize) {
+        for a in 0..3 {
+            self.u[a].resize(n, 0.0);
+            self.grad_p[a].resize(n, 0.0);
+            self.visc[a].resize(n, 0.0);
+            self.dudt[a].resize(n, 0.0);
+            self.f_int[a].resize(n, 0.0);
+            self.neg_f[a].resize(n, 0.0);
+        }
+        self.alpha.resize(n, 1.0);
+        self.beta.resize(n, 0.0);
+        self.volume.resize(n, 0.0);
+    }
+}
+
+/// A DEM system coupled to a fluid solver.
+pub struct CoupledSystem {
+    /// The particles.
+    pub dem: DemSystem,
+    /// The fluid.
+    pub fluid: FluidSolver,
+    geom: CellGeometry,
+    params: CouplingParams,
+    props: FluidProps,
+    pp: PerParticle,
+    ids: Vec<u64>,
+    cell: [Vec<Real>; 5],
+    time: Real,
+    steps: u64,
+    last_momentum_from_particles: Vec3,
+}
+
+impl CoupledSystem {
+    /// Couples `dem` and `fluid`. Checks the kernel against the grid (and in
+    /// strict mode refuses a kernel narrower than [`GAMMA_RATIO_THRESHOLD`]).
+    pub fn new(
+        dem: DemSystem,
+        fluid: FluidSolver,
+        params: CouplingParams,
+    ) -> Result<CoupledSystem, CouplingError> {
+        params.kernel.validate()?;
+        params.forces.validate()?;
+        let grid = fluid.grid();
+        let n = grid.n();
+        let faces = [
+            grid.faces(0).to_vec(),
+            grid.faces(1).to_vec(),
+            grid.faces(2).to_vec(),
+        ];
+        let periodic = fluid.params().boundaries.periodic_axes();
+        let two_d = n[1] == 1;
+        let geom = CellGeometry::new(
+            faces,
+            fluid.geometry().cell_fluid_fraction().to_vec(),
+            periodic,
+            two_d,
+        )?;
+        let props = FluidProps {
+            density: fluid.params().density,
+            kinematic_viscosity: fluid.params().kinematic_viscosity,
+        };
+        let mut s = CoupledSystem {
+            dem,
+            fluid,
+            geom,
+            params,
+            props,
+            pp: PerParticle::default(),
+            ids: Vec::new(),
+            cell: Default::default(),
+            time: 0.0,
+            steps: 0,
+            last_momentum_from_particles: Vec3::zeros(),
+        };
+        let cells = s.geom.cells();
+        for c in &mut s.cell {
+            c.resize(cells, 0.0);
+        }
+        s.check()?;
+        s.time = s.fluid.time();
+        // alpha_c at t = 0 from the initial particles, so that the first step has no spurious d(alpha)/dt.
+        s.spread_volume_and_forces(0.0)?;
+        let alpha = s.fluid.alpha_c().as_slice().to_vec();
+        s.fluid.alpha_c_prev_mut().copy_from_slice(&alpha);
+        Ok(s)
+    }
+
+    /// The grid as the kernels see it.
+    pub fn geometry(&self) -> &CellGeometry {
+        &self.geom
+    }
+
+    /// Coupling settings.
+    pub fn params(&self) -> &CouplingParams {
+        &self.params
+    }
+
+    /// Simulated time [s].
+    pub fn time(&self) -> Real {
+        self.time
+    }
+
+    /// Number of coupled steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Smallest ratio gamma d_p / dx over the particles (dx the largest cell width near the particle; here the grid's largest spacing along the distance axes).
+    pub fn gamma_ratio(&self) -> Real {
+        let dx = self.geom.max_spacing();
+        let d_min = self
+            .dem
+            .particles()
+            .diameter
+            .as_slice()
+            .iter()
+            .cloned()
+            .fold(Real::INFINITY, Real::min);
+        if d_min.is_finite() {
+            self.params.kernel.gamma * d_min / dx
+        } else {
+            Real::INFINITY
+        }
+    }
+
+    fn check(&self) -> Result<(), CouplingError> {
+        let p = self.dem.particles();
+        let view = ParticleView {
+            x: p.x.as_slice(),
+            y: p.y.as_slice(),
+            z: p.z.as_slice(),
+            diameter: p.diameter.as_slice(),
+        };
+        check_particles(&self.geom, &self.params.kernel, &view)?;
+        if self.params.strict && self.params.kernel.kind.is_gaussian() {
+            let dx = self.geom.max_spacing();
+            for &d in p.diameter.as_slice() {
+                let ratio = self.params.kernel.gamma * d / dx;
+                if ratio < GAMMA_RATIO_THRESHOLD {
+                    return Err(CouplingError::KernelTooNarrow {
+                        ratio,
+                        threshold: GAMMA_RATIO_THRESHOLD,
+                        gamma: self.params.kernel.gamma,
+                        diameter: d,
+                        dx,
+                        gamma_min: GAMMA_RATIO_THRESHOLD * dx / d,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Re-aligns the per-particle arrays with the DEM's particles after
+    /// insertion or removal (matching by id; new particles start with zero
+    /// interaction force).
+    fn align(&mut self) {
+        let ids = self.dem.particles().id.as_slice();
+        if ids == self.ids.as_slice() {
+            return;
+        }
+        let n = ids.len();
+        let old: std::collections::HashMap<u64, usize> = self
+            .ids
+            .iter()
+            .enumerate()
+            .map(|(i, &id)| (id, i))
+            .collect();
+        let mut f = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+        for (i, id) in ids.iter().enumerate() {
+            if let Some(&j) = old.get(id) {
+                for a in 0..3 {
+                    f[a][i] = self.pp.f_int[a][j];
+                }
+            }
+        }
+        self.pp.f_int = f;
+        self.pp.resize(n);
+        self.ids = ids.to_vec();
+    }
+
+    /// Step 1: alpha_c and the force density (and K) from the particles.
+    fn spread_volume_and_forces(
+        &mut self,
+        dt: Real,
+    ) -> Result<(Real, usize, Real, bool), CouplingError> {
+        self.align();
+        let n = self.dem.particles().len();
+        let p = self.dem.particles();
+        for i in 0..n {
+            self.pp.volume[i] = ifprs_core::math::sphere_volume(p.diameter[i]);
+            for a in 0..3 {
+                self.pp.neg_f[a][i] = -self.pp.f_int[a][i];
+            }
+        }
+        let view = ParticleView {
+            x: p.x.as_slice(),
+            y: p.y.as_slice(),
+            z: p.z.as_slice(),
+            diameter: p.diameter.as_slice(),
+        };
+        for c in &mut self.cell {
+            c.iter_mut().for_each(|v| *v = 0.0);
+        }
+        {
+            let [c0, c1, c2, c3, c4] = &mut self.cell;
+            spread(
+                &self.geom,
+                &self.params.kernel,
+                &view,
+                &[
+                    &self.pp.volume,
+                    &self.pp.neg_f[0],
+                    &self.pp.neg_f[1],
+                    &self.pp.neg_f[2],
+                    &self.pp.beta,
+                ],
+                &mut [c0, c1, c2, c3, c4],
+            )?;
+        }
+        // alpha_c = 1 - alpha_p, bounded below by the fluid's alpha_min.
+        let alpha_min = self.fluid.params().alpha_min;
+        let mut clamped = 0usize;
+        let mut max_ap: Real = 0.0;
+        {
+            let ap = &self.cell[0];
+            let kappa = &self.geom.fluid_fraction;
+            let alpha = self.fluid.alpha_c_mut();
+            for c in 0..ap.len() {
+                max_ap = max_ap.max(ap[c]);
+                if kappa[c] <= crate::geometry::MIN_FLUID_FRACTION {
+                    alpha[c] = 1.0;
+                    continue;
+                }
+                let a = 1.0 - ap[c];
+                if a < alpha_min {
+                    clamped += 1;
+                    alpha[c] = alpha_min;
+                } else {
+                    alpha[c] = a;
+                }
+            }
+        }
+        // Drag reaction: explicit exact, or semi-implicit.
+        let rho = self.props.density;
+        let semi = match self.params.fluid_side_drag {
+            FluidSideDrag::Explicit => false,
+            FluidSideDrag::SemiImplicit => true,
+            FluidSideDrag::Auto => {
+                let alpha = self.fluid.alpha_c().as_slice();
+                self.cell[4]
+                    .iter()
+                    .zip(alpha)
+                    .any(|(&k, &a)| k * dt / (rho * a.max(1e-3)) > 1.0)
+            }
+        };
+        let k_field = &self.cell[4];
+        if semi {
+            let u = [
+                self.fluid.u().as_slice().to_vec(),
+                self.fluid.v().as_slice().to_vec(),
+                self.fluid.w().as_slice().to_vec(),
+            ];
+            for a in 0..3 {
+                let f = &self.cell[1 + a];
+                let out = self.fluid.force_density_mut(a);
+                for c in 0..out.len() {
+                    out[c] = f[c] + k_field[c] * u[a][c];
+                }
+            }
+            self.fluid.drag_coeff_mut().copy_from_slice(k_field);
+        } else {
+            for a in 0..3 {
+                let f = self.cell[1 + a].clone();
+                self.fluid.force_density_mut(a).copy_from_slice(&f);
+            }
+            self.fluid
+                .drag_coeff_mut()
+                .iter_mut()
+                .for_each(|k| *k = 0.0);
+        }
+        let vol = integrate(&self.geom, &self.cell[0]);
+        Ok((vol, clamped, max_ap, semi))
+    }
+
+    /// Step 3-4: sample the fluid and fill the DEM's coupling slots.
+    fn sample_and_assemble(&mut self) -> Result<(), CouplingError> {
+        let n = self.dem.particles().len();
+        self.pp.resize(n);
+        {
+            let p = self.dem.particles();
+            let view = ParticleView {
+                x: p.x.as_slice(),
+                y: p.y.as_slice(),
+                z: p.z.as_slice(),
+                diameter: p.diameter.as_slice(),
+            };
+            let f = &self.fluid;
+            let pp = &mut self.pp;
+            let [u0, u1, u2] = &mut pp.u;
+            let [g0, g1, g2] = &mut pp.grad_p;
+            let [v0, v1, v2] = &mut pp.visc;
+            let [d0, d1, d2] = &mut pp.dudt;
+            sample(
+                &self.geom,
+                &self.params.kernel,
+                &view,
+                &[
+                    f.u().as_slice(),
+                    f.v().as_slice(),
+                    f.w().as_slice(),
+                    f.alpha_c().as_slice(),
+                    f.grad_p(0).as_slice(),
+                    f.grad_p(1).as_slice(),
+                    f.grad_p(2).as_slice(),
+                    f.visc(0).as_slice(),
+                    f.visc(1).as_slice(),
+                    f.visc(2).as_slice(),
+                    f.dudt(0).as_slice(),
+                    f.dudt(1).as_slice(),
+                    f.dudt(2).as_slice(),
+                ],
+                &mut [
+                    u0,
+                    u1,
+                    u2,
+                    &mut pp.alpha,
+                    g0,
+                    g1,
+                    g2,
+                    v0,
+                    v1,
+                    v2,
+                    d0,
+                    d1,
+                    d2,
+                ],
+            )?;
+        }
+        let g = self.dem.params().gravity;
+        let rho = self.props.density;
+        let models = self.params.forces;
+        let props = self.props;
+        let pp = &mut self.pp;
+        let (d, u, v, w) = {
+            let p = self.dem.particles();
+            (
+                p.diameter.as_slice().to_vec(),
+                p.u.as_slice().to_vec(),
+                p.v.as_slice().to_vec(),
+                p.w.as_slice().to_vec(),
+            )
+        };
+        let slots = self.dem.coupling_mut();
+        let fx = slots.force_x.as_mut_slice();
+        let mut out = Vec::with_capacity(n);
+        for i in 0..n {
+            let s = SampledFluid {
+                velocity: Vec3::new(pp.u[0][i], pp.u[1][i], pp.u[2][i]),
+                alpha: pp.alpha[i],
+                grad_p_dyn: Vec3::new(
+                    pp.grad_p[0][i] - rho * g.x,
+                    pp.grad_p[1][i] - rho * g.y,
+                    pp.grad_p[2][i] - rho * g.z,
+                ),
+                div_tau: Vec3::new(pp.visc[0][i], pp.visc[1][i], pp.visc[2][i]),
+                dudt: Vec3::new(pp.dudt[0][i], pp.dudt[1][i], pp.dudt[2][i]),
+            };
+            let c = assemble(&models, &props, g, d[i], Vec3::new(u[i], v[i], w[i]), &s);
+            pp.beta[i] = c.drag_coeff;
+            out.push(c);
+        }
+        for i in 0..n {
+            fx[i] = out[i].force.x;
+        }
+        let fy = slots.force_y.as_mut_slice();
+        for i in 0..n {
+            fy[i] = out[i].force.y;
+        }
+        let fz = slots.force_z.as_mut_slice();
+        for i in 0..n {
+            fz[i] = out[i].force.z;
+        }
+        let am = slots.added_mass.as_mut_slice();
+        for i in 0..n {
+            am[i] = out[i].added_mass;
+        }
+        let dc = slots.drag_coeff.as_mut_slice();
+        for i in 0..n {
+            dc[i] = out[i].drag_coeff;
+        }
+        let du = slots.drag_u.as_mut_slice();
+        for i in 0..n {
+            du[i] = out[i].drag_velocity.x;
+        }
+        let dv = slots.drag_v.as_mut_slice();
+        for i in 0..n {
+            dv[i] = out[i].drag_velocity.y;
+        }
+        let dw = slots.drag_w.as_mut_slice();
+        for i in 0..n {
+            dw[i] = out[i].drag_velocity.z;
+        }
+        Ok(())
+    }
+
+    /// One coupled step of length `dt` [s].
+    pub fn step(&mut self, dt: Real) -> Result<CoupledReport, crate::StepError> {
+        let t0 = std::time::Instant::now();
+        let (vol_grid, clamped, max_ap, semi) = self.spread_volume_and_forces(dt)?;
+        // The reaction part of the force density (without the semi-implicit K u^n term).
+        let momentum_to_fluid = Vec3::new(
+            integrate(&self.geom, &self.cell[1]),
+            integrate(&self.geom, &self.cell[2]),
+            integrate(&self.geom, &self.cell[3]),
+        ) * dt;
+        let mut t_coupling = t0.elapsed().as_secs_f64();
+        let fluid_report = self.fluid.step(dt)?;
+        let t1 = std::time::Instant::now();
+        self.sample_and_assemble()?;
+        t_coupling += t1.elapsed().as_secs_f64();
+        // Remember the state needed to recover the interaction impulse.
+        let n = self.dem.particles().len();
+        let (u_before, ids_before) = {
+            let p = self.dem.particles();
+            (
+                [
+                    p.u.as_slice().to_vec(),
+                    p.v.as_slice().to_vec(),
+                    p.w.as_slice().to_vec(),
+                ],
+                p.id.as_slice().to_vec(),
+            )
+        };
+        let dem_report = self.dem.advance(dt)?;
+        // Interaction force over the step: accumulated drag impulse plus added mass
+        // C_AM rho_f V (Du_f/Dt - du_p/dt), per particle still present.
+        let p = self.dem.particles();
+        let imp = drag_impulse(&self.dem, &u_before, &ids_before, dt);
+        let mut from_particles = Vec3::zeros();
+        let before: std::collections::HashMap<u64, usize> =
+            if p.id.as_slice() == ids_before.as_slice() {
+                Default::default()
+            } else {
+                ids_before
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &id)| (id, i))
+                    .collect()
+            };
+        let same = before.is_empty();
+        let m = p.len();
+        self.pp.f_int.iter_mut().for_each(|f| f.resize(m, 0.0));
+        let pp_beta_len = self.pp.dudt[0].len();
+        for i in 0..m {
+            let j = if same {
+                Some(i)
+            } else {
+                before.get(&p.id[i]).copied()
+            };
+            let Some(j) = j else {
+                for a in 0..3 {
+                    self.pp.f_int[a][i] = 0.0;
+                }
+                continue;
+            };
+            let am = p.added_mass[i];
+            let vel = [p.u[i], p.v[i], p.w[i]];
+            for a in 0..3 {
+                let dudt = if j < pp_beta_len {
+                    self.pp.dudt[a][j]
+                } else {
+                    0.0
+                };
+                let j_am = am * (dudt * dt - (vel[a] - u_before[a][j]));
+                let f = (imp[a][i] + j_am) / dt;
+                self.pp.f_int[a][i] = f;
+                from_particles[a] += f * dt;
+            }
+        }
+        let _ = n;
+        self.ids = p.id.as_slice().to_vec();
+        self.pp.resize(m);
+        self.time += dt;
+        self.steps += 1;
+        let prev = self.last_momentum_from_particles;
+        self.last_momentum_from_particles = from_particles;
+        let scale = prev.norm().max(momentum_to_fluid.norm()).max(1e-300);
+        let volume_of_particles = self
+            .pp
+            .volume
+            .iter()
+            .take(m.min(self.pp.volume.len()))
+            .sum::<Real>();
+        Ok(CoupledReport {
+            dt,
+            time: self.time,
+            dem: dem_report,
+            fluid: fluid_report,
+            momentum_to_fluid,
+            momentum_from_particles: prev,
+            momentum_imbalance: (momentum_to_fluid + prev).norm() / scale,
+            volume_on_grid: vol_grid,
+            volume_of_particles,
+            max_alpha_p: max_ap,
+            clamped_cells: clamped,
+            semi_implicit: semi,
+            time_coupling_s: t_coupling,
+        })
+    }
+
+    /// Sampled undisturbed fluid velocity at each particle (component `axis`) [m/s].
+    pub fn sampled_velocity(&self, axis: usize) -> &[Real] {
+        &self.pp.u[axis]
+    }
+
+    /// Sampled fluid fraction at each particle [-].
+    pub fn sampled_alpha(&self) -> &[Real] {
+        &self.pp.alpha
+    }
+
+    /// Interaction force (drag + added mass) on each particle over the last step [N].
+    pub fn interaction_force(&self, axis: usize) -> &[Real] {
+        &self.pp.f_int[axis]
+    }
+}
+
+/// Drag impulse each particle received during the last DEM advance [N s].
+fn drag_impulse(
+    dem: &DemSystem,
+    u_before: &[Vec<Real>; 3],
+    ids_before: &[u64],
+    dt: Real,
+) -> [Vec<Real>; 3] {
+    // PROVISIONAL (trapezoidal estimate) until the DEM accumulates the exact impulse.
+    let p = dem.particles();
+    let n = p.len();
+    let same = p.id.as_slice() == ids_before;
+    let mut out = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+    if !same {
+        return out;
+    }
+    let ud = [
+        p.drag_u.as_slice(),
+        p.drag_v.as_slice(),
+        p.drag_w.as_slice(),
+    ];
+    let u = [p.u.as_slice(), p.v.as_slice(), p.w.as_slice()];
+    for i in 0..n {
+        let beta = p.drag_coeff[i];
+        for a in 0..3 {
+            out[a][i] = beta * (ud[a][i] - 0.5 * (u[a][i] + u_before[a][i])) * dt;
+        }
+    }
+    out
+}

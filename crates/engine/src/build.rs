@@ -1,0 +1,568 @@
+//! Assembly of a [`SceneSpec`] into DEM, fluid and coupling state.
+
+use ifprs_core::rng::Rng;
+use ifprs_core::{Real, Vec3};
+use ifprs_coupling::forces::{DragModel, ForceModels};
+use ifprs_coupling::kernel::KernelParams;
+use ifprs_coupling::step::{CoupledSystem, CouplingParams, FluidSideDrag};
+use ifprs_dem::contact::{ContactModel, WetRestitution};
+use ifprs_dem::{
+    DemParams, DemSystem, Inserter, Material, ParticleInit, Particles, Region, RemovalRegion,
+    Remover, SizeDistribution, TriMeshWall, Wall, WallDef,
+};
+use ifprs_fvm::sdf::{BoxShape, PipeInterior, Sdf};
+use ifprs_fvm::{
+    Boundaries, BoundaryCondition, CutCellOptions, FluidParams, FluidSolver, Geometry, Grid, Side,
+    Turbulence,
+};
+
+use crate::placement::{
+    draw_diameter, lattice_placement, max_diameter, mean_volume, random_placement,
+};
+use crate::spec::*;
+use crate::EngineError;
+
+/// Converts a size spec to the DEM's distribution.
+pub fn size_distribution(s: &SizeSpec) -> SizeDistribution {
+    match s {
+        SizeSpec::Constant(d) => SizeDistribution::Constant(*d),
+        SizeSpec::Uniform { min, max } => SizeDistribution::Uniform {
+            min: *min,
+            max: *max,
+        },
+        SizeSpec::Normal {
+            mean,
+            std,
+            min,
+            max,
+        } => SizeDistribution::Normal {
+            mean: *mean,
+            std_dev: *std,
+            min: *min,
+            max: *max,
+        },
+        SizeSpec::LogNormal {
+            median,
+            sigma_ln,
+            min,
+            max,
+        } => SizeDistribution::LogNormal {
+            median: *median,
+            sigma: *sigma_ln,
+            min: *min,
+            max: *max,
+        },
+        SizeSpec::Sieve { diameters, passing } => SizeDistribution::SieveCurve(
+            diameters
+                .iter()
+                .cloned()
+                .zip(passing.iter().cloned())
+                .collect(),
+        ),
+    }
+}
+
+fn dem_region(r: &RegionSpec, what: &str) -> Result<Region, EngineError> {
+    match r {
+        RegionSpec::Box { lower, upper } => Ok(Region::Box {
+            min: *lower,
+            max: *upper,
+        }),
+        RegionSpec::Cylinder { start, end, radius } => Ok(Region::Cylinder {
+            a: *start,
+            b: *end,
+            radius: *radius,
+        }),
+        RegionSpec::HalfSpace { .. } => Err(EngineError::Scene(format!(
+            "{what}: a half-space is unbounded; use a box or cylinder"
+        ))),
+    }
+}
+
+fn removal_region(r: &RegionSpec, what: &str) -> Result<RemovalRegion, EngineError> {
+    match r {
+        RegionSpec::Box { lower, upper } => Ok(RemovalRegion::Box {
+            min: *lower,
+            max: *upper,
+        }),
+        RegionSpec::HalfSpace { point, normal } => Ok(RemovalRegion::HalfSpace {
+            point: *point,
+            normal: *normal,
+        }),
+        RegionSpec::Cylinder { .. } => Err(EngineError::Scene(format!(
+            "{what}: removal regions are boxes or half-spaces"
+        ))),
+    }
+}
+
+/// The DEM material of a material spec.
+pub fn dem_material(m: &MaterialSpec) -> Material {
+    let mut mat = Material::new(
+        m.youngs_modulus,
+        m.poisson_ratio,
+        m.restitution,
+        m.sliding_friction,
+        m.rolling_friction,
+    );
+    if let Some(k) = m.normal_stiffness {
+        mat = mat.with_normal_stiffness(k);
+    }
+    mat.density_hint = Some(m.density);
+    mat
+}
+
+/// Initial particles of the scene (placement with the scene seed).
+pub fn initial_particles(spec: &SceneSpec) -> Result<Particles, EngineError> {
+    let mut particles = Particles::new();
+    let mut rng = Rng::stream(spec.seed, 0x91ace);
+    let mut placed_pos: Vec<Vec3> = Vec::new();
+    let mut placed_d: Vec<Real> = Vec::new();
+    for (gi, g) in spec.particles.iter().enumerate() {
+        let what = format!("particles[{gi}]");
+        let mat = &spec.materials[g.material];
+        let (pos, diam): (Vec<Vec3>, Vec<Real>) = match &g.placement {
+            PlacementSpec::Explicit {
+                positions,
+                diameters,
+            } => {
+                let d = match diameters {
+                    Some(d) => d.clone(),
+                    None => positions
+                        .iter()
+                        .map(|_| draw_diameter(&g.size, &mut rng))
+                        .collect(),
+                };
+                (positions.clone(), d)
+            }
+            PlacementSpec::Random | PlacementSpec::Lattice => {
+                let region = g
+                    .region
+                    .as_ref()
+                    .ok_or_else(|| EngineError::Scene(format!("{what}.region is required")))?;
+                let n = match (g.count, g.volume_fraction) {
+                    (Some(n), _) => n,
+                    (None, Some(phi)) => {
+                        (phi * region.volume() / mean_volume(&g.size)).round() as usize
+                    }
+                    (None, None) => {
+                        return Err(EngineError::Scene(format!(
+                            "{what}: give count or volume_fraction"
+                        )))
+                    }
+                };
+                if matches!(g.placement, PlacementSpec::Random) {
+                    random_placement(
+                        region,
+                        n,
+                        &g.size,
+                        g.wall_clearance,
+                        (&placed_pos, &placed_d),
+                        &mut rng,
+                        &what,
+                    )?
+                } else {
+                    let d = match g.size {
+                        SizeSpec::Constant(d) => d,
+                        _ => max_diameter(&g.size),
+                    };
+                    let pos = lattice_placement(region, n, d, g.wall_clearance, &what)?;
+                    let diam = pos
+                        .iter()
+                        .map(|_| {
+                            if matches!(g.size, SizeSpec::Constant(_)) {
+                                d
+                            } else {
+                                draw_diameter(&g.size, &mut rng)
+                            }
+                        })
+                        .collect();
+                    (pos, diam)
+                }
+            }
+        };
+        for (p, d) in pos.iter().zip(&diam) {
+            let mut init = ParticleInit::at(*p, *d, mat.density);
+            init.velocity = g.velocity;
+            init.material = g.material as u32;
+            particles.push(init);
+        }
+        placed_pos.extend(pos);
+        placed_d.extend(diam);
+    }
+    Ok(particles)
+}
+
+/// The DEM system of the scene (particles, walls, inserters, removers).
+pub fn dem_system(spec: &SceneSpec) -> Result<DemSystem, EngineError> {
+    let materials: Vec<Material> = spec.materials.iter().map(dem_material).collect();
+    let mut walls = Vec::new();
+    for (i, w) in spec.dem.walls.iter().enumerate() {
+        let wall = match &w.shape {
+            WallShapeSpec::Plane { point, normal } => Wall::Plane {
+                point: *point,
+                normal: *normal,
+            },
+            WallShapeSpec::Box {
+                lower,
+                upper,
+                inside,
+            } => Wall::Box {
+                min: *lower,
+                max: *upper,
+                inside: *inside,
+            },
+            WallShapeSpec::Pipe {
+                start,
+                end,
+                radius,
+                cap_start,
+                cap_end,
+            } => Wall::Pipe {
+                a: *start,
+                b: *end,
+                radius: *radius,
+                cap_a: *cap_start,
+                cap_b: *cap_end,
+            },
+            WallShapeSpec::Mesh { stl_path, scale } => {
+                let mut mesh = TriMeshWall::from_stl(stl_path)
+                    .map_err(|e| EngineError::Scene(format!("dem.walls[{i}].stl_path: {e}")))?;
+                if *scale != 1.0 {
+                    let v = mesh.vertices().iter().map(|p| p * *scale).collect();
+                    mesh = TriMeshWall::new(v, mesh.indices().to_vec())
+                        .map_err(|e| EngineError::Scene(format!("dem.walls[{i}].scale: {e}")))?;
+                }
+                Wall::Mesh(mesh)
+            }
+        };
+        walls.push(WallDef {
+            wall,
+            material: w.material as u32,
+        });
+    }
+    let wet = match (spec.dem.wet_restitution, &spec.fluid) {
+        (WetRestitutionSpec::Off, _) | (WetRestitutionSpec::Auto, None) => None,
+        (WetRestitutionSpec::On, None) => {
+            return Err(EngineError::Scene("dem.wet_restitution = 'on' needs a fluid (the Stokes number uses its density and viscosity)".into()))
+        }
+        (_, Some(f)) => {
+            let mut w = WetRestitution::new(f.density, f.density * f.kinematic_viscosity);
+            w.added_mass_coeff = if spec.forces.added_mass { spec.forces.added_mass_coefficient } else { 0.5 };
+            w.beta_l = ifprs_core::consts::LEGENDRE_BETA;
+            Some(w)
+        }
+    };
+    let mut params = DemParams::default();
+    params.gravity = spec.gravity;
+    params.contact_model = match spec.dem.contact_model {
+        ContactModelSpec::Hertz => ContactModel::Hertz,
+        ContactModelSpec::Linear => ContactModel::LinearSpringDashpot,
+    };
+    params.collision_resolution_steps = spec.dem.collision_resolution_steps;
+    params.dt_fixed = spec.dem.dt;
+    params.impact_velocity_ref_m_s = spec.dem.impact_velocity;
+    params.wet_restitution = wet;
+    let particles = initial_particles(spec)?;
+    let mut dem = DemSystem::new(particles, materials, walls, params)?;
+    for (i, ins) in spec.insertion.iter().enumerate() {
+        let what = format!("insertion[{i}].region");
+        let mut inserter = Inserter::new(
+            dem_region(&ins.region, &what)?,
+            ins.mass_rate,
+            size_distribution(&ins.size),
+            spec.materials[ins.material].density,
+            ins.material as u32,
+            ins.velocity,
+            Rng::stream(spec.seed, 0x1a5e47 + i as u64).next_u64(),
+        );
+        inserter.start_time = ins.start;
+        inserter.end_time = if ins.end >= 1e29 { None } else { Some(ins.end) };
+        dem.add_inserter(inserter)?;
+    }
+    for (i, r) in spec.removal.iter().enumerate() {
+        dem.add_remover(Remover {
+            region: removal_region(r, &format!("removal[{i}].region"))?,
+        })?;
+    }
+    Ok(dem)
+}
+
+/// Face coordinates along one axis: base spacing `h0`, refined bands
+/// `(lo, hi, h)`, with the spacing graded by at most 30% from cell to cell.
+pub fn graded_faces(lo: Real, hi: Real, h0: Real, bands: &[(Real, Real, Real)]) -> Vec<Real> {
+    let len = hi - lo;
+    if bands.is_empty() {
+        let n = (len / h0 - 1e-9).ceil().max(1.0) as usize;
+        return (0..=n)
+            .map(|i| {
+                if i == n {
+                    hi
+                } else {
+                    lo + len * i as Real / n as Real
+                }
+            })
+            .collect();
+    }
+    let target = |x: Real| -> Real {
+        let mut h = h0;
+        for &(a, b, hb) in bands {
+            if x >= a - 1e-12 && x <= b + 1e-12 {
+                h = h.min(hb);
+            }
+        }
+        h
+    };
+    // Lipschitz envelope with slope 0.3: h(x) = min_y target(y) + 0.3 |x - y|.
+    let h_min = bands.iter().map(|b| b.2).fold(h0, Real::min);
+    let samples = ((len / (0.25 * h_min)).ceil() as usize).clamp(2, 2_000_000);
+    let xs: Vec<Real> = (0..=samples)
+        .map(|i| lo + len * i as Real / samples as Real)
+        .collect();
+    let mut h: Vec<Real> = xs.iter().map(|&x| target(x)).collect();
+    let dx = len / samples as Real;
+    for i in 1..h.len() {
+        h[i] = h[i].min(h[i - 1] + 0.3 * dx);
+    }
+    for i in (0..h.len() - 1).rev() {
+        h[i] = h[i].min(h[i + 1] + 0.3 * dx);
+    }
+    let h_at = |x: Real| -> Real {
+        let t = ((x - lo) / dx).clamp(0.0, samples as Real);
+        let i = (t.floor() as usize).min(samples - 1);
+        let f = t - i as Real;
+        h[i] * (1.0 - f) + h[i + 1] * f
+    };
+    let mut faces = vec![lo];
+    let mut x = lo;
+    while x < hi - 1e-12 * len {
+        let step = h_at(x);
+        x += step;
+        faces.push(x);
+    }
+    // rescale so the last face lands on hi
+    let total = faces[faces.len() - 1] - lo;
+    if faces.len() > 2 && (total - len).abs() > 0.5 * h_at(hi) {
+        faces.pop();
+    }
+    let total = faces[faces.len() - 1] - lo;
+    for f in faces.iter_mut() {
+        *f = lo + (*f - lo) * len / total;
+    }
+    let n = faces.len() - 1;
+    faces[n] = hi;
+    faces
+}
+
+/// The fluid grid of a scene.
+pub fn fluid_grid(g: &GridSpec) -> Result<Grid, EngineError> {
+    let mut faces: [Vec<Real>; 3] = Default::default();
+    for a in 0..3 {
+        let (lo, hi) = (g.lower[a], g.upper[a]);
+        if g.two_d && a == 1 {
+            faces[a] = vec![lo, hi];
+            continue;
+        }
+        if let Some(cells) = g.cells {
+            if g.refine.is_empty() {
+                let n = cells[a];
+                faces[a] = (0..=n)
+                    .map(|i| {
+                        if i == n {
+                            hi
+                        } else {
+                            lo + (hi - lo) * i as Real / n as Real
+                        }
+                    })
+                    .collect();
+                continue;
+            }
+        }
+        let h0 = match (g.spacing, g.cells) {
+            (Some(h), _) => h,
+            (None, Some(c)) => (hi - lo) / c[a] as Real,
+            (None, None) => {
+                return Err(EngineError::Scene(
+                    "fluid.grid: give cells or spacing_m".into(),
+                ))
+            }
+        };
+        let bands: Vec<(Real, Real, Real)> = g
+            .refine
+            .iter()
+            .map(|r| (r.lower[a].max(lo), r.upper[a].min(hi), r.spacing))
+            .filter(|b| b.1 > b.0)
+            .collect();
+        faces[a] = graded_faces(lo, hi, h0, &bands);
+    }
+    let [x, y, z] = faces;
+    Ok(Grid::new(x, y, z)?)
+}
+
+/// The fluid-domain signed distance of a scene: the union of the fluid
+/// shapes (everything if there are none) minus the solid shapes.
+pub fn fluid_sdf(geometry: &[FluidGeometrySpec]) -> Box<dyn Sdf> {
+    struct SceneSdf {
+        fluid: Vec<Box<dyn Sdf>>,
+        solid: Vec<Box<dyn Sdf>>,
+    }
+    impl Sdf for SceneSdf {
+        fn distance(&self, p: Vec3) -> Real {
+            let mut d = if self.fluid.is_empty() {
+                Real::NEG_INFINITY
+            } else {
+                Real::INFINITY
+            };
+            for f in &self.fluid {
+                d = d.min(f.distance(p));
+            }
+            for s in &self.solid {
+                d = d.max(-s.distance(p));
+            }
+            d
+        }
+    }
+    struct Annulus {
+        outer: PipeInterior,
+        inner: PipeInterior,
+    }
+    impl Sdf for Annulus {
+        fn distance(&self, p: Vec3) -> Real {
+            self.outer.distance(p).max(-self.inner.distance(p))
+        }
+    }
+    let mut s = SceneSdf {
+        fluid: Vec::new(),
+        solid: Vec::new(),
+    };
+    for g in geometry {
+        let shape: Box<dyn Sdf> = match &g.shape {
+            FluidShapeSpec::Box { lower, upper } => Box::new(BoxShape::new(*lower, *upper)),
+            FluidShapeSpec::Cylinder { start, end, radius } => {
+                Box::new(PipeInterior::new(*start, *end, *radius))
+            }
+            FluidShapeSpec::TubeWall {
+                start,
+                end,
+                inner_radius,
+                outer_radius,
+            } => Box::new(Annulus {
+                outer: PipeInterior::new(*start, *end, *outer_radius),
+                inner: PipeInterior::new(*start, *end, *inner_radius).closed_ends(false, false),
+            }),
+        };
+        if g.is_fluid {
+            s.fluid.push(shape);
+        } else {
+            s.solid.push(shape);
+        }
+    }
+    Box::new(s)
+}
+
+fn boundary(b: BoundarySpec) -> BoundaryCondition {
+    match b {
+        BoundarySpec::NoSlip => BoundaryCondition::NoSlipWall {
+            velocity: Vec3::zeros(),
+        },
+        BoundarySpec::FreeSlip => BoundaryCondition::FreeSlipWall,
+        BoundarySpec::Open => BoundaryCondition::Open { p_dyn: 0.0 },
+        BoundarySpec::Periodic => BoundaryCondition::Periodic,
+    }
+}
+
+/// The fluid solver of a scene.
+pub fn fluid_solver(spec: &SceneSpec, f: &FluidSpec) -> Result<FluidSolver, EngineError> {
+    let grid = fluid_grid(&f.grid)?;
+    let sdf = fluid_sdf(&f.geometry);
+    let geometry = Geometry::from_sdf(&grid, sdf.as_ref(), CutCellOptions::default())?;
+    let sides = [
+        Side::XMin,
+        Side::XMax,
+        Side::YMin,
+        Side::YMax,
+        Side::ZMin,
+        Side::ZMax,
+    ];
+    let mut bcs = Boundaries::default();
+    for (s, b) in sides.iter().zip(f.grid.boundaries.iter()) {
+        bcs = bcs.with(*s, boundary(*b));
+    }
+    if f.grid.two_d {
+        bcs = bcs
+            .with(Side::YMin, BoundaryCondition::Periodic)
+            .with(Side::YMax, BoundaryCondition::Periodic);
+    }
+    // Hydrostatic pressure is zero at the highest point of the grid against gravity
+    // (the tank surface when the top is open).
+    let g = spec.gravity;
+    let mut origin = Vec3::zeros();
+    for a in 0..3 {
+        origin[a] = if g[a] < 0.0 {
+            f.grid.upper[a]
+        } else if g[a] > 0.0 {
+            f.grid.lower[a]
+        } else {
+            0.5 * (f.grid.lower[a] + f.grid.upper[a])
+        };
+    }
+    let mut params = FluidParams::default();
+    params.density = f.density;
+    params.kinematic_viscosity = f.kinematic_viscosity;
+    params.gravity = g;
+    params.hydrostatic_origin = origin;
+    params.turbulence = match f.turbulence {
+        TurbulenceSpec::Laminar => Turbulence::Laminar,
+        TurbulenceSpec::Smagorinsky(cs) => Turbulence::Smagorinsky { cs },
+        TurbulenceSpec::Wale(cw) => Turbulence::Wale { cw },
+    };
+    params.boundaries = bcs;
+    params.courant_max = f.courant_max;
+    params.max_dt = spec.time.dt;
+    params.pressure.tolerance = f.pressure_tolerance;
+    Ok(FluidSolver::new(grid, geometry, params)?)
+}
+
+/// The coupled system of a scene with a fluid.
+pub fn coupled_system(
+    spec: &SceneSpec,
+    dem: DemSystem,
+    f: &FluidSpec,
+) -> Result<CoupledSystem, EngineError> {
+    let fluid = fluid_solver(spec, f)?;
+    let mut kernel = KernelParams::new(spec.coupling.kernel, spec.coupling.gamma);
+    kernel.cutoff_sigmas = spec.coupling.cutoff_sigmas;
+    kernel.sampling = spec.coupling.sampling;
+    // One Cd factor per scene for now: materials may differ, take the (single) particle material's.
+    let cd_factor = spec
+        .materials
+        .iter()
+        .map(|m| m.cd_factor)
+        .fold(Real::NAN, |a, b| if a.is_nan() { b } else { a });
+    let mut forces = ForceModels::default();
+    forces.buoyancy = spec.forces.buoyancy;
+    forces.fluid_stress = spec.forces.fluid_stress;
+    forces.drag = if spec.forces.drag {
+        let mut d = DragModel::default();
+        d.law = spec.forces.drag_law;
+        d.cd_factor = if cd_factor.is_nan() { 1.0 } else { cd_factor };
+        d.hindered = spec.forces.hindered_settling;
+        Some(d)
+    } else {
+        None
+    };
+    forces.added_mass = if spec.forces.added_mass {
+        Some(spec.forces.added_mass_coefficient)
+    } else {
+        None
+    };
+    let mut params = CouplingParams::default();
+    params.kernel = kernel;
+    params.forces = forces;
+    params.strict = spec.coupling.strict;
+    params.fluid_side_drag = match spec.coupling.fluid_side_drag {
+        FluidSideDragSpec::Auto => FluidSideDrag::Auto,
+        FluidSideDragSpec::Explicit => FluidSideDrag::Explicit,
+        FluidSideDragSpec::SemiImplicit => FluidSideDrag::SemiImplicit,
+    };
+    Ok(CoupledSystem::new(dem, fluid, params)?)
+}

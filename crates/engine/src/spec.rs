@@ -1,0 +1,331 @@
+//! The resolved scene as plain Rust data ([`SceneSpec`]), mirroring the
+//! Python scene schema (`python/ifprs/scene_schema.py`, the source of truth
+//! for keys, defaults and ranges). The binding fills it from a validated
+//! scene; the engine builder ([`crate::build`]) turns it into DEM, fluid and
+//! coupling state and re-checks what only the assembled scene can tell
+//! (overlaps, particles outside walls, stability limits).
+
+use ifprs_core::{Real, Vec3};
+
+/// A region of space.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RegionSpec {
+    /// Axis-aligned box.
+    Box { lower: Vec3, upper: Vec3 },
+    /// Finite cylinder from `start` to `end` with `radius`.
+    Cylinder {
+        start: Vec3,
+        end: Vec3,
+        radius: Real,
+    },
+    /// Half-space `(x - point) . normal > 0`.
+    HalfSpace { point: Vec3, normal: Vec3 },
+}
+
+impl RegionSpec {
+    /// True when `p` lies in the region.
+    pub fn contains(&self, p: Vec3) -> bool {
+        match self {
+            RegionSpec::Box { lower, upper } => {
+                (0..3).all(|a| p[a] >= lower[a] && p[a] <= upper[a])
+            }
+            RegionSpec::Cylinder { start, end, radius } => {
+                let axis = end - start;
+                let l2 = axis.norm_squared();
+                let t = (p - start).dot(&axis) / l2;
+                if !(0.0..=1.0).contains(&t) {
+                    return false;
+                }
+                let radial = (p - start) - t * axis;
+                radial.norm_squared() <= radius * radius
+            }
+            RegionSpec::HalfSpace { point, normal } => (p - point).dot(normal) > 0.0,
+        }
+    }
+
+    /// Volume [m^3] (infinite for a half-space).
+    pub fn volume(&self) -> Real {
+        match self {
+            RegionSpec::Box { lower, upper } => (upper - lower).iter().product(),
+            RegionSpec::Cylinder { start, end, radius } => {
+                std::f64::consts::PI * radius * radius * (end - start).norm()
+            }
+            RegionSpec::HalfSpace { .. } => Real::INFINITY,
+        }
+    }
+}
+
+/// A particle-size distribution (diameters in m).
+#[derive(Clone, Debug, PartialEq)]
+pub enum SizeSpec {
+    /// One diameter.
+    Constant(Real),
+    /// Uniform in [min, max].
+    Uniform { min: Real, max: Real },
+    /// Normal, truncated to [min, max].
+    Normal {
+        mean: Real,
+        std: Real,
+        min: Real,
+        max: Real,
+    },
+    /// Log-normal with median and sigma of ln d, truncated.
+    LogNormal {
+        median: Real,
+        sigma_ln: Real,
+        min: Real,
+        max: Real,
+    },
+    /// Sieve curve: mass fraction passing each sieve diameter.
+    Sieve {
+        diameters: Vec<Real>,
+        passing: Vec<Real>,
+    },
+}
+
+/// A material.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MaterialSpec {
+    pub name: String,
+    pub density: Real,
+    pub youngs_modulus: Real,
+    pub poisson_ratio: Real,
+    pub restitution: Real,
+    pub sliding_friction: Real,
+    pub rolling_friction: Real,
+    pub normal_stiffness: Option<Real>,
+    pub cd_factor: Real,
+}
+
+/// How initial particles are placed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PlacementSpec {
+    /// Non-overlapping at random (seeded) in the region.
+    Random,
+    /// An even lattice in the region.
+    Lattice,
+    /// Given positions (and optionally diameters).
+    Explicit {
+        positions: Vec<Vec3>,
+        diameters: Option<Vec<Real>>,
+    },
+}
+
+/// A group of particles present at t = 0.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParticleGroupSpec {
+    pub material: usize,
+    pub placement: PlacementSpec,
+    pub count: Option<usize>,
+    pub volume_fraction: Option<Real>,
+    pub region: Option<RegionSpec>,
+    pub size: SizeSpec,
+    pub velocity: Vec3,
+    pub wall_clearance: Real,
+}
+
+/// Insertion during the run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InsertionSpec {
+    pub material: usize,
+    pub region: RegionSpec,
+    pub mass_rate: Real,
+    pub size: SizeSpec,
+    pub velocity: Vec3,
+    pub start: Real,
+    pub end: Real,
+}
+
+/// A DEM wall.
+#[derive(Clone, Debug, PartialEq)]
+pub enum WallShapeSpec {
+    Plane {
+        point: Vec3,
+        normal: Vec3,
+    },
+    Box {
+        lower: Vec3,
+        upper: Vec3,
+        inside: bool,
+    },
+    Pipe {
+        start: Vec3,
+        end: Vec3,
+        radius: Real,
+        cap_start: bool,
+        cap_end: bool,
+    },
+    Mesh {
+        stl_path: String,
+        scale: Real,
+    },
+}
+
+/// A DEM wall with its material index.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WallSpec {
+    pub shape: WallShapeSpec,
+    pub material: usize,
+}
+
+/// Fluid-domain shape.
+#[derive(Clone, Debug, PartialEq)]
+pub enum FluidShapeSpec {
+    Box {
+        lower: Vec3,
+        upper: Vec3,
+    },
+    Cylinder {
+        start: Vec3,
+        end: Vec3,
+        radius: Real,
+    },
+    TubeWall {
+        start: Vec3,
+        end: Vec3,
+        inner_radius: Real,
+        outer_radius: Real,
+    },
+}
+
+/// A fluid-domain shape and whether it adds fluid or solid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FluidGeometrySpec {
+    pub shape: FluidShapeSpec,
+    pub is_fluid: bool,
+}
+
+/// Domain-boundary condition.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BoundarySpec {
+    NoSlip,
+    FreeSlip,
+    Open,
+    Periodic,
+}
+
+/// A refinement band.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RefineSpec {
+    pub lower: Vec3,
+    pub upper: Vec3,
+    pub spacing: Real,
+}
+
+/// The fluid grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GridSpec {
+    pub lower: Vec3,
+    pub upper: Vec3,
+    pub cells: Option<[usize; 3]>,
+    pub spacing: Option<Real>,
+    pub refine: Vec<RefineSpec>,
+    pub two_d: bool,
+    /// x_lo, x_hi, y_lo, y_hi, z_lo, z_hi
+    pub boundaries: [BoundarySpec; 6],
+}
+
+/// LES closure.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TurbulenceSpec {
+    Laminar,
+    Smagorinsky(Real),
+    Wale(Real),
+}
+
+/// The fluid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FluidSpec {
+    pub density: Real,
+    pub kinematic_viscosity: Real,
+    pub turbulence: TurbulenceSpec,
+    pub geometry: Vec<FluidGeometrySpec>,
+    pub grid: GridSpec,
+    pub courant_max: Real,
+    pub pressure_tolerance: Real,
+}
+
+/// Contact model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ContactModelSpec {
+    Hertz,
+    Linear,
+}
+
+/// Wet restitution switch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WetRestitutionSpec {
+    Auto,
+    On,
+    Off,
+}
+
+/// DEM settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DemSpec {
+    pub contact_model: ContactModelSpec,
+    pub collision_resolution_steps: u32,
+    pub impact_velocity: Real,
+    pub wet_restitution: WetRestitutionSpec,
+    pub dt: Option<Real>,
+    pub walls: Vec<WallSpec>,
+}
+
+/// Drag reaction on the fluid.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FluidSideDragSpec {
+    Auto,
+    Explicit,
+    SemiImplicit,
+}
+
+/// Coupling settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CouplingSpec {
+    pub kernel: ifprs_coupling::kernel::KernelKind,
+    pub gamma: Real,
+    pub cutoff_sigmas: Real,
+    pub sampling: ifprs_coupling::kernel::SamplingKind,
+    pub strict: bool,
+    pub fluid_side_drag: FluidSideDragSpec,
+}
+
+/// Force-model switches.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ForcesSpec {
+    pub buoyancy: bool,
+    pub fluid_stress: Option<ifprs_coupling::forces::StressForm>,
+    pub drag: bool,
+    pub drag_law: ifprs_coupling::forces::DragLaw,
+    pub hindered_settling: bool,
+    pub added_mass: bool,
+    pub added_mass_coefficient: Real,
+}
+
+/// Time stepping.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TimeSpec {
+    pub end: Real,
+    pub dt: Real,
+    pub adaptive: bool,
+    pub dt_min: Real,
+}
+
+/// A whole resolved scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneSpec {
+    pub name: String,
+    pub seed: u64,
+    pub gravity: Vec3,
+    pub materials: Vec<MaterialSpec>,
+    pub particles: Vec<ParticleGroupSpec>,
+    pub insertion: Vec<InsertionSpec>,
+    pub removal: Vec<RegionSpec>,
+    pub fluid: Option<FluidSpec>,
+    pub dem: DemSpec,
+    pub coupling: CouplingSpec,
+    pub forces: ForcesSpec,
+    pub time: TimeSpec,
+    /// SHA-256 of the canonical scene (computed in Python), carried into snapshot metadata.
+    pub scene_hash: String,
+}

@@ -1,0 +1,242 @@
+//! The `Engine` Python class: builds an [`ifprs_engine::Engine`] from a
+//! resolved scene and advances it with the GIL released.
+
+use ifprs_engine::{Engine, EngineError, ErrorKind, StepSummary};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::errors::{error, IntoPyErr, Kind, PyResultExt};
+use crate::snapshot::PyArrowBatch;
+
+impl IntoPyErr for EngineError {
+    fn into_pyerr(self) -> PyErr {
+        let kind = match self.kind() {
+            ErrorKind::Scene => Kind::Scene,
+            ErrorKind::Stability => Kind::Stability,
+            ErrorKind::Solver => Kind::Solver,
+            ErrorKind::Output => Kind::Output,
+        };
+        error(kind, self.to_string())
+    }
+}
+
+/// A built simulation (use `ifprs.Simulation`, which wraps it).
+#[pyclass(module = "ifprs._core", name = "Engine")]
+pub struct PyEngine {
+    engine: Engine,
+    pool: rayon::ThreadPool,
+}
+
+fn pool(threads: Option<usize>) -> PyResult<rayon::ThreadPool> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = threads {
+        if t == 0 || t > 1024 {
+            return Err(error(
+                Kind::Scene,
+                format!("threads = {t} is outside the allowed range [1, 1024]"),
+            ));
+        }
+        b = b.num_threads(t);
+    }
+    b.build()
+        .map_err(|e| error(Kind::Scene, format!("cannot start the thread pool: {e}")))
+}
+
+fn summary_dict<'py>(
+    py: Python<'py>,
+    s: &StepSummary,
+    steps: u64,
+    wall_s: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("steps", steps)?;
+    d.set_item("wall_s", wall_s)?;
+    d.set_item("dt_s", s.dt)?;
+    d.set_item("dem_substeps", s.dem.substeps)?;
+    d.set_item("dem_dt_s", s.dem.dt_sub)?;
+    d.set_item("collision_time_s", s.dem.collision_time)?;
+    d.set_item("contacts", s.dem.n_contacts)?;
+    d.set_item("max_overlap_ratio", s.dem.max_overlap_ratio)?;
+    d.set_item("kinetic_energy_j", s.dem.kinetic_energy)?;
+    d.set_item("particles", s.dem.n_particles)?;
+    d.set_item("inserted", s.dem.inserted)?;
+    d.set_item("removed", s.dem.removed)?;
+    if let Some(c) = &s.coupled {
+        d.set_item("courant", c.fluid.courant)?;
+        d.set_item("pressure_cycles", c.fluid.pressure.cycles)?;
+        d.set_item("continuity_residual", c.fluid.continuity_residual)?;
+        d.set_item(
+            "momentum_to_fluid_n_s",
+            [
+                c.momentum_to_fluid.x,
+                c.momentum_to_fluid.y,
+                c.momentum_to_fluid.z,
+            ],
+        )?;
+        d.set_item(
+            "momentum_from_particles_n_s",
+            [
+                c.momentum_from_particles.x,
+                c.momentum_from_particles.y,
+                c.momentum_from_particles.z,
+            ],
+        )?;
+        d.set_item("momentum_imbalance", c.momentum_imbalance)?;
+        d.set_item("volume_on_grid_m3", c.volume_on_grid)?;
+        d.set_item("volume_of_particles_m3", c.volume_of_particles)?;
+        d.set_item("max_alpha_p", c.max_alpha_p)?;
+        d.set_item("clamped_cells", c.clamped_cells)?;
+        d.set_item("semi_implicit_drag", c.semi_implicit)?;
+        d.set_item("time_momentum_s", c.fluid.time_momentum_s)?;
+        d.set_item("time_pressure_s", c.fluid.time_pressure_s)?;
+        d.set_item("time_coupling_s", c.time_coupling_s)?;
+    }
+    Ok(d)
+}
+
+#[pymethods]
+impl PyEngine {
+    /// Builds the engine from a resolved scene dict (see `ifprs.Scene.to_dict`).
+    #[new]
+    #[pyo3(signature = (scene, scene_hash, threads=None))]
+    fn new(
+        py: Python<'_>,
+        scene: &Bound<'_, PyDict>,
+        scene_hash: &str,
+        threads: Option<usize>,
+    ) -> PyResult<Self> {
+        let spec = crate::scene::scene_spec(scene, scene_hash)?;
+        let pool = pool(threads)?;
+        let engine = py.detach(|| pool.install(|| Engine::build(spec))).py()?;
+        Ok(PyEngine { engine, pool })
+    }
+
+    /// Simulated time [s].
+    #[getter]
+    fn time(&self) -> f64 {
+        self.engine.time()
+    }
+
+    /// Outer steps taken.
+    #[getter]
+    fn step_count(&self) -> u64 {
+        self.engine.steps()
+    }
+
+    /// Number of worker threads.
+    #[getter]
+    fn threads(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+
+    /// Advances up to `max_steps` steps, never past `until` [s], returning
+    /// after about `wall_budget_s` seconds of wall time (at a step boundary)
+    /// so that the caller can handle signals. Releases the GIL.
+    fn advance<'py>(
+        &mut self,
+        py: Python<'py>,
+        max_steps: u64,
+        until: f64,
+        wall_budget_s: f64,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let engine = &mut self.engine;
+        let pool = &self.pool;
+        let rep = py
+            .detach(|| pool.install(|| engine.advance(max_steps, until, wall_budget_s)))
+            .py()?;
+        summary_dict(py, &rep.last, rep.steps, rep.wall_s)
+    }
+
+    /// Diagnostics of the last step.
+    fn last_report<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        summary_dict(py, self.engine.last(), 0, 0.0)
+    }
+
+    /// Particle snapshot (Arrow, zero-copy).
+    #[pyo3(signature = (forces=false))]
+    fn particles_batch(&self, forces: bool) -> PyArrowBatch {
+        PyArrowBatch {
+            batch: self.engine.particles_batch(forces),
+        }
+    }
+
+    /// Fluid field snapshot (Arrow, zero-copy for the engine's fields).
+    fn fields_batch(&self) -> PyResult<PyArrowBatch> {
+        self.engine
+            .fields_batch()
+            .map(|batch| PyArrowBatch { batch })
+            .ok_or_else(|| {
+                error(
+                    Kind::Scene,
+                    "this scene has no fluid: there are no fields to snapshot",
+                )
+            })
+    }
+
+    /// Face coordinates of the fluid grid along x, y, z [m].
+    fn grid_faces(&self) -> PyResult<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+        let c = self
+            .engine
+            .coupled()
+            .ok_or_else(|| error(Kind::Scene, "this scene has no fluid grid"))?;
+        let g = c.fluid.grid();
+        Ok((
+            g.faces(0).to_vec(),
+            g.faces(1).to_vec(),
+            g.faces(2).to_vec(),
+        ))
+    }
+
+    /// Address of the engine's buffer of particle column `name` (for zero-copy tests).
+    fn particle_column_address(&self, name: &str) -> PyResult<usize> {
+        let p = self.engine.dem().particles();
+        Ok(match name {
+            "id" => p.id.address(),
+            "x" => p.x.address(),
+            "y" => p.y.address(),
+            "z" => p.z.address(),
+            "u" => p.u.address(),
+            "v" => p.v.address(),
+            "w" => p.w.address(),
+            "diameter" => p.diameter.address(),
+            "density" => p.density.address(),
+            _ => {
+                return Err(error(
+                    Kind::Scene,
+                    format!("no particle column named '{name}'"),
+                ))
+            }
+        })
+    }
+
+    /// Resolved counts, predicted cost and warnings.
+    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        let dem = self.engine.dem();
+        d.set_item("particles", dem.particles().len())?;
+        d.set_item("materials", dem.materials().len())?;
+        d.set_item("walls", dem.walls().len())?;
+        d.set_item("collision_time_s", dem.collision_time())?;
+        d.set_item("dem_dt_s", dem.contact_time_step())?;
+        let dt = self.engine.spec().time.dt;
+        d.set_item("dt_s", dt)?;
+        d.set_item(
+            "dem_substeps_per_step",
+            (dt / dem.contact_time_step()).ceil(),
+        )?;
+        if let Some(c) = self.engine.coupled() {
+            let g = c.fluid.grid();
+            d.set_item("cells", g.cells())?;
+            d.set_item("grid_shape", g.n())?;
+            d.set_item("fluid_cells", c.fluid.geometry().fluid_cells())?;
+            d.set_item("cut_cells", c.fluid.geometry().cut_cells())?;
+            d.set_item("min_spacing_m", g.min_spacing())?;
+            d.set_item("gamma_dp_over_dx_min", c.gamma_ratio())?;
+            d.set_item(
+                "gamma_ratio_threshold",
+                ifprs_coupling::step::GAMMA_RATIO_THRESHOLD,
+            )?;
+        }
+        Ok(d)
+    }
+}

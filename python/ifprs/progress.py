@@ -1,0 +1,84 @@
+"""Progress display for long runs: simulated time, wall time, steps per
+second and an ETA, as a bar in a terminal and as a live-updating line in
+Jupyter. No third-party dependency."""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Optional, TextIO
+
+
+def _in_notebook() -> bool:
+    try:
+        from IPython import get_ipython  # type: ignore
+
+        shell = get_ipython()
+        return shell is not None and shell.__class__.__name__ == "ZMQInteractiveShell"
+    except Exception:
+        return False
+
+
+def _fmt_seconds(s: float) -> str:
+    if s != s or s == float("inf"):
+        return "--:--"
+    s = int(round(s))
+    h, rem = divmod(s, 3600)
+    m, sec = divmod(rem, 60)
+    return f"{h:d}:{m:02d}:{sec:02d}" if h else f"{m:02d}:{sec:02d}"
+
+
+class Progress:
+    """Progress of a run from ``t_start`` to ``t_end`` simulated seconds."""
+
+    def __init__(self, t_start: float, t_end: float, *, stream: Optional[TextIO] = None, min_interval_s: float = 0.2, width: int = 28):
+        self.t_start = t_start
+        self.t_end = t_end
+        self.stream = stream if stream is not None else sys.stderr
+        self.min_interval_s = min_interval_s
+        self.width = width
+        self.wall0 = time.perf_counter()
+        self.steps0: Optional[int] = None
+        self._last = 0.0
+        self._handle = None
+        self._notebook = _in_notebook()
+
+    def line(self, t: float, steps: int) -> str:
+        """The progress line for simulated time ``t`` after ``steps`` steps in total."""
+        if self.steps0 is None:
+            self.steps0 = steps
+        wall = time.perf_counter() - self.wall0
+        span = max(self.t_end - self.t_start, 1e-300)
+        frac = min(max((t - self.t_start) / span, 0.0), 1.0)
+        n = int(frac * self.width)
+        bar = "#" * n + "-" * (self.width - n)
+        rate = (steps - self.steps0) / wall if wall > 0 else 0.0
+        eta = wall * (1 - frac) / frac if frac > 0 else float("inf")
+        sim_per_wall = (t - self.t_start) / wall if wall > 0 else 0.0
+        return (
+            f"[{bar}] {100 * frac:5.1f}%  t = {t:.4g} / {self.t_end:.4g} s  wall {_fmt_seconds(wall)}  "
+            f"{rate:.1f} steps/s  {sim_per_wall:.3g} sim-s/s  ETA {_fmt_seconds(eta)}"
+        )
+
+    def update(self, t: float, steps: int, force: bool = False) -> None:
+        now = time.perf_counter()
+        if not force and now - self._last < self.min_interval_s:
+            return
+        self._last = now
+        text = self.line(t, steps)
+        if self._notebook:
+            from IPython.display import display  # type: ignore
+
+            if self._handle is None:
+                self._handle = display(text, display_id=True)
+            else:
+                self._handle.update(text)
+        else:
+            self.stream.write("\r" + text)
+            self.stream.flush()
+
+    def close(self, t: float, steps: int) -> None:
+        self.update(t, steps, force=True)
+        if not self._notebook:
+            self.stream.write("\n")
+            self.stream.flush()

@@ -1,0 +1,298 @@
+"""Running scenes: :class:`Simulation` orchestrates an engine.
+
+The engine (Rust, ``ifprs._core.Engine``) only steps. A :class:`Simulation`
+holds callbacks and writers, each with a schedule (:class:`TimeInterval`,
+:class:`IterationInterval`, :class:`WallTimeInterval`); the run loop finds
+the next time any schedule fires, lets the engine advance exactly to it
+(the engine shortens its last step to land on it), then runs what is due.
+Computation happens with the GIL released and in short slices, so Ctrl-C
+stops a run between two steps and leaves a consistent state.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Optional, Sequence, Union
+
+import pyarrow as pa
+
+from . import _core
+from .errors import SceneError
+from .progress import Progress
+from .scene import Scene
+
+SceneLike = Union[Scene, Mapping[str, Any], str, Path]
+
+
+# ---------------------------------------------------------------- schedules
+class Schedule:
+    """When a callback or writer runs."""
+
+    def next_time(self, sim: "Simulation") -> float:  # pragma: no cover - interface
+        """Next simulated time at which this schedule must fire (inf if not time-based)."""
+        return math.inf
+
+    def due(self, sim: "Simulation") -> bool:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def mark(self, sim: "Simulation") -> None:
+        """Called after the schedule fired."""
+
+
+@dataclass
+class TimeInterval(Schedule):
+    """Fires every ``interval_s`` simulated seconds (the engine lands on these times exactly)."""
+
+    interval_s: float
+
+    def __post_init__(self):
+        if not self.interval_s > 0:
+            raise SceneError(f"TimeInterval.interval_s = {self.interval_s} must be > 0")
+        self._next: Optional[float] = None
+
+    def _ensure(self, sim: "Simulation") -> None:
+        if self._next is None:
+            self._next = (math.floor(sim.time / self.interval_s + 1e-9) + 1) * self.interval_s
+
+    def next_time(self, sim):
+        self._ensure(sim)
+        return self._next
+
+    def due(self, sim):
+        self._ensure(sim)
+        return sim.time >= self._next - 1e-12 * max(1.0, abs(self._next))
+
+    def mark(self, sim):
+        self._ensure(sim)
+        while self._next <= sim.time + 1e-12 * max(1.0, abs(sim.time)):
+            self._next += self.interval_s
+
+
+@dataclass
+class IterationInterval(Schedule):
+    """Fires every ``n`` steps."""
+
+    n: int
+
+    def __post_init__(self):
+        if self.n < 1:
+            raise SceneError(f"IterationInterval.n = {self.n} must be >= 1")
+
+    def due(self, sim):
+        return sim.step_count % self.n == 0
+
+
+@dataclass
+class WallTimeInterval(Schedule):
+    """Fires every ``interval_s`` seconds of wall-clock time."""
+
+    interval_s: float
+
+    def __post_init__(self):
+        self._last = _time.perf_counter()
+
+    def due(self, sim):
+        return _time.perf_counter() - self._last >= self.interval_s
+
+    def mark(self, sim):
+        self._last = _time.perf_counter()
+
+
+def _as_schedule(every: Union[Schedule, float, int, None], default: Schedule) -> Schedule:
+    if every is None:
+        return default
+    if isinstance(every, Schedule):
+        return every
+    if isinstance(every, int) and not isinstance(every, bool):
+        return IterationInterval(every)
+    return TimeInterval(float(every))
+
+
+@dataclass
+class _Hook:
+    fn: Callable[["Simulation"], Any]
+    schedule: Schedule
+    name: str
+
+
+@dataclass
+class StepReport:
+    """What the engine reported for the last step."""
+
+    time_s: float
+    step: int
+    dt_s: float
+    data: dict
+
+    def __getitem__(self, key: str) -> Any:
+        return self.data[key]
+
+
+# ------------------------------------------------------------- simulation
+class Simulation:
+    """A scene being simulated.
+
+    >>> sim = Simulation(scene)                # doctest: +SKIP
+    >>> sim.run(until=1.0, progress=True)      # doctest: +SKIP
+    >>> sim.particles().to_pandas()            # doctest: +SKIP
+
+    ``scene`` is a :class:`~ifprs.scene.Scene`, a dict with the same
+    structure, or a path to a TOML file. ``threads`` sets the number of
+    worker threads (default: all cores); results do not depend on it beyond
+    floating-point reduction order.
+    """
+
+    def __init__(self, scene: SceneLike, *, threads: Optional[int] = None, _engine: Any = None):
+        if isinstance(scene, (str, Path)):
+            scene = Scene.load(scene)
+        elif not isinstance(scene, Scene):
+            scene = Scene(scene)
+        self.scene: Scene = scene
+        self._engine = _engine if _engine is not None else _core.Engine(scene.to_dict(), scene.hash(), threads)
+        self._callbacks: list[_Hook] = []
+        self._writers: list[_Hook] = []
+        self._last_report: Optional[dict] = None
+        self._callback_errors: list[BaseException] = []
+
+    # -- state ---------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return self._engine.time
+
+    @property
+    def step_count(self) -> int:
+        """Number of fluid (outer) steps taken."""
+        return self._engine.step_count
+
+    @property
+    def last_report(self) -> Optional[dict]:
+        """Diagnostics of the last step (momentum balance, Courant number, sub-steps, ...)."""
+        return self._last_report
+
+    def info(self) -> dict:
+        """Resolved parameters, counts, predicted cost and warnings."""
+        return self._engine.info()
+
+    # -- hooks ----------------------------------------------------------
+    def add_callback(self, fn: Callable[["Simulation"], Any], every: Union[Schedule, float, int, None] = None, name: Optional[str] = None) -> None:
+        """Runs ``fn(sim)`` on a schedule (default: every step). Exceptions raised
+        in a callback stop the run after the current step and are re-raised."""
+        self._callbacks.append(_Hook(fn, _as_schedule(every, IterationInterval(1)), name or getattr(fn, "__name__", "callback")))
+
+    def add_writer(self, writer: Any, every: Union[Schedule, float, int, None] = None) -> None:
+        """Adds an output writer (an object with ``write(sim)`` and ``close()``)."""
+        self._writers.append(_Hook(writer.write, _as_schedule(every, TimeInterval(self.scene["output"]["every_s"])), type(writer).__name__))
+        self._writer_objects = getattr(self, "_writer_objects", []) + [writer]
+
+    # -- stepping -------------------------------------------------------
+    def step(self, n: int = 1) -> StepReport:
+        """Advances ``n`` fluid steps (each with its DEM sub-cycles)."""
+        if n < 1:
+            raise SceneError(f"step(n={n}): n must be >= 1")
+        rep = self._engine.advance(n, math.inf, math.inf)
+        self._last_report = rep
+        self._run_hooks(force=False)
+        return StepReport(self.time, self.step_count, rep.get("dt_s", float("nan")), rep)
+
+    def run(
+        self,
+        until: Optional[float] = None,
+        *,
+        progress: bool = True,
+        callbacks: Sequence[Callable[["Simulation"], Any]] = (),
+        every: Union[Schedule, float, int, None] = None,
+        writers: Iterable[Any] = (),
+    ) -> "Simulation":
+        """Runs until simulated time ``until`` [s] (default: the scene's ``time.end_s``).
+
+        ``callbacks`` run on ``every`` (a schedule, a float in seconds, or an int in
+        steps; default every step). Ctrl-C stops between two steps and raises
+        ``KeyboardInterrupt`` with the simulation in a consistent state.
+        """
+        t_end = float(self.scene["time"]["end_s"] if until is None else until)
+        if not math.isfinite(t_end):
+            raise SceneError(f"run(until={until}): until must be a finite time in seconds")
+        for cb in callbacks:
+            self.add_callback(cb, every)
+        for w in writers:
+            self.add_writer(w)
+        bar = Progress(self.time, t_end) if progress else None
+        try:
+            self._run_hooks(force=False, initial=True)
+            while self.time < t_end - 1e-12 * max(1.0, abs(t_end)):
+                target = min([t_end] + [h.schedule.next_time(self) for h in self._callbacks + self._writers])
+                # Compute in slices of ~0.25 s wall time with the GIL released; between
+                # slices Python handles signals (Ctrl-C) at a step boundary.
+                rep = self._engine.advance(2**62, target, 0.25)
+                self._last_report = rep
+                self._run_hooks(force=False)
+                if bar is not None:
+                    bar.update(self.time, self.step_count)
+        finally:
+            if bar is not None:
+                bar.close(self.time, self.step_count)
+        return self
+
+    def _run_hooks(self, force: bool, initial: bool = False) -> None:
+        for h in self._writers + self._callbacks:
+            if initial and not isinstance(h.schedule, TimeInterval):
+                continue
+            if initial:
+                # write the initial state once for time-based writers
+                if h in self._writers and self.step_count == 0:
+                    h.fn(self)
+                continue
+            if force or h.schedule.due(self):
+                h.fn(self)
+                h.schedule.mark(self)
+
+    def close(self) -> None:
+        """Closes all writers (flushes their files)."""
+        for w in getattr(self, "_writer_objects", []):
+            w.close()
+
+    # -- snapshots ------------------------------------------------------
+    def particles(self, forces: bool = False) -> pa.Table:
+        """Particle snapshot as a ``pyarrow.Table`` that shares the engine's memory.
+
+        Columns (SI, units in field metadata): id, x, y, z, u, v, w, omega_x,
+        omega_y, omega_z, diameter, density, and with a fluid u_f, v_f, w_f
+        (undisturbed fluid velocity at the particle) and alpha_f (fluid
+        fraction at the particle); with ``forces=True`` also the force
+        components. Schema metadata: time_s, step, scene_hash, engine_version.
+        """
+        return _table(self._engine.particles_batch(forces))
+
+    def fields(self) -> pa.Table:
+        """Fluid field snapshot (cell centres, velocity, pressure, alpha_c, solid mask)."""
+        return _table(self._engine.fields_batch())
+
+    # -- checkpoints ----------------------------------------------------
+    def checkpoint(self, path: Union[str, Path]) -> Path:
+        """Writes a checkpoint from which :meth:`restore` continues bit for bit."""
+        p = Path(path)
+        data = self._engine.checkpoint()
+        tmp = p.with_suffix(p.suffix + ".tmp")
+        tmp.write_bytes(data)
+        tmp.replace(p)
+        return p
+
+    @classmethod
+    def restore(cls, path: Union[str, Path], *, threads: Optional[int] = None) -> "Simulation":
+        """Continues a run from a checkpoint written by :meth:`checkpoint`."""
+        data = Path(path).read_bytes()
+        engine = _core.Engine.from_checkpoint(data, threads)
+        scene = Scene.from_toml(engine.scene_toml())
+        return cls(scene, threads=threads, _engine=engine)
+
+
+def _table(batch: Any) -> pa.Table:
+    rb = pa.record_batch(batch)
+    return pa.Table.from_batches([rb])
+
+
+__all__ = ["Simulation", "TimeInterval", "IterationInterval", "WallTimeInterval", "StepReport"]

@@ -1,0 +1,179 @@
+"""Output writers: Parquet time series and ParaView (VTK) files.
+
+Both are safe against interruption: every snapshot is written to a
+temporary file and renamed into place only when complete, so a run that is
+killed (even with SIGKILL) leaves every earlier snapshot readable.
+
+- :class:`ParquetWriter` — one dataset per run (a directory), one file per
+  snapshot (``particles/part-000042.parquet``), each with ``time_s`` and
+  ``step`` columns; read the whole series with ``pyarrow.dataset`` or
+  :func:`read_series`.
+- :class:`VTKWriter` — particles as VTK unstructured grids of vertices
+  (``.vtu``, shown with ParaView's *Point Gaussian* representation), fields
+  as hexahedral unstructured grids, plus ``.pvd`` collections that ParaView
+  opens as a time series. Files are written by ``meshio``; the ``.pvd``
+  collection is built with ``xml.etree``.
+"""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import Any, Union
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.dataset as ds
+import pyarrow.parquet as pq
+
+from .errors import OutputError
+
+PathLike = Union[str, Path]
+
+
+def _atomic_write(path: Path, write) -> None:
+    """Calls ``write(tmp_path)`` then renames into place (a crash leaves no partial file)."""
+    tmp = path.with_name("." + path.name + ".tmp")
+    try:
+        write(tmp)
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as e:
+        raise OutputError(f"cannot write {path}: {e}") from e
+
+
+def _with_time(table: pa.Table, time_s: float, step: int) -> pa.Table:
+    n = table.num_rows
+    table = table.append_column(pa.field("time_s", pa.float64(), metadata={"unit": "s"}), pa.array(np.full(n, time_s)))
+    return table.append_column("step", pa.array(np.full(n, step, dtype=np.int64)))
+
+
+class ParquetWriter:
+    """Appends particle (and optionally field) snapshots to a Parquet dataset in ``directory``."""
+
+    def __init__(self, directory: PathLike, *, particles: bool = True, fields: bool = False, forces: bool = False):
+        self.directory = Path(directory)
+        self.particles = particles
+        self.fields = fields
+        self.forces = forces
+        self.count = 0
+        for kind, on in (("particles", particles), ("fields", fields)):
+            if on:
+                try:
+                    (self.directory / kind).mkdir(parents=True, exist_ok=True)
+                except OSError as e:
+                    raise OutputError(f"cannot create {self.directory / kind}: {e}") from e
+        existing = sorted((self.directory / "particles").glob("part-*.parquet")) if particles else []
+        self.count = len(existing)
+
+    def write(self, sim: Any) -> None:
+        name = f"part-{self.count:06d}.parquet"
+        if self.particles:
+            t = _with_time(sim.particles(forces=self.forces), sim.time, sim.step_count)
+            _atomic_write(self.directory / "particles" / name, lambda p: pq.write_table(t, p))
+        if self.fields:
+            t = _with_time(sim.fields(), sim.time, sim.step_count)
+            _atomic_write(self.directory / "fields" / name, lambda p: pq.write_table(t, p))
+        self.count += 1
+
+    def close(self) -> None:
+        pass
+
+
+def read_series(directory: PathLike, kind: str = "particles") -> pa.Table:
+    """Every complete snapshot of a run, as one table sorted by time (partial files are ignored)."""
+    d = Path(directory) / kind
+    if not d.is_dir():
+        raise OutputError(f"no {kind} dataset in {directory}")
+    table = ds.dataset(str(d), format="parquet").to_table()
+    return table.sort_by([("step", "ascending")] + ([("id", "ascending")] if "id" in table.column_names else []))
+
+
+class VTKWriter:
+    """Writes ParaView files: ``particles_000042.vtu``, ``fields_000042.vtu`` and ``.pvd`` series."""
+
+    def __init__(self, directory: PathLike, *, particles: bool = True, fields: bool = False):
+        try:
+            import meshio  # noqa: F401
+        except ImportError as e:  # pragma: no cover
+            raise OutputError("VTK output needs the 'meshio' package (pip install meshio)") from e
+        self.directory = Path(directory)
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise OutputError(f"cannot create {self.directory}: {e}") from e
+        self.particles = particles
+        self.fields = fields
+        self.count = 0
+        self._series: dict[str, list[tuple[float, str]]] = {"particles": [], "fields": []}
+
+    def write(self, sim: Any) -> None:
+        import meshio
+
+        if self.particles:
+            t = sim.particles()
+            pts = np.column_stack([t.column(c).to_numpy() for c in ("x", "y", "z")]) if t.num_rows else np.zeros((0, 3))
+            data = {c: t.column(c).to_numpy() for c in t.column_names if c not in ("x", "y", "z")}
+            for base in ("u", "omega_"):
+                keys = ("u", "v", "w") if base == "u" else ("omega_x", "omega_y", "omega_z")
+                if all(k in data for k in keys):
+                    data["velocity" if base == "u" else "angular_velocity"] = np.column_stack([data[k] for k in keys])
+            data["radius"] = 0.5 * data["diameter"]
+            data = {k: np.asarray(v, dtype=np.float64 if v.dtype.kind == "f" else np.int64) for k, v in data.items()}
+            cells = [("vertex", np.arange(len(pts)).reshape(-1, 1))]
+            mesh = meshio.Mesh(pts, cells, point_data=data)
+            name = f"particles_{self.count:06d}.vtu"
+            _atomic_write(self.directory / name, lambda p: meshio.write(p, mesh, file_format="vtu"))
+            self._series["particles"].append((sim.time, name))
+        if self.fields:
+            mesh = fields_mesh(sim.fields(), sim)
+            name = f"fields_{self.count:06d}.vtu"
+            _atomic_write(self.directory / name, lambda p: meshio.write(p, mesh, file_format="vtu"))
+            self._series["fields"].append((sim.time, name))
+        self._write_pvd()
+        self.count += 1
+
+    def _write_pvd(self) -> None:
+        for kind, entries in self._series.items():
+            if not entries:
+                continue
+            root = ET.Element("VTKFile", type="Collection", version="0.1")
+            coll = ET.SubElement(root, "Collection")
+            for t, name in entries:
+                ET.SubElement(coll, "DataSet", timestep=repr(float(t)), group="", part="0", file=name)
+            tree = ET.ElementTree(root)
+            _atomic_write(self.directory / f"{kind}.pvd", lambda p: tree.write(p, xml_declaration=True, encoding="utf-8"))
+
+    def close(self) -> None:
+        self._write_pvd()
+
+
+def fields_mesh(table: pa.Table, sim: Any):
+    """Fluid cells as a hexahedral meshio mesh with cell data (solid cells omitted)."""
+    import meshio
+
+    faces = sim._engine.grid_faces()
+    xf, yf, zf = (np.asarray(f, dtype=np.float64) for f in faces)
+    nx, ny, nz = len(xf) - 1, len(yf) - 1, len(zf) - 1
+    X, Y, Z = np.meshgrid(xf, yf, zf, indexing="ij")
+    pts = np.column_stack([X.ravel(order="F"), Y.ravel(order="F"), Z.ravel(order="F")])
+
+    def pid(i, j, k):
+        return i + (nx + 1) * (j + (ny + 1) * k)
+
+    i, j, k = np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij")
+    i, j, k = (a.ravel(order="F") for a in (i, j, k))
+    hexes = np.column_stack(
+        [pid(i, j, k), pid(i + 1, j, k), pid(i + 1, j + 1, k), pid(i, j + 1, k), pid(i, j, k + 1), pid(i + 1, j, k + 1), pid(i + 1, j + 1, k + 1), pid(i, j + 1, k + 1)]
+    )
+    solid = table.column("solid").to_numpy().astype(bool)
+    keep = ~solid
+    data = {c: [table.column(c).to_numpy()[keep]] for c in table.column_names if c not in ("x", "y", "z")}
+    if all(c in data for c in ("u", "v", "w")):
+        data["velocity"] = [np.column_stack([data[c][0] for c in ("u", "v", "w")])]
+    return meshio.Mesh(pts, [("hexahedron", hexes[keep])], cell_data=data)
+
+
+__all__ = ["ParquetWriter", "VTKWriter", "read_series", "fields_mesh"]
