@@ -31,14 +31,14 @@ def _fmt_seconds(s: float) -> str:
 class Progress:
     """Progress of a run from ``t_start`` to ``t_end`` simulated seconds."""
 
-    def __init__(self, t_start: float, t_end: float, *, stream: Optional[TextIO] = None, min_interval_s: float = 0.2, width: int = 28):
+    def __init__(self, t_start: float, t_end: float, *, steps_start: int = 0, stream: Optional[TextIO] = None, min_interval_s: float = 0.2, width: int = 28):
         self.t_start = t_start
         self.t_end = t_end
         self.stream = stream if stream is not None else sys.stderr
         self.min_interval_s = min_interval_s
         self.width = width
         self.wall0 = time.perf_counter()
-        self.steps0: Optional[int] = None
+        self.steps0: Optional[int] = steps_start
         self._last = 0.0
         self._handle = None
         self._notebook = _in_notebook()

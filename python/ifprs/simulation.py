@@ -220,7 +220,7 @@ class Simulation:
             self.add_callback(cb, every)
         for w in writers:
             self.add_writer(w)
-        bar = Progress(self.time, t_end) if progress else None
+        bar = Progress(self.time, t_end, steps_start=self.step_count) if progress else None
         try:
             self._run_hooks(force=False, initial=True)
             while self.time < t_end - 1e-12 * max(1.0, abs(t_end)):

@@ -168,7 +168,11 @@ impl Engine {
     ) -> Result<AdvanceReport, EngineError> {
         let t0 = Instant::now();
         let mut steps = 0;
-        let eps = 1e-12 * until.abs().max(1.0);
+        let eps = if until.is_finite() {
+            1e-12 * until.abs().max(1.0)
+        } else {
+            0.0
+        };
         while steps < max_steps && self.time < until - eps {
             let remaining = until - self.time;
             // avoid a sliver step: stretch to land on `until` if within 1e-6 of dt

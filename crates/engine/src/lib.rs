@@ -80,9 +80,7 @@ impl EngineError {
             EngineError::Stability(_) => ErrorKind::Stability,
             EngineError::Checkpoint(_) => ErrorKind::Output,
             EngineError::Dem(e) => match e {
-                DemError::NonFiniteState { .. } | DemError::TimeStepTooLarge { .. } => {
-                    ErrorKind::Stability
-                }
+                DemError::NonFiniteState { .. } => ErrorKind::Stability,
                 DemError::Stl { .. } => ErrorKind::Output,
                 _ => ErrorKind::Scene,
             },

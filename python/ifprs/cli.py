@@ -1,0 +1,118 @@
+"""The ``ifprs`` command line.
+
+- ``ifprs run [SCENE.toml] --out DIR`` runs a scene (the default scene without
+  a file) and writes the resolved scene, a Parquet time series, ParaView files
+  and a summary.
+- ``ifprs info SCENE.toml`` prints the resolved parameters, cell and particle
+  counts, predicted DEM sub-steps and memory, and warnings.
+- ``ifprs verify [CASE ...]`` runs verification cases and prints their tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Optional, Sequence
+
+from .errors import IfprsError
+
+
+def _load(path: Optional[str]):
+    from . import scenes
+    from .scene import Scene
+
+    return scenes.default_scene() if path is None else Scene.load(path)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .simulation import Simulation
+    from .writers import ParquetWriter, VTKWriter
+
+    scene = _load(args.scene)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    scene.save(out / "scene.toml")
+    sim = Simulation(scene, threads=args.threads)
+    o = scene["output"]
+    writers = []
+    if "parquet" in o["formats"]:
+        writers.append(ParquetWriter(out / "parquet", particles=o["particles"], fields=o["fields"] and scene["fluid"] is not None, forces=o["forces"]))
+    if "vtk" in o["formats"]:
+        writers.append(VTKWriter(out / "vtk", particles=o["particles"], fields=o["fields"] and scene["fluid"] is not None))
+    until = scene["time"]["end_s"] if args.until is None else args.until
+    t0 = time.perf_counter()
+    try:
+        sim.run(until=until, progress=not args.quiet, writers=writers)
+    finally:
+        sim.close()
+    wall = time.perf_counter() - t0
+    summary = {
+        "scene": scene["name"],
+        "scene_hash": scene.hash(),
+        "simulated_s": sim.time,
+        "steps": sim.step_count,
+        "wall_s": wall,
+        "wall_s_per_simulated_s": wall / max(sim.time, 1e-300),
+        "particles": sim.particles().num_rows,
+        "last_step": sim.last_report,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    print(f"wrote {out}/: scene.toml, summary.json" + "".join(f", {p.name}/" for p in out.iterdir() if p.is_dir()))
+    print(f"simulated {sim.time:.3g} s in {wall:.3g} s wall ({summary['wall_s_per_simulated_s']:.3g} s per simulated s)")
+    return 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from .info import scene_info, format_info
+
+    scene = _load(args.scene)
+    info = scene_info(scene, threads=args.threads)
+    if args.json:
+        print(json.dumps(info, indent=2, default=float))
+    else:
+        print(format_info(info))
+    return 0
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    from . import verify
+
+    return verify.main(args.cases, quick=args.quick, write_docs=args.write_docs)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    p = argparse.ArgumentParser(prog="ifprs", description="ifprs: semi-resolved CFD-DEM for rocks in inclined fall pipes")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run a scene and write its output")
+    r.add_argument("scene", nargs="?", help="scene TOML file (default: the built-in default scene)")
+    r.add_argument("--out", default="out", help="output directory (default: out)")
+    r.add_argument("--until", type=float, default=None, help="simulated end time [s] (default: time.end_s of the scene)")
+    r.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(fn=cmd_run)
+    i = sub.add_parser("info", help="resolved parameters, counts, cost and warnings of a scene")
+    i.add_argument("scene", nargs="?", help="scene TOML file (default: the built-in default scene)")
+    i.add_argument("--threads", type=int, default=None)
+    i.add_argument("--json", action="store_true", help="machine-readable output")
+    i.set_defaults(fn=cmd_info)
+    v = sub.add_parser("verify", help="run verification cases and print their tables")
+    v.add_argument("cases", nargs="*", help="case names (default: all); see `ifprs verify --list`")
+    v.add_argument("--quick", action="store_true", help="coarse, fast variants")
+    v.add_argument("--write-docs", action="store_true", help="write the tables into docs/verification.md")
+    v.set_defaults(fn=cmd_verify)
+    args = p.parse_args(argv)
+    try:
+        return args.fn(args)
+    except IfprsError as e:
+        print(f"ifprs: error: {type(e).__name__}: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("\nifprs: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
