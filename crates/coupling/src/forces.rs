@@ -340,7 +340,7 @@ mod tests {
 
     fn reference(name: &str) -> Vec<Vec<Real>> {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../reference-data")
+            .join("../../python/ifprs/reference_data")
             .join(name);
         let text =
             std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
