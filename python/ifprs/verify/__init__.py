@@ -1,0 +1,131 @@
+"""Verification cases (``ifprs verify``).
+
+Each case runs the engine on a set-up with an independent reference
+(an ODE integrated separately, a correlation, digitized experiments; see
+``ifprs/reference_data/``), compares with a stated tolerance, and returns a
+:class:`CaseResult` whose table goes to ``docs/verification.md``.
+``quick=True`` runs a coarse subset (used by the default test suite);
+the full cases are run by ``ifprs verify`` and by ``pytest -m slow``.
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+REFERENCE_DIR = Path(__file__).resolve().parents[1] / "reference_data"
+
+
+@dataclass
+class CaseResult:
+    """Outcome of one verification case."""
+
+    name: str
+    title: str
+    columns: list[str]
+    rows: list[list]
+    passed: bool
+    criterion: str
+    notes: list[str] = field(default_factory=list)
+    wall_s: float = 0.0
+    command: str = ""
+
+    def markdown(self) -> str:
+        def fmt(v):
+            if isinstance(v, bool):
+                return "yes" if v else "**no**"
+            if isinstance(v, float):
+                return f"{v:.4g}"
+            return str(v)
+
+        lines = [f"### {self.title}", "", f"Criterion: {self.criterion}. Result: **{'pass' if self.passed else 'FAIL'}** (wall time {self.wall_s:.0f} s).", ""]
+        lines.append("| " + " | ".join(self.columns) + " |")
+        lines.append("|" + "---|" * len(self.columns))
+        for r in self.rows:
+            lines.append("| " + " | ".join(fmt(v) for v in r) + " |")
+        for n in self.notes:
+            lines += ["", n]
+        if self.command:
+            lines += ["", f"Regenerate: `{self.command}`"]
+        return "\n".join(lines) + "\n"
+
+
+CASES: dict[str, Callable[..., CaseResult]] = {}
+
+
+def case(name: str):
+    def deco(fn):
+        CASES[name] = fn
+        return fn
+
+    return deco
+
+
+def read_csv(name: str) -> tuple[list[str], list[list[float]]]:
+    """Header and numeric rows of a reference CSV (comment lines skipped)."""
+    path = REFERENCE_DIR / name
+    lines = [l for l in path.read_text().splitlines() if l and not l.startswith("#")]
+    header = lines[0].split(",")
+    rows = []
+    for l in lines[1:]:
+        vals = []
+        for v in l.split(","):
+            try:
+                vals.append(float(v))
+            except ValueError:
+                vals.append(v)
+        rows.append(vals)
+    return header, rows
+
+
+def write_docs(results: Sequence[CaseResult], path: Optional[Path] = None) -> Path:
+    """Replaces each case's section in docs/verification.md (between markers)."""
+    path = path or Path(__file__).resolve().parents[3] / "docs" / "verification.md"
+    text = path.read_text() if path.exists() else "# Verification\n\n"
+    if "## Coupled engine" not in text:
+        text += "\n## Coupled engine\n\nTables written by `ifprs verify --write-docs` (see each case for its command).\n"
+    for r in results:
+        begin, end = f"<!-- case:{r.name} -->", f"<!-- /case:{r.name} -->"
+        block = f"{begin}\n{r.markdown()}{end}"
+        if begin in text:
+            text = re.sub(re.escape(begin) + r".*?" + re.escape(end), lambda m: block, text, flags=re.S)
+        else:
+            text = text.rstrip() + "\n\n" + block + "\n"
+    path.write_text(text)
+    return path
+
+
+def run(names: Sequence[str] = (), quick: bool = False) -> list[CaseResult]:
+    from . import cases  # noqa: F401  (registers the cases)
+
+    names = list(names) or list(CASES)
+    unknown = [n for n in names if n not in CASES]
+    if unknown:
+        raise SystemExit(f"unknown case(s) {unknown}; available: {', '.join(CASES)}")
+    out = []
+    for n in names:
+        t0 = time.perf_counter()
+        r = CASES[n](quick=quick)
+        r.wall_s = time.perf_counter() - t0
+        out.append(r)
+    return out
+
+
+def main(names: Sequence[str] = (), quick: bool = False, write_docs: bool = False) -> int:
+    from . import cases  # noqa: F401
+
+    if list(names) == ["--list"] or "list" in names:
+        for n, fn in CASES.items():
+            print(f"{n:18s} {(fn.__doc__ or '').strip().splitlines()[0]}")
+        return 0
+    results = run(names, quick=quick)
+    for r in results:
+        print(r.markdown())
+    if write_docs:
+        p = globals()["write_docs"](results)
+        print(f"wrote {p}")
+    return 0 if all(r.passed for r in results) else 1
