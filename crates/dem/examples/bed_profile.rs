@@ -10,7 +10,18 @@ use std::time::Instant;
 
 fn save(p: &Particles, path: &std::path::Path) {
     let mut f = std::fs::File::create(path).unwrap();
-    for c in [&p.x, &p.y, &p.z, &p.u, &p.v, &p.w, &p.omega_x, &p.omega_y, &p.omega_z, &p.diameter] {
+    for c in [
+        &p.x,
+        &p.y,
+        &p.z,
+        &p.u,
+        &p.v,
+        &p.w,
+        &p.omega_x,
+        &p.omega_y,
+        &p.omega_z,
+        &p.diameter,
+    ] {
         for v in c.as_slice() {
             f.write_all(&v.to_le_bytes()).unwrap();
         }
@@ -23,7 +34,9 @@ fn load(n: usize, path: &std::path::Path) -> Option<Particles> {
     if b.len() != n * 10 * 8 {
         return None;
     }
-    let col = |k: usize, i: usize| Real::from_le_bytes(b[(k * n + i) * 8..(k * n + i) * 8 + 8].try_into().unwrap());
+    let col = |k: usize, i: usize| {
+        Real::from_le_bytes(b[(k * n + i) * 8..(k * n + i) * 8 + 8].try_into().unwrap())
+    };
     let mut p = Particles::with_capacity(n);
     for i in 0..n {
         let v = |k| ifprs_core::Vec3::new(col(k, i), col(k + 1, i), col(k + 2, i));
@@ -43,7 +56,11 @@ fn load(n: usize, path: &std::path::Path) -> Option<Particles> {
 fn thread_cpu_s() -> f64 {
     std::fs::read_to_string("/proc/thread-self/schedstat")
         .ok()
-        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))
+        .and_then(|s| {
+            s.split_whitespace()
+                .next()
+                .and_then(|v| v.parse::<f64>().ok())
+        })
         .map_or(f64::NAN, |ns| ns * 1e-9)
 }
 
@@ -52,7 +69,10 @@ fn main() {
     let n: usize = a.get(1).map_or(10_000, |s| s.parse().unwrap());
     let steps: usize = a.get(2).map_or(500, |s| s.parse().unwrap());
     let threads: usize = a.get(3).map_or(1, |s| s.parse().unwrap());
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
     pool.install(|| {
         let dir = std::path::Path::new("target/dem_bed_cache");
         std::fs::create_dir_all(dir).unwrap();

@@ -67,8 +67,16 @@
 //! `k_r = 2.25 k_n mu_r^2 R*^2` (`k_n` the normal tangent stiffness),
 //! `C_r = eta_r 2 sqrt(I_r k_r)`, `eta_r` = [`crate::DemParams::rolling_damping_ratio`],
 //! limited at `|M_r| <= mu_r R* F_n`. Being a spring it does not chatter when the
-//! body comes to rest, unlike a constant torque opposing `omega`. Twisting
-//! resistance is not modelled.
+//! body comes to rest, unlike a constant torque opposing `omega`.
+//!
+//! # Twisting friction
+//! Relative spin about the normal is resisted by the friction over the
+//! contact patch of radius `a = sqrt(R* delta)`: a torsion spring
+//! `k_tw = 16/3 G* a^3` (Mindlin 1949 torsional stiffness of a circular
+//! contact, with the Mindlin `G*`) with damping `eta_r 2 sqrt(I_tw k_tw)`,
+//! limited at the full-slip moment `3 pi/16 mu_f F_n a` (Lubkin 1951). It uses
+//! no extra parameter ([`crate::DemParams::twisting_friction`] switches it off)
+//! and stops spheres that would otherwise spin forever on a floor.
 //!
 //! # Wet restitution
 //! [`WetRestitution`] replaces `e` of each new contact by
@@ -332,6 +340,8 @@ pub(crate) struct ContactHist {
     pub damp: Real,
     /// Linear model: normal stiffness fixed at first touch [N/m].
     pub kn: Real,
+    /// Twisting spring rotation about the normal [rad].
+    pub twist: Real,
 }
 
 impl ContactHist {
@@ -340,6 +350,7 @@ impl ContactHist {
         roll: Vec3::new(0.0, 0.0, 0.0),
         damp: -1.0,
         kn: 0.0,
+        twist: 0.0,
     };
 
     #[inline(always)]
@@ -363,6 +374,7 @@ pub(crate) struct KernelCfg {
     pub kt_ratio: Real,
     pub tangential_damping: bool,
     pub rolling_damping_ratio: Real,
+    pub twisting: bool,
     pub v_ref: Real,
     pub wet: Option<WetRestitution>,
 }
@@ -391,6 +403,8 @@ pub(crate) struct ContactInput {
     pub m_star_dry: Real,
     /// Reduced rolling inertia [kg m^2]; only read when rolling friction > 0.
     pub i_roll: Real,
+    /// Reduced polar inertia `I_i I_j / (I_i + I_j)` [kg m^2]; only read with twisting friction.
+    pub i_twist: Real,
     /// Reduced mass including `C_AM rho_f V` [kg]; only read at first touch of a wet contact.
     pub m_am_star: Real,
 }
@@ -530,24 +544,53 @@ pub(crate) fn contact(
     let m = inp.m_star;
     // Normal elastic force, normal damping coefficient, tangential stiffness and
     // damping, normal tangent stiffness (for rolling), contact fraction.
-    let (f_el, c_n, k_t, eta_t, k_n_tan, phi) = match cfg.model {
+    let (f_el, c_n, k_t, eta_t, k_n_tan, phi, a_c) = match cfg.model {
         ContactModel::LinearSpringDashpot => {
             let (a1, phi) = window_linear(d, w);
+            let a_c = if cfg.twisting {
+                (inp.r_star * a1.max(0.0)).sqrt()
+            } else {
+                0.0
+            };
             let kn = h.kn;
             let zeta = h.damp;
             let kt = cfg.kt_ratio * kn;
             let smk = (m * kn).sqrt();
-            let eta = if cfg.tangential_damping { 2.0 * zeta * cfg.kt_ratio.sqrt() * smk * phi } else { 0.0 };
-            (kn * a1, 2.0 * zeta * smk * phi, kt * phi, eta, kn * phi, phi)
+            let eta = if cfg.tangential_damping {
+                2.0 * zeta * cfg.kt_ratio.sqrt() * smk * phi
+            } else {
+                0.0
+            };
+            (
+                kn * a1,
+                2.0 * zeta * smk * phi,
+                kt * phi,
+                eta,
+                kn * phi,
+                phi,
+                a_c,
+            )
         }
         ContactModel::Hertz => {
             let (a15, a05, a025, phi) = window_hertz(d, w);
             let sr = inp.sqrt_r_star;
             // sqrt(m* S) = sqrt(stiffness modulus) * sqrt(m* sqrt(R*)) * delta^(1/4)
             let smr = (m * sr).sqrt() * a025 * h.damp;
-            let eta = if cfg.tangential_damping { pp.sqrt_8g_star * smr } else { 0.0 };
+            let eta = if cfg.tangential_damping {
+                pp.sqrt_8g_star * smr
+            } else {
+                0.0
+            };
             let es = pp.e_star * sr;
-            (4.0 / 3.0 * es * a15, pp.sqrt_2e_star * smr, 8.0 * pp.g_star * sr * a05, eta, 2.0 * es * a05, phi)
+            (
+                4.0 / 3.0 * es * a15,
+                pp.sqrt_2e_star * smr,
+                8.0 * pp.g_star * sr * a05,
+                eta,
+                2.0 * es * a05,
+                phi,
+                sr * a05,
+            )
         }
     };
     let dtm = 0.5 * cfg.dt * inp.inv_m_star;
@@ -587,6 +630,22 @@ pub(crate) fn contact(
         }
         h.roll = th;
         m_roll = mr;
+    }
+
+    // Twisting friction (spring-limited torque about the normal).
+    if cfg.twisting && pp.sliding_friction > 0.0 && a_c > 0.0 {
+        let wn = inp.w_rel.dot(&n);
+        let k_tw = 16.0 / 3.0 * pp.g_star * a_c * a_c * a_c;
+        let c_tw = cfg.rolling_damping_ratio * 2.0 * (inp.i_twist * k_tw).sqrt();
+        let mut th = h.twist + wn * (cfg.dt * phi);
+        let mut mt = -k_tw * th - c_tw * wn;
+        let lim = 3.0 * std::f64::consts::PI / 16.0 * pp.sliding_friction * f_push * a_c;
+        if mt.abs() > lim {
+            mt = lim.copysign(mt);
+            th = -mt / k_tw;
+        }
+        h.twist = th;
+        m_roll += mt * n;
     }
     Some(ContactOutput {
         f: -f_n * n + f_t,

@@ -18,6 +18,9 @@
 //!   22 layers at z = 2.400 ... 2.736 m. Walls analytic ([`Wall::Pipe`] with both
 //!   caps) or the 72 x 144 facet mesh with fan caps (20,880 triangles).
 //!
+//! Like the LIGGGHTS decks (`pair_style gran model hertz tangential history`),
+//! the peer scenes have no rolling and no twisting friction.
+//!
 //! The fixed time step is that of the LIGGGHTS decks. At the highest speeds of
 //! these scenes (~3 m/s impacts in the bed fill, sliding ~5 m/s in the pipe)
 //! Hertz contacts then last 8-12 steps, so these scenes set
@@ -55,6 +58,8 @@ pub fn peer_params(gravity: Vec3, skin_ratio: Real) -> DemParams {
     p.dt_fixed = Some(PEER_DT);
     p.collision_resolution_steps = 6;
     p.skin_ratio = skin_ratio;
+    // LIGGGHTS' `hertz tangential history` has no twisting resistance.
+    p.twisting_friction = false;
     p
 }
 
@@ -84,7 +89,12 @@ pub fn bed(n: usize, seed: u64, skin_ratio: Real) -> Result<DemSystem, DemError>
         plane(Vec3::zeros(), Vec3::y()),
         plane(Vec3::new(0.0, l, 0.0), -Vec3::y()),
     ];
-    DemSystem::new(p, vec![peer_material()], walls, peer_params(Vec3::new(0.0, 0.0, -9.81), skin_ratio))
+    DemSystem::new(
+        p,
+        vec![peer_material()],
+        walls,
+        peer_params(Vec3::new(0.0, 0.0, -9.81), skin_ratio),
+    )
 }
 
 /// Settles a bed: chunks of 1000 steps, at least `min_time` s, until the rms
@@ -127,7 +137,15 @@ pub const PIPE_LENGTH: Real = 2.88;
 
 /// The 20,880-triangle mesh of the peer pipe (72 around, 144 along, fan caps).
 pub fn peer_pipe_mesh() -> Result<TriMeshWall, DemError> {
-    TriMeshWall::pipe(Vec3::zeros(), Vec3::new(0.0, 0.0, PIPE_LENGTH), PIPE_RADIUS, 72, 144, true, true)
+    TriMeshWall::pipe(
+        Vec3::zeros(),
+        Vec3::new(0.0, 0.0, PIPE_LENGTH),
+        PIPE_RADIUS,
+        72,
+        144,
+        true,
+        true,
+    )
 }
 
 /// The pipe scene.
@@ -154,15 +172,32 @@ pub fn pipe(walls: PipeWalls, skin_ratio: Real) -> Result<DemSystem, DemError> {
     };
     let th = 60.0_f64.to_radians();
     let g = 9.81 * Vec3::new(-th.cos(), 0.0, -th.sin());
-    DemSystem::new(p, vec![peer_material()], vec![wall], peer_params(g, skin_ratio))
+    DemSystem::new(
+        p,
+        vec![peer_material()],
+        vec![wall],
+        peer_params(g, skin_ratio),
+    )
 }
 
 /// Random sequential placement of `n` spheres of diameter `d` with centres in
 /// the box `[lo, hi]`, without overlap (seeded, hash-grid accelerated).
-pub fn random_packing(n: usize, d: Real, lo: Vec3, hi: Vec3, seed: u64) -> Result<Vec<Vec3>, DemError> {
+pub fn random_packing(
+    n: usize,
+    d: Real,
+    lo: Vec3,
+    hi: Vec3,
+    seed: u64,
+) -> Result<Vec<Vec3>, DemError> {
     let mut rng = Rng::new(seed);
     let mut grid: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
-    let key = |p: &Vec3| [(p.x / d).floor() as i64, (p.y / d).floor() as i64, (p.z / d).floor() as i64];
+    let key = |p: &Vec3| {
+        [
+            (p.x / d).floor() as i64,
+            (p.y / d).floor() as i64,
+            (p.z / d).floor() as i64,
+        ]
+    };
     let mut out: Vec<Vec3> = Vec::with_capacity(n);
     let max_attempts = 1000 * n.max(1) as u64;
     let mut attempts = 0u64;
@@ -175,7 +210,11 @@ pub fn random_packing(n: usize, d: Real, lo: Vec3, hi: Vec3, seed: u64) -> Resul
                 allowed: "few enough spheres to fit the region",
             });
         }
-        let c = Vec3::new(rng.uniform_in(lo.x, hi.x), rng.uniform_in(lo.y, hi.y), rng.uniform_in(lo.z, hi.z));
+        let c = Vec3::new(
+            rng.uniform_in(lo.x, hi.x),
+            rng.uniform_in(lo.y, hi.y),
+            rng.uniform_in(lo.z, hi.z),
+        );
         let k = key(&c);
         let mut free = true;
         'scan: for dz in -1..=1 {
@@ -208,8 +247,18 @@ pub fn contacts_per_particle(sys: &DemSystem) -> Real {
         return 0.0;
     }
     let mut cells: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
-    let dmax = p.diameter.as_slice().iter().fold(0.0, |a: Real, &b| a.max(b));
-    let key = |q: Vec3| [(q.x / dmax).floor() as i64, (q.y / dmax).floor() as i64, (q.z / dmax).floor() as i64];
+    let dmax = p
+        .diameter
+        .as_slice()
+        .iter()
+        .fold(0.0, |a: Real, &b| a.max(b));
+    let key = |q: Vec3| {
+        [
+            (q.x / dmax).floor() as i64,
+            (q.y / dmax).floor() as i64,
+            (q.z / dmax).floor() as i64,
+        ]
+    };
     for i in 0..n {
         cells.entry(key(p.position(i))).or_default().push(i);
     }

@@ -81,6 +81,8 @@ pub struct DemParams {
     pub tangential_damping: bool,
     /// Rolling damping ratio `eta_r` of the rolling spring (default 0.3, Ai et al. 2011).
     pub rolling_damping_ratio: Real,
+    /// Twisting friction over the contact patch (default true; see [`crate::contact`]).
+    pub twisting_friction: bool,
     /// Integrate rotation (default true). `false` locks all angular velocities
     /// (block-like particles that can only slide).
     pub rotation: bool,
@@ -103,6 +105,7 @@ impl Default for DemParams {
             tangential_stiffness_ratio: 2.0 / 7.0,
             tangential_damping: true,
             rolling_damping_ratio: 0.3,
+            twisting_friction: true,
             rotation: true,
             skin_ratio: 0.1,
             initial_overlap_tolerance: 0.01,
@@ -421,6 +424,13 @@ fn eval_pair_dir(
     } else {
         0.0
     };
+    let i_twist = if ctx.cfg.twisting {
+        let ia = 0.4 * a.m * a.r * a.r;
+        let ib = 0.4 * b.m * b.r * b.r;
+        ia * ib / (ia + ib)
+    } else {
+        0.0
+    };
     let m_am_star = match &ctx.cfg.wet {
         Some(wet) if first => {
             let vol = 4.0 / 3.0 * std::f64::consts::PI;
@@ -441,6 +451,7 @@ fn eval_pair_dir(
         inv_m_star,
         m_star_dry,
         i_roll,
+        i_twist,
         m_am_star,
     };
     let out = contact(&inp, pp, &ctx.cfg, h)?;
@@ -482,7 +493,9 @@ impl WallBody {
             m: s.m,
             me: s.me,
             inertia: 0.4 * s.m * r * r,
-            m_am: wet.map_or(0.0, |w| s.m + w.added_mass(4.0 / 3.0 * std::f64::consts::PI * r * r * r)),
+            m_am: wet.map_or(0.0, |w| {
+                s.m + w.added_mass(4.0 / 3.0 * std::f64::consts::PI * r * r * r)
+            }),
             mat: mat as usize,
         }
     }
@@ -509,6 +522,7 @@ impl WallBody {
             inv_m_star: 1.0 / self.me,
             m_star_dry: self.m,
             i_roll: self.inertia + self.m * lever * lever,
+            i_twist: self.inertia,
             m_am_star: self.m_am,
         };
         contact(&inp, pp, cfg, h)
@@ -803,7 +817,11 @@ impl DemSystem {
         if n == 0 {
             return Vec::new();
         }
-        let d_max = p.diameter.as_slice().iter().fold(0.0, |a: Real, &b| a.max(b));
+        let d_max = p
+            .diameter
+            .as_slice()
+            .iter()
+            .fold(0.0, |a: Real, &b| a.max(b));
         let cell = d_max * (1.0 + self.params.skin_ratio);
         let mut lo = Vec3::repeat(Real::INFINITY);
         let mut hi = Vec3::repeat(Real::NEG_INFINITY);
@@ -811,10 +829,14 @@ impl DemSystem {
             lo = lo.inf(&p.position(i));
             hi = hi.sup(&p.position(i));
         }
-        let dims: Vec<u64> = (0..3).map(|k| (((hi[k] - lo[k]) / cell).floor() as u64).min(1 << 20) + 1).collect();
+        let dims: Vec<u64> = (0..3)
+            .map(|k| (((hi[k] - lo[k]) / cell).floor() as u64).min(1 << 20) + 1)
+            .collect();
         let key = |i: usize| -> u64 {
             let c: Vec<u64> = (0..3)
-                .map(|k| (((p.position(i)[k] - lo[k]) / cell).floor().max(0.0) as u64).min(dims[k] - 1))
+                .map(|k| {
+                    (((p.position(i)[k] - lo[k]) / cell).floor().max(0.0) as u64).min(dims[k] - 1)
+                })
                 .collect();
             c[0] + dims[0] * (c[1] + dims[1] * c[2])
         };
@@ -1265,6 +1287,7 @@ impl DemSystem {
             kt_ratio: self.params.tangential_stiffness_ratio,
             tangential_damping: self.params.tangential_damping,
             rolling_damping_ratio: self.params.rolling_damping_ratio,
+            twisting: self.params.twisting_friction,
             v_ref: self.params.impact_velocity_ref_m_s,
             wet: self.params.wet_restitution,
         }
@@ -1544,22 +1567,24 @@ impl DemSystem {
         let n = p.len();
         self.st.resize(n, PState::default());
         let st = SharedMut::new(&mut self.st);
-        (0..n_chunks(n, PARTICLE_CHUNK)).into_par_iter().for_each(|c| {
-            for i in chunk_range(c, PARTICLE_CHUNK, n) {
-                let d = p.diameter[i];
-                let m = p.density[i] * (std::f64::consts::PI / 6.0) * d * d * d;
-                let s = PState {
-                    p: p.position(i),
-                    r: 0.5 * d,
-                    v: p.velocity(i),
-                    me: m + p.added_mass[i],
-                    w: p.angular_velocity(i),
-                    m,
-                };
-                // SAFETY: particle i belongs to chunk c only.
-                unsafe { st.write(i, s) };
-            }
-        });
+        (0..n_chunks(n, PARTICLE_CHUNK))
+            .into_par_iter()
+            .for_each(|c| {
+                for i in chunk_range(c, PARTICLE_CHUNK, n) {
+                    let d = p.diameter[i];
+                    let m = p.density[i] * (std::f64::consts::PI / 6.0) * d * d * d;
+                    let s = PState {
+                        p: p.position(i),
+                        r: 0.5 * d,
+                        v: p.velocity(i),
+                        me: m + p.added_mass[i],
+                        w: p.angular_velocity(i),
+                        m,
+                    };
+                    // SAFETY: particle i belongs to chunk c only.
+                    unsafe { st.write(i, s) };
+                }
+            });
     }
 
     /// Kick(s) and drift, refreshing the packed state. Returns (max squared
@@ -1600,7 +1625,8 @@ impl DemSystem {
                         let mut om = Vec3::new(mv.ox.read(i), mv.oy.read(i), mv.oz.read(i));
                         if rot {
                             let ii = (h * kicks as Real) / (0.1 * m * d * d);
-                            om += ii * Vec3::new(fc[3] + ro.tx[i], fc[4] + ro.ty[i], fc[5] + ro.tz[i]);
+                            om += ii
+                                * Vec3::new(fc[3] + ro.tx[i], fc[4] + ro.ty[i], fc[5] + ro.tz[i]);
                             mv.ox.write(i, om.x);
                             mv.oy.write(i, om.y);
                             mv.oz.write(i, om.z);
@@ -1612,7 +1638,17 @@ impl DemSystem {
                         mv.x.write(i, x.x);
                         mv.y.write(i, x.y);
                         mv.z.write(i, x.z);
-                        st.write(i, PState { p: x, r: 0.5 * d, v: u, me, w: om, m });
+                        st.write(
+                            i,
+                            PState {
+                                p: x,
+                                r: 0.5 * d,
+                                v: u,
+                                me,
+                                w: om,
+                                m,
+                            },
+                        );
                         let e = x - Vec3::new(x0[0][i], x0[1][i], x0[2][i]);
                         dmax = dmax.max(e.norm_squared());
                         let s2 = u.norm_squared();
@@ -1668,13 +1704,15 @@ impl DemSystem {
                     );
                     // SAFETY: particle i belongs to chunk c only.
                     unsafe {
-                        let u = (me * Vec3::new(mv.u.read(i), mv.v.read(i), mv.w.read(i)) + h * f) * inv;
+                        let u = (me * Vec3::new(mv.u.read(i), mv.v.read(i), mv.w.read(i)) + h * f)
+                            * inv;
                         mv.u.write(i, u.x);
                         mv.v.write(i, u.y);
                         mv.w.write(i, u.z);
                         let mut om = Vec3::new(mv.ox.read(i), mv.oy.read(i), mv.oz.read(i));
                         if rot {
-                            om += (h / inertia) * Vec3::new(fc[3] + ro.tx[i], fc[4] + ro.ty[i], fc[5] + ro.tz[i]);
+                            om += (h / inertia)
+                                * Vec3::new(fc[3] + ro.tx[i], fc[4] + ro.ty[i], fc[5] + ro.tz[i]);
                             mv.ox.write(i, om.x);
                             mv.oy.write(i, om.y);
                             mv.oz.write(i, om.z);

@@ -27,7 +27,10 @@ fn elastic_gas_in_a_box_conserves_kinetic_energy_over_ten_thousand_collisions() 
             rng.uniform_in(d, l - d),
             rng.uniform_in(d, l - d),
         );
-        if placed.iter().any(|(q, dq)| (q - c).norm() < 0.5 * (d + dq) + 1e-4) {
+        if placed
+            .iter()
+            .any(|(q, dq)| (q - c).norm() < 0.5 * (d + dq) + 1e-4)
+        {
             continue;
         }
         placed.push((c, d));
@@ -36,7 +39,12 @@ fn elastic_gas_in_a_box_conserves_kinetic_energy_over_ten_thousand_collisions() 
     }
     let mut m = Material::new(1e8, 0.3, 1.0, 0.0, 0.0);
     m.normal_stiffness_n_per_m = Some(2.0e4);
-    let walls = vec![Wall::Box { min: Vec3::zeros(), max: Vec3::repeat(l), inside: true }.with_material(0)];
+    let walls = vec![Wall::Box {
+        min: Vec3::zeros(),
+        max: Vec3::repeat(l),
+        inside: true,
+    }
+    .with_material(0)];
     let mut prm = params(ContactModel::LinearSpringDashpot);
     prm.collision_resolution_steps = 300;
     let mut sys = DemSystem::new(p, vec![m], walls, prm).unwrap();
@@ -58,7 +66,10 @@ fn elastic_gas_in_a_box_conserves_kinetic_energy_over_ten_thousand_collisions() 
     let ke1 = sys.kinetic_energy();
     let rel = (ke1 / ke0 - 1.0).abs();
     eprintln!("{collisions} collisions, relative KE change {rel:.2e}");
-    assert!(rel < 1e-6, "relative KE change {rel:e} after {collisions} collisions");
+    assert!(
+        rel < 1e-6,
+        "relative KE change {rel:e} after {collisions} collisions"
+    );
     assert!(sys.particles().u.as_slice().iter().all(|u| u.is_finite()));
 }
 
@@ -71,22 +82,50 @@ fn pair_case(rng: &mut Rng, model: ContactModel) -> (Real, Real) {
     let b = rng.uniform_in(0.0, 0.9) * 0.5 * (d1 + d2);
     let dir = Vec3::new(rng.normal(), rng.normal(), rng.normal()).normalize();
     let side = ifprs_core::math::any_perpendicular(dir);
-    let origin = Vec3::new(rng.uniform_in(-1.0, 1.0), rng.uniform_in(-1.0, 1.0), rng.uniform_in(-1.0, 1.0));
+    let origin = Vec3::new(
+        rng.uniform_in(-1.0, 1.0),
+        rng.uniform_in(-1.0, 1.0),
+        rng.uniform_in(-1.0, 1.0),
+    );
     let x1 = origin;
     let x2 = origin + dir * (0.5 * (d1 + d2) + 0.002) + side * b;
-    let v1 = dir * speed * rng.uniform() + Vec3::new(rng.normal(), rng.normal(), rng.normal()) * 0.1;
-    let v2 = -dir * speed * rng.uniform() + Vec3::new(rng.normal(), rng.normal(), rng.normal()) * 0.1;
+    let v1 =
+        dir * speed * rng.uniform() + Vec3::new(rng.normal(), rng.normal(), rng.normal()) * 0.1;
+    let v2 =
+        -dir * speed * rng.uniform() + Vec3::new(rng.normal(), rng.normal(), rng.normal()) * 0.1;
     let w1 = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * 30.0;
     let w2 = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * 30.0;
     let mut p = Particles::new();
-    p.push(ParticleInit { position: x1, velocity: v1 + dir * 0.2, angular_velocity: w1, diameter: d1, density: rho1, material: 0 });
-    p.push(ParticleInit { position: x2, velocity: v2 - dir * 0.2, angular_velocity: w2, diameter: d2, density: rho2, material: 0 });
-    let m = Material::new(rng.uniform_in(1e7, 1e9), 0.25, rng.uniform_in(0.3, 1.0), 0.5, 0.2);
+    p.push(ParticleInit {
+        position: x1,
+        velocity: v1 + dir * 0.2,
+        angular_velocity: w1,
+        diameter: d1,
+        density: rho1,
+        material: 0,
+    });
+    p.push(ParticleInit {
+        position: x2,
+        velocity: v2 - dir * 0.2,
+        angular_velocity: w2,
+        diameter: d2,
+        density: rho2,
+        material: 0,
+    });
+    let m = Material::new(
+        rng.uniform_in(1e7, 1e9),
+        0.25,
+        rng.uniform_in(0.3, 1.0),
+        0.5,
+        0.2,
+    );
     let mut sys = DemSystem::new(p, vec![m], vec![], params(model)).unwrap();
     let fixed = Vec3::new(0.3, -0.2, 0.1);
     let p0 = sys.particles().momentum();
     let l0 = sys.particles().angular_momentum(fixed);
-    let p_scale: Real = (0..2).map(|i| sys.particles().mass(i) * sys.particles().velocity(i).norm()).sum();
+    let p_scale: Real = (0..2)
+        .map(|i| sys.particles().mass(i) * sys.particles().velocity(i).norm())
+        .sum();
     let l_scale: Real = (0..2)
         .map(|i| {
             let q = sys.particles();
@@ -116,11 +155,20 @@ fn every_pair_collision_conserves_linear_and_angular_momentum() {
         for case in 0..150 {
             let (dp, dl) = pair_case(&mut rng, model);
             // Rounding level: the state is summed over ~10^3 steps at 1e-16 each.
-            assert!(dp < 1e-11, "{model:?} case {case}: relative momentum change {dp:e}");
-            assert!(dl < 1e-11, "{model:?} case {case}: relative angular momentum change {dl:e}");
+            assert!(
+                dp < 1e-11,
+                "{model:?} case {case}: relative momentum change {dp:e}"
+            );
+            assert!(
+                dl < 1e-11,
+                "{model:?} case {case}: relative angular momentum change {dl:e}"
+            );
             worst = (worst.0.max(dp), worst.1.max(dl));
         }
-        eprintln!("{model:?}: worst relative change of p {:.1e}, of L {:.1e}", worst.0, worst.1);
+        eprintln!(
+            "{model:?}: worst relative change of p {:.1e}, of L {:.1e}",
+            worst.0, worst.1
+        );
     }
 }
 
@@ -130,7 +178,12 @@ fn friction_changes_spin_so_the_angular_momentum_test_is_not_vacuous() {
     // orbit and spin; check that spin really changed.
     let mut p = Particles::new();
     p.push(init(Vec3::zeros(), Vec3::new(1.0, 0.0, 0.0), 0.01, 2500.0));
-    p.push(init(Vec3::new(0.0105, 0.005, 0.0), Vec3::zeros(), 0.01, 2500.0));
+    p.push(init(
+        Vec3::new(0.0105, 0.005, 0.0),
+        Vec3::zeros(),
+        0.01,
+        2500.0,
+    ));
     let m = Material::new(1e8, 0.25, 0.5, 0.5, 0.0);
     let mut sys = DemSystem::new(p, vec![m], vec![], params(ContactModel::Hertz)).unwrap();
     let dt = sys.contact_time_step();
