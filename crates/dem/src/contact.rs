@@ -87,8 +87,10 @@
 //! bodies and `R*` the reduced radius. For a wall contact (`m*_AM = m + C_AM rho_f V`,
 //! `R* = d/2`) this is exactly `(rho_p + C_AM rho_f) d |u_n| / (9 mu)`, the
 //! consistent form of thesis eq. 3.11 (which misses a factor rho_f, see
-//! `refdata.md` c). For two equal spheres it is half the wall value (the
-//! "binary Stokes number" of Yang & Hunt 2006, unverified). The damping found
+//! `refdata.md` c). For two equal spheres (`m* = m/2`, `R* = R/2`) it is twice
+//! the wall value at the same relative normal speed, `2 (rho_p + C_AM rho_f) d u / (9 mu)`
+//! (the "binary Stokes number" of Yang & Hunt 2006, as quoted unverified in
+//! `refdata.md` c). The damping found
 //! for `e_wet` is stored in the contact's history for the rest of that contact.
 
 use crate::material::{linear_stiffness_from_modulus, PairProperties};
