@@ -100,8 +100,9 @@ fn main() {
         let b0 = sys.neighbor_builds();
         let t = Instant::now();
         let c0 = thread_cpu_s();
-        for _ in 0..steps {
-            sys.advance(scenes::PEER_DT).unwrap();
+        let per_call: usize = std::env::var("STEPS_PER_ADVANCE").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
+        for _ in 0..steps / per_call {
+            sys.advance(per_call as f64 * scenes::PEER_DT).unwrap();
         }
         let wall = t.elapsed().as_secs_f64();
         let cpu = thread_cpu_s() - c0;

@@ -370,7 +370,6 @@ impl Default for ContactHist {
 /// Settings of the contact kernel for one sub-step.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct KernelCfg {
-    pub model: ContactModel,
     /// Sub-step [s]; 0 when only evaluating forces (no history increments).
     pub dt: Real,
     pub kt_ratio: Real,
@@ -499,7 +498,7 @@ fn to_tangent_plane(v: Vec3, n: &Vec3) -> Vec3 {
 /// Evaluates one contact and updates its history. Returns `None` (and clears
 /// the history) when the bodies do not touch within the kick window.
 #[inline(always)]
-pub(crate) fn contact(
+pub(crate) fn contact<const HERTZ: bool>(
     inp: &ContactInput,
     pp: &PairProperties,
     cfg: &KernelCfg,
@@ -523,8 +522,8 @@ pub(crate) fn contact(
             Some(wet) => wet.restitution(pp.restitution, inp.m_am_star, rate, inp.r_star),
         };
         *h = ContactHist::INACTIVE;
-        match cfg.model {
-            ContactModel::LinearSpringDashpot => {
+        match HERTZ {
+            false => {
                 h.damp = if cfg.wet.is_some() {
                     linear_damping_ratio(e)
                 } else {
@@ -534,7 +533,7 @@ pub(crate) fn contact(
                     linear_stiffness_from_modulus(pp.e_star, inp.r_star, inp.m_star_dry, cfg.v_ref)
                 });
             }
-            ContactModel::Hertz => {
+            true => {
                 h.damp = if cfg.wet.is_some() {
                     hertz_damping_coefficient(e)
                 } else {
@@ -546,8 +545,8 @@ pub(crate) fn contact(
     let m = inp.m_star;
     // Normal elastic force, normal damping coefficient, tangential stiffness and
     // damping, normal tangent stiffness (for rolling), contact fraction.
-    let (f_el, c_n, k_t, eta_t, k_n_tan, phi, a_c) = match cfg.model {
-        ContactModel::LinearSpringDashpot => {
+    let (f_el, c_n, k_t, eta_t, k_n_tan, phi, a_c) = match HERTZ {
+        false => {
             let (a1, phi) = window_linear(d, w);
             let a_c = if cfg.twisting {
                 (inp.r_star * a1.max(0.0)).sqrt()
@@ -573,7 +572,7 @@ pub(crate) fn contact(
                 a_c,
             )
         }
-        ContactModel::Hertz => {
+        true => {
             let (a15, a05, a025, phi) = window_hertz(d, w);
             let sr = inp.sqrt_r_star;
             // sqrt(m* S) = sqrt(stiffness modulus) * sqrt(m* sqrt(R*)) * delta^(1/4)
@@ -598,7 +597,7 @@ pub(crate) fn contact(
     let dtm = 0.5 * cfg.dt * inp.inv_m_star;
     let f_d = c_n * (rate - f_el * dtm) / (1.0 + c_n * dtm);
     let mut f_n = f_el + f_d;
-    if cfg.model == ContactModel::Hertz && f_n < 0.0 {
+    if HERTZ && f_n < 0.0 {
         f_n = 0.0;
     }
     let f_push = f_n.max(0.0);

@@ -345,6 +345,19 @@ pub(crate) struct PState {
 /// Contact force and torque accumulators of one particle: (fx, fy, fz, tx, ty, tz).
 type Acc6 = [Real; 6];
 
+/// Kick coefficients of one particle, constant over an advance:
+/// `u <- a u + b (F_contact + f)`, `omega <- omega + c (T_contact + t)`,
+/// with `f = m g + F_ext + beta u_drag`, `a = m_eff/(m_eff + h beta)`,
+/// `b = h/(m_eff + h beta)`, `c = h/I`.
+#[derive(Clone, Copy, Debug, Default)]
+struct KickCoef {
+    f: Vec3,
+    t: Vec3,
+    a: Real,
+    b: Real,
+    c: Real,
+}
+
 struct PairEval {
     f: Vec3,
     ti: Vec3,
@@ -364,7 +377,7 @@ struct ForceCtx<'a> {
 }
 
 #[inline(always)]
-fn eval_pair(
+fn eval_pair<const HERTZ: bool>(
     i: usize,
     j: usize,
     st: &[PState],
@@ -385,15 +398,15 @@ fn eval_pair(
     }
     if d2 == 0.0 {
         // Coincident centres: no defined normal; push apart along x.
-        return eval_pair_dir(a, b, Vec3::new(1.0, 0.0, 0.0), 0.0, mat[i], mat[j], ctx, h);
+        return eval_pair_dir::<HERTZ>(a, b, Vec3::new(1.0, 0.0, 0.0), 0.0, mat[i], mat[j], ctx, h);
     }
     let dist = d2.sqrt();
-    eval_pair_dir(a, b, dv * (1.0 / dist), dist, mat[i], mat[j], ctx, h)
+    eval_pair_dir::<HERTZ>(a, b, dv * (1.0 / dist), dist, mat[i], mat[j], ctx, h)
 }
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn eval_pair_dir(
+fn eval_pair_dir<const HERTZ: bool>(
     a: &PState,
     b: &PState,
     n: Vec3,
@@ -454,7 +467,7 @@ fn eval_pair_dir(
         i_twist,
         m_am_star,
     };
-    let out = contact(&inp, pp, &ctx.cfg, h)?;
+    let out = contact::<HERTZ>(&inp, pp, &ctx.cfg, h)?;
     let nf = n.cross(&out.f_t);
     Some(PairEval {
         f: out.f,
@@ -502,7 +515,7 @@ impl WallBody {
 
     /// Contact with a wall feature at signed distance `dist` along the unit normal `nrm`.
     #[inline(always)]
-    fn contact(
+    fn contact<const HERTZ: bool>(
         &self,
         nrm: Vec3,
         dist: Real,
@@ -525,7 +538,7 @@ impl WallBody {
             i_twist: self.inertia,
             m_am_star: self.m_am,
         };
-        contact(&inp, pp, cfg, h)
+        contact::<HERTZ>(&inp, pp, cfg, h)
     }
 }
 
@@ -542,8 +555,13 @@ pub struct DemSystem {
     pending_map: Option<Vec<u32>>,
     /// Contact force and torque of each particle from the last evaluation.
     fct: Vec<Acc6>,
-    /// Packed state for the kernels.
+    /// Packed state for the kernels; during an advance it is the state, the
+    /// columns are written back at its end.
     st: Vec<PState>,
+    /// `st` equals the columns (false after edits, insertion, removal).
+    state_valid: bool,
+    /// Per-advance kick coefficients.
+    kick: Vec<KickCoef>,
     forces_valid: bool,
     wall_hist: Vec<WallChunk>,
     wall_next: Vec<WallChunk>,
@@ -628,6 +646,8 @@ impl DemSystem {
             pending_map: None,
             fct: Vec::new(),
             st: Vec::new(),
+            state_valid: false,
+            kick: Vec::new(),
             forces_valid: false,
             wall_hist: Vec::new(),
             wall_next: Vec::new(),
@@ -647,6 +667,7 @@ impl DemSystem {
         };
         sys.resize_buffers();
         sys.compute_reps();
+        sys.pack_state();
         sys.rebuild(None);
         sys.check_initial_overlaps()?;
         sys.v_max_last = sys.max_speed();
@@ -924,12 +945,17 @@ impl DemSystem {
         };
         let builds0 = self.list.builds;
 
+        if !self.state_valid {
+            self.pack_state();
+        }
+        if let Some(i) = self.prepare_kicks(dt) {
+            return Err(self.non_finite_error(i, self.time));
+        }
         if !self.list_valid {
             let map = self.pending_map.take();
             self.rebuild(map.as_deref());
         }
         if !self.forces_valid {
-            self.pack_state();
             self.compute_forces(0.0, 0.0);
             self.forces_valid = true;
         }
@@ -941,6 +967,7 @@ impl DemSystem {
             let (disp2, v2, bad) = self.kick_drift(dt, s > 0);
             self.timings.integrate_s += t0.elapsed().as_secs_f64();
             if let Some(i) = bad {
+                self.write_back();
                 self.forces_valid = false;
                 return Err(self.non_finite_error(i, self.time + s as Real * dt));
             }
@@ -955,7 +982,7 @@ impl DemSystem {
             self.timings.substeps += 1;
         }
         let t0 = Instant::now();
-        let (ke, v2, bad) = self.final_kick(dt);
+        let (ke, v2, bad) = self.final_kick();
         self.timings.integrate_s += t0.elapsed().as_secs_f64();
         if let Some(i) = bad {
             self.forces_valid = false;
@@ -1254,12 +1281,29 @@ impl DemSystem {
         self.pending_map = Some(composed);
         self.list_valid = false;
         self.forces_valid = false;
+        self.state_valid = false;
         self.resize_buffers();
         self.compute_reps();
     }
 
     fn rebuild(&mut self, map: Option<&[u32]>) {
         let t0 = Instant::now();
+        // The build reads the position columns: bring them up to date.
+        {
+            let st = &self.st;
+            for (k, col) in [
+                &mut self.particles.x,
+                &mut self.particles.y,
+                &mut self.particles.z,
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                for (c, s) in col.as_mut_slice().iter_mut().zip(st) {
+                    *c = s.p[k];
+                }
+            }
+        }
         let p = &self.particles;
         let d_max = p
             .diameter
@@ -1282,7 +1326,6 @@ impl DemSystem {
 
     fn kernel_cfg(&self, dt: Real) -> KernelCfg {
         KernelCfg {
-            model: self.params.contact_model,
             dt,
             kt_ratio: self.params.tangential_stiffness_ratio,
             tangential_damping: self.params.tangential_damping,
@@ -1296,6 +1339,19 @@ impl DemSystem {
     /// Contact forces at the current state into `fc`/`tc`. Returns
     /// (pair contacts, wall contacts, new contacts, max overlap ratio).
     fn compute_forces(&mut self, dt: Real, window: Real) -> (usize, usize, usize, Real) {
+        match self.params.contact_model {
+            ContactModel::LinearSpringDashpot => self.compute_forces_impl::<false>(dt, window),
+            _ => self.compute_forces_impl::<true>(dt, window),
+        }
+    }
+
+    /// [`DemSystem::compute_forces`] for one contact model (`HERTZ`), so the
+    /// kernel is compiled without the other model's branches.
+    fn compute_forces_impl<const HERTZ: bool>(
+        &mut self,
+        dt: Real,
+        window: Real,
+    ) -> (usize, usize, usize, Real) {
         let ctx = ForceCtx {
             cfg: self.kernel_cfg(dt),
             table: &self.table,
@@ -1311,29 +1367,39 @@ impl DemSystem {
         let np = list.len();
         let (mut pair_contacts, mut new_contacts, mut max_ratio) = (0usize, 0usize, 0.0 as Real);
         if serial {
+            // Pair order scatter, keeping particle i's sum in registers over its
+            // row (bitwise the same sums as the gather of the parallel path).
             self.fct.fill([0.0; 6]);
             let fct = &mut self.fct;
-            for p in 0..np {
-                let (i, j) = (list.pi[p] as usize, list.pj[p] as usize);
-                if let Some(e) = eval_pair(i, j, pst, mat, &ctx, &mut list.hist[p]) {
-                    let fi = &mut fct[i];
-                    fi[0] += e.f.x;
-                    fi[1] += e.f.y;
-                    fi[2] += e.f.z;
-                    fi[3] += e.ti.x;
-                    fi[4] += e.ti.y;
-                    fi[5] += e.ti.z;
-                    let fj = &mut fct[j];
-                    fj[0] -= e.f.x;
-                    fj[1] -= e.f.y;
-                    fj[2] -= e.f.z;
-                    fj[3] += e.tj.x;
-                    fj[4] += e.tj.y;
-                    fj[5] += e.tj.z;
-                    pair_contacts += e.touching as usize;
-                    new_contacts += e.new_contact as usize;
-                    max_ratio = max_ratio.max(e.ratio);
+            let (rs, pj) = (&list.row_start, &list.pj);
+            for i in 0..n {
+                let (r0, r1) = (rs[i] as usize, rs[i + 1] as usize);
+                if r0 == r1 {
+                    continue;
                 }
+                let mut acc = fct[i];
+                for p in r0..r1 {
+                    let j = pj[p] as usize;
+                    if let Some(e) = eval_pair::<HERTZ>(i, j, pst, mat, &ctx, &mut list.hist[p]) {
+                        acc[0] += e.f.x;
+                        acc[1] += e.f.y;
+                        acc[2] += e.f.z;
+                        acc[3] += e.ti.x;
+                        acc[4] += e.ti.y;
+                        acc[5] += e.ti.z;
+                        let fj = &mut fct[j];
+                        fj[0] -= e.f.x;
+                        fj[1] -= e.f.y;
+                        fj[2] -= e.f.z;
+                        fj[3] += e.tj.x;
+                        fj[4] += e.tj.y;
+                        fj[5] += e.tj.z;
+                        pair_contacts += e.touching as usize;
+                        new_contacts += e.new_contact as usize;
+                        max_ratio = max_ratio.max(e.ratio);
+                    }
+                }
+                fct[i] = acc;
             }
         } else {
             let hist = SharedMut::new(&mut list.hist);
@@ -1347,7 +1413,8 @@ impl DemSystem {
                     for p in chunk_range(c, PAIR_CHUNK, np) {
                         // SAFETY: pair p belongs to chunk c only.
                         let h = unsafe { hist.get_mut(p) };
-                        match eval_pair(pi[p] as usize, pj[p] as usize, pst, mat, &ctx, h) {
+                        match eval_pair::<HERTZ>(pi[p] as usize, pj[p] as usize, pst, mat, &ctx, h)
+                        {
                             Some(e) => unsafe {
                                 out.write(
                                     p,
@@ -1497,9 +1564,9 @@ impl DemSystem {
                                             }
                                             None => ContactHist::INACTIVE,
                                         };
-                                        if let Some(out) =
-                                            b.contact(hit.n, hit.dist, pp, &ctxr.cfg, &mut h)
-                                        {
+                                        if let Some(out) = b.contact::<HERTZ>(
+                                            hit.n, hit.dist, pp, &ctxr.cfg, &mut h,
+                                        ) {
                                             apply(&out, hit.n, hit.dist);
                                             next.entries.push(WallContact {
                                                 wall: w as u32,
@@ -1518,9 +1585,9 @@ impl DemSystem {
                                             .find(|o| o.wall as usize == w && o.key == hit.key)
                                             .map(|o| o.hist)
                                             .unwrap_or(ContactHist::INACTIVE);
-                                        if let Some(out) =
-                                            b.contact(hit.n, hit.dist, pp, &ctxr.cfg, &mut h)
-                                        {
+                                        if let Some(out) = b.contact::<HERTZ>(
+                                            hit.n, hit.dist, pp, &ctxr.cfg, &mut h,
+                                        ) {
                                             apply(&out, hit.n, hit.dist);
                                             next.entries.push(WallContact {
                                                 wall: w as u32,
@@ -1587,79 +1654,111 @@ impl DemSystem {
             });
     }
 
-    /// Kick(s) and drift, refreshing the packed state. Returns (max squared
-    /// displacement since the last build, max squared speed, first particle
-    /// with a non-finite state or an invalid coupling slot).
-    fn kick_drift(&mut self, dt: Real, double_kick: bool) -> (Real, Real, Option<usize>) {
+    /// Per-advance kick coefficients from the coupling slots (constant over
+    /// the sub-steps), refreshing masses in the packed state. Returns the first
+    /// particle with an invalid coupling slot.
+    fn prepare_kicks(&mut self, dt: Real) -> Option<usize> {
         let n = self.particles.len();
         let g = self.params.gravity;
         let rot = self.params.rotation;
         let h = 0.5 * dt;
-        let kicks = if double_kick { 2 } else { 1 };
+        let p = &self.particles;
+        self.kick.resize(n, KickCoef::default());
+        let kick = SharedMut::new(&mut self.kick);
+        let st = SharedMut::new(&mut self.st);
+        (0..n_chunks(n, PARTICLE_CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let mut bad = None;
+                for i in chunk_range(c, PARTICLE_CHUNK, n) {
+                    let d = p.diameter[i];
+                    let m = p.density[i] * (std::f64::consts::PI / 6.0) * d * d * d;
+                    let am = p.added_mass[i];
+                    let beta = p.drag_coeff[i];
+                    let me = m + am;
+                    let f = m * g
+                        + Vec3::new(p.force_x[i], p.force_y[i], p.force_z[i])
+                        + beta * Vec3::new(p.drag_u[i], p.drag_v[i], p.drag_w[i]);
+                    let t = Vec3::new(p.torque_x[i], p.torque_y[i], p.torque_z[i]);
+                    let inv = 1.0 / (me + h * beta);
+                    let ok = (f.x + f.y + f.z + t.x + t.y + t.z).is_finite()
+                        && beta >= 0.0
+                        && beta.is_finite()
+                        && am >= 0.0
+                        && am.is_finite();
+                    if !ok && bad.is_none() {
+                        bad = Some(i);
+                    }
+                    let c_rot = if rot { h / (0.1 * m * d * d) } else { 0.0 };
+                    // SAFETY: particle i belongs to chunk c only.
+                    unsafe {
+                        kick.write(
+                            i,
+                            KickCoef {
+                                f,
+                                t,
+                                a: me * inv,
+                                b: h * inv,
+                                c: c_rot,
+                            },
+                        );
+                        let s = st.get_mut(i);
+                        s.m = m;
+                        s.me = me;
+                    }
+                }
+                bad
+            })
+            .reduce(
+                || None,
+                |a, b| match (a, b) {
+                    (Some(x), Some(y)) => Some(x.min(y)),
+                    (x, y) => x.or(y),
+                },
+            )
+    }
+
+    /// Kick(s) and drift on the packed state. Returns (max squared
+    /// displacement since the last build, max squared speed, first particle
+    /// with a non-finite state).
+    fn kick_drift(&mut self, dt: Real, double_kick: bool) -> (Real, Real, Option<usize>) {
+        let n = self.particles.len();
         let fct = &self.fct;
+        let kick = &self.kick;
         let x0 = &self.list.x0;
         let st = SharedMut::new(&mut self.st);
-        let (ro, mv) = split_cols(&mut self.particles);
         (0..n_chunks(n, PARTICLE_CHUNK))
             .into_par_iter()
             .map(|c| {
                 let (mut dmax, mut vmax, mut bad) = (0.0 as Real, 0.0 as Real, None);
                 for i in chunk_range(c, PARTICLE_CHUNK, n) {
-                    let d = ro.d[i];
-                    let m = ro.rho[i] * (std::f64::consts::PI / 6.0) * d * d * d;
-                    let me = m + ro.am[i];
-                    let beta = ro.dc[i];
+                    let k = &kick[i];
                     let fc = &fct[i];
-                    let f = Vec3::new(
-                        fc[0] + m * g.x + ro.fx[i] + beta * ro.du[i],
-                        fc[1] + m * g.y + ro.fy[i] + beta * ro.dv[i],
-                        fc[2] + m * g.z + ro.fz[i] + beta * ro.dw[i],
-                    );
-                    let inv = 1.0 / (me + h * beta);
+                    let f = Vec3::new(fc[0], fc[1], fc[2]) + k.f;
+                    let t = Vec3::new(fc[3], fc[4], fc[5]) + k.t;
                     // SAFETY: particle i belongs to chunk c only.
-                    unsafe {
-                        let mut u = Vec3::new(mv.u.read(i), mv.v.read(i), mv.w.read(i));
-                        for _ in 0..kicks {
-                            u = (me * u + h * f) * inv;
-                        }
-                        let mut om = Vec3::new(mv.ox.read(i), mv.oy.read(i), mv.oz.read(i));
-                        if rot {
-                            let ii = (h * kicks as Real) / (0.1 * m * d * d);
-                            om += ii
-                                * Vec3::new(fc[3] + ro.tx[i], fc[4] + ro.ty[i], fc[5] + ro.tz[i]);
-                            mv.ox.write(i, om.x);
-                            mv.oy.write(i, om.y);
-                            mv.oz.write(i, om.z);
-                        }
-                        mv.u.write(i, u.x);
-                        mv.v.write(i, u.y);
-                        mv.w.write(i, u.z);
-                        let x = Vec3::new(mv.x.read(i), mv.y.read(i), mv.z.read(i)) + dt * u;
-                        mv.x.write(i, x.x);
-                        mv.y.write(i, x.y);
-                        mv.z.write(i, x.z);
-                        st.write(
-                            i,
-                            PState {
-                                p: x,
-                                r: 0.5 * d,
-                                v: u,
-                                me,
-                                w: om,
-                                m,
-                            },
-                        );
-                        let e = x - Vec3::new(x0[0][i], x0[1][i], x0[2][i]);
-                        dmax = dmax.max(e.norm_squared());
-                        let s2 = u.norm_squared();
-                        vmax = vmax.max(s2);
-                        if bad.is_none()
-                            && !((x.x + x.y + x.z + s2 + om.x + om.y + om.z).is_finite()
-                                && beta >= 0.0
-                                && ro.am[i] >= 0.0)
-                        {
-                            bad = Some(i);
-                        }
+                    let s = unsafe { st.get_mut(i) };
+                    let mut u = k.a * s.v + k.b * f;
+                    let mut w = s.w + k.c * t;
+                    if double_kick {
+                        u = k.a * u + k.b * f;
+                        w += k.c * t;
+                    }
+                    let x = s.p + dt * u;
+                    s.v = u;
+                    s.w = w;
+                    s.p = x;
+                    let e =
+                        Vec3::new(x.x - x0[0][i], x.y - x0[1][i], x.z - x0[2][i]).norm_squared();
+                    if e > dmax {
+                        dmax = e;
+                    }
+                    let s2 = u.norm_squared();
+                    if s2 > vmax {
+                        vmax = s2;
+                    }
+                    if !(x.x + x.y + x.z + s2 + w.x + w.y + w.z).is_finite() && bad.is_none() {
+                        bad = Some(i);
                     }
                 }
                 (dmax, vmax, bad)
@@ -1676,51 +1775,44 @@ impl DemSystem {
             )
     }
 
-    /// The last half kick of an advance. Returns (kinetic energy, max squared
-    /// speed, first particle with a non-finite state).
-    fn final_kick(&mut self, dt: Real) -> (Real, Real, Option<usize>) {
+    /// The last half kick of an advance, writing the state back to the
+    /// columns. Returns (kinetic energy, max squared speed, first particle
+    /// with a non-finite state).
+    fn final_kick(&mut self) -> (Real, Real, Option<usize>) {
         let n = self.particles.len();
-        let g = self.params.gravity;
-        let rot = self.params.rotation;
-        let h = 0.5 * dt;
         let fct = &self.fct;
-        let (ro, mv) = split_cols(&mut self.particles);
+        let kick = &self.kick;
+        let st = SharedMut::new(&mut self.st);
+        let mv = kin_cols(&mut self.particles);
         let parts: Vec<(Real, Real, Option<usize>)> = (0..n_chunks(n, PARTICLE_CHUNK))
             .into_par_iter()
             .map(|c| {
                 let (mut ke, mut vmax, mut bad) = (0.0 as Real, 0.0 as Real, None);
                 for i in chunk_range(c, PARTICLE_CHUNK, n) {
-                    let d = ro.d[i];
-                    let m = ro.rho[i] * (std::f64::consts::PI / 6.0) * d * d * d;
-                    let me = m + ro.am[i];
-                    let beta = ro.dc[i];
-                    let inv = 1.0 / (me + h * beta);
-                    let inertia = 0.1 * m * d * d;
+                    let k = &kick[i];
                     let fc = &fct[i];
-                    let f = Vec3::new(
-                        fc[0] + m * g.x + ro.fx[i] + beta * ro.du[i],
-                        fc[1] + m * g.y + ro.fy[i] + beta * ro.dv[i],
-                        fc[2] + m * g.z + ro.fz[i] + beta * ro.dw[i],
-                    );
                     // SAFETY: particle i belongs to chunk c only.
                     unsafe {
-                        let u = (me * Vec3::new(mv.u.read(i), mv.v.read(i), mv.w.read(i)) + h * f)
-                            * inv;
+                        let s = st.get_mut(i);
+                        let u = k.a * s.v + k.b * (Vec3::new(fc[0], fc[1], fc[2]) + k.f);
+                        let w = s.w + k.c * (Vec3::new(fc[3], fc[4], fc[5]) + k.t);
+                        s.v = u;
+                        s.w = w;
+                        mv.x.write(i, s.p.x);
+                        mv.y.write(i, s.p.y);
+                        mv.z.write(i, s.p.z);
                         mv.u.write(i, u.x);
                         mv.v.write(i, u.y);
                         mv.w.write(i, u.z);
-                        let mut om = Vec3::new(mv.ox.read(i), mv.oy.read(i), mv.oz.read(i));
-                        if rot {
-                            om += (h / inertia)
-                                * Vec3::new(fc[3] + ro.tx[i], fc[4] + ro.ty[i], fc[5] + ro.tz[i]);
-                            mv.ox.write(i, om.x);
-                            mv.oy.write(i, om.y);
-                            mv.oz.write(i, om.z);
-                        }
+                        mv.ox.write(i, w.x);
+                        mv.oy.write(i, w.y);
+                        mv.oz.write(i, w.z);
                         let s2 = u.norm_squared();
-                        ke += 0.5 * m * s2 + 0.5 * inertia * om.norm_squared();
-                        vmax = vmax.max(s2);
-                        if bad.is_none() && !(s2 + om.x + om.y + om.z).is_finite() {
+                        ke += 0.5 * s.m * s2 + 0.2 * s.m * s.r * s.r * w.norm_squared();
+                        if s2 > vmax {
+                            vmax = s2;
+                        }
+                        if bad.is_none() && !(s2 + w.x + w.y + w.z).is_finite() {
                             bad = Some(i);
                         }
                     }
@@ -1736,7 +1828,28 @@ impl DemSystem {
                 out.2 = b;
             }
         }
+        self.state_valid = true;
         out
+    }
+
+    /// Copies the packed state to the columns (positions, velocities, spins).
+    fn write_back(&mut self) {
+        let st = &self.st;
+        let mv = kin_cols(&mut self.particles);
+        for (i, s) in st.iter().enumerate() {
+            // SAFETY: sequential, i < n.
+            unsafe {
+                mv.x.write(i, s.p.x);
+                mv.y.write(i, s.p.y);
+                mv.z.write(i, s.p.z);
+                mv.u.write(i, s.v.x);
+                mv.v.write(i, s.v.y);
+                mv.w.write(i, s.v.z);
+                mv.ox.write(i, s.w.x);
+                mv.oy.write(i, s.w.y);
+                mv.oz.write(i, s.w.z);
+            }
+        }
     }
 
     fn non_finite_error(&self, i: usize, time: Real) -> DemError {
@@ -1806,23 +1919,6 @@ impl DemSystem {
     }
 }
 
-/// Read-only columns for the integration loops.
-struct RoCols<'a> {
-    d: &'a [Real],
-    rho: &'a [Real],
-    am: &'a [Real],
-    dc: &'a [Real],
-    du: &'a [Real],
-    dv: &'a [Real],
-    dw: &'a [Real],
-    fx: &'a [Real],
-    fy: &'a [Real],
-    fz: &'a [Real],
-    tx: &'a [Real],
-    ty: &'a [Real],
-    tz: &'a [Real],
-}
-
 /// Mutable columns for the integration loops.
 struct MutCols<'a> {
     x: SharedMut<'a, Real>,
@@ -1836,8 +1932,8 @@ struct MutCols<'a> {
     oz: SharedMut<'a, Real>,
 }
 
-/// Splits the particle columns into the read-only and the mutable ones.
-fn split_cols(p: &mut Particles) -> (RoCols<'_>, MutCols<'_>) {
+/// Mutable kinematic columns for the integration loops.
+fn kin_cols(p: &mut Particles) -> MutCols<'_> {
     let Particles {
         x,
         y,
@@ -1848,47 +1944,17 @@ fn split_cols(p: &mut Particles) -> (RoCols<'_>, MutCols<'_>) {
         omega_x,
         omega_y,
         omega_z,
-        diameter,
-        density,
-        added_mass,
-        drag_coeff,
-        drag_u,
-        drag_v,
-        drag_w,
-        force_x,
-        force_y,
-        force_z,
-        torque_x,
-        torque_y,
-        torque_z,
         ..
     } = p;
-    (
-        RoCols {
-            d: diameter.as_slice(),
-            rho: density.as_slice(),
-            am: added_mass.as_slice(),
-            dc: drag_coeff.as_slice(),
-            du: drag_u.as_slice(),
-            dv: drag_v.as_slice(),
-            dw: drag_w.as_slice(),
-            fx: force_x.as_slice(),
-            fy: force_y.as_slice(),
-            fz: force_z.as_slice(),
-            tx: torque_x.as_slice(),
-            ty: torque_y.as_slice(),
-            tz: torque_z.as_slice(),
-        },
-        MutCols {
-            x: SharedMut::new(x.as_mut_slice()),
-            y: SharedMut::new(y.as_mut_slice()),
-            z: SharedMut::new(z.as_mut_slice()),
-            u: SharedMut::new(u.as_mut_slice()),
-            v: SharedMut::new(v.as_mut_slice()),
-            w: SharedMut::new(w.as_mut_slice()),
-            ox: SharedMut::new(omega_x.as_mut_slice()),
-            oy: SharedMut::new(omega_y.as_mut_slice()),
-            oz: SharedMut::new(omega_z.as_mut_slice()),
-        },
-    )
+    MutCols {
+        x: SharedMut::new(x.as_mut_slice()),
+        y: SharedMut::new(y.as_mut_slice()),
+        z: SharedMut::new(z.as_mut_slice()),
+        u: SharedMut::new(u.as_mut_slice()),
+        v: SharedMut::new(v.as_mut_slice()),
+        w: SharedMut::new(w.as_mut_slice()),
+        ox: SharedMut::new(omega_x.as_mut_slice()),
+        oy: SharedMut::new(omega_y.as_mut_slice()),
+        oz: SharedMut::new(omega_z.as_mut_slice()),
+    }
 }
