@@ -93,3 +93,141 @@ def default_scene() -> Scene:
 
 
 __all__ = ["pipe_pour", "settling_sphere", "default_scene"]
+
+
+# --------------------------------------------------------------------------
+# The inclined fall pipe (thesis table 5.6)
+
+PIPE_LENGTH_M = 2.88
+PIPE_DIAMETER_M = 0.12
+TEST_SECTION_M = 1.44  # the lower half, the lab's pipe length (thesis 5.5.2)
+
+
+def ifp_gravity(angle_deg: float, g: float = 9.81) -> list[float]:
+    """Gravity for a pipe along +z (mouth at z = 0, closed top at z = L) tilted
+    ``angle_deg`` above the horizontal: the downhill direction is -z and the
+    pipe's lower side is -x (the thesis tilts the pipe by rotating gravity)."""
+    a = math.radians(angle_deg)
+    return [-g * math.cos(a), 0.0, -g * math.sin(a)]
+
+
+def inclined_fall_pipe(
+    angle_deg: float = 60.0,
+    n_particles: Optional[int] = 550,
+    concentration: Optional[float] = None,
+    d_p: float = 0.014,
+    rho_p: float = 2650.0,
+    cd_factor: float = 3.0,
+    gamma: float = 1.0,
+    dx_pipe: float = 0.0075,
+    dx_tank: float = 0.03,
+    dt_s: float = 2e-3,
+    placement: str = "random",
+    production_kg_s: Optional[float] = None,
+    tank_width_m: float = 0.36,
+    tank_below_m: float = 0.36,
+    tank_above_m: float = 0.12,
+    wall_thickness_m: float = 0.005,
+    pipe_length_m: float = PIPE_LENGTH_M,
+    pipe_diameter_m: float = PIPE_DIAMETER_M,
+    end_s: float = 5.0,
+    seed: int = 1,
+    kernel: str = "gaussian_polynomial",
+    youngs_modulus_pa: float = 6e7,
+) -> Scene:
+    """The thesis's inclined fall pipe (table 5.6, figures 5.7-5.8).
+
+    A pipe of 120 mm inner diameter and 2.88 m length along +z, closed at the
+    top (z = L), its mouth (z = 0) in a closed tank of water, tilted by
+    rotating gravity (:func:`ifp_gravity`), so one grid serves all angles.
+    Particles of 14 mm and 2650 kg/m^3 with Cd factor 3, gamma = 1, dt = 2e-3 s;
+    7.5 mm cells in the pipe, graded to ``dx_tank`` in the tank.
+
+    Either 275 / 550 particles (``n_particles``; 1.25% / 2.5% of the pipe
+    volume; or give ``concentration``) placed over the whole pipe at random
+    (seeded, without overlap) or on an even lattice (``placement``), or a
+    production-fed run (``production_kg_s``, the lab's control variable:
+    0.16-0.64 kg/s): particles inserted near the top at that mass rate and
+    removed once they have fallen below the mouth, so the pipe reaches a
+    steady state.
+    """
+    L, R = pipe_length_m, 0.5 * pipe_diameter_m
+    half = 0.5 * tank_width_m
+    r_out = R + wall_thickness_m
+    lower = [-half, -half, -tank_below_m]
+    upper = [half, half, L]
+    pipe_vol = math.pi * R * R * L
+    v_p = math.pi / 6 * d_p**3
+    if production_kg_s is None and concentration is not None:
+        n_particles = int(round(concentration * pipe_vol / v_p))
+    band = r_out + 2 * dx_pipe
+    grid = {
+        "lower_m": lower,
+        "upper_m": upper,
+        "spacing_m": dx_tank,
+        "refine": [
+            # the pipe cross-section along its whole length, and the mouth region
+            {"lower_m": [-band, -band, -0.5 * tank_below_m], "upper_m": [band, band, L], "spacing_m": dx_pipe},
+        ],
+        "boundaries": {f"{a}_{s}": "no_slip" for a in "xyz" for s in ("lo", "hi")},
+    }
+    geometry = [
+        {"shape": "cylinder", "start_m": [0.0, 0.0, -1e-9], "end_m": [0.0, 0.0, L], "radius_m": R, "role": "fluid"},
+        {"shape": "box", "lower_m": lower, "upper_m": [half, half, tank_above_m], "role": "fluid"},
+        {"shape": "tube_wall", "start_m": [0.0, 0.0, 0.0], "end_m": [0.0, 0.0, L], "inner_radius_m": R, "outer_radius_m": r_out, "role": "solid"},
+    ]
+    walls = [
+        {"shape": "pipe", "start_m": [0.0, 0.0, 0.0], "end_m": [0.0, 0.0, L], "radius_m": R, "cap_start": False, "cap_end": True},
+        # the tank as five planes (infinite planes never touch particles inside the pipe)
+        {"shape": "plane", "point_m": [-half, 0.0, 0.0], "normal": [1.0, 0.0, 0.0]},
+        {"shape": "plane", "point_m": [half, 0.0, 0.0], "normal": [-1.0, 0.0, 0.0]},
+        {"shape": "plane", "point_m": [0.0, -half, 0.0], "normal": [0.0, 1.0, 0.0]},
+        {"shape": "plane", "point_m": [0.0, half, 0.0], "normal": [0.0, -1.0, 0.0]},
+        {"shape": "plane", "point_m": [0.0, 0.0, -tank_below_m], "normal": [0.0, 0.0, 1.0]},
+    ]
+    particles, insertion, removal = [], [], []
+    region_pipe = {"shape": "cylinder", "start_m": [0.0, 0.0, 0.0], "end_m": [0.0, 0.0, L], "radius_m": R}
+    if production_kg_s is None:
+        particles.append(
+            {
+                "material": "rock",
+                "placement": placement,
+                "count": int(n_particles),
+                "region": region_pipe,
+                "diameter": {"kind": "constant", "diameter_m": d_p},
+            }
+        )
+    else:
+        insertion.append(
+            {
+                "material": "rock",
+                "region": {"shape": "cylinder", "start_m": [0.0, 0.0, L - 0.3], "end_m": [0.0, 0.0, L - 0.02], "radius_m": R},
+                "mass_rate_kg_s": production_kg_s,
+                "diameter": {"kind": "constant", "diameter_m": d_p},
+            }
+        )
+    # particles that have fallen well below the mouth leave the simulation
+    removal.append({"region": {"shape": "half_space", "point_m": [0.0, 0.0, -0.5 * tank_below_m], "normal": [0.0, 0.0, -1.0]}})
+    what = f"{n_particles} particles" if production_kg_s is None else f"{production_kg_s} kg/s"
+    return Scene(
+        {
+            "name": f"ifp_{angle_deg:g}deg_{what.replace(' ', '_')}",
+            "description": f"inclined fall pipe at {angle_deg} deg, {what}, Cd factor {cd_factor}, gamma {gamma}",
+            "seed": seed,
+            "gravity_m_s2": ifp_gravity(angle_deg),
+            "materials": [
+                {"name": "rock", "density_kg_m3": rho_p, "cd_factor": cd_factor, "youngs_modulus_pa": youngs_modulus_pa, "poisson_ratio": 0.25, "restitution": 0.5, "sliding_friction": 0.5}
+            ],
+            "particles": particles,
+            "insertion": insertion,
+            "removal": removal,
+            "fluid": {**WATER, "geometry": geometry, "grid": grid},
+            "dem": {"contact_model": "hertz", "walls": walls},
+            "coupling": {"kernel": kernel, "gamma": gamma},
+            "time": {"dt_s": dt_s, "end_s": end_s, "adaptive": True},
+            "output": {"every_s": 0.05, "formats": ["parquet"]},
+        }
+    )
+
+
+__all__ += ["inclined_fall_pipe", "ifp_gravity"]

@@ -48,9 +48,11 @@ pub enum FluidSideDrag {
 }
 
 /// Threshold of gamma d_p / dx below which the kernel is too narrow and the
-/// single-particle settling velocity error exceeds 2% (see
-/// `docs/verification.md`, distance-factor study; pinned by a test).
-pub const GAMMA_RATIO_THRESHOLD: Real = 0.5;
+/// single-particle settling velocity error exceeds 2%. Measured by the
+/// distance-factor study (`ifprs verify distance_factor`, docs/verification.md):
+/// -2.43% at 0.5, -0.55% at 0.6, so the 2% crossing lies near 0.52; the
+/// threshold is rounded up to 0.55. Pinned by the distance-factor case.
+pub const GAMMA_RATIO_THRESHOLD: Real = 0.55;
 
 /// Settings of the coupling.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -9,6 +9,7 @@ use pyo3::prelude::*;
 
 pub mod engine;
 pub mod errors;
+pub mod kernels;
 pub mod scene;
 pub mod snapshot;
 
@@ -22,7 +23,13 @@ fn version() -> &'static str {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(version, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add(
+        "GAMMA_RATIO_THRESHOLD",
+        ifprs_coupling::step::GAMMA_RATIO_THRESHOLD,
+    )?;
     m.add_class::<snapshot::PyArrowBatch>()?;
     m.add_class::<engine::PyEngine>()?;
+    m.add_function(wrap_pyfunction!(kernels::kernel_weights, m)?)?;
+    m.add_function(wrap_pyfunction!(kernels::spread_volume, m)?)?;
     Ok(())
 }

@@ -76,14 +76,14 @@ def terminal_settling(quick: bool = False) -> CaseResult:
 @case("distance_factor")
 def distance_factor(quick: bool = False) -> CaseResult:
     """Distance-factor study (thesis figure 5.10): settling error against gamma d_p / dx at dx = d_p."""
-    gammas = [0.3, 0.5, 1.0] if quick else [0.3, 0.5, 0.8, 1.0, 3.0]
+    gammas = [0.5, 0.6] if quick else [0.3, 0.5, 0.6, 0.7, 0.8, 1.0, 3.0]
     rows = []
-    from ifprs import _core  # noqa: F401
+    from ifprs import _core
 
-    threshold = 0.5  # ifprs_coupling::step::GAMMA_RATIO_THRESHOLD
+    threshold = _core.GAMMA_RATIO_THRESHOLD
     ok = True
     for g in gammas:
-        t, w = settle(0.01, gamma=g, end_s=0.5)
+        t, w = settle(0.01, gamma=g, end_s=0.6)
         u, err, hist = settling_metrics(t, w)
         ratio = g * 0.01 / 0.01
         within = abs(err) < 0.02
@@ -98,4 +98,278 @@ def distance_factor(quick: bool = False) -> CaseResult:
         ok,
         f"the engine warns (and refuses in strict mode) below gamma d_p / dx = {threshold}; every run above the threshold is within 2% and every run below is not",
         command="ifprs verify distance_factor --write-docs",
+    )
+
+
+# --------------------------------------------------------------------------
+# Hindered settling (thesis table 5.5)
+
+HINDERED_V1 = {0.027: 0.691907, 0.1: 0.580428, 0.21: 0.431671, 0.31: 0.316078}  # reference_data/hindered_settling_d10mm.csv, V1
+
+
+def hindered_scene(phi: float, width: float = 0.2, height: float = 1.2, seed: int = 7):
+    d = 0.01
+    return {
+        "name": f"hindered_phi{phi}",
+        "seed": seed,
+        "materials": [{"name": "rock", "density_kg_m3": 2650.0, "youngs_modulus_pa": 6e7, "restitution": 0.5, "sliding_friction": 0.3}],
+        "particles": [
+            {
+                "material": "rock",
+                "placement": "lattice" if phi > 0.15 else "random",
+                "volume_fraction": phi,
+                "region": {"shape": "box", "lower_m": [0.0, 0.0, 0.0], "upper_m": [width, width, height]},
+                "diameter": {"kind": "constant", "diameter_m": d},
+            }
+        ],
+        "fluid": {
+            "density_kg_m3": 998.2,
+            "kinematic_viscosity_m2_s": 1.0034e-6,
+            "grid": {
+                "lower_m": [0.0, 0.0, 0.0],
+                "upper_m": [width, width, height],
+                "spacing_m": 0.01,
+                "boundaries": {"x_lo": "free_slip", "x_hi": "free_slip", "y_lo": "free_slip", "y_hi": "free_slip"},
+            },
+        },
+        "dem": {"collision_resolution_steps": 20, "walls": [{"shape": "box", "lower_m": [0.0, 0.0, 0.0], "upper_m": [width, width, height]}]},
+        "coupling": {"gamma": 1.0},
+        "time": {"dt_s": 2e-3, "adaptive": True},
+    }
+
+
+@case("hindered_settling")
+def hindered_settling(quick: bool = False) -> CaseResult:
+    """Batch settling of 10 mm rocks at alpha_p = 0.027-0.31 (thesis table 5.5) against Di Felice (same drag law and exponent)."""
+    phis = [0.1] if quick else [0.027, 0.1, 0.21, 0.31]
+    _, rz = read_csv("hindered_settling_d10mm.csv")
+    rz_rowe = {round(r[0], 3): r[8] for r in rz}
+    rows = []
+    ok = True
+    for phi in phis:
+        sim = Simulation(hindered_scene(phi, width=0.1 if quick else 0.2, height=0.8 if quick else 1.2))
+        h = 0.8 if quick else 1.2
+        speeds = []
+
+        def rec(s):
+            if s.time < 0.4:
+                return
+            t = s.particles()
+            z = t.column("z").to_numpy()
+            w = t.column("w").to_numpy()
+            # the homogeneous core: away from the top interface and the growing bed
+            lo, hi = np.quantile(z, [0.35, 0.65])
+            sel = (z > lo) & (z < hi)
+            speeds.append(-float(np.mean(w[sel])))
+
+        sim.run(until=0.7 if quick else 0.9, progress=False, callbacks=[rec], every=0.02)
+        u = float(np.mean(speeds))
+        ref = HINDERED_V1[phi]
+        err = (u - ref) / ref
+        passed = abs(err) < 0.05
+        ok &= passed
+        rows.append([phi, u, ref, 100 * err, rz_rowe.get(round(phi, 3), float("nan")), passed])
+        del h
+    return CaseResult(
+        "hindered_settling",
+        "Hindered settling of 10 mm rocks (thesis table 5.5)",
+        ["alpha_p", "u sim [m/s]", "Di Felice V1 [m/s]", "error [%]", "Richardson-Zaki (Rowe n) [m/s]", "within 5%"],
+        rows,
+        ok,
+        "mean particle velocity in the homogeneous core of a batch-settling suspension within 5% of the Di Felice (1994) equilibrium with Brown & Lawler drag and mixture buoyancy (reference_data/hindered_settling_d10mm.csv, convention V1)",
+        command="ifprs verify hindered_settling --write-docs",
+    )
+
+
+# --------------------------------------------------------------------------
+# Zero forcing
+
+
+@case("zero_forcing")
+def zero_forcing(quick: bool = False) -> CaseResult:
+    """A particle of the fluid's density at rest in still water stays at rest (no net force above round-off)."""
+    sc = scenes.settling_sphere(d_p=0.014, rho_p=998.2, dx=0.01, width_m=0.2, height_m=0.3, end_s=0.2)
+    sim = Simulation(sc)
+    sim.run(until=0.05 if quick else 0.2, progress=False)
+    t = sim.particles()
+    v = max(abs(float(t.column(c).to_numpy()[0])) for c in ("u", "v", "w"))
+    f = sim.fields()
+    vf = max(float(np.max(np.abs(f.column(c).to_numpy()))) for c in ("u", "v", "w"))
+    ok = v < 1e-10 and vf < 1e-8
+    return CaseResult(
+        "zero_forcing",
+        "Zero forcing: neutrally buoyant particle at rest in still water",
+        ["simulated [s]", "max particle speed [m/s]", "max fluid speed [m/s]", "pass"],
+        [[sim.time, v, vf, ok]],
+        ok,
+        "particle speed below 1e-10 m/s and fluid speed below 1e-8 m/s",
+        command="ifprs verify zero_forcing --write-docs",
+    )
+
+
+# --------------------------------------------------------------------------
+# Wet collisions (thesis tables 5.2-5.4) and the Gondret bounce
+
+OIL_RHO = 935.0
+OIL_NU = 1.06952e-5  # mu = 0.0100 Pa s (RV10; thesis table 5.2)
+STEEL = {"name": "steel", "density_kg_m3": 7800.0, "youngs_modulus_pa": 60e9, "poisson_ratio": 0.3, "restitution": 0.97, "sliding_friction": 0.0}
+
+
+def _legendre(stokes_am: float) -> float:
+    return math.exp(-35.0 / stokes_am)
+
+
+def _collision_scene(d: float, u_in: float, pair: bool, gamma: float = 3.0) -> dict:
+    """A steel sphere (or two) in silicone oil; gravity off so the impact speed is the given one."""
+    dx = d
+    span = 24.0 * d
+    half = 0.5 * span
+    mu = OIL_RHO * OIL_NU
+    tau_p = 7800.0 * d * d / (18.0 * mu)
+    dt = min(2e-4, tau_p / 400.0)
+    gap = 0.4 * d
+    if pair:
+        pos = [half, half, half - 0.5 * d - 0.5 * gap, half, half, half + 0.5 * d + 0.5 * gap]
+        vel_groups = [(pos[:3], [0.0, 0.0, 0.5 * u_in]), (pos[3:], [0.0, 0.0, -0.5 * u_in])]
+    else:
+        pos = [half, half, 0.5 * d + gap]
+        vel_groups = [(pos, [0.0, 0.0, -u_in])]
+    particles = [
+        {"material": "steel", "placement": "explicit", "positions_m": p, "diameters_m": [d], "velocity_m_s": v} for p, v in vel_groups
+    ]
+    return {
+        "name": f"wet_{'pair' if pair else 'wall'}_d{d * 1e3:g}mm",
+        "gravity_m_s2": [0.0, 0.0, 0.0],
+        "materials": [STEEL],
+        "particles": particles,
+        "fluid": {"density_kg_m3": OIL_RHO, "kinematic_viscosity_m2_s": OIL_NU, "grid": {"lower_m": [0.0, 0.0, 0.0], "upper_m": [span, span, span], "spacing_m": dx}},
+        "dem": {"collision_resolution_steps": 12, "impact_velocity_m_s": u_in, "wet_restitution": "on", "walls": [{"shape": "box", "lower_m": [0.0, 0.0, 0.0], "upper_m": [span, span, span]}]},
+        "coupling": {"gamma": gamma},
+        "time": {"dt_s": dt, "adaptive": True},
+    }
+
+
+def measure_restitution(d: float, u_in: float, pair: bool):
+    """Runs one wet collision; returns (Stokes number with added mass, measured e_wet/e_dry, u_in measured)."""
+    sim = Simulation(_collision_scene(d, u_in, pair))
+    dt = sim.scene["time"]["dt_s"]
+    hist = []  # (gap, relative normal velocity)
+    for _ in range(20000):
+        sim.step(1)
+        t = sim.particles()
+        z = t.column("z").to_numpy()
+        w = t.column("w").to_numpy()
+        if pair:
+            gap, un = z[1] - z[0] - d, w[1] - w[0]
+        else:
+            gap, un = z[0] - 0.5 * d, w[0]
+        hist.append((sim.time, gap, un))
+        if len(hist) > 3 and hist[-1][1] > 0.3 * d and un > 0:
+            break
+    ts = np.array([h[0] for h in hist])
+    gaps = np.array([h[1] for h in hist])
+    uns = np.array([h[2] for h in hist])
+    contact = np.nonzero(gaps <= 0)[0]
+    if len(contact) == 0:
+        raise RuntimeError("no contact happened")
+    i0, i1 = contact[0] - 1, contact[-1] + 1
+    # extrapolate the free-flight velocities to the contact instant (linear fits over 4 steps)
+    def extrap(idx, sl):
+        a, b = np.polyfit(ts[sl], uns[sl], 1)
+        return a * ts[idx] + b
+
+    u_before = -extrap(i0 + 1, slice(max(i0 - 3, 0), i0 + 1))
+    u_after = extrap(i1 - 1, slice(i1, min(i1 + 4, len(ts))))
+    m = 7800.0 * math.pi / 6 * d**3
+    m_am = m + 0.5 * OIL_RHO * math.pi / 6 * d**3
+    r = 0.5 * d
+    if pair:
+        m_star, r_star = 0.5 * m_am, 0.5 * r
+    else:
+        m_star, r_star = m_am, r
+    mu = OIL_RHO * OIL_NU
+    st = m_star * u_before / (6 * math.pi * mu * r_star**2)
+    return st, (u_after / u_before) / 0.97, u_before, dt
+
+
+@case("wet_restitution")
+def wet_restitution(quick: bool = False) -> CaseResult:
+    """Particle-wall and particle-particle collisions in silicone oil (thesis tables 5.3-5.4) against Legendre's exp(-35/St)."""
+    wall = [(0.0005, 0.069), (0.001, 0.18), (0.003, 0.57), (0.030, 2.61)]
+    pair = [(0.001, 0.049), (0.001, 0.22), (0.003, 0.64), (0.030, 2.85)]
+    if quick:
+        wall, pair = wall[2:3], pair[2:3]
+    rows, ok = [], True
+    for kind, cases_ in (("wall", wall), ("pair", pair)):
+        for d, u in cases_:
+            st, ratio, u_meas, dt = measure_restitution(d, u, kind == "pair")
+            ref = _legendre(st)
+            passed = abs(ratio - ref) < 0.05
+            ok &= passed
+            rows.append([kind, d * 1e3, u, u_meas, st, ratio, ref, passed])
+    return CaseResult(
+        "wet_restitution",
+        "Wet restitution: steel spheres in silicone oil (thesis tables 5.2-5.4)",
+        ["collision", "d [mm]", "u_in set [m/s]", "u_in measured [m/s]", "St* (with added mass)", "e_wet/e_dry sim", "exp(-35/St*)", "within 0.05"],
+        rows,
+        ok,
+        "measured e_wet/e_dry within 0.05 of Legendre et al. (2006), St* = m*_AM |u_n| / (6 pi mu R*^2) (= (rho_p + rho_f/2) d u / (9 mu) for a wall); e_dry = 0.97, E = 60 GPa, 12 DEM sub-steps per collision, gamma = 3",
+        notes=["Velocities before and after contact are extrapolated from the free flight to the contact instant, so the fluid drag during the approach does not count as collision loss."],
+        command="ifprs verify wet_restitution --write-docs",
+    )
+
+
+@case("gondret_bounce")
+def gondret_bounce(quick: bool = False) -> CaseResult:
+    """A 3 mm steel sphere bouncing on a wall in silicone oil (St ~ 152), gap over time against Gondret et al. (2002)."""
+    d = 0.003
+    span = 24 * d
+    release = 12 * d if not quick else 8 * d
+    scene = {
+        "name": "gondret_st152",
+        "materials": [STEEL],
+        "particles": [{"material": "steel", "placement": "explicit", "positions_m": [0.5 * span, 0.5 * span, release + 0.5 * d], "diameters_m": [d]}],
+        "fluid": {"density_kg_m3": OIL_RHO, "kinematic_viscosity_m2_s": OIL_NU, "grid": {"lower_m": [0.0, 0.0, 0.0], "upper_m": [span, span, 2 * span], "spacing_m": d}},
+        "dem": {"collision_resolution_steps": 12, "impact_velocity_m_s": 0.6, "wet_restitution": "on", "walls": [{"shape": "box", "lower_m": [0.0, 0.0, 0.0], "upper_m": [span, span, 2 * span]}]},
+        "coupling": {"gamma": 3.0},
+        "time": {"dt_s": 2e-4, "adaptive": True},
+    }
+    sim = Simulation(scene)
+    ts, gaps = [], []
+
+    def rec(s):
+        ts.append(s.time)
+        gaps.append(float(s.particles().column("z").to_numpy()[0]) - 0.5 * d)
+
+    sim.run(until=0.35 if not quick else 0.2, progress=False, callbacks=[rec], every=5e-4)
+    ts, gaps = np.array(ts), np.array(gaps)
+    first = int(np.argmax(gaps <= 1e-5))
+    t0 = ts[first]
+    tt = ts - t0
+    # apexes after the first contact
+    apex = []
+    for i in range(first + 1, len(gaps) - 1):
+        if gaps[i] >= gaps[i - 1] and gaps[i] > gaps[i + 1] and gaps[i] > 2e-5:
+            apex.append((tt[i], gaps[i] / d))
+    _, ref = read_csv("gondret_bounce_summary.csv")
+    ref_apex = [(r[2], r[4]) for r in ref if r[0] == "St152" and r[1] == "apex"][:3]
+    rows, ok = [], True
+    n = 1 if quick else 3
+    for k in range(n):
+        if k >= len(apex):
+            rows.append([k + 1, ref_apex[k][0], float("nan"), ref_apex[k][1], float("nan"), False])
+            ok = False
+            continue
+        (t_s, h_s), (t_r, h_r) = apex[k], ref_apex[k]
+        passed = abs(h_s - h_r) / ref_apex[0][1] < 0.25 and abs(t_s - t_r) / ref_apex[0][0] < 0.25
+        ok &= passed
+        rows.append([k + 1, t_r, t_s, h_r, h_s, passed])
+    return CaseResult(
+        "gondret_bounce",
+        "Gondret et al. (2002) bounce of a 3 mm steel sphere in silicone oil (St ~ 152)",
+        ["bounce", "apex time exp. [s]", "apex time sim [s]", "apex gap/D exp.", "apex gap/D sim", "within 25% of the first bounce"],
+        rows,
+        ok,
+        "apex heights and times of the first three bounces within 25% of the first bounce's height and time (validation against digitized experiments, reference_data/gondret_bounce_summary.csv; DIGITIZED data carry a few % uncertainty)",
+        command="ifprs verify gondret_bounce --write-docs",
     )

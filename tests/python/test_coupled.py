@@ -1,0 +1,90 @@
+"""The coupled engine: quick physics checks that run in the default suite.
+
+The full verification cases (finer grids, all parameters) run with
+``ifprs verify`` or ``pytest -m slow``; see docs/verification.md.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import ifprs
+from ifprs import Simulation, StabilityError, SceneError
+from ifprs.verify import cases
+
+
+def test_single_rock_settles_at_the_ode_terminal_velocity_on_a_coarse_grid():
+    t, w = cases.settle(0.02, end_s=0.5)
+    u, err, hist = cases.settling_metrics(t, w)
+    assert abs(err) < 0.02, f"terminal velocity {u} m/s, error {100 * err:.2f}%"
+    assert hist < 0.02, f"history deviates by {100 * hist:.2f}% of u_t"
+
+
+def _suspension(n=30, seed=4, gravity=(0.0, 0.0, -9.81), box=(0.1, 0.1, 0.2), cells=(10, 10, 20)):
+    return {
+        "seed": seed,
+        "gravity_m_s2": list(gravity),
+        "materials": [{"name": "rock"}],
+        "particles": [{"material": "rock", "count": n, "region": {"shape": "box", "lower_m": [0, 0, 0], "upper_m": list(box)}, "diameter": {"kind": "uniform", "min_m": 0.008, "max_m": 0.012}}],
+        "fluid": {"grid": {"lower_m": [0, 0, 0], "upper_m": list(box), "cells": list(cells)}},
+        "dem": {"walls": [{"shape": "box", "lower_m": [0, 0, 0], "upper_m": list(box)}]},
+        "time": {"dt_s": 2e-3},
+    }
+
+
+def test_every_step_balances_momentum_and_conserves_particle_volume():
+    sim = Simulation(_suspension())
+    for _ in range(40):
+        sim.step()
+        r = sim.last_report
+        assert r["momentum_imbalance"] < 1e-12
+        assert abs(r["volume_on_grid_m3"] - r["volume_of_particles_m3"]) <= 1e-12 * r["volume_of_particles_m3"]
+        assert r["continuity_residual"] < 1e-6
+    assert np.linalg.norm(r["momentum_to_fluid_n_s"]) > 0  # the particles did push the fluid
+
+
+def test_a_neutrally_buoyant_particle_in_still_water_stays_at_rest():
+    r = cases.zero_forcing(quick=True)
+    assert r.passed, r.rows
+
+
+def test_results_are_invariant_under_rotating_gravity_with_the_scene():
+    """Settling along -z in a (0.1, 0.1, 0.2) box equals settling along -x in the box rotated onto x."""
+    a = Simulation({**_suspension(n=1), "particles": [{"material": "rock", "placement": "explicit", "positions_m": [0.05, 0.05, 0.15], "diameters_m": [0.01]}]})
+    b_scene = _suspension(n=1, gravity=(-9.81, 0.0, 0.0), box=(0.2, 0.1, 0.1), cells=(20, 10, 10))
+    b_scene["particles"] = [{"material": "rock", "placement": "explicit", "positions_m": [0.15, 0.05, 0.05], "diameters_m": [0.01]}]
+    b = Simulation(b_scene)
+    a.step(60)
+    b.step(60)
+    wa = a.particles().column("w").to_numpy()[0]
+    ub = b.particles().column("u").to_numpy()[0]
+    assert wa < -0.1
+    assert abs(wa - ub) <= 1e-6 * abs(wa), (wa, ub)
+
+
+def test_strict_mode_refuses_a_kernel_narrower_than_the_threshold():
+    sc = ifprs.scenes.settling_sphere(dx=0.01, gamma=0.3).to_dict()
+    sc["coupling"]["strict"] = True
+    with pytest.raises(SceneError, match=r"gamma d_p / dx = 0\.3.* below the threshold"):
+        Simulation(sc)
+
+
+def test_gamma_and_cd_factor_outside_their_range_are_scene_errors():
+    for key, val, frag in (("gamma", 0.0, "coupling.gamma"), ("gamma", 50.0, "coupling.gamma")):
+        sc = ifprs.scenes.settling_sphere().to_dict()
+        sc["coupling"][key] = val
+        with pytest.raises(SceneError, match=frag):
+            Simulation(sc)
+    sc = ifprs.scenes.settling_sphere().to_dict()
+    sc["materials"][0]["cd_factor"] = 0.0
+    with pytest.raises(SceneError, match="cd_factor"):
+        Simulation(sc)
+
+
+def test_a_kernel_wider_than_the_domain_is_refused():
+    sc = ifprs.scenes.settling_sphere(width_m=0.05, height_m=0.3, dx=0.005, gamma=1.0, d_p=0.01).to_dict()
+    with pytest.raises(SceneError, match="wider than the domain"):
+        Simulation(sc)
