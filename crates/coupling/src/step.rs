@@ -235,22 +235,29 @@ impl CoupledSystem {
         self.steps
     }
 
-    /// Smallest ratio gamma d_p / dx over the particles (dx the largest cell width near the particle; here the grid's largest spacing along the distance axes).
+    /// Smallest ratio gamma d_p / dx over the particles, with dx the largest
+    /// width (over the axes that carry distance) of the cell containing each
+    /// particle [-] (infinite without particles).
     pub fn gamma_ratio(&self) -> Real {
-        let dx = self.geom.max_spacing();
-        let d_min = self
-            .dem
-            .particles()
-            .diameter
-            .as_slice()
-            .iter()
-            .cloned()
-            .fold(Real::INFINITY, Real::min);
-        if d_min.is_finite() {
-            self.params.kernel.gamma * d_min / dx
-        } else {
-            Real::INFINITY
+        let p = self.dem.particles();
+        let mut worst = Real::INFINITY;
+        for i in 0..p.len() {
+            let dx = self.local_spacing([p.x[i], p.y[i], p.z[i]]);
+            worst = worst.min(self.params.kernel.gamma * p.diameter[i] / dx);
         }
+        worst
+    }
+
+    /// Largest width of the cell containing `pos` over the distance-carrying axes [m].
+    fn local_spacing(&self, pos: [Real; 3]) -> Real {
+        let mut h: Real = 0.0;
+        for a in 0..3 {
+            if a == 1 && self.geom.two_d {
+                continue;
+            }
+            h = h.max(self.geom.width(a, self.geom.locate(a, pos[a])));
+        }
+        h
     }
 
     fn check(&self) -> Result<(), CouplingError> {
@@ -263,8 +270,9 @@ impl CoupledSystem {
         };
         check_particles(&self.geom, &self.params.kernel, &view)?;
         if self.params.strict && self.params.kernel.kind.is_gaussian() {
-            let dx = self.geom.max_spacing();
-            for &d in p.diameter.as_slice() {
+            for i in 0..p.len() {
+                let d = p.diameter[i];
+                let dx = self.local_spacing([p.x[i], p.y[i], p.z[i]]);
                 let ratio = self.params.kernel.gamma * d / dx;
                 if ratio < GAMMA_RATIO_THRESHOLD {
                     return Err(CouplingError::KernelTooNarrow {
