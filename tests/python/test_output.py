@@ -1,0 +1,138 @@
+"""Writers and long runs: Parquet series safe against SIGKILL, VTK readable by
+a real reader, Ctrl-C leaves a consistent state, the CLI writes its output."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+import ifprs
+from ifprs import ParquetWriter, Simulation, VTKWriter, read_series
+
+
+def _small_scene(n=40):
+    return ifprs.scenes.pipe_pour(n_particles=n, length_m=0.4, end_s=0.2).to_dict()
+
+
+def test_parquet_series_has_one_snapshot_per_interval_with_time_and_step(tmp_path):
+    sim = Simulation(_small_scene())
+    sim.run(until=0.1, progress=False, writers=[ParquetWriter(tmp_path / "run")])
+    t = read_series(tmp_path / "run")
+    times = np.unique(t.column("time_s").to_numpy())
+    np.testing.assert_allclose(times, np.arange(0.0, 0.1001, 0.05), atol=1e-12)
+    assert t.num_rows == 40 * len(times)
+    assert t.schema.field("time_s").metadata[b"unit"] == b"s"
+
+
+def test_a_run_killed_with_sigkill_leaves_every_completed_snapshot_readable(tmp_path):
+    out = tmp_path / "killed"
+    script = textwrap.dedent(
+        f"""
+        import ifprs, sys
+        from ifprs import Simulation, ParquetWriter
+        sc = ifprs.scenes.pipe_pour(n_particles=200, length_m=0.8, end_s=100.0).to_dict()
+        sc["output"]["every_s"] = 0.005
+        sim = Simulation(sc)
+        w = ParquetWriter({str(out)!r})
+        def flag(s):
+            if w.count >= 3:
+                print("READY", flush=True)
+        sim.run(until=100.0, progress=False, writers=[w], callbacks=[flag], every=0.005)
+        """
+    )
+    p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    line = p.stdout.readline()
+    assert "READY" in line
+    time.sleep(0.3)  # let it get into the middle of further writes
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    p.stdout.close()
+    files = sorted((out / "particles").glob("part-*.parquet"))
+    assert len(files) >= 3
+    for f in files:
+        assert pq.read_table(f).num_rows == 200  # every completed file is whole
+    t = read_series(out)  # and the dataset reader ignores partial temporaries
+    assert t.num_rows == 200 * len(files)
+
+
+def test_vtk_output_opens_with_meshio_with_the_right_counts(tmp_path):
+    meshio = pytest.importorskip("meshio")
+    sim = Simulation(_small_scene(n=25))
+    w = VTKWriter(tmp_path / "vtk")
+    sim.run(until=0.05, progress=False, writers=[w])
+    sim.close()
+    m = meshio.read(tmp_path / "vtk" / "particles_000001.vtu")
+    assert m.points.shape == (25, 3)
+    assert sum(len(c.data) for c in m.cells) == 25
+    assert m.point_data["velocity"].shape == (25, 3)
+    pvd = (tmp_path / "vtk" / "particles.pvd").read_text()
+    assert pvd.count("<DataSet") == 2
+
+
+def test_vtk_fields_are_hexahedral_cells_of_the_fluid(tmp_path):
+    meshio = pytest.importorskip("meshio")
+    sim = Simulation(ifprs.scenes.settling_sphere(dx=0.03, width_m=0.3, height_m=0.6, end_s=0.01))
+    w = VTKWriter(tmp_path / "vtk", fields=True)
+    sim.run(until=0.002, progress=False, writers=[w])
+    m = meshio.read(tmp_path / "vtk" / "fields_000000.vtu")
+    assert m.cells[0].type == "hexahedron"
+    assert len(m.cells[0].data) == 10 * 10 * 20
+    assert "p" in m.cell_data and "alpha_c" in m.cell_data
+
+
+def test_ctrl_c_stops_a_run_between_steps_with_a_consistent_state(tmp_path):
+    script = textwrap.dedent(
+        """
+        import ifprs, json, sys
+        from ifprs import Simulation
+        sim = Simulation(ifprs.scenes.pipe_pour(n_particles=300, end_s=1000.0).to_dict())
+        print("START", flush=True)
+        try:
+            sim.run(until=1000.0, progress=False)
+        except KeyboardInterrupt:
+            t = sim.particles()
+            md = t.schema.metadata
+            print(json.dumps({"time": sim.time, "steps": sim.step_count, "md_step": int(md[b"step"]), "rows": t.num_rows}), flush=True)
+            sim.step(2)  # and the simulation continues normally
+            print(json.dumps({"after": sim.step_count}), flush=True)
+        """
+    )
+    p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    assert "START" in p.stdout.readline()
+    time.sleep(1.5)
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=60)
+    lines = [json.loads(l) for l in out.strip().splitlines()]
+    state, after = lines[0], lines[1]
+    assert state["steps"] > 0 and state["md_step"] == state["steps"] and state["rows"] == 300
+    assert state["time"] == pytest.approx(state["steps"] * 1e-3, rel=1e-9)
+    assert after["after"] == state["steps"] + 2
+
+
+def test_cli_run_writes_scene_summary_parquet_and_vtk(tmp_path):
+    scene = ifprs.Scene(_small_scene())
+    path = scene.save(tmp_path / "scene.toml")
+    r = subprocess.run([sys.executable, "-m", "ifprs.cli", "run", str(path), "--out", str(tmp_path / "o"), "--quiet", "--until", "0.05"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["simulated_s"] == pytest.approx(0.05) and s["particles"] == 40
+    assert (tmp_path / "o" / "vtk" / "particles.pvd").exists()
+    assert ifprs.Scene.load(tmp_path / "o" / "scene.toml").hash() == scene.hash()
+
+
+def test_cli_reports_scene_errors_without_a_traceback(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[materials]]\nname = "rock"\ndensity_kg_m3 = -3.0\n')
+    r = subprocess.run([sys.executable, "-m", "ifprs.cli", "info", str(bad)], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert "SceneError" in r.stderr and "materials[0].density_kg_m3" in r.stderr and "Traceback" not in r.stderr
