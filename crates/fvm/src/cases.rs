@@ -89,10 +89,7 @@ pub fn ifp_scene(scene: &IfpScene) -> Result<(Grid, Geometry, Boundaries), FvmEr
     let grid = Grid::with_cell_size(lo, hi, scene.cell)?;
     let inner = PipeInterior::new(Vec3::zeros(), top, r);
     let wall = Cylinder::new(Vec3::zeros(), top, ro);
-    let tank = BoxShape::new(
-        lo - Vec3::new(1.0, 1.0, 1.0),
-        Vec3::new(half, half + 1.0, half),
-    );
+    let tank = BoxShape::new(lo - Vec3::new(1.0, 1.0, 1.0), Vec3::new(half, half + 1.0, half));
     let fluid = Union(inner, Difference(tank, wall));
     let geo = Geometry::from_sdf(&grid, &fluid, CutCellOptions::default())?;
     let bnd = Boundaries::default()

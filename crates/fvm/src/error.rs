@@ -144,20 +144,7 @@ macro_rules! ensure {
 pub(crate) use ensure;
 
 /// Checks a scalar parameter against `[min, max]` (finite).
-pub(crate) fn check_param(
-    name: &'static str,
-    value: Real,
-    min: Real,
-    max: Real,
-) -> Result<(), FvmError> {
-    ensure!(
-        value.is_finite() && value >= min && value <= max,
-        FvmError::InvalidParameter {
-            name,
-            value,
-            min,
-            max
-        }
-    );
+pub(crate) fn check_param(name: &'static str, value: Real, min: Real, max: Real) -> Result<(), FvmError> {
+    ensure!(value.is_finite() && value >= min && value <= max, FvmError::InvalidParameter { name, value, min, max });
     Ok(())
 }

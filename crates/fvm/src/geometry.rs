@@ -40,10 +40,7 @@ pub struct CutCellOptions {
 
 impl Default for CutCellOptions {
     fn default() -> Self {
-        CutCellOptions {
-            subsamples: 8,
-            min_aperture: 1e-6,
-        }
+        CutCellOptions { subsamples: 8, min_aperture: 1e-6 }
     }
 }
 
@@ -101,16 +98,8 @@ fn box_fraction(sdf: &dyn Sdf, center: Vec3, half: Vec3, s: usize, is2d: bool) -
     }
     let eps = 1e-4 * half.max().max(1e-300);
     let n = sdf_normal(sdf, center, eps, is2d);
-    let cnt = [
-        if half.x > 0.0 { s } else { 1 },
-        if half.y > 0.0 { s } else { 1 },
-        if half.z > 0.0 { s } else { 1 },
-    ];
-    let sub = Vec3::new(
-        2.0 * half.x / cnt[0] as Real,
-        2.0 * half.y / cnt[1] as Real,
-        2.0 * half.z / cnt[2] as Real,
-    );
+    let cnt = [if half.x > 0.0 { s } else { 1 }, if half.y > 0.0 { s } else { 1 }, if half.z > 0.0 { s } else { 1 }];
+    let sub = Vec3::new(2.0 * half.x / cnt[0] as Real, 2.0 * half.y / cnt[1] as Real, 2.0 * half.z / cnt[2] as Real);
     let w = n.x.abs() * sub.x + n.y.abs() * sub.y + n.z.abs() * sub.z;
     let mut acc = 0.0;
     for c in 0..cnt[2] {
@@ -141,8 +130,7 @@ fn box_fraction(sdf: &dyn Sdf, center: Vec3, half: Vec3, s: usize, is2d: bool) -
 impl Geometry {
     /// Everything fluid (no embedded solid).
     pub fn all_fluid(grid: &Grid) -> Geometry {
-        Geometry::from_sdf(grid, &crate::sdf::AllFluid, CutCellOptions::default())
-            .expect("all-fluid geometry is valid")
+        Geometry::from_sdf(grid, &crate::sdf::AllFluid, CutCellOptions::default()).expect("all-fluid geometry is valid")
     }
 
     /// Cut-cell data of `grid` for the fluid region `sdf` (negative in fluid).
@@ -150,21 +138,14 @@ impl Geometry {
     /// Errors: [`FvmError::NoFluidCells`] when nothing is fluid,
     /// [`FvmError::NonFinite`] when the SDF returns NaN (cell named),
     /// [`FvmError::InvalidParameter`] for zero sub-samples.
-    pub fn from_sdf(
-        grid: &Grid,
-        sdf: &dyn Sdf,
-        opts: CutCellOptions,
-    ) -> Result<Geometry, FvmError> {
+    pub fn from_sdf(grid: &Grid, sdf: &dyn Sdf, opts: CutCellOptions) -> Result<Geometry, FvmError> {
         crate::error::check_param("subsamples", opts.subsamples as Real, 1.0, 64.0)?;
         crate::error::check_param("min_aperture", opts.min_aperture, 0.0, 0.5)?;
         let n = grid.n();
         let is2d = grid.is_2d();
         let s = opts.subsamples;
         let yc0 = grid.centers(1)[0];
-        let nan_at = |c: [usize; 3]| FvmError::NonFinite {
-            field: "sdf",
-            cell: c,
-        };
+        let nan_at = |c: [usize; 3]| FvmError::NonFinite { field: "sdf", cell: c };
 
         // Cell fractions.
         let mut theta = vec![0.0; grid.cells()];
@@ -176,9 +157,7 @@ impl Geometry {
                 for j in 0..n[1] {
                     for i in 0..n[0] {
                         let mut c = grid.cell_center(i, j, k);
-                        let mut half =
-                            Vec3::new(grid.widths(0)[i], grid.widths(1)[j], grid.widths(2)[k])
-                                * 0.5;
+                        let mut half = Vec3::new(grid.widths(0)[i], grid.widths(1)[j], grid.widths(2)[k]) * 0.5;
                         if is2d {
                             c.y = yc0;
                             half.y = 0.0;
@@ -210,11 +189,7 @@ impl Geometry {
                 for k in 0..m[2] {
                     for j in 0..m[1] {
                         for i in 0..m[0] {
-                            let p = Vec3::new(
-                                grid.centers(0)[i.min(n[0] - 1)],
-                                yc0,
-                                grid.centers(2)[k.min(n[2] - 1)],
-                            );
+                            let p = Vec3::new(grid.centers(0)[i.min(n[0] - 1)], yc0, grid.centers(2)[k.min(n[2] - 1)]);
                             nd[i + m[0] * (j + m[1] * k)] = sdf.distance(p);
                         }
                     }
@@ -253,11 +228,7 @@ impl Geometry {
                             no[i + m[0] * j] = d;
                             match box_fraction(sdf, c, half, s, is2d) {
                                 Ok(f) => {
-                                    ao[i + m[0] * j] = if d < 0.0 && f > opts.min_aperture {
-                                        f
-                                    } else {
-                                        0.0
-                                    };
+                                    ao[i + m[0] * j] = if d < 0.0 && f > opts.min_aperture { f } else { 0.0 };
                                 }
                                 Err(()) => return Some(ijk),
                             }
@@ -308,12 +279,7 @@ impl Geometry {
                 }
             }
         }
-        ensure!(
-            fluid > 0,
-            FvmError::NoFluidCells {
-                cells: grid.cells()
-            }
-        );
+        ensure!(fluid > 0, FvmError::NoFluidCells { cells: grid.cells() });
         Ok(Geometry {
             grid: grid.clone(),
             theta: Column::from_vec(theta),
@@ -385,30 +351,18 @@ mod tests {
         // Pipe along z, 16 cells across the diameter.
         let r = 0.5;
         let h = 2.0 * r / 16.0;
-        let grid = Grid::uniform(
-            [20, 20, 2],
-            Vec3::new(-10.0 * h, -10.0 * h, 0.0),
-            Vec3::new(10.0 * h, 10.0 * h, 2.0 * h),
-        )
-        .unwrap();
-        let pipe = PipeInterior::new(Vec3::new(0.0, 0.0, -1.0), Vec3::new(0.0, 0.0, 1.0), r)
-            .closed_ends(false, false);
+        let grid =
+            Grid::uniform([20, 20, 2], Vec3::new(-10.0 * h, -10.0 * h, 0.0), Vec3::new(10.0 * h, 10.0 * h, 2.0 * h))
+                .unwrap();
+        let pipe = PipeInterior::new(Vec3::new(0.0, 0.0, -1.0), Vec3::new(0.0, 0.0, 1.0), r).closed_ends(false, false);
         let g = Geometry::from_sdf(&grid, &pipe, CutCellOptions::default()).unwrap();
-        let area_cells: Real = (0..20 * 20)
-            .map(|c| g.cell_fluid_fraction()[c] * h * h)
-            .sum();
+        let area_cells: Real = (0..20 * 20).map(|c| g.cell_fluid_fraction()[c] * h * h).sum();
         let exact = std::f64::consts::PI * r * r;
-        assert!(
-            (area_cells / exact - 1.0).abs() < 2e-3,
-            "cell area {area_cells} vs {exact}"
-        );
+        assert!((area_cells / exact - 1.0).abs() < 2e-3, "cell area {area_cells} vs {exact}");
         let ap = g.face_aperture(2);
         let area_faces: Real = (0..20 * 20).map(|c| ap[c] * h * h).sum();
         // closed slivers lose a little area
-        assert!(
-            (area_faces / exact - 1.0).abs() < 1e-2,
-            "face area {area_faces} vs {exact}"
-        );
+        assert!((area_faces / exact - 1.0).abs() < 1e-2, "face area {area_faces} vs {exact}");
         assert!(g.cut_cells() > 0);
     }
 
@@ -426,9 +380,6 @@ mod tests {
         let e = Geometry::from_sdf(&grid, &none, CutCellOptions::default()).unwrap_err();
         assert_eq!(e, FvmError::NoFluidCells { cells: 64 });
         let nan = crate::sdf::FnSdf(|_p: Vec3| Real::NAN);
-        assert!(matches!(
-            Geometry::from_sdf(&grid, &nan, CutCellOptions::default()),
-            Err(FvmError::NonFinite { .. })
-        ));
+        assert!(matches!(Geometry::from_sdf(&grid, &nan, CutCellOptions::default()), Err(FvmError::NonFinite { .. })));
     }
 }

@@ -37,65 +37,29 @@ impl Grid {
         let mut widths: [Vec<Real>; 3] = Default::default();
         for a in 0..3 {
             let f = &faces[a];
-            ensure!(
-                f.len() >= 2,
-                FvmError::EmptyAxis {
-                    axis: a,
-                    cells: f.len().saturating_sub(1)
-                }
-            );
+            ensure!(f.len() >= 2, FvmError::EmptyAxis { axis: a, cells: f.len().saturating_sub(1) });
             n[a] = f.len() - 1;
             for i in 0..n[a] {
                 let w = f[i + 1] - f[i];
                 ensure!(
                     w.is_finite() && w > 0.0 && f[i].is_finite(),
-                    FvmError::NonPositiveSpacing {
-                        axis: a,
-                        index: i,
-                        width: w
-                    }
+                    FvmError::NonPositiveSpacing { axis: a, index: i, width: w }
                 );
             }
             widths[a] = (0..n[a]).map(|i| f[i + 1] - f[i]).collect();
             centers[a] = (0..n[a]).map(|i| 0.5 * (f[i] + f[i + 1])).collect();
         }
-        Ok(Grid {
-            n,
-            faces,
-            centers,
-            widths,
-        })
+        Ok(Grid { n, faces, centers, widths })
     }
 
     /// Uniform grid of `n` cells spanning the box `[lo, hi]` [m].
     pub fn uniform(n: [usize; 3], lo: Vec3, hi: Vec3) -> Result<Grid, FvmError> {
         let mut f: [Vec<Real>; 3] = Default::default();
         for a in 0..3 {
-            ensure!(
-                n[a] >= 1,
-                FvmError::EmptyAxis {
-                    axis: a,
-                    cells: n[a]
-                }
-            );
+            ensure!(n[a] >= 1, FvmError::EmptyAxis { axis: a, cells: n[a] });
             let h = (hi[a] - lo[a]) / n[a] as Real;
-            ensure!(
-                h.is_finite() && h > 0.0,
-                FvmError::NonPositiveSpacing {
-                    axis: a,
-                    index: 0,
-                    width: h
-                }
-            );
-            f[a] = (0..=n[a])
-                .map(|i| {
-                    if i == n[a] {
-                        hi[a]
-                    } else {
-                        lo[a] + h * i as Real
-                    }
-                })
-                .collect();
+            ensure!(h.is_finite() && h > 0.0, FvmError::NonPositiveSpacing { axis: a, index: 0, width: h });
+            f[a] = (0..=n[a]).map(|i| if i == n[a] { hi[a] } else { lo[a] + h * i as Real }).collect();
         }
         let [x, y, z] = f;
         Grid::new(x, y, z)
@@ -104,26 +68,12 @@ impl Grid {
     /// Uniform grid of cubic-ish cells of edge `h` [m] covering `[lo, hi]`
     /// (the upper corner is moved out so that a whole number of cells fits).
     pub fn with_cell_size(lo: Vec3, hi: Vec3, h: Real) -> Result<Grid, FvmError> {
-        ensure!(
-            h.is_finite() && h > 0.0,
-            FvmError::NonPositiveSpacing {
-                axis: 0,
-                index: 0,
-                width: h
-            }
-        );
+        ensure!(h.is_finite() && h > 0.0, FvmError::NonPositiveSpacing { axis: 0, index: 0, width: h });
         let mut n = [0usize; 3];
         let mut top = hi;
         for a in 0..3 {
             let len = hi[a] - lo[a];
-            ensure!(
-                len.is_finite() && len > 0.0,
-                FvmError::NonPositiveSpacing {
-                    axis: a,
-                    index: 0,
-                    width: len
-                }
-            );
+            ensure!(len.is_finite() && len > 0.0, FvmError::NonPositiveSpacing { axis: a, index: 0, width: len });
             n[a] = ((len / h) - 1e-9).ceil().max(1.0) as usize;
             top[a] = lo[a] + h * n[a] as Real;
         }
@@ -139,11 +89,7 @@ impl Grid {
         z: (Real, Real),
         thickness: Real,
     ) -> Result<Grid, FvmError> {
-        Grid::uniform(
-            [nx, 1, nz],
-            Vec3::new(x.0, -0.5 * thickness, z.0),
-            Vec3::new(x.1, 0.5 * thickness, z.1),
-        )
+        Grid::uniform([nx, 1, nz], Vec3::new(x.0, -0.5 * thickness, z.0), Vec3::new(x.1, 0.5 * thickness, z.1))
     }
 
     /// Cells per axis `[nx, ny, nz]`.
@@ -219,11 +165,7 @@ impl Grid {
     }
     /// Upper corner of the domain [m].
     pub fn hi(&self) -> Vec3 {
-        Vec3::new(
-            self.faces[0][self.n[0]],
-            self.faces[1][self.n[1]],
-            self.faces[2][self.n[2]],
-        )
+        Vec3::new(self.faces[0][self.n[0]], self.faces[1][self.n[1]], self.faces[2][self.n[2]])
     }
     /// Cell containing `p`, or `None` outside the domain.
     pub fn locate(&self, p: Vec3) -> Option<[usize; 3]> {
@@ -255,13 +197,13 @@ impl Grid {
 }
 
 /// Padded layout of a crate-internal array: interior `m = [m0, m1, m2]`
-/// points, `g` ghost layers on every side; x fastest.
+/// points, `g[a]` ghost layers on both sides of axis `a`; x fastest.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct Layout {
     /// Interior points per axis.
     pub m: [usize; 3],
-    /// Ghost layers.
-    pub g: usize,
+    /// Ghost layers per axis.
+    pub g: [usize; 3],
     /// Padded points per axis `m + 2 g`.
     pub p: [usize; 3],
     /// Strides per axis (1, p0, p0 p1).
@@ -269,14 +211,14 @@ pub(crate) struct Layout {
 }
 
 impl Layout {
+    /// `g` ghost layers on every axis.
     pub fn new(m: [usize; 3], g: usize) -> Layout {
-        let p = [m[0] + 2 * g, m[1] + 2 * g, m[2] + 2 * g];
-        Layout {
-            m,
-            g,
-            p,
-            s: [1, p[0], p[0] * p[1]],
-        }
+        Layout::with_ghosts(m, [g; 3])
+    }
+    /// Per-axis ghost layers.
+    pub fn with_ghosts(m: [usize; 3], g: [usize; 3]) -> Layout {
+        let p = [m[0] + 2 * g[0], m[1] + 2 * g[1], m[2] + 2 * g[2]];
+        Layout { m, g, p, s: [1, p[0], p[0] * p[1]] }
     }
     /// Total padded length.
     #[inline]
@@ -286,18 +228,30 @@ impl Layout {
     /// Padded index of interior coordinates (may be negative / beyond `m` by up to `g`).
     #[inline(always)]
     pub fn idx(&self, i: isize, j: isize, k: isize) -> usize {
-        let g = self.g as isize;
-        ((i + g) + self.p[0] as isize * ((j + g) + self.p[1] as isize * (k + g))) as usize
+        let g = [self.g[0] as isize, self.g[1] as isize, self.g[2] as isize];
+        ((i + g[0]) + self.p[0] as isize * ((j + g[1]) + self.p[1] as isize * (k + g[2]))) as usize
     }
     /// Padded index of non-negative interior coordinates.
     #[inline(always)]
     pub fn at(&self, i: usize, j: usize, k: usize) -> usize {
-        (i + self.g) + self.p[0] * ((j + self.g) + self.p[1] * (k + self.g))
+        (i + self.g[0]) + self.p[0] * ((j + self.g[1]) + self.p[1] * (k + self.g[2]))
     }
-    /// Number of elements in one padded z-slab.
+    /// Offset to the neighbour along `a`: the stride, or 0 on an axis without
+    /// ghosts (a flat axis: one periodic point, its own neighbour).
+    #[inline(always)]
+    pub fn nb(&self, a: usize) -> usize {
+        if self.g[a] == 0 {
+            0
+        } else {
+            self.s[a]
+        }
+    }
+    /// Interior coordinates of a padded index.
     #[inline]
-    pub fn slab(&self) -> usize {
-        self.s[2]
+    pub fn unpack(&self, c: usize) -> [usize; 3] {
+        let i = c % self.p[0];
+        let r = c / self.p[0];
+        [i - self.g[0], r % self.p[1] - self.g[1], r / self.p[1] - self.g[2]]
     }
 }
 
@@ -386,23 +340,9 @@ mod tests {
     #[test]
     fn bad_spacing_is_reported_with_axis_and_cell() {
         let e = Grid::new(vec![0.0, 1.0, 1.0, 2.0], vec![0.0, 1.0], vec![0.0, 1.0]).unwrap_err();
-        assert_eq!(
-            e,
-            FvmError::NonPositiveSpacing {
-                axis: 0,
-                index: 1,
-                width: 0.0
-            }
-        );
+        assert_eq!(e, FvmError::NonPositiveSpacing { axis: 0, index: 1, width: 0.0 });
         let e = Grid::new(vec![0.0, 1.0], vec![0.0, -1.0], vec![0.0, 1.0]).unwrap_err();
-        assert!(matches!(
-            e,
-            FvmError::NonPositiveSpacing {
-                axis: 1,
-                index: 0,
-                ..
-            }
-        ));
+        assert!(matches!(e, FvmError::NonPositiveSpacing { axis: 1, index: 0, .. }));
         let e = Grid::new(vec![0.0, 1.0], vec![0.0, 1.0], vec![0.0, Real::NAN]).unwrap_err();
         assert!(matches!(e, FvmError::NonPositiveSpacing { axis: 2, .. }));
         let e = Grid::uniform([0, 1, 1], Vec3::zeros(), Vec3::new(1.0, 1.0, 1.0)).unwrap_err();
@@ -418,10 +358,7 @@ mod tests {
         assert_eq!(l.at(0, 0, 0), 2 + 7 * (2 + 5 * 2));
         let g = Grid::new(vec![0.0, 1.0, 3.0, 6.0], vec![0.0, 1.0], vec![0.0, 1.0]).unwrap();
         let s = Spacing::new(&g, [false, true, true], 2, true);
-        assert_eq!(
-            Spacing::new(&g, [false, true, true], 2, false).dc(0, 0),
-            1.0
-        );
+        assert_eq!(Spacing::new(&g, [false, true, true], 2, false).dc(0, 0), 1.0);
         assert_eq!(s.w(0, -1), 1.0);
         assert_eq!(s.w(0, 3), 3.0);
         assert_eq!(s.dc(0, 0), 0.5);

@@ -26,10 +26,10 @@ pub use grid::Grid;
 pub use ifprs_core::{Real, Vec3};
 pub use multigrid::{MgReport, Multigrid};
 pub use params::{
-    AdvectionScheme, Boundaries, BoundaryCondition, EmbeddedWall, FluidParams, MultigridMode,
-    MultigridParams, Side, Turbulence,
+    AdvectionScheme, Boundaries, BoundaryCondition, EmbeddedWall, FluidParams, MultigridMode, MultigridParams, Side,
+    Turbulence,
 };
-pub use solver::{FluidSolver, FluidStepReport};
+pub use solver::{FluidSolver, FluidStepReport, PHASES};
 
 /// Advective stability limit of the scheme (AB2 with central / limited
 /// interpolation): the largest accepted `dt * sum_a |u_a| / dx_a` for a fixed

@@ -26,7 +26,7 @@ use crate::geometry::face_index;
 use crate::grid::Layout;
 use crate::par::SyncPtr;
 use crate::params::{AdvectionScheme, BoundaryCondition, EmbeddedWall, Turbulence};
-use crate::solver::{FluidSolver, GV};
+use crate::solver::{for_nodes, FluidSolver};
 use ifprs_core::Real;
 use rayon::prelude::*;
 
@@ -59,25 +59,14 @@ pub(crate) fn fill_cell_ghosts<F: Fn(usize, usize) -> CellGhost>(
     v: &mut [Real],
     rule: F,
 ) {
-    debug_assert_eq!(lay.g, 1);
+    debug_assert_eq!(lay.g, [1, 1, 1]);
     for a in 0..3 {
         let (b, c) = ((a + 1) % 3, (a + 2) % 3);
-        let rb = if b < a {
-            -1..n[b] as isize + 1
-        } else {
-            0..n[b] as isize
-        };
-        let rc = if c < a {
-            -1..n[c] as isize + 1
-        } else {
-            0..n[c] as isize
-        };
+        let rb = if b < a { -1..n[b] as isize + 1 } else { 0..n[b] as isize };
+        let rc = if c < a { -1..n[c] as isize + 1 } else { 0..n[c] as isize };
         let na = n[a] as isize;
-        let (r0, r1) = if per[a] {
-            (CellGhost::ZeroGradient, CellGhost::ZeroGradient)
-        } else {
-            (rule(a, 0), rule(a, 1))
-        };
+        let (r0, r1) =
+            if per[a] { (CellGhost::ZeroGradient, CellGhost::ZeroGradient) } else { (rule(a, 0), rule(a, 1)) };
         for jc in rc.clone() {
             for jb in rb.clone() {
                 let at = |t: isize| {
@@ -154,29 +143,15 @@ impl FluidSolver {
             return;
         }
         let lay = comp.lay;
-        let m = lay.m;
         let (b, c) = ((a + 1) % 3, (a + 2) % 3);
-        let slab = lay.slab();
         let (u, ap, af) = (&comp.u, &comp.ap, &comp.af);
-        comp.flux
-            .par_chunks_mut(slab)
-            .with_min_len(crate::par::slabs_min(slab))
-            .enumerate()
-            .for_each(|(kk, out)| {
-                out.fill(0.0);
-                if kk < GV || kk >= GV + m[2] {
-                    return;
-                }
-                let k = kk - GV;
-                for j in 0..m[1] {
-                    for i in 0..m[0] {
-                        let q = [i, j, k];
-                        let p = lay.at(i, j, k);
-                        let s = grid.widths(b)[q[b]] * grid.widths(c)[q[c]];
-                        out[p - kk * slab] = ap[p] * s * af[p] * u[p];
-                    }
-                }
-            });
+        let fp = SyncPtr(comp.flux.as_mut_ptr());
+        for_nodes(&lay, &comp.spans, comp.full_range(), |p, i, j, k| {
+            let q = [i, j, k];
+            let s = grid.widths(b)[q[b]] * grid.widths(c)[q[c]];
+            // SAFETY: each node is visited by one task.
+            unsafe { fp.write(p, ap[p] * s * af[p] * u[p]) };
+        });
         fill_face_ghosts(&lay, a, n, per, &bcs, &mut comp.flux, true);
     }
 
@@ -187,30 +162,20 @@ impl FluidSolver {
         let nu = self.params.kinematic_viscosity;
         let grid = &self.grid;
         let (th, al, sgs) = (&self.th, &self.alpha_pad, self.nu_sgs.as_slice());
-        let slab = lc.slab();
-        self.kc
-            .par_chunks_mut(slab)
-            .with_min_len(crate::par::slabs_min(slab))
-            .enumerate()
-            .for_each(|(kk, out)| {
-                if kk < 1 || kk > n[2] {
-                    return;
+        let kp = SyncPtr(self.kc.as_mut_ptr());
+        let cs = &self.cell_spans;
+        cs.par_k(|k| {
+            for j in 0..n[1] {
+                let (lo, hi) = cs.row(j, k);
+                for i in lo..hi {
+                    let c = lc.at(i, j, k);
+                    let v = if th[c] > 0.0 { al[c] * (nu + sgs[grid.index(i, j, k)]) } else { nu };
+                    // SAFETY: slab k is written by this task only.
+                    unsafe { kp.write(c, v) };
                 }
-                let k = kk - 1;
-                for j in 0..n[1] {
-                    for i in 0..n[0] {
-                        let c = lc.at(i, j, k);
-                        out[c - kk * slab] = if th[c] > 0.0 {
-                            al[c] * (nu + sgs[grid.index(i, j, k)])
-                        } else {
-                            nu
-                        };
-                    }
-                }
-            });
-        fill_cell_ghosts(&lc, n, self.per, &mut self.kc, |_, _| {
-            CellGhost::ZeroGradient
+            }
         });
+        fill_cell_ghosts(&lc, n, self.per, &mut self.kc, |_, _| CellGhost::ZeroGradient);
     }
 
     /// Sub-grid viscosity and kinetic energy at cell centres from the current velocity.
@@ -234,89 +199,88 @@ impl FluidSolver {
         let comps = &self.comps;
         let sv = &self.sv;
         let is2d = self.is2d;
+        let flat_axis = self.flat;
         let nptr = SyncPtr(self.nu_sgs.as_mut_slice().as_mut_ptr());
         let kptr = SyncPtr(self.k_sgs.as_mut_slice().as_mut_ptr());
-        (0..n[2])
-            .into_par_iter()
-            .with_min_len(crate::par::slabs_min(n[0] * n[1]))
-            .for_each(|k| {
-                for j in 0..n[1] {
-                    for i in 0..n[0] {
-                        let flat = grid.index(i, j, k);
-                        let q = [i, j, k];
-                        let mut nu_t = 0.0;
-                        let mut delta = 1.0;
-                        if th[lc.at(i, j, k)] > 0.0 {
-                            let mut g = [[0.0 as Real; 3]; 3];
-                            for a in 0..3 {
-                                if a == 1 && is2d {
+        let cs = &self.cell_spans;
+        cs.par_k(|k| {
+            for j in 0..n[1] {
+                let (lo, hi) = cs.row(j, k);
+                for i in lo..hi {
+                    let flat = grid.index(i, j, k);
+                    let q = [i, j, k];
+                    let mut nu_t = 0.0;
+                    let mut delta = 1.0;
+                    if th[lc.at(i, j, k)] > 0.0 {
+                        let mut g = [[0.0 as Real; 3]; 3];
+                        for a in 0..3 {
+                            if a == 1 && is2d {
+                                continue;
+                            }
+                            let c = &comps[a];
+                            let p0 = c.lay.at(i, j, k);
+                            let p1 = p0 + c.lay.s[a];
+                            g[a][a] = (c.u[p1] - c.u[p0]) / grid.widths(a)[q[a]];
+                            for b in 0..3 {
+                                if b == a || flat_axis[b] {
                                     continue;
                                 }
-                                let c = &comps[a];
-                                let p0 = c.lay.at(i, j, k);
-                                let p1 = p0 + c.lay.s[a];
-                                g[a][a] = (c.u[p1] - c.u[p0]) / grid.widths(a)[q[a]];
-                                for b in 0..3 {
-                                    if b == a || (b == 1 && is2d) {
-                                        continue;
-                                    }
-                                    let sb = c.lay.s[b];
-                                    let ucp = 0.5 * (c.u[p0 + sb] + c.u[p1 + sb]);
-                                    let ucm = 0.5 * (c.u[p0 - sb] + c.u[p1 - sb]);
-                                    let jb = q[b] as isize;
-                                    g[a][b] = (ucp - ucm) / (sv.dc(b, jb) + sv.dc(b, jb + 1));
-                                }
+                                let sb = c.lay.s[b];
+                                let ucp = 0.5 * (c.u[p0 + sb] + c.u[p1 + sb]);
+                                let ucm = 0.5 * (c.u[p0 - sb] + c.u[p1 - sb]);
+                                let jb = q[b] as isize;
+                                g[a][b] = (ucp - ucm) / (sv.dc(b, jb) + sv.dc(b, jb + 1));
                             }
-                            delta = if is2d {
-                                (grid.widths(0)[i] * grid.widths(2)[k]).sqrt()
-                            } else {
-                                (grid.widths(0)[i] * grid.widths(1)[j] * grid.widths(2)[k]).cbrt()
-                            };
-                            let mut ss = 0.0;
+                        }
+                        delta = if is2d {
+                            (grid.widths(0)[i] * grid.widths(2)[k]).sqrt()
+                        } else {
+                            (grid.widths(0)[i] * grid.widths(1)[j] * grid.widths(2)[k]).cbrt()
+                        };
+                        let mut ss = 0.0;
+                        for a in 0..3 {
+                            for b in 0..3 {
+                                let s = 0.5 * (g[a][b] + g[b][a]);
+                                ss += s * s;
+                            }
+                        }
+                        nu_t = if !wale {
+                            (coef * delta).powi(2) * (2.0 * ss).sqrt()
+                        } else {
+                            let mut g2 = [[0.0 as Real; 3]; 3];
                             for a in 0..3 {
                                 for b in 0..3 {
-                                    let s = 0.5 * (g[a][b] + g[b][a]);
-                                    ss += s * s;
+                                    g2[a][b] = (0..3).map(|c| g[a][c] * g[c][b]).sum();
                                 }
                             }
-                            nu_t = if !wale {
-                                (coef * delta).powi(2) * (2.0 * ss).sqrt()
+                            let tr = (g2[0][0] + g2[1][1] + g2[2][2]) / 3.0;
+                            let mut sd = 0.0;
+                            for a in 0..3 {
+                                for b in 0..3 {
+                                    let v = 0.5 * (g2[a][b] + g2[b][a]) - if a == b { tr } else { 0.0 };
+                                    sd += v * v;
+                                }
+                            }
+                            let den = ss.powf(2.5) + sd.powf(1.25);
+                            if den > 0.0 {
+                                (coef * delta).powi(2) * sd.powf(1.5) / den
                             } else {
-                                let mut g2 = [[0.0 as Real; 3]; 3];
-                                for a in 0..3 {
-                                    for b in 0..3 {
-                                        g2[a][b] = (0..3).map(|c| g[a][c] * g[c][b]).sum();
-                                    }
-                                }
-                                let tr = (g2[0][0] + g2[1][1] + g2[2][2]) / 3.0;
-                                let mut sd = 0.0;
-                                for a in 0..3 {
-                                    for b in 0..3 {
-                                        let v = 0.5 * (g2[a][b] + g2[b][a])
-                                            - if a == b { tr } else { 0.0 };
-                                        sd += v * v;
-                                    }
-                                }
-                                let den = ss.powf(2.5) + sd.powf(1.25);
-                                if den > 0.0 {
-                                    (coef * delta).powi(2) * sd.powf(1.5) / den
-                                } else {
-                                    0.0
-                                }
-                            };
-                            if !nu_t.is_finite() {
-                                nu_t = 0.0;
+                                0.0
                             }
-                        }
-                        let kk = (nu_t / (CK * delta)).powi(2);
-                        // SAFETY: each flat cell index is written by the task of its slab only.
-                        unsafe {
-                            nptr.write(flat, nu_t);
-                            kptr.write(flat, kk);
+                        };
+                        if !nu_t.is_finite() {
+                            nu_t = 0.0;
                         }
                     }
+                    let kk = (nu_t / (CK * delta)).powi(2);
+                    // SAFETY: each flat cell index is written by the task of its slab only.
+                    unsafe {
+                        nptr.write(flat, nu_t);
+                        kptr.write(flat, kk);
+                    }
                 }
-            });
+            }
+        });
     }
 
     /// Explicit advection and viscous terms of component `a` at the current level.
@@ -346,105 +310,95 @@ impl FluidSolver {
         let (th, kc) = (&self.th, &self.kc);
         let sv = &self.sv;
         let scheme = self.params.advection;
-        let is2d = self.is2d;
+        let flat = self.flat;
         let u = &comp.u;
         let fl = &comp.flux;
         let ap = &comp.ap;
-        let slab = la.slab();
         let others: [usize; 2] = [(a + 1) % 3, (a + 2) % 3];
-        adv.par_chunks_mut(slab)
-            .with_min_len(crate::par::slabs_min(slab))
-            .zip(vis.par_chunks_mut(slab))
-            .enumerate()
-            .for_each(|(kk, (ao, vo))| {
-                ao.fill(0.0);
-                vo.fill(0.0);
-                if kk < GV + range[2][0] || kk >= GV + range[2][1] {
-                    return;
-                }
-                let k = kk - GV;
-                for j in range[1][0]..range[1][1] {
-                    for i in range[0][0]..range[0][1] {
-                        let p = la.at(i, j, k);
-                        if ap[p] <= 0.0 {
+        let (aop, vop) = (SyncPtr(adv.as_mut_ptr()), SyncPtr(vis.as_mut_ptr()));
+        let spans = &comp.spans;
+        (range[2][0]..range[2][1]).into_par_iter().with_min_len(spans.min_slabs()).for_each(|k| {
+            for j in range[1][0]..range[1][1] {
+                let (lo, hi) = spans.row(j, k);
+                for i in lo.max(range[0][0])..hi.min(range[0][1]) {
+                    let p = la.at(i, j, k);
+                    if ap[p] <= 0.0 {
+                        // SAFETY (all writes here): slab k is written by this task only.
+                        unsafe {
+                            aop.write(p, 0.0);
+                            vop.write(p, 0.0);
+                        }
+                        continue;
+                    }
+                    let q = [i, j, k];
+                    let fa = q[a] as isize;
+                    let cp = lc.at(i, j, k);
+                    let cm = cp - lc.s[a];
+                    let up = u[p];
+                    // neighbour offset along a (0 on a flat axis: no variation along it)
+                    let s_a = la.nb(a);
+                    // control volume
+                    let mut vol = sv.dc(a, fa);
+                    for &b in &others {
+                        vol *= sv.w(b, q[b] as isize);
+                    }
+                    let veff = vol * (0.5 * (th[cm] + th[cp])).max(0.5);
+                    // advection, direction a
+                    let fp = 0.5 * (fl[p] + fl[p + s_a]);
+                    let fm = 0.5 * (fl[p - s_a] + fl[p]);
+                    let ue_p = interp(scheme, u[p - s_a], up, u[p + s_a], u[p + 2 * s_a], fp);
+                    let ue_m = interp(scheme, u[p - 2 * s_a], u[p - s_a], up, u[p + s_a], fm);
+                    let mut nsum = fp * (ue_p - up) - fm * (ue_m - up);
+                    // viscous, direction a
+                    let (hp, hm, cvw) = (sv.w(a, fa), sv.w(a, fa - 1), sv.dc(a, fa));
+                    let mut lap = (kc[cp] * (u[p + s_a] - up) / hp - kc[cm] * (up - u[p - s_a]) / hm) / cvw;
+                    // transpose part: dilatation of cells cp and cm
+                    let dua_p = (u[p + s_a] - up) / hp;
+                    let dua_m = (up - u[p - s_a]) / hm;
+                    let mut div_p = dua_p;
+                    let mut div_m = dua_m;
+                    let mut tr_edges = 0.0;
+                    for &b in &others {
+                        if flat[b] {
                             continue;
                         }
-                        let l = p - kk * slab;
-                        let q = [i, j, k];
-                        let fa = q[a] as isize;
-                        let cp = lc.at(i, j, k);
-                        let cm = cp - lc.s[a];
-                        let up = u[p];
-                        let s_a = sa[a];
-                        // control volume
-                        let mut vol = sv.dc(a, fa);
-                        for &b in &others {
-                            vol *= sv.w(b, q[b] as isize);
-                        }
-                        let veff = vol * (0.5 * (th[cm] + th[cp])).max(0.5);
-                        // advection, direction a
-                        let fp = 0.5 * (fl[p] + fl[p + s_a]);
-                        let fm = 0.5 * (fl[p - s_a] + fl[p]);
-                        let ue_p = interp(scheme, u[p - s_a], up, u[p + s_a], u[p + 2 * s_a], fp);
-                        let ue_m = interp(scheme, u[p - 2 * s_a], u[p - s_a], up, u[p + s_a], fm);
-                        let mut nsum = fp * (ue_p - up) - fm * (ue_m - up);
-                        // viscous, direction a
-                        let (hp, hm, cvw) = (sv.w(a, fa), sv.w(a, fa - 1), sv.dc(a, fa));
-                        let mut lap = (kc[cp] * (u[p + s_a] - up) / hp
-                            - kc[cm] * (up - u[p - s_a]) / hm)
-                            / cvw;
-                        // transpose part: dilatation of cells cp and cm
-                        let dua_p = (u[p + s_a] - up) / hp;
-                        let dua_m = (up - u[p - s_a]) / hm;
-                        let mut div_p = dua_p;
-                        let mut div_m = dua_m;
-                        let mut tr_edges = 0.0;
-                        for &b in &others {
-                            if b == 1 && is2d {
-                                continue;
-                            }
-                            let cb = &comps[b];
-                            let lb = cb.lay;
-                            let ub = &cb.u;
-                            let flb = &cb.flux;
-                            let nb0 = lb.at(i, j, k);
-                            let cp_m = nb0;
-                            let cp_p = nb0 + lb.s[b];
-                            let cm_m = nb0 - lb.s[a];
-                            let cm_p = cm_m + lb.s[b];
-                            let s_b = sa[b];
-                            // advection, direction b
-                            let fpb = 0.5 * (flb[cm_p] + flb[cp_p]);
-                            let fmb = 0.5 * (flb[cm_m] + flb[cp_m]);
-                            let e_p =
-                                interp(scheme, u[p - s_b], up, u[p + s_b], u[p + 2 * s_b], fpb);
-                            let e_m =
-                                interp(scheme, u[p - 2 * s_b], u[p - s_b], up, u[p + s_b], fmb);
-                            nsum += fpb * (e_p - up) - fmb * (e_m - up);
-                            // viscous Laplacian, direction b
-                            let jb = q[b] as isize;
-                            let (hpb, hmb, cvb) = (sv.dc(b, jb + 1), sv.dc(b, jb), sv.w(b, jb));
-                            let lsb = lc.s[b];
-                            let kp = 0.25 * (kc[cm] + kc[cp] + kc[cm + lsb] + kc[cp + lsb]);
-                            let km = 0.25 * (kc[cm] + kc[cp] + kc[cm - lsb] + kc[cp - lsb]);
-                            lap +=
-                                (kp * (u[p + s_b] - up) / hpb - km * (up - u[p - s_b]) / hmb) / cvb;
-                            // transpose: d/db (k du_b/da) and dilatation
-                            tr_edges += (kp * (ub[cp_p] - ub[cm_p]) - km * (ub[cp_m] - ub[cm_m]))
-                                / (cvw * cvb);
-                            div_p += (ub[cp_p] - ub[cp_m]) / cvb;
-                            div_m += (ub[cm_p] - ub[cm_m]) / cvb;
-                        }
-                        let two3 = 2.0 / 3.0;
-                        let tr = (kc[cp] * (dua_p - two3 * div_p)
-                            - kc[cm] * (dua_m - two3 * div_m))
-                            / cvw
-                            + tr_edges;
-                        ao[l] = nsum / veff;
-                        vo[l] = lap + tr;
+                        let cb = &comps[b];
+                        let lb = cb.lay;
+                        let ub = &cb.u;
+                        let flb = &cb.flux;
+                        let nb0 = lb.at(i, j, k);
+                        let cp_m = nb0;
+                        let cp_p = nb0 + lb.s[b];
+                        let cm_m = nb0 - lb.nb(a);
+                        let cm_p = cm_m + lb.s[b];
+                        let s_b = sa[b];
+                        // advection, direction b
+                        let fpb = 0.5 * (flb[cm_p] + flb[cp_p]);
+                        let fmb = 0.5 * (flb[cm_m] + flb[cp_m]);
+                        let e_p = interp(scheme, u[p - s_b], up, u[p + s_b], u[p + 2 * s_b], fpb);
+                        let e_m = interp(scheme, u[p - 2 * s_b], u[p - s_b], up, u[p + s_b], fmb);
+                        nsum += fpb * (e_p - up) - fmb * (e_m - up);
+                        // viscous Laplacian, direction b
+                        let jb = q[b] as isize;
+                        let (hpb, hmb, cvb) = (sv.dc(b, jb + 1), sv.dc(b, jb), sv.w(b, jb));
+                        let lsb = lc.s[b];
+                        let kp = 0.25 * (kc[cm] + kc[cp] + kc[cm + lsb] + kc[cp + lsb]);
+                        let km = 0.25 * (kc[cm] + kc[cp] + kc[cm - lsb] + kc[cp - lsb]);
+                        lap += (kp * (u[p + s_b] - up) / hpb - km * (up - u[p - s_b]) / hmb) / cvb;
+                        // transpose: d/db (k du_b/da) and dilatation
+                        tr_edges += (kp * (ub[cp_p] - ub[cm_p]) - km * (ub[cp_m] - ub[cm_m])) / (cvw * cvb);
+                        div_p += (ub[cp_p] - ub[cp_m]) / cvb;
+                        div_m += (ub[cm_p] - ub[cm_m]) / cvb;
+                    }
+                    let two3 = 2.0 / 3.0;
+                    let tr = (kc[cp] * (dua_p - two3 * div_p) - kc[cm] * (dua_m - two3 * div_m)) / cvw + tr_edges;
+                    unsafe {
+                        aop.write(p, nsum / veff);
+                        vop.write(p, lap + tr);
                     }
                 }
-            });
+            }
+        });
     }
 
     /// Shortley-Weller viscous terms at nodes next to embedded walls; the
@@ -453,74 +407,72 @@ impl FluidSolver {
         let lc = self.lay_c;
         let kc = &self.kc;
         let sv = &self.sv;
-        let is2d = self.is2d;
+        let flat = self.flat;
         let free_slip = self.params.embedded_wall == EmbeddedWall::FreeSlip;
         let mut cut = std::mem::take(&mut self.comps[a].cut);
         let comp = &self.comps[a];
         let la = comp.lay;
         let u = &comp.u;
-        cut.par_iter_mut()
-            .with_min_len(crate::par::MIN_LEN)
-            .for_each(|cn| {
-                let p = cn.p;
-                let [i, j, k] = unpack(&la, p);
-                let q = [i, j, k];
-                let cp = lc.at(i, j, k);
-                let cm = cp - lc.s[a];
-                let up = u[p];
-                let kp_node = 0.5 * (kc[cm] + kc[cp]);
-                let mut lap = 0.0;
-                let mut aw = 0.0;
-                for b in 0..3 {
-                    if b == 1 && is2d {
-                        continue;
+        cut.par_iter_mut().with_min_len(crate::par::MIN_LEN).for_each(|cn| {
+            let p = cn.p;
+            let [i, j, k] = la.unpack(p);
+            let q = [i, j, k];
+            let cp = lc.at(i, j, k);
+            let cm = cp - lc.s[a];
+            let up = u[p];
+            let kp_node = 0.5 * (kc[cm] + kc[cp]);
+            let mut lap = 0.0;
+            let mut aw = 0.0;
+            for b in 0..3 {
+                if flat[b] {
+                    continue;
+                }
+                let s_b = la.s[b];
+                let (hm, hp, cvw, km, kp) = if b == a {
+                    let fa = q[a] as isize;
+                    (sv.w(a, fa - 1), sv.w(a, fa), sv.dc(a, fa), kc[cm], kc[cp])
+                } else {
+                    let jb = q[b] as isize;
+                    let lsb = lc.s[b];
+                    (
+                        sv.dc(b, jb),
+                        sv.dc(b, jb + 1),
+                        sv.w(b, jb),
+                        0.25 * (kc[cm] + kc[cp] + kc[cm - lsb] + kc[cp - lsb]),
+                        0.25 * (kc[cm] + kc[cp] + kc[cm + lsb] + kc[cp + lsb]),
+                    )
+                };
+                let (xm, xp) = (cn.xi[2 * b], cn.xi[2 * b + 1]);
+                let (wm, wp) = (xm.is_finite(), xp.is_finite());
+                let (um, upl) = (u[p - s_b], u[p + s_b]);
+                if !wm && !wp {
+                    lap += (kp * (upl - up) / hp - km * (up - um) / hm) / cvw;
+                } else if free_slip {
+                    if !wp {
+                        lap += kp * (upl - up) / hp / cvw;
                     }
-                    let s_b = la.s[b];
-                    let (hm, hp, cvw, km, kp) = if b == a {
-                        let fa = q[a] as isize;
-                        (sv.w(a, fa - 1), sv.w(a, fa), sv.dc(a, fa), kc[cm], kc[cp])
+                    if !wm {
+                        lap -= km * (up - um) / hm / cvw;
+                    }
+                } else {
+                    let hme = if wm { xm * hm } else { hm };
+                    let hpe = if wp { xp * hp } else { hp };
+                    let fac = 2.0 / (hme + hpe);
+                    if wp {
+                        aw += fac * kp_node / hpe;
                     } else {
-                        let jb = q[b] as isize;
-                        let lsb = lc.s[b];
-                        (
-                            sv.dc(b, jb),
-                            sv.dc(b, jb + 1),
-                            sv.w(b, jb),
-                            0.25 * (kc[cm] + kc[cp] + kc[cm - lsb] + kc[cp - lsb]),
-                            0.25 * (kc[cm] + kc[cp] + kc[cm + lsb] + kc[cp + lsb]),
-                        )
-                    };
-                    let (xm, xp) = (cn.xi[2 * b], cn.xi[2 * b + 1]);
-                    let (wm, wp) = (xm.is_finite(), xp.is_finite());
-                    let (um, upl) = (u[p - s_b], u[p + s_b]);
-                    if !wm && !wp {
-                        lap += (kp * (upl - up) / hp - km * (up - um) / hm) / cvw;
-                    } else if free_slip {
-                        if !wp {
-                            lap += kp * (upl - up) / hp / cvw;
-                        }
-                        if !wm {
-                            lap -= km * (up - um) / hm / cvw;
-                        }
+                        lap += fac * kp * (upl - up) / hpe;
+                    }
+                    if wm {
+                        aw += fac * kp_node / hme;
                     } else {
-                        let hme = if wm { xm * hm } else { hm };
-                        let hpe = if wp { xp * hp } else { hp };
-                        let fac = 2.0 / (hme + hpe);
-                        if wp {
-                            aw += fac * kp_node / hpe;
-                        } else {
-                            lap += fac * kp * (upl - up) / hpe;
-                        }
-                        if wm {
-                            aw += fac * kp_node / hme;
-                        } else {
-                            lap -= fac * km * (up - um) / hme;
-                        }
+                        lap -= fac * km * (up - um) / hme;
                     }
                 }
-                cn.vis = lap;
-                cn.aw = aw;
-            });
+            }
+            cn.vis = lap;
+            cn.aw = aw;
+        });
         let vis = &mut self.comps[a].vis;
         for cn in cut.iter() {
             vis[cn.p] = cn.vis;
@@ -532,7 +484,7 @@ impl FluidSolver {
     pub(crate) fn build_cut_nodes(&mut self) {
         let n = self.n;
         let per = self.per;
-        let is2d = self.is2d;
+        let flat = self.flat;
         for a in 0..3 {
             if !self.comps[a].solved {
                 continue;
@@ -555,7 +507,7 @@ impl FluidSolver {
                             let mut xi = [Real::INFINITY; 6];
                             let mut any = false;
                             for b in 0..3 {
-                                if b == 1 && is2d {
+                                if flat[b] {
                                     continue;
                                 }
                                 let top = if b == a { n[a] } else { n[b] - 1 } as isize;
@@ -565,8 +517,7 @@ impl FluidSolver {
                                         if !per[b] {
                                             continue; // domain boundary: ghost values
                                         }
-                                        let period =
-                                            if b == a { n[a] as isize } else { n[b] as isize };
+                                        let period = if b == a { n[a] as isize } else { n[b] as isize };
                                         t = t.rem_euclid(period);
                                     }
                                     let mut nq = q;
@@ -576,22 +527,13 @@ impl FluidSolver {
                                     if comp.ap[pn] > 0.0 && dn < 0.0 {
                                         continue;
                                     }
-                                    let x = if dn > 0.0 && dp < 0.0 {
-                                        dp / (dp - dn)
-                                    } else {
-                                        1.0
-                                    };
+                                    let x = if dn > 0.0 && dp < 0.0 { dp / (dp - dn) } else { 1.0 };
                                     xi[2 * b + side] = x.clamp(1e-3, 1.0);
                                     any = true;
                                 }
                             }
                             if any {
-                                list.push(CutNode {
-                                    p,
-                                    xi,
-                                    aw: 0.0,
-                                    vis: 0.0,
-                                });
+                                list.push(CutNode { p, xi, aw: 0.0, vis: 0.0 });
                             }
                         }
                     }
@@ -603,19 +545,8 @@ impl FluidSolver {
 
     /// Number of velocity nodes treated with the embedded-wall stencil, per component.
     pub fn cut_nodes(&self) -> [usize; 3] {
-        [
-            self.comps[0].cut.len(),
-            self.comps[1].cut.len(),
-            self.comps[2].cut.len(),
-        ]
+        [self.comps[0].cut.len(), self.comps[1].cut.len(), self.comps[2].cut.len()]
     }
-}
-
-#[inline]
-fn unpack(lay: &Layout, c: usize) -> [usize; 3] {
-    let i = c % lay.p[0];
-    let r = c / lay.p[0];
-    [i - lay.g, r % lay.p[1] - lay.g, r / lay.p[1] - lay.g]
 }
 
 /// Ghost layers of a face array of component `a` ([`GV`] layers). `flux`:
@@ -629,20 +560,13 @@ pub(crate) fn fill_face_ghosts(
     v: &mut [Real],
     flux: bool,
 ) {
-    let g = lay.g as isize;
     let m = lay.m;
     for b in 0..3 {
+        let g = lay.g[b] as isize;
         let (c1, c2) = ((b + 1) % 3, (b + 2) % 3);
-        let r1 = if c1 < b {
-            -g..m[c1] as isize + g
-        } else {
-            0..m[c1] as isize
-        };
-        let r2 = if c2 < b {
-            -g..m[c2] as isize + g
-        } else {
-            0..m[c2] as isize
-        };
+        let (g1, g2) = (lay.g[c1] as isize, lay.g[c2] as isize);
+        let r1 = if c1 < b { -g1..m[c1] as isize + g1 } else { 0..m[c1] as isize };
+        let r2 = if c2 < b { -g2..m[c2] as isize + g2 } else { 0..m[c2] as isize };
         let nb = n[b] as isize;
         for t2 in r2.clone() {
             for t1 in r1.clone() {
@@ -699,11 +623,8 @@ pub(crate) fn fill_face_ghosts(
                     for side in 0..2 {
                         let bc = bcs.get(b, side);
                         for s in 1..=g {
-                            let (ghost, mirror, edge) = if side == 0 {
-                                (-s, s - 1, 0)
-                            } else {
-                                (nb - 1 + s, nb - s, nb - 1)
-                            };
+                            let (ghost, mirror, edge) =
+                                if side == 0 { (-s, s - 1, 0) } else { (nb - 1 + s, nb - s, nb - 1) };
                             let val = if flux {
                                 0.0
                             } else {
@@ -711,9 +632,7 @@ pub(crate) fn fill_face_ghosts(
                                     BoundaryCondition::NoSlipWall { velocity } => {
                                         2.0 * velocity[a] - v[at(mirror.clamp(0, nb - 1))]
                                     }
-                                    BoundaryCondition::FreeSlipWall => {
-                                        v[at(mirror.clamp(0, nb - 1))]
-                                    }
+                                    BoundaryCondition::FreeSlipWall => v[at(mirror.clamp(0, nb - 1))],
                                     BoundaryCondition::Open { .. } => v[at(edge)],
                                     BoundaryCondition::Periodic => v[at(edge)],
                                 }

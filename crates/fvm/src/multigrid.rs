@@ -42,13 +42,12 @@
 use crate::error::FvmError;
 use crate::geometry::{face_index, Geometry};
 use crate::grid::{Grid, Layout};
-use crate::par::{sum_max_slabs, sum_slabs, SyncPtr};
+use crate::par::{Spans, SyncPtr};
 use crate::params::{Boundaries, MultigridMode, MultigridParams};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt;
 use faer::{Mat, Par};
 use ifprs_core::Real;
-use rayon::prelude::*;
 
 /// Outcome of one pressure solve.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -75,6 +74,8 @@ struct Level {
     coarsen: [bool; 3],
     use_axis: [bool; 3],
     active: Vec<bool>,
+    /// Row ranges of the active cells (loops skip the solid part of the box).
+    spans: Spans,
     t: [Vec<Real>; 3],
     tdir: [Vec<Real>; 3],
     diag: Vec<Real>,
@@ -125,6 +126,7 @@ impl Level {
             coarsen: [false; 3],
             use_axis: [n[0] > 1 || periodic[0], n[1] > 1, n[2] > 1 || periodic[2]],
             active: vec![false; len],
+            spans: Spans::default(),
             t: [z(), z(), z()],
             tdir: [z(), z(), z()],
             diag: z(),
@@ -169,133 +171,146 @@ impl Level {
         }
     }
 
+    fn make_spans(&mut self) {
+        let (lay, act) = (self.lay, &self.active);
+        self.spans = Spans::new(self.n, |i, j, k| act[lay.at(i, j, k)]);
+    }
+
     fn compute_diag(&mut self) {
         let lay = self.lay;
-        let n = self.n;
         let (s1, s2) = (lay.s[1], lay.s[2]);
         let (t, tdir, active) = (&self.t, &self.tdir, &self.active);
-        let slab = lay.slab();
-        self.diag
-            .par_chunks_mut(slab)
-            .with_min_len(crate::par::slabs_min(slab))
-            .zip(self.inv_diag.par_chunks_mut(slab))
-            .enumerate()
-            .for_each(|(kk, (d, id))| {
-                if kk < 1 || kk > n[2] {
-                    return;
-                }
-                let base = kk * slab;
-                for j in 0..n[1] {
-                    for i in 0..n[0] {
-                        let c = lay.at(i, j, kk - 1);
-                        let l = c - base;
-                        let dv = t[0][c]
-                            + t[0][c + 1]
-                            + t[1][c]
-                            + t[1][c + s1]
-                            + t[2][c]
-                            + t[2][c + s2]
-                            + tdir[0][c]
-                            + tdir[1][c]
-                            + tdir[2][c];
-                        d[l] = dv;
-                        id[l] = if active[c] && dv > 0.0 { 1.0 / dv } else { 0.0 };
+        let (dp, ip) = (SyncPtr(self.diag.as_mut_ptr()), SyncPtr(self.inv_diag.as_mut_ptr()));
+        let sp = &self.spans;
+        sp.par_k(|k| {
+            for j in 0..sp.m[1] {
+                let (lo, hi) = sp.row(j, k);
+                let row = lay.at(0, j, k);
+                for c in row + lo..row + hi {
+                    let dv = t[0][c]
+                        + t[0][c + 1]
+                        + t[1][c]
+                        + t[1][c + s1]
+                        + t[2][c]
+                        + t[2][c + s2]
+                        + tdir[0][c]
+                        + tdir[1][c]
+                        + tdir[2][c];
+                    // SAFETY: slab k is written by this task only.
+                    unsafe {
+                        dp.write(c, dv);
+                        ip.write(c, if active[c] && dv > 0.0 { 1.0 / dv } else { 0.0 });
                     }
                 }
-            });
+            }
+        });
     }
 
     /// One red (colour 0) or black (colour 1) Gauss-Seidel half-sweep.
     fn gs_colour(&mut self, colour: usize) {
         let lay = self.lay;
-        let n = self.n;
         let (s1, s2) = (lay.s[1], lay.s[2]);
         let ptr = SyncPtr(self.phi.as_mut_ptr());
         let (t, rhs, invd) = (&self.t, &self.rhs, &self.inv_diag);
         let use_y = self.use_axis[1];
-        (0..n[2])
-            .into_par_iter()
-            .with_min_len(crate::par::slabs_min(n[0] * n[1]))
-            .for_each(|k| {
-                for j in 0..n[1] {
-                    let base = lay.at(0, j, k);
-                    let mut i = (j + k + colour) % 2;
-                    while i < n[0] {
-                        let c = base + i;
-                        let id = invd[c];
-                        if id != 0.0 {
-                            // SAFETY: cells of this colour are written by exactly one task (one
-                            // z-slab each); their neighbours have the other colour (or are ghost
-                            // copies) and are not written during this half-sweep.
-                            unsafe {
-                                let mut s = rhs[c]
-                                    + t[0][c] * ptr.read(c - 1)
-                                    + t[0][c + 1] * ptr.read(c + 1)
-                                    + t[2][c] * ptr.read(c - s2)
-                                    + t[2][c + s2] * ptr.read(c + s2);
-                                if use_y {
-                                    s += t[1][c] * ptr.read(c - s1)
-                                        + t[1][c + s1] * ptr.read(c + s1);
-                                }
-                                ptr.write(c, s * id);
+        let sp = &self.spans;
+        sp.par_k(|k| {
+            for j in 0..sp.m[1] {
+                let (lo, hi) = sp.row(j, k);
+                let base = lay.at(0, j, k);
+                let mut i = lo + (lo + j + k + colour) % 2;
+                while i < hi {
+                    let c = base + i;
+                    let id = invd[c];
+                    if id != 0.0 {
+                        // SAFETY: cells of this colour are written by exactly one task (one
+                        // z-slab each); their neighbours have the other colour (or are ghost
+                        // copies) and are not written during this half-sweep.
+                        unsafe {
+                            let mut s = rhs[c]
+                                + t[0][c] * ptr.read(c - 1)
+                                + t[0][c + 1] * ptr.read(c + 1)
+                                + t[2][c] * ptr.read(c - s2)
+                                + t[2][c + s2] * ptr.read(c + s2);
+                            if use_y {
+                                s += t[1][c] * ptr.read(c - s1) + t[1][c + s1] * ptr.read(c + s1);
                             }
+                            ptr.write(c, s * id);
                         }
-                        i += 2;
                     }
+                    i += 2;
                 }
-            });
-        Level::sync_periodic(&lay, n, self.periodic, &mut self.phi);
+            }
+        });
+        Level::sync_periodic(&lay, self.n, self.periodic, &mut self.phi);
+    }
+
+    /// `(L x)_c` of an active cell.
+    #[inline(always)]
+    fn lx(&self, x: &[Real], c: usize) -> Real {
+        let (s1, s2) = (self.lay.s[1], self.lay.s[2]);
+        let t = &self.t;
+        self.diag[c] * x[c]
+            - t[0][c] * x[c - 1]
+            - t[0][c + 1] * x[c + 1]
+            - t[1][c] * x[c - s1]
+            - t[1][c + s1] * x[c + s1]
+            - t[2][c] * x[c - s2]
+            - t[2][c + s2] * x[c + s2]
     }
 
     /// `out = L x` on active cells (0 elsewhere); `x` must have synced ghosts.
     fn apply(&self, x: &[Real], out: &mut [Real]) {
         let lay = self.lay;
-        let n = self.n;
-        let (s1, s2) = (lay.s[1], lay.s[2]);
-        let (t, diag, invd) = (&self.t, &self.diag, &self.inv_diag);
-        let slab = lay.slab();
-        out.par_chunks_mut(slab)
-            .with_min_len(crate::par::slabs_min(slab))
-            .enumerate()
-            .for_each(|(kk, o)| {
-                if kk < 1 || kk > n[2] {
-                    return;
+        let invd = &self.inv_diag;
+        let op = SyncPtr(out.as_mut_ptr());
+        let sp = &self.spans;
+        sp.par_k(|k| {
+            for j in 0..sp.m[1] {
+                let (lo, hi) = sp.row(j, k);
+                let row = lay.at(0, j, k);
+                for c in row + lo..row + hi {
+                    let v = if invd[c] != 0.0 { self.lx(x, c) } else { 0.0 };
+                    // SAFETY: slab k is written by this task only.
+                    unsafe { op.write(c, v) };
                 }
-                let base = kk * slab;
-                for j in 0..n[1] {
-                    let row = lay.at(0, j, kk - 1);
-                    for i in 0..n[0] {
-                        let c = row + i;
-                        o[c - base] = if invd[c] != 0.0 {
-                            diag[c] * x[c]
-                                - t[0][c] * x[c - 1]
-                                - t[0][c + 1] * x[c + 1]
-                                - t[1][c] * x[c - s1]
-                                - t[1][c + s1] * x[c + s1]
-                                - t[2][c] * x[c - s2]
-                                - t[2][c + s2] * x[c + s2]
-                        } else {
-                            0.0
-                        };
-                    }
-                }
-            });
+            }
+        });
     }
 
     /// `res = rhs - L phi`.
     fn residual(&mut self) {
-        let mut res = std::mem::take(&mut self.res);
-        self.apply(&self.phi, &mut res);
-        let rhs = &self.rhs;
-        let invd = &self.inv_diag;
-        res.par_iter_mut()
-            .with_min_len(crate::par::MIN_LEN)
-            .zip(rhs.par_iter())
-            .zip(invd.par_iter())
-            .for_each(|((r, b), id)| {
-                *r = if *id != 0.0 { b - *r } else { 0.0 };
-            });
-        self.res = res;
+        let lay = self.lay;
+        let (invd, rhs, phi) = (&self.inv_diag, &self.rhs, &self.phi);
+        let rp = SyncPtr(self.res.as_mut_ptr());
+        let sp = &self.spans;
+        let this = &*self;
+        sp.par_k(|k| {
+            for j in 0..sp.m[1] {
+                let (lo, hi) = sp.row(j, k);
+                let row = lay.at(0, j, k);
+                for c in row + lo..row + hi {
+                    let v = if invd[c] != 0.0 { rhs[c] - this.lx(phi, c) } else { 0.0 };
+                    // SAFETY: slab k is written by this task only.
+                    unsafe { rp.write(c, v) };
+                }
+            }
+        });
+    }
+
+    /// Applies `f(c)` to every cell index inside the spans, in parallel over slabs.
+    fn for_cells<F: Fn(usize) + Sync + Send>(&self, f: F) {
+        let lay = self.lay;
+        let sp = &self.spans;
+        sp.par_k(|k| {
+            for j in 0..sp.m[1] {
+                let (lo, hi) = sp.row(j, k);
+                let row = lay.at(0, j, k);
+                for c in row + lo..row + hi {
+                    f(c);
+                }
+            }
+        });
     }
 }
 
@@ -345,17 +360,9 @@ impl Multigrid {
         params.validate()?;
         crate::error::ensure!(
             active.len() == grid.cells(),
-            FvmError::SizeMismatch {
-                what: "multigrid active mask",
-                expected: grid.cells(),
-                got: active.len()
-            }
+            FvmError::SizeMismatch { what: "multigrid active mask", expected: grid.cells(), got: active.len() }
         );
-        let faces = [
-            grid.faces(0).to_vec(),
-            grid.faces(1).to_vec(),
-            grid.faces(2).to_vec(),
-        ];
+        let faces = [grid.faces(0).to_vec(), grid.faces(1).to_vec(), grid.faces(2).to_vec()];
         let mut fine = Level::new(&faces, periodic);
         let n = grid.n();
         let mut n_active = 0usize;
@@ -368,12 +375,7 @@ impl Multigrid {
                 }
             }
         }
-        crate::error::ensure!(
-            n_active > 0,
-            FvmError::NoFluidCells {
-                cells: grid.cells()
-            }
-        );
+        crate::error::ensure!(n_active > 0, FvmError::NoFluidCells { cells: grid.cells() });
         let mut inv_area = vec![0.0; fine.lay.len()];
         for k in 0..n[2] {
             for j in 0..n[1] {
@@ -427,6 +429,9 @@ impl Multigrid {
             levels.last_mut().unwrap().coarsen = coarsen;
             levels.push(c);
             faces = cf;
+        }
+        for lv in levels.iter_mut() {
+            lv.make_spans();
         }
         let coarsest = levels.last().unwrap();
         let mut dense_map = Vec::new();
@@ -567,6 +572,11 @@ impl Multigrid {
     pub(crate) fn rhs_mut(&mut self) -> &mut Vec<Real> {
         &mut self.r
     }
+    /// True when padded fine cell `c` carries an unknown (after `update_coefficients`).
+    #[inline]
+    pub(crate) fn fine_inv_diag(&self) -> &[Real] {
+        &self.levels[0].inv_diag
+    }
     pub(crate) fn solution(&self) -> &[Real] {
         &self.x
     }
@@ -650,11 +660,7 @@ impl Multigrid {
                         let coords = [ci, cj, ck];
                         for a in 0..3 {
                             for side in 0..2 {
-                                let tv = if side == 0 {
-                                    lv.t[a][c]
-                                } else {
-                                    lv.t[a][c + lay.s[a]]
-                                };
+                                let tv = if side == 0 { lv.t[a][c] } else { lv.t[a][c + lay.s[a]] };
                                 if tv <= 0.0 {
                                     continue;
                                 }
@@ -714,11 +720,7 @@ impl Multigrid {
             m[(row, row)] = lv.diag[c];
             for a in 0..3 {
                 for side in 0..2 {
-                    let tv = if side == 0 {
-                        lv.t[a][c]
-                    } else {
-                        lv.t[a][c + lay.s[a]]
-                    };
+                    let tv = if side == 0 { lv.t[a][c] } else { lv.t[a][c + lay.s[a]] };
                     if tv == 0.0 {
                         continue;
                     }
@@ -764,11 +766,7 @@ impl Multigrid {
                 }
             }
             if dir <= 0.0 {
-                let s = if dsum > 0.0 {
-                    dsum / (members * members) as Real
-                } else {
-                    1.0
-                };
+                let s = if dsum > 0.0 { dsum / (members * members) as Real } else { 1.0 };
                 for a in 0..members {
                     for b in 0..members {
                         let (ra, rb) = (self.queue[a], self.queue[b]);
@@ -779,18 +777,12 @@ impl Multigrid {
             next += 1;
         }
         let stack = MemStack::new(&mut self.mem);
-        llt::factor::cholesky_in_place(
-            self.chol.as_mut(),
-            Default::default(),
-            Par::Seq,
-            stack,
-            Default::default(),
-        )
-        .map_err(|_| FvmError::SolverNotConverged {
-            iterations: 0,
-            residual: Real::INFINITY,
-            tolerance: self.params.tolerance,
-        })?;
+        llt::factor::cholesky_in_place(self.chol.as_mut(), Default::default(), Par::Seq, stack, Default::default())
+            .map_err(|_| FvmError::SolverNotConverged {
+                iterations: 0,
+                residual: Real::INFINITY,
+                tolerance: self.params.tolerance,
+            })?;
         Ok(())
     }
 
@@ -820,10 +812,10 @@ impl Multigrid {
         let (pre, post) = (self.params.pre_smooth, self.params.post_smooth);
         {
             let lv = &mut self.levels[l];
-            lv.phi
-                .par_iter_mut()
-                .with_min_len(crate::par::MIN_LEN)
-                .for_each(|v| *v = 0.0);
+            let ph = SyncPtr(lv.phi.as_mut_ptr());
+            // SAFETY: every cell index is visited by one task only.
+            lv.for_cells(|c| unsafe { ph.write(c, 0.0) });
+            Level::sync_periodic(&lv.lay, lv.n, lv.periodic, &mut lv.phi);
             for _ in 0..pre {
                 lv.gs_colour(0);
                 lv.gs_colour(1);
@@ -876,22 +868,23 @@ impl Multigrid {
         }
     }
 
-    /// (2-norm, max_c |v_c| / S_c) of a fine vector.
+    /// (2-norm, max_c |v_c| / S_c) of a fine vector (r or q).
     fn norms(&mut self, which: u8) -> (Real, Real) {
         let lv = &self.levels[0];
         let lay = lv.lay;
-        let n = lv.n;
         let v = if which == 0 { &self.r } else { &self.q };
         let inv_area = &self.inv_area;
-        let (s2, m) = sum_max_slabs(n[2], n[0] * n[1], &mut self.partials2, |k| {
+        let sp = &lv.spans;
+        let (s2, m) = sp.sum_max_k(&mut self.partials2, |k| {
             let mut s = 0.0;
             let mut m: Real = 0.0;
-            for j in 0..n[1] {
+            for j in 0..sp.m[1] {
+                let (lo, hi) = sp.row(j, k);
                 let row = lay.at(0, j, k);
-                for i in 0..n[0] {
-                    let x = v[row + i];
+                for c in row + lo..row + hi {
+                    let x = v[c];
                     s += x * x;
-                    m = m.max(x.abs() * inv_area[row + i]);
+                    m = m.max(x.abs() * inv_area[c]);
                 }
             }
             (s, m)
@@ -902,7 +895,6 @@ impl Multigrid {
     fn dot(&mut self, a: u8, b: u8) -> Real {
         let lv = &self.levels[0];
         let lay = lv.lay;
-        let n = lv.n;
         let pick = |w: u8| -> &[Real] {
             match w {
                 0 => &self.r,
@@ -912,40 +904,37 @@ impl Multigrid {
             }
         };
         let (va, vb) = (pick(a), pick(b));
-        sum_slabs(n[2], n[0] * n[1], &mut self.partials, |k| {
+        let sp = &lv.spans;
+        sp.sum_k(&mut self.partials, |k| {
             let mut s = 0.0;
-            for j in 0..n[1] {
+            for j in 0..sp.m[1] {
+                let (lo, hi) = sp.row(j, k);
                 let row = lay.at(0, j, k);
-                for i in 0..n[0] {
-                    s += va[row + i] * vb[row + i];
+                for c in row + lo..row + hi {
+                    s += va[c] * vb[c];
                 }
             }
             s
         })
     }
 
-    /// Solves `L x = b` for `b` given in `self.r` (fine padded layout), result in
-    /// `self.x`. Stops when `max_c |r_c| / S_c <= tol_abs`.
-    pub(crate) fn solve_padded(
-        &mut self,
-        tol_abs: Real,
-        scale: Real,
-    ) -> Result<MgReport, FvmError> {
+    /// Solves `L x = b` for `b` given in `self.r` (fine padded layout, zero
+    /// outside the active spans), result in `self.x`. Stops when
+    /// `max_c |r_c| / S_c <= tol_abs`.
+    pub(crate) fn solve_padded(&mut self, tol_abs: Real, scale: Real) -> Result<MgReport, FvmError> {
         self.history.clear();
         self.project_closed(0);
-        self.x
-            .par_iter_mut()
-            .with_min_len(crate::par::MIN_LEN)
-            .for_each(|v| *v = 0.0);
+        let (lay, n, per) = (self.levels[0].lay, self.levels[0].n, self.levels[0].periodic);
+        {
+            let xp = SyncPtr(self.x.as_mut_ptr());
+            // SAFETY (all span loops below): every cell index is visited by one task only.
+            self.levels[0].for_cells(|c| unsafe { xp.write(c, 0.0) });
+            Level::sync_periodic(&lay, n, per, &mut self.x);
+        }
         let (r0, m0) = self.norms(0);
         self.history.push(r0);
-        let mut rep = MgReport {
-            cycles: 0,
-            initial_residual: m0,
-            final_residual: m0,
-            mean_factor: 0.0,
-            max_factor: 0.0,
-        };
+        let mut rep =
+            MgReport { cycles: 0, initial_residual: m0, final_residual: m0, mean_factor: 0.0, max_factor: 0.0 };
         if m0 <= tol_abs || r0 == 0.0 {
             return Ok(rep);
         }
@@ -955,9 +944,10 @@ impl Multigrid {
         match self.params.mode {
             MultigridMode::Pcg => {
                 self.precondition();
-                let lay = self.levels[0].lay;
-                let (n, per) = (self.levels[0].n, self.levels[0].periodic);
-                self.p.copy_from_slice(&self.z);
+                {
+                    let (pp, z) = (SyncPtr(self.p.as_mut_ptr()), &self.z);
+                    self.levels[0].for_cells(|c| unsafe { pp.write(c, z[c]) });
+                }
                 let mut rz = self.dot(0, 1);
                 for it in 1..=max_cycles {
                     Level::sync_periodic(&lay, n, per, &mut self.p);
@@ -970,15 +960,12 @@ impl Multigrid {
                     }
                     let alpha = rz / pq;
                     {
-                        let (x, r, p, q) = (&mut self.x, &mut self.r, &self.p, &self.q);
-                        x.par_iter_mut()
-                            .with_min_len(crate::par::MIN_LEN)
-                            .zip(p.par_iter())
-                            .for_each(|(x, p)| *x += alpha * p);
-                        r.par_iter_mut()
-                            .with_min_len(crate::par::MIN_LEN)
-                            .zip(q.par_iter())
-                            .for_each(|(r, q)| *r -= alpha * q);
+                        let (xp, rp) = (SyncPtr(self.x.as_mut_ptr()), SyncPtr(self.r.as_mut_ptr()));
+                        let (p, q) = (&self.p, &self.q);
+                        self.levels[0].for_cells(|c| unsafe {
+                            xp.write(c, xp.read(c) + alpha * p[c]);
+                            rp.write(c, rp.read(c) - alpha * q[c]);
+                        });
                     }
                     let (rn, mn) = self.norms(0);
                     self.history.push(rn);
@@ -994,49 +981,30 @@ impl Multigrid {
                     let beta = rz_new / rz;
                     rz = rz_new;
                     {
-                        let (p, z) = (&mut self.p, &self.z);
-                        p.par_iter_mut()
-                            .with_min_len(crate::par::MIN_LEN)
-                            .zip(z.par_iter())
-                            .for_each(|(p, z)| *p = z + beta * *p);
+                        let (pp, z) = (SyncPtr(self.p.as_mut_ptr()), &self.z);
+                        self.levels[0].for_cells(|c| unsafe { pp.write(c, z[c] + beta * pp.read(c)) });
                     }
                 }
             }
             MultigridMode::VCycle => {
-                let lay = self.levels[0].lay;
-                let (n, per) = (self.levels[0].n, self.levels[0].periodic);
                 // b is kept in p; r = b - L x
-                self.p.copy_from_slice(&self.r);
+                {
+                    let (pp, r) = (SyncPtr(self.p.as_mut_ptr()), &self.r);
+                    self.levels[0].for_cells(|c| unsafe { pp.write(c, r[c]) });
+                }
                 for it in 1..=max_cycles {
                     self.precondition();
                     {
-                        let (x, z) = (&mut self.x, &self.z);
-                        x.par_iter_mut()
-                            .with_min_len(crate::par::MIN_LEN)
-                            .zip(z.par_iter())
-                            .for_each(|(x, z)| *x += z);
+                        let (xp, z) = (SyncPtr(self.x.as_mut_ptr()), &self.z);
+                        self.levels[0].for_cells(|c| unsafe { xp.write(c, xp.read(c) + z[c]) });
                     }
                     Level::sync_periodic(&lay, n, per, &mut self.x);
-                    let mut q = std::mem::take(&mut self.q);
-                    self.levels[0].apply(&self.x, &mut q);
-                    self.q = q;
                     {
-                        let (r, p, q) = (&mut self.r, &self.p, &self.q);
-                        r.par_iter_mut()
-                            .with_min_len(crate::par::MIN_LEN)
-                            .zip(p.par_iter().zip(q.par_iter()))
-                            .for_each(|(r, (b, q))| *r = b - q);
+                        let rp = SyncPtr(self.r.as_mut_ptr());
+                        let (lv, x, b) = (&self.levels[0], &self.x, &self.p);
+                        let invd = &lv.inv_diag;
+                        lv.for_cells(|c| unsafe { rp.write(c, if invd[c] != 0.0 { b[c] - lv.lx(x, c) } else { 0.0 }) });
                     }
-                    let invd = &self.levels[0].inv_diag;
-                    self.r
-                        .par_iter_mut()
-                        .with_min_len(crate::par::MIN_LEN)
-                        .zip(invd.par_iter())
-                        .for_each(|(r, d)| {
-                            if *d == 0.0 {
-                                *r = 0.0
-                            }
-                        });
                     self.project_closed(0);
                     let (rn, mn) = self.norms(0);
                     self.history.push(rn);
@@ -1051,16 +1019,9 @@ impl Multigrid {
             }
         }
         self.project_closed(1);
-        {
-            let lv = &self.levels[0];
-            Level::sync_periodic(&lv.lay, lv.n, lv.periodic, &mut self.x);
-        }
+        Level::sync_periodic(&lay, n, per, &mut self.x);
         rep.final_residual = mres;
-        rep.mean_factor = if rep.cycles > 0 {
-            (last / r0).powf(1.0 / rep.cycles as Real)
-        } else {
-            0.0
-        };
+        rep.mean_factor = if rep.cycles > 0 { (last / r0).powf(1.0 / rep.cycles as Real) } else { 0.0 };
         if !(mres <= tol_abs) {
             return Err(FvmError::SolverNotConverged {
                 iterations: rep.cycles,
@@ -1083,19 +1044,11 @@ impl Multigrid {
         let cells = lv.cells();
         crate::error::ensure!(
             b.len() == cells,
-            FvmError::SizeMismatch {
-                what: "multigrid rhs",
-                expected: cells,
-                got: b.len()
-            }
+            FvmError::SizeMismatch { what: "multigrid rhs", expected: cells, got: b.len() }
         );
         crate::error::ensure!(
             phi.len() == cells,
-            FvmError::SizeMismatch {
-                what: "multigrid solution",
-                expected: cells,
-                got: phi.len()
-            }
+            FvmError::SizeMismatch { what: "multigrid solution", expected: cells, got: phi.len() }
         );
         let lay = lv.lay;
         self.r.fill(0.0);
@@ -1126,11 +1079,7 @@ impl Multigrid {
 
 #[inline]
 fn unpack(lay: &Layout, c: usize) -> [usize; 3] {
-    let i = c % lay.p[0];
-    let r = c / lay.p[0];
-    let j = r % lay.p[1];
-    let k = r / lay.p[1];
-    [i - lay.g, j - lay.g, k - lay.g]
+    lay.unpack(c)
 }
 
 /// Child index range along one axis of coarse index `ci`.
@@ -1150,108 +1099,91 @@ fn build_coarse(f: &Level, c: &mut Level) {
     let fnn = f.n;
     let co = f.coarsen;
     let per = c.periodic;
-    let tptr = [
-        SyncPtr(c.t[0].as_mut_ptr()),
-        SyncPtr(c.t[1].as_mut_ptr()),
-        SyncPtr(c.t[2].as_mut_ptr()),
-    ];
-    let dptr = [
-        SyncPtr(c.tdir[0].as_mut_ptr()),
-        SyncPtr(c.tdir[1].as_mut_ptr()),
-        SyncPtr(c.tdir[2].as_mut_ptr()),
-    ];
+    let tptr = [SyncPtr(c.t[0].as_mut_ptr()), SyncPtr(c.t[1].as_mut_ptr()), SyncPtr(c.t[2].as_mut_ptr())];
+    let dptr = [SyncPtr(c.tdir[0].as_mut_ptr()), SyncPtr(c.tdir[1].as_mut_ptr()), SyncPtr(c.tdir[2].as_mut_ptr())];
     let (cw, cdc) = (&c.w, &c.dc);
     let cactive = &c.active;
-    // faces: for axis 2 the face index K runs to cn[2] (ghost slab)
-    (0..cn[2] + 1)
-        .into_par_iter()
-        .with_min_len(crate::par::slabs_min(cn[0] * cn[1]))
-        .for_each(|kc| {
-            for jc in 0..=cn[1] {
-                for ic in 0..=cn[0] {
-                    let cc = [ic, jc, kc];
-                    let idx = cl.at(ic, jc, kc);
-                    for a in 0..3 {
-                        // face `cc[a]` along a, transverse coordinates must be interior
-                        let (b, d) = ((a + 1) % 3, (a + 2) % 3);
-                        if cc[b] >= cn[b] || cc[d] >= cn[d] {
-                            continue;
-                        }
-                        let fa = if co[a] {
-                            (2 * cc[a]).min(fnn[a])
-                        } else {
-                            cc[a]
-                        };
-                        let dcf = f.dc[a][fa];
-                        let dcc = cdc[a][cc[a]];
-                        let mut sum = 0.0;
-                        for jb in children(cc[b], co[b], fnn[b]) {
-                            for jd in children(cc[d], co[d], fnn[d]) {
-                                let mut fi = [0usize; 3];
-                                fi[a] = fa;
-                                fi[b] = jb;
-                                fi[d] = jd;
-                                sum += f.t[a][fl.at(fi[0], fi[1], fi[2])];
-                            }
-                        }
-                        let mut v = sum * dcf / dcc;
-                        if per[a] && cn[a] == 1 {
-                            v = 0.0;
-                        }
-                        // SAFETY: each (ic, jc, kc) is visited by exactly one task.
-                        unsafe { tptr[a].write(idx, v) };
-                        // Dirichlet conductance of the coarse cell along a
-                        if cc[a] < cn[a] && cc[b] < cn[b] && cc[d] < cn[d] {
-                            let mut s = 0.0;
-                            if cactive[idx] {
-                                for ja in children(cc[a], co[a], fnn[a]) {
-                                    for jb in children(cc[b], co[b], fnn[b]) {
-                                        for jd in children(cc[d], co[d], fnn[d]) {
-                                            let mut fi = [0usize; 3];
-                                            fi[a] = ja;
-                                            fi[b] = jb;
-                                            fi[d] = jd;
-                                            let td = f.tdir[a][fl.at(fi[0], fi[1], fi[2])];
-                                            if td != 0.0 {
-                                                s += td * f.w[a][ja] / cw[a][cc[a]];
-                                            }
-                                        }
+    let sp = &c.spans;
+    // Every non-zero coarse conductance is the minus face of an active coarse
+    // cell (a face is open only between two active cells); the periodic plus
+    // face of the last cell (ghost slot) repeats face 0.
+    let coarse_face = |a: usize, cc: [usize; 3]| -> Real {
+        let (b, d) = ((a + 1) % 3, (a + 2) % 3);
+        let fa = if co[a] { (2 * cc[a]).min(fnn[a]) } else { cc[a] };
+        let mut sum = 0.0;
+        for jb in children(cc[b], co[b], fnn[b]) {
+            for jd in children(cc[d], co[d], fnn[d]) {
+                let mut fi = [0usize; 3];
+                fi[a] = fa;
+                fi[b] = jb;
+                fi[d] = jd;
+                sum += f.t[a][fl.at(fi[0], fi[1], fi[2])];
+            }
+        }
+        if per[a] && cn[a] == 1 {
+            0.0
+        } else {
+            sum * f.dc[a][fa] / cdc[a][cc[a]]
+        }
+    };
+    sp.par_k(|kc| {
+        for jc in 0..cn[1] {
+            let (lo, hi) = sp.row(jc, kc);
+            for ic in lo..hi {
+                let cc = [ic, jc, kc];
+                let idx = cl.at(ic, jc, kc);
+                for a in 0..3 {
+                    let (b, d) = ((a + 1) % 3, (a + 2) % 3);
+                    let v = coarse_face(a, cc);
+                    // SAFETY: each coarse cell (and its periodic ghost slot) is visited by one task.
+                    unsafe { tptr[a].write(idx, v) };
+                    if per[a] && cc[a] == 0 && cn[a] > 1 {
+                        let mut g = cc;
+                        g[a] = cn[a];
+                        unsafe { tptr[a].write(cl.at(g[0], g[1], g[2]), v) };
+                    }
+                    let mut s = 0.0;
+                    if cactive[idx] {
+                        for ja in children(cc[a], co[a], fnn[a]) {
+                            for jb in children(cc[b], co[b], fnn[b]) {
+                                for jd in children(cc[d], co[d], fnn[d]) {
+                                    let mut fi = [0usize; 3];
+                                    fi[a] = ja;
+                                    fi[b] = jb;
+                                    fi[d] = jd;
+                                    let td = f.tdir[a][fl.at(fi[0], fi[1], fi[2])];
+                                    if td != 0.0 {
+                                        s += td * f.w[a][ja] / cw[a][cc[a]];
                                     }
                                 }
                             }
-                            unsafe { dptr[a].write(idx, s) };
                         }
                     }
+                    unsafe { dptr[a].write(idx, s) };
                 }
             }
-        });
+        }
+    });
+    // a periodic ghost slot written from slab kc = 0 may lie in slab cn[2] (axis z):
+    // that write happened inside the task of slab 0 only, no other task touches it.
+    let _ = fnn;
 }
 
 fn restrict(f: &Level, c: &mut Level) {
     let cl = c.lay;
     let fl = f.lay;
-    let (cn, fnn, co) = (c.n, f.n, f.coarsen);
-    let slab = cl.slab();
+    let (fnn, co) = (f.n, f.coarsen);
     let res = &f.res;
     let cact = &c.active;
-    c.rhs
-        .par_chunks_mut(slab)
-        .with_min_len(crate::par::slabs_min(slab))
-        .enumerate()
-        .for_each(|(kk, out)| {
-            out.fill(0.0);
-            if kk < 1 || kk > cn[2] {
-                return;
-            }
-            let kc = kk - 1;
-            let base = kk * slab;
-            for jc in 0..cn[1] {
-                for ic in 0..cn[0] {
-                    let ci = cl.at(ic, jc, kc);
-                    if !cact[ci] {
-                        continue;
-                    }
-                    let mut s = 0.0;
+    let op = SyncPtr(c.rhs.as_mut_ptr());
+    let sp = &c.spans;
+    sp.par_k(|kc| {
+        for jc in 0..sp.m[1] {
+            let (lo, hi) = sp.row(jc, kc);
+            for ic in lo..hi {
+                let ci = cl.at(ic, jc, kc);
+                let mut s = 0.0;
+                if cact[ci] {
                     for k in children(kc, co[2], fnn[2]) {
                         for j in children(jc, co[1], fnn[1]) {
                             for i in children(ic, co[0], fnn[0]) {
@@ -1259,42 +1191,38 @@ fn restrict(f: &Level, c: &mut Level) {
                             }
                         }
                     }
-                    out[ci - base] = s;
                 }
+                // SAFETY: coarse slab kc is written by this task only.
+                unsafe { op.write(ci, s) };
             }
-        });
+        }
+    });
 }
 
 fn prolong_add(c: &Level, f: &mut Level) {
     let cl = c.lay;
     let fl = f.lay;
-    let (fnn, co) = (f.n, f.coarsen);
-    let slab = fl.slab();
+    let co = f.coarsen;
     let cphi = &c.phi;
     let invd = &f.inv_diag;
-    f.phi
-        .par_chunks_mut(slab)
-        .with_min_len(crate::par::slabs_min(slab))
-        .enumerate()
-        .for_each(|(kk, out)| {
-            if kk < 1 || kk > fnn[2] {
-                return;
-            }
-            let k = kk - 1;
-            let base = kk * slab;
-            let pk = if co[2] { k / 2 } else { k };
-            for j in 0..fnn[1] {
-                let pj = if co[1] { j / 2 } else { j };
-                for i in 0..fnn[0] {
-                    let fi = fl.at(i, j, k);
-                    if invd[fi] == 0.0 {
-                        continue;
-                    }
-                    let pi = if co[0] { i / 2 } else { i };
-                    out[fi - base] += cphi[cl.at(pi, pj, pk)];
+    let op = SyncPtr(f.phi.as_mut_ptr());
+    let sp = &f.spans;
+    sp.par_k(|k| {
+        let pk = if co[2] { k / 2 } else { k };
+        for j in 0..sp.m[1] {
+            let pj = if co[1] { j / 2 } else { j };
+            let (lo, hi) = sp.row(j, k);
+            for i in lo..hi {
+                let fi = fl.at(i, j, k);
+                if invd[fi] == 0.0 {
+                    continue;
                 }
+                let pi = if co[0] { i / 2 } else { i };
+                // SAFETY: fine slab k is written by this task only.
+                unsafe { op.write(fi, op.read(fi) + cphi[cl.at(pi, pj, pk)]) };
             }
-        });
+        }
+    });
 }
 
 #[cfg(test)]
@@ -1311,12 +1239,7 @@ mod tests {
     }
 
     /// Brute-force check: after a solve the residual computed independently is small.
-    fn check_solution(
-        grid: &Grid,
-        geo: &Geometry,
-        bnd: &Boundaries,
-        mode: MultigridMode,
-    ) -> MgReport {
+    fn check_solution(grid: &Grid, geo: &Geometry, bnd: &Boundaries, mode: MultigridMode) -> MgReport {
         let mut p = MultigridParams::default();
         p.mode = mode;
         p.tolerance = 1e-10;
@@ -1375,8 +1298,7 @@ mod tests {
         let grid = Grid::uniform([12, 10, 9], Vec3::zeros(), Vec3::new(1.2, 1.0, 0.9)).unwrap();
         let geo = Geometry::all_fluid(&grid);
         for mode in [MultigridMode::Pcg, MultigridMode::VCycle] {
-            let open =
-                Boundaries::default().with(crate::params::Side::ZMax, BoundaryCondition::OPEN);
+            let open = Boundaries::default().with(crate::params::Side::ZMax, BoundaryCondition::OPEN);
             let r = check_solution(&grid, &geo, &open, mode);
             assert!(r.mean_factor < 0.3, "{mode:?} open: {r:?}");
             let closed = Boundaries::default();
@@ -1390,14 +1312,11 @@ mod tests {
     #[test]
     fn masked_pipe_with_cut_cells_converges_fast() {
         let h = 0.12 / 16.0;
-        let grid = Grid::uniform(
-            [20, 20, 24],
-            Vec3::new(-10.0 * h, -10.0 * h, 0.0),
-            Vec3::new(10.0 * h, 10.0 * h, 24.0 * h),
-        )
-        .unwrap();
-        let pipe = PipeInterior::new(Vec3::new(0.0, 0.0, -1.0), Vec3::new(0.0, 0.0, 1.0), 0.06)
-            .closed_ends(false, false);
+        let grid =
+            Grid::uniform([20, 20, 24], Vec3::new(-10.0 * h, -10.0 * h, 0.0), Vec3::new(10.0 * h, 10.0 * h, 24.0 * h))
+                .unwrap();
+        let pipe =
+            PipeInterior::new(Vec3::new(0.0, 0.0, -1.0), Vec3::new(0.0, 0.0, 1.0), 0.06).closed_ends(false, false);
         let geo = Geometry::from_sdf(&grid, &pipe, Default::default()).unwrap();
         let bnd = Boundaries::default().with(crate::params::Side::ZMax, BoundaryCondition::OPEN);
         let r = check_solution(&grid, &geo, &bnd, MultigridMode::Pcg);

@@ -34,45 +34,6 @@ impl SyncPtr {
     }
 }
 
-/// Sum over `k in 0..n` of `f(k)`, computed in parallel into `partials`
-/// (resized without reallocation when capacity allows) and added in order.
-pub(crate) fn sum_slabs<F: Fn(usize) -> Real + Sync + Send>(
-    n: usize,
-    slab: usize,
-    partials: &mut Vec<Real>,
-    f: F,
-) -> Real {
-    partials.resize(n, 0.0);
-    partials[..n]
-        .par_iter_mut()
-        .with_min_len(slabs_min(slab))
-        .enumerate()
-        .for_each(|(k, p)| *p = f(k));
-    partials[..n].iter().sum()
-}
-
-/// Like [`sum_slabs`] for a pair (sum, max) per slab: returns (sum of sums, max of maxes).
-pub(crate) fn sum_max_slabs<F: Fn(usize) -> (Real, Real) + Sync + Send>(
-    n: usize,
-    slab: usize,
-    partials: &mut Vec<(Real, Real)>,
-    f: F,
-) -> (Real, Real) {
-    partials.resize(n, (0.0, 0.0));
-    partials[..n]
-        .par_iter_mut()
-        .with_min_len(slabs_min(slab))
-        .enumerate()
-        .for_each(|(k, p)| *p = f(k));
-    let mut s = 0.0;
-    let mut m: Real = 0.0;
-    for &(a, b) in &partials[..n] {
-        s += a;
-        m = m.max(b);
-    }
-    (s, m)
-}
-
 /// Max over slabs with the location of the maximum (first in slab order on ties).
 pub(crate) fn argmax_slabs<F: Fn(usize) -> (Real, usize) + Sync + Send>(
     n: usize,
@@ -81,11 +42,7 @@ pub(crate) fn argmax_slabs<F: Fn(usize) -> (Real, usize) + Sync + Send>(
     f: F,
 ) -> (Real, usize) {
     partials.resize(n, (0.0, 0));
-    partials[..n]
-        .par_iter_mut()
-        .with_min_len(slabs_min(slab))
-        .enumerate()
-        .for_each(|(k, p)| *p = f(k));
+    partials[..n].par_iter_mut().with_min_len(slabs_min(slab)).enumerate().for_each(|(k, p)| *p = f(k));
     let mut best = (Real::NEG_INFINITY, 0usize);
     for &(v, i) in &partials[..n] {
         if v > best.0 || v.is_nan() && !best.0.is_nan() {
@@ -103,4 +60,88 @@ pub(crate) const MIN_LEN: usize = 16_384;
 #[inline]
 pub(crate) fn slabs_min(slab: usize) -> usize {
     (MIN_LEN / slab.max(1)).max(1)
+}
+
+/// Per-row index ranges `[lo, hi)` (along x) of the active points of a padded
+/// array, for rows `(j, k)` of its interior; loops over them skip the solid
+/// part of a masked box (memory traffic follows the fluid, not the box).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Spans {
+    /// Interior points per axis.
+    pub m: [usize; 3],
+    rows: Vec<(u32, u32)>,
+    /// Number of points inside the ranges.
+    pub points: usize,
+}
+
+impl Spans {
+    /// Ranges covering every point where `active(i, j, k)`.
+    pub fn new<F: Fn(usize, usize, usize) -> bool>(m: [usize; 3], active: F) -> Spans {
+        let mut rows = Vec::with_capacity(m[1] * m[2]);
+        let mut points = 0;
+        for k in 0..m[2] {
+            for j in 0..m[1] {
+                let mut lo = m[0];
+                let mut hi = 0;
+                for i in 0..m[0] {
+                    if active(i, j, k) {
+                        lo = lo.min(i);
+                        hi = i + 1;
+                    }
+                }
+                if hi <= lo {
+                    lo = 0;
+                    hi = 0;
+                }
+                points += hi - lo;
+                rows.push((lo as u32, hi as u32));
+            }
+        }
+        Spans { m, rows, points }
+    }
+    /// Every interior point.
+    pub fn full(m: [usize; 3]) -> Spans {
+        Spans::new(m, |_, _, _| true)
+    }
+    /// Range of row `(j, k)`.
+    #[inline(always)]
+    pub fn row(&self, j: usize, k: usize) -> (usize, usize) {
+        let (a, b) = self.rows[j + self.m[1] * k];
+        (a as usize, b as usize)
+    }
+    /// Minimum number of z-slabs per rayon task.
+    #[inline]
+    pub fn min_slabs(&self) -> usize {
+        slabs_min((self.points / self.m[2].max(1)).max(1))
+    }
+    /// Calls `f(k)` for every interior z-slab, in parallel.
+    pub fn par_k<F: Fn(usize) + Sync + Send>(&self, f: F) {
+        (0..self.m[2]).into_par_iter().with_min_len(self.min_slabs()).for_each(f);
+    }
+    /// Sum over slabs of `f(k)`, deterministic (per-slab partials added in order).
+    pub fn sum_k<F: Fn(usize) -> Real + Sync + Send>(&self, partials: &mut Vec<Real>, f: F) -> Real {
+        let n = self.m[2];
+        partials.resize(n, 0.0);
+        let ms = self.min_slabs();
+        partials[..n].par_iter_mut().with_min_len(ms).enumerate().for_each(|(k, p)| *p = f(k));
+        partials[..n].iter().sum()
+    }
+    /// (sum, max) over slabs of `f(k)`, deterministic.
+    pub fn sum_max_k<F: Fn(usize) -> (Real, Real) + Sync + Send>(
+        &self,
+        partials: &mut Vec<(Real, Real)>,
+        f: F,
+    ) -> (Real, Real) {
+        let n = self.m[2];
+        partials.resize(n, (0.0, 0.0));
+        let ms = self.min_slabs();
+        partials[..n].par_iter_mut().with_min_len(ms).enumerate().for_each(|(k, p)| *p = f(k));
+        let mut s = 0.0;
+        let mut m: Real = 0.0;
+        for &(a, b) in &partials[..n] {
+            s += a;
+            m = m.max(b);
+        }
+        (s, m)
+    }
 }

@@ -35,9 +35,7 @@ pub enum BoundaryCondition {
 
 impl BoundaryCondition {
     /// A stationary no-slip wall.
-    pub const WALL: BoundaryCondition = BoundaryCondition::NoSlipWall {
-        velocity: Vec3::new(0.0, 0.0, 0.0),
-    };
+    pub const WALL: BoundaryCondition = BoundaryCondition::NoSlipWall { velocity: Vec3::new(0.0, 0.0, 0.0) };
     /// An open boundary at the hydrostatic pressure (`p_dyn = 0`).
     pub const OPEN: BoundaryCondition = BoundaryCondition::Open { p_dyn: 0.0 };
     /// True for [`BoundaryCondition::Periodic`].
@@ -105,35 +103,25 @@ impl Boundaries {
     }
     /// Periodicity per axis.
     pub fn periodic_axes(&self) -> [bool; 3] {
-        [
-            self.faces[0].is_periodic(),
-            self.faces[2].is_periodic(),
-            self.faces[4].is_periodic(),
-        ]
+        [self.faces[0].is_periodic(), self.faces[2].is_periodic(), self.faces[4].is_periodic()]
     }
     pub(crate) fn validate(&self) -> Result<(), FvmError> {
         for a in 0..3 {
             ensure!(
                 self.faces[2 * a].is_periodic() == self.faces[2 * a + 1].is_periodic(),
-                FvmError::InvalidBoundaries {
-                    reason: "a periodic face needs a periodic opposite face"
-                }
+                FvmError::InvalidBoundaries { reason: "a periodic face needs a periodic opposite face" }
             );
         }
         for f in &self.faces {
             match f {
                 BoundaryCondition::NoSlipWall { velocity } => ensure!(
                     velocity.iter().all(|v| v.is_finite()),
-                    FvmError::InvalidBoundaries {
-                        reason: "wall velocity must be finite"
-                    }
+                    FvmError::InvalidBoundaries { reason: "wall velocity must be finite" }
                 ),
                 BoundaryCondition::Open { p_dyn } => {
                     ensure!(
                         p_dyn.is_finite(),
-                        FvmError::InvalidBoundaries {
-                            reason: "open-boundary pressure must be finite"
-                        }
+                        FvmError::InvalidBoundaries { reason: "open-boundary pressure must be finite" }
                     )
                 }
                 _ => {}
@@ -226,20 +214,10 @@ impl Default for MultigridParams {
 impl MultigridParams {
     pub(crate) fn validate(&self) -> Result<(), FvmError> {
         check_param("pressure.tolerance", self.tolerance, 1e-15, 1e-2)?;
-        check_param(
-            "pressure.max_cycles",
-            self.max_cycles as Real,
-            1.0,
-            10_000.0,
-        )?;
+        check_param("pressure.max_cycles", self.max_cycles as Real, 1.0, 10_000.0)?;
         check_param("pressure.pre_smooth", self.pre_smooth as Real, 1.0, 20.0)?;
         check_param("pressure.post_smooth", self.post_smooth as Real, 1.0, 20.0)?;
-        check_param(
-            "pressure.max_coarse_cells",
-            self.max_coarse_cells as Real,
-            1.0,
-            5000.0,
-        )?;
+        check_param("pressure.max_coarse_cells", self.max_coarse_cells as Real, 1.0, 5000.0)?;
         Ok(())
     }
 }
@@ -305,20 +283,10 @@ impl FluidParams {
         check_param("kinematic_viscosity", self.kinematic_viscosity, 0.0, 1e6)?;
         for a in 0..3 {
             check_param("gravity", self.gravity[a], -1e6, 1e6)?;
-            check_param(
-                "hydrostatic_origin",
-                self.hydrostatic_origin[a],
-                -1e12,
-                1e12,
-            )?;
+            check_param("hydrostatic_origin", self.hydrostatic_origin[a], -1e12, 1e12)?;
         }
         check_param("courant_max", self.courant_max, 1e-6, crate::COURANT_LIMIT)?;
-        check_param(
-            "viscous_number_max",
-            self.viscous_number_max,
-            1e-6,
-            crate::VISCOUS_LIMIT,
-        )?;
+        check_param("viscous_number_max", self.viscous_number_max, 1e-6, crate::VISCOUS_LIMIT)?;
         check_param("max_dt", self.max_dt, 1e-15, 1e9)?;
         check_param("alpha_min", self.alpha_min, 1e-9, 1.0)?;
         match self.turbulence {

@@ -71,19 +71,8 @@ impl PipeInterior {
     pub fn new(start: Vec3, end: Vec3, radius: Real) -> PipeInterior {
         let d = end - start;
         let length = d.norm();
-        let axis = if length > 0.0 {
-            d / length
-        } else {
-            Vec3::new(0.0, 0.0, 1.0)
-        };
-        PipeInterior {
-            start,
-            axis,
-            length,
-            radius,
-            closed_start: true,
-            closed_end: true,
-        }
+        let axis = if length > 0.0 { d / length } else { Vec3::new(0.0, 0.0, 1.0) };
+        PipeInterior { start, axis, length, radius, closed_start: true, closed_end: true }
     }
     /// Chooses which ends are closed (capped).
     pub fn closed_ends(mut self, start: bool, end: bool) -> PipeInterior {
@@ -160,10 +149,7 @@ impl HalfSpace {
     /// Half-space through `point` [m] whose unit `normal` (normalised here)
     /// points into the solid.
     pub fn new(point: Vec3, normal: Vec3) -> HalfSpace {
-        HalfSpace {
-            point,
-            normal: normal.normalize(),
-        }
+        HalfSpace { point, normal: normal.normalize() }
     }
 }
 
@@ -256,28 +242,11 @@ mod tests {
     fn shapes_are_lipschitz_and_sign_convention_holds() {
         let tank = BoxShape::new(v(-1.0, -1.0, -1.0), v(1.0, 1.0, 1.0));
         let pipe = PipeInterior::new(v(0.0, 0.0, 0.0), v(1.0, 0.3, 2.0), 0.2);
-        let s = Union(
-            pipe,
-            Difference(
-                tank,
-                Sphere {
-                    center: v(0.5, 0.5, 0.5),
-                    radius: 0.2,
-                },
-            ),
-        );
+        let s = Union(pipe, Difference(tank, Sphere { center: v(0.5, 0.5, 0.5), radius: 0.2 }));
         let mut rng = Rng::new(5);
         for _ in 0..2000 {
-            let p = v(
-                rng.uniform_in(-2.0, 2.0),
-                rng.uniform_in(-2.0, 2.0),
-                rng.uniform_in(-2.0, 3.0),
-            );
-            let q = p + v(
-                rng.uniform_in(-0.1, 0.1),
-                rng.uniform_in(-0.1, 0.1),
-                rng.uniform_in(-0.1, 0.1),
-            );
+            let p = v(rng.uniform_in(-2.0, 2.0), rng.uniform_in(-2.0, 2.0), rng.uniform_in(-2.0, 3.0));
+            let q = p + v(rng.uniform_in(-0.1, 0.1), rng.uniform_in(-0.1, 0.1), rng.uniform_in(-0.1, 0.1));
             assert!((s.distance(p) - s.distance(q)).abs() <= (p - q).norm() * (1.0 + 1e-12));
         }
         assert!(s.distance(v(0.0, 0.0, 0.0)) < 0.0);

@@ -31,7 +31,7 @@ use crate::geometry::{face_index, Geometry};
 use crate::grid::{Grid, Layout, Spacing};
 use crate::momentum::{fill_cell_ghosts, CellGhost, CutNode};
 use crate::multigrid::{MgReport, Multigrid};
-use crate::par::{argmax_slabs, sum_max_slabs, SyncPtr};
+use crate::par::{argmax_slabs, Spans, SyncPtr};
 use crate::params::{BoundaryCondition, FluidParams};
 use crate::{COURANT_LIMIT, VISCOUS_LIMIT};
 use ifprs_core::{Column, Real, Vec3};
@@ -98,6 +98,43 @@ pub(crate) struct Comp {
     pub solved: bool,
     /// Node index range per axis [lo, hi) of momentum nodes.
     pub range: [[usize; 2]; 3],
+    /// Row ranges of the nodes with an open face (loops skip the solid box).
+    pub spans: Spans,
+}
+
+impl Comp {
+    /// The whole node range (boundary nodes included).
+    pub fn full_range(&self) -> [[usize; 2]; 3] {
+        [[0, self.lay.m[0]], [0, self.lay.m[1]], [0, self.lay.m[2]]]
+    }
+}
+
+/// Calls `f(padded index, i, j, k)` for every node of `spans` inside `range`,
+/// in parallel over z-slabs.
+pub(crate) fn for_nodes<F: Fn(usize, usize, usize, usize) + Sync + Send>(
+    lay: &Layout,
+    spans: &Spans,
+    range: [[usize; 2]; 3],
+    f: F,
+) {
+    (range[2][0]..range[2][1]).into_par_iter().with_min_len(spans.min_slabs()).for_each(|k| {
+        for j in range[1][0]..range[1][1] {
+            let (lo, hi) = spans.row(j, k);
+            for i in lo.max(range[0][0])..hi.min(range[0][1]) {
+                f(lay.at(i, j, k), i, j, k);
+            }
+        }
+    });
+}
+
+/// Deterministic arg-max over the slabs of `spans`.
+fn argmax_spans<F: Fn(usize) -> (Real, usize) + Sync + Send>(
+    spans: &Spans,
+    partials: &mut Vec<(Real, usize)>,
+    f: F,
+) -> (Real, usize) {
+    let n = spans.m[2];
+    argmax_slabs(n, (spans.points / n.max(1)).max(1), partials, f)
 }
 
 /// The volume-averaged incompressible fluid on a staggered cut-cell grid.
@@ -107,9 +144,15 @@ pub struct FluidSolver {
     pub(crate) params: FluidParams,
     pub(crate) n: [usize; 3],
     pub(crate) is2d: bool,
+    /// Flat axes: one periodic cell (the y axis of 2D mode): nothing varies
+    /// along them, face arrays carry no ghosts there.
+    pub(crate) flat: [bool; 3],
     /// Periodic per axis (y counts as periodic in 2D mode).
     pub(crate) per: [bool; 3],
     pub(crate) lay_c: Layout,
+    /// Row ranges of the fluid cells, and of every cell.
+    pub(crate) cell_spans: Spans,
+    pub(crate) all_spans: Spans,
     pub(crate) sv: Spacing,
     pub(crate) sp: Spacing,
     pub(crate) comps: [Comp; 3],
@@ -142,16 +185,29 @@ pub struct FluidSolver {
     pub(crate) explicit_valid: bool,
     pub(crate) part_arg: Vec<(Real, usize)>,
     pub(crate) part_sm: Vec<(Real, Real)>,
+    /// Accumulated wall time per phase [s] (see [`FluidSolver::phase_times`]).
+    pub(crate) phases: [Real; PHASES.len()],
 }
+
+/// Names of the phases of a step timed by [`FluidSolver::phase_times`].
+pub const PHASES: [&str; 11] = [
+    "stability check",
+    "inputs",
+    "predictor",
+    "poisson setup",
+    "multigrid hierarchy",
+    "poisson solve",
+    "correction + continuity",
+    "commit",
+    "explicit operator (ghosts, LES, fluxes, N, V)",
+    "outputs",
+    "total",
+];
 
 impl FluidSolver {
     /// Solver on `grid` with cut-cell `geometry` (built on the same grid) and
     /// `params`; the fluid starts at rest with `alpha_c = 1`, no forcing.
-    pub fn new(
-        grid: Grid,
-        geometry: Geometry,
-        params: FluidParams,
-    ) -> Result<FluidSolver, FvmError> {
+    pub fn new(grid: Grid, geometry: Geometry, params: FluidParams) -> Result<FluidSolver, FvmError> {
         params.validate()?;
         ensure!(
             geometry.grid() == &grid,
@@ -167,6 +223,7 @@ impl FluidSolver {
         if is2d {
             per[1] = true;
         }
+        let flat = [n[0] == 1 && per[0], n[1] == 1 && per[1], n[2] == 1 && per[2]];
         let lay_c = Layout::new(n, 1);
         let sv = Spacing::new(&grid, per, GV, false);
         let sp = Spacing::new(&grid, per, GV, true);
@@ -177,7 +234,8 @@ impl FluidSolver {
         for a in 0..3 {
             let mut m = n;
             m[a] += 1;
-            let lay = Layout::new(m, GV);
+            let ghosts = [0, 1, 2].map(|b| if flat[b] { 0 } else { GV });
+            let lay = Layout::with_ghosts(m, ghosts);
             let len = lay.len();
             let mut ap = vec![0.0; len];
             let solved = !(is2d && a == 1);
@@ -225,9 +283,18 @@ impl FluidSolver {
                 cut: Vec::new(),
                 solved,
                 range,
+                spans: Spans::default(),
             });
         }
-        let comps: [Comp; 3] = comps.try_into().ok().expect("three components");
+        let mut comps: [Comp; 3] = comps.try_into().ok().expect("three components");
+        for c in comps.iter_mut() {
+            let (lay, ap) = (c.lay, &c.ap);
+            c.spans = if c.solved {
+                Spans::new(lay.m, |i, j, k| ap[lay.at(i, j, k)] > 0.0)
+            } else {
+                Spans::new(lay.m, |_, _, _| false)
+            };
+        }
 
         // padded theta: periodic wrap, zero in non-periodic ghosts
         let mut th = vec![0.0; lc];
@@ -235,11 +302,8 @@ impl FluidSolver {
         for k in 0..n[2] {
             for j in 0..n[1] {
                 for i in 0..n[0] {
-                    th[lay_c.at(i, j, k)] = if geometry.is_fluid(grid.index(i, j, k)) {
-                        theta[grid.index(i, j, k)]
-                    } else {
-                        0.0
-                    };
+                    th[lay_c.at(i, j, k)] =
+                        if geometry.is_fluid(grid.index(i, j, k)) { theta[grid.index(i, j, k)] } else { 0.0 };
                 }
             }
         }
@@ -264,8 +328,7 @@ impl FluidSolver {
                             q[a] += s;
                             let f = q[a];
                             let bnd = (f == 0 || f == n[a]) && !per[a];
-                            let carries =
-                                !bnd || params.boundaries.get(a, (f == n[a]) as usize).is_open();
+                            let carries = !bnd || params.boundaries.get(a, (f == n[a]) as usize).is_open();
                             open |= carries && comp.ap[comp.lay.at(q[0], q[1], q[2])] > 0.0;
                         }
                     }
@@ -274,12 +337,7 @@ impl FluidSolver {
             }
         }
         // the flat y axis of 2D mode carries no pressure coupling: not periodic for the solver
-        let mg = Multigrid::new(
-            &grid,
-            &mg_active,
-            params.boundaries.periodic_axes(),
-            params.pressure,
-        )?;
+        let mg = Multigrid::new(&grid, &mg_active, params.boundaries.periodic_axes(), params.pressure)?;
         let mut inv_area = vec![0.0; lc];
         for k in 0..n[2] {
             for j in 0..n[1] {
@@ -295,14 +353,19 @@ impl FluidSolver {
         }
         let zc = || Column::filled(cells, 0.0);
         let nz = n[2] + 2 * GV + 2;
+        let geometry_fluid: Vec<bool> = geometry.solid_mask().iter().map(|s| !s).collect();
+        let nu_mol = params.kinematic_viscosity;
         let mut s = FluidSolver {
             grid,
             geometry,
             params,
             n,
             is2d,
+            flat,
             per,
             lay_c,
+            cell_spans: Spans::new(n, |i, j, k| geometry_fluid[i + n[0] * (j + n[1] * k)]),
+            all_spans: Spans::full(n),
             sv,
             sp,
             comps,
@@ -310,7 +373,7 @@ impl FluidSolver {
             alpha_pad: vec![1.0; lc],
             drag_pad: vec![0.0; lc],
             fpad: [vec![0.0; lc], vec![0.0; lc], vec![0.0; lc]],
-            kc: vec![0.0; lc],
+            kc: vec![nu_mol; lc],
             pd: vec![0.0; lc],
             inv_area,
             alpha_c: Column::filled(cells, 1.0),
@@ -332,6 +395,7 @@ impl FluidSolver {
             explicit_valid: false,
             part_arg: Vec::with_capacity(nz),
             part_sm: Vec::with_capacity(nz),
+            phases: [0.0; PHASES.len()],
         };
         s.build_cut_nodes();
         s.set_pd_ghosts();
@@ -362,6 +426,12 @@ impl FluidSolver {
     pub fn steps(&self) -> u64 {
         self.steps
     }
+    /// Wall time spent in each phase of [`FluidSolver::step`] since construction
+    /// [s], named by [`PHASES`] (diagnostics: where the cost of a step goes).
+    pub fn phase_times(&self) -> impl Iterator<Item = (&'static str, Real)> + '_ {
+        PHASES.iter().copied().zip(self.phases.iter().copied())
+    }
+
     /// The pressure solver (levels, history of the last solve).
     pub fn multigrid(&self) -> &Multigrid {
         &self.mg
@@ -495,29 +565,14 @@ impl FluidSolver {
                         let q = [i, j, k];
                         let mut x = Vec3::zeros();
                         for b in 0..3 {
-                            x[b] = if b == a {
-                                grid.faces(b)[q[b]]
-                            } else {
-                                grid.centers(b)[q[b]]
-                            };
+                            x[b] = if b == a { grid.faces(b)[q[b]] } else { grid.centers(b)[q[b]] };
                         }
                         let idx = comp.lay.at(i, j, k);
                         let f_idx = q[a];
-                        let wall = (f_idx == 0 || f_idx == n[a])
-                            && !per[a]
-                            && !bcs.get(a, (f_idx == n[a]) as usize).is_open();
-                        let v = if comp.ap[idx] > 0.0 && !wall {
-                            f(x)[a]
-                        } else {
-                            0.0
-                        };
-                        ensure!(
-                            v.is_finite(),
-                            FvmError::NonFinite {
-                                field: "initial velocity",
-                                cell: q
-                            }
-                        );
+                        let wall =
+                            (f_idx == 0 || f_idx == n[a]) && !per[a] && !bcs.get(a, (f_idx == n[a]) as usize).is_open();
+                        let v = if comp.ap[idx] > 0.0 && !wall { f(x)[a] } else { 0.0 };
+                        ensure!(v.is_finite(), FvmError::NonFinite { field: "initial velocity", cell: q });
                         comp.u[idx] = v;
                     }
                 }
@@ -530,8 +585,7 @@ impl FluidSolver {
                             if q[a] == n[a] {
                                 let mut z = q;
                                 z[a] = 0;
-                                comp.u[comp.lay.at(i, j, k)] =
-                                    comp.u[comp.lay.at(z[0], z[1], z[2])];
+                                comp.u[comp.lay.at(i, j, k)] = comp.u[comp.lay.at(z[0], z[1], z[2])];
                             }
                         }
                     }
@@ -548,15 +602,16 @@ impl FluidSolver {
 
     /// (max over fluid cells of `sum_a max|u_a| / dx_a` [1/s], its flat cell index).
     pub(crate) fn max_rate(&mut self) -> (Real, usize) {
-        let n = self.n;
         let (lc, grid) = (self.lay_c, &self.grid);
-        let th = &self.th;
         let comps = &self.comps;
         let is2d = self.is2d;
-        argmax_slabs(n[2], n[0] * n[1], &mut self.part_arg, |k| {
+        let cs = &self.cell_spans;
+        let th = &self.th;
+        argmax_spans(cs, &mut self.part_arg, |k| {
             let mut best = (0.0, grid.index(0, 0, k));
-            for j in 0..n[1] {
-                for i in 0..n[0] {
+            for j in 0..cs.m[1] {
+                let (lo, hi) = cs.row(j, k);
+                for i in lo..hi {
                     if th[lc.at(i, j, k)] <= 0.0 {
                         continue;
                     }
@@ -580,20 +635,21 @@ impl FluidSolver {
 
     /// (max over fluid cells of `nu_eff sum_a 4 / dx_a^2` [1/s], its flat cell index).
     pub(crate) fn max_viscous_rate(&mut self) -> (Real, usize) {
-        let n = self.n;
         let grid = &self.grid;
         let nu = self.params.kinematic_viscosity;
         let sgs = self.nu_sgs.as_slice();
-        let solid = self.geometry.solid_mask();
+        let (lc, th) = (self.lay_c, &self.th);
         let is2d = self.is2d;
-        argmax_slabs(n[2], n[0] * n[1], &mut self.part_arg, |k| {
+        let cs = &self.cell_spans;
+        argmax_spans(cs, &mut self.part_arg, |k| {
             let mut best = (0.0, grid.index(0, 0, k));
-            for j in 0..n[1] {
-                for i in 0..n[0] {
-                    let c = grid.index(i, j, k);
-                    if solid[c] {
+            for j in 0..cs.m[1] {
+                let (lo, hi) = cs.row(j, k);
+                for i in lo..hi {
+                    if th[lc.at(i, j, k)] <= 0.0 {
                         continue;
                     }
+                    let c = grid.index(i, j, k);
                     let mut s = 0.0;
                     for a in 0..3 {
                         if a == 1 && is2d {
@@ -654,12 +710,7 @@ impl FluidSolver {
         let courant_cell = self.grid.ijk(rc);
         ensure!(
             courant <= COURANT_LIMIT,
-            FvmError::CourantAboveLimit {
-                cell: courant_cell,
-                courant,
-                limit: COURANT_LIMIT,
-                dt
-            }
+            FvmError::CourantAboveLimit { cell: courant_cell, courant, limit: COURANT_LIMIT, dt }
         );
         let (vrate, vc) = self.max_viscous_rate();
         let viscous_number = vrate * dt;
@@ -672,15 +723,16 @@ impl FluidSolver {
                 dt
             }
         );
+        let mut clock = Clock::start();
+        clock.lap(&mut self.phases[0]);
         self.load_inputs()?;
+        clock.lap(&mut self.phases[1]);
         if !self.explicit_valid {
             self.refresh_explicit();
             for c in self.comps.iter_mut() {
-                let (e, v, a) = (&mut c.eprev, &c.vis, &c.adv);
-                e.par_iter_mut()
-                    .with_min_len(crate::par::MIN_LEN)
-                    .zip(v.par_iter().zip(a.par_iter()))
-                    .for_each(|(e, (v, a))| *e = v - a);
+                let (ep, v, a) = (SyncPtr(c.eprev.as_mut_ptr()), &c.vis, &c.adv);
+                // SAFETY: each node is visited by one task.
+                for_nodes(&c.lay, &c.spans, c.full_range(), |p, _, _, _| unsafe { ep.write(p, v[p] - a[p]) });
             }
             self.dt_prev = 0.0;
             self.explicit_valid = true;
@@ -693,9 +745,12 @@ impl FluidSolver {
             (1.0, 0.0)
         };
         self.predictor(dt, c1, c0);
+        clock.lap(&mut self.phases[2]);
         let t1 = Instant::now();
         self.poisson_coefficients();
+        clock.lap(&mut self.phases[3]);
         self.mg.update_coefficients()?;
+        clock.lap(&mut self.phases[4]);
         let (uref, defect) = self.poisson_rhs(dt);
         let tol = self.params.pressure.tolerance;
         let pressure = if uref > 0.0 {
@@ -705,31 +760,36 @@ impl FluidSolver {
             let r = self.mg.solve_padded(0.0, 1.0);
             r.unwrap_or_default()
         };
+        clock.lap(&mut self.phases[5]);
         self.correct()?;
         let cont = self.continuity_residual(dt);
         let continuity_residual = if uref > 0.0 { cont / uref } else { cont };
+        clock.lap(&mut self.phases[6]);
         let t2 = Instant::now();
         // commit
         for c in self.comps.iter_mut() {
             std::mem::swap(&mut c.u, &mut c.us);
-            let (e, v, a) = (&mut c.eprev, &c.vis, &c.adv);
-            e.par_iter_mut()
-                .with_min_len(crate::par::MIN_LEN)
-                .zip(v.par_iter().zip(a.par_iter()))
-                .for_each(|(e, (v, a))| *e = v - a);
+            let (ep, v, a) = (SyncPtr(c.eprev.as_mut_ptr()), &c.vis, &c.adv);
+            // SAFETY: each node is visited by one task.
+            for_nodes(&c.lay, &c.spans, c.full_range(), |p, _, _, _| unsafe { ep.write(p, v[p] - a[p]) });
         }
         {
             let phi = self.mg.solution();
-            let th = &self.th;
-            self.pd
-                .par_iter_mut()
-                .with_min_len(crate::par::MIN_LEN)
-                .zip(phi.par_iter().zip(th.par_iter()))
-                .for_each(|(p, (f, t))| {
-                    if *t > 0.0 {
-                        *p += f
+            let (th, lc) = (&self.th, self.lay_c);
+            let pp = SyncPtr(self.pd.as_mut_ptr());
+            let cs = &self.cell_spans;
+            cs.par_k(|k| {
+                for j in 0..cs.m[1] {
+                    let (lo, hi) = cs.row(j, k);
+                    for i in lo..hi {
+                        let c = lc.at(i, j, k);
+                        if th[c] > 0.0 {
+                            // SAFETY: slab k is written by this task only.
+                            unsafe { pp.write(c, pp.read(c) + phi[c]) };
+                        }
                     }
-                });
+                }
+            });
         }
         self.set_pd_ghosts();
         let alpha = self.alpha_c.as_slice();
@@ -737,9 +797,15 @@ impl FluidSolver {
         self.time += dt;
         self.steps += 1;
         self.dt_prev = dt;
+        clock.lap(&mut self.phases[7]);
         let t3 = Instant::now();
-        self.refresh(dt);
+        self.refresh_explicit();
+        self.explicit_valid = true;
+        clock.lap(&mut self.phases[8]);
+        self.outputs(dt, false);
+        clock.lap(&mut self.phases[9]);
         let t4 = Instant::now();
+        self.phases[10] += (t4 - t0).as_secs_f64();
         Ok(FluidStepReport {
             dt,
             time: self.time,
@@ -764,7 +830,8 @@ impl FluidSolver {
         }
         self.refresh_explicit();
         self.explicit_valid = true;
-        self.outputs(dt);
+        // outside a step (construction, new initial field): every cell, solid ones included
+        self.outputs(dt, true);
     }
 
     /// Ghosts, LES, fluxes and the explicit operator at the current level.
@@ -789,91 +856,76 @@ impl FluidSolver {
         let lc = self.lay_c;
         let amin = self.params.alpha_min;
         let grid = &self.grid;
-        let solid = self.geometry.solid_mask();
-        // validation (first offending cell in index order)
+        let th = &self.th;
+        let cs = &self.cell_spans;
         let checks: [(&'static str, &[Real], Real, Real); 6] = [
             ("alpha_c", self.alpha_c.as_slice(), amin, 1.0 + 1e-9),
             ("alpha_c_prev", self.alpha_prev.as_slice(), amin, 1.0 + 1e-9),
-            (
-                "force_density_x",
-                self.force[0].as_slice(),
-                -Real::MAX,
-                Real::MAX,
-            ),
-            (
-                "force_density_y",
-                self.force[1].as_slice(),
-                -Real::MAX,
-                Real::MAX,
-            ),
-            (
-                "force_density_z",
-                self.force[2].as_slice(),
-                -Real::MAX,
-                Real::MAX,
-            ),
+            ("force_density_x", self.force[0].as_slice(), -Real::MAX, Real::MAX),
+            ("force_density_y", self.force[1].as_slice(), -Real::MAX, Real::MAX),
+            ("force_density_z", self.force[2].as_slice(), -Real::MAX, Real::MAX),
             ("drag_coeff", self.drag.as_slice(), 0.0, Real::MAX),
         ];
-        for (name, v, lo, hi) in checks {
+        for (name, v, _, _) in checks.iter() {
             ensure!(
                 v.len() == grid.cells(),
-                FvmError::SizeMismatch {
-                    what: name,
-                    expected: grid.cells(),
-                    got: v.len()
-                }
+                FvmError::SizeMismatch { what: name, expected: grid.cells(), got: v.len() }
             );
-            let bad = v
-                .par_iter()
-                .enumerate()
-                .filter(|(c, x)| !solid[*c] && !(**x >= lo && **x <= hi))
-                .map(|(c, _)| c)
-                .min();
-            if let Some(c) = bad {
-                return Err(FvmError::InvalidField {
-                    field: name,
-                    cell: grid.ijk(c),
-                    value: v[c],
-                    min: lo,
-                    max: hi,
-                });
-            }
         }
-        let copy = |dst: &mut Vec<Real>, src: &[Real], solid_value: Real| {
-            let slab = lc.slab();
-            dst.par_chunks_mut(slab)
-                .with_min_len(crate::par::slabs_min(slab))
-                .enumerate()
-                .for_each(|(kk, out)| {
-                    if kk < 1 || kk > n[2] {
-                        return;
-                    }
-                    let k = kk - 1;
-                    for j in 0..n[1] {
-                        for i in 0..n[0] {
-                            let c = grid.index(i, j, k);
-                            out[lc.at(i, j, k) - kk * slab] =
-                                if solid[c] { solid_value } else { src[c] };
+        // one pass: copy into the padded arrays, remember the first bad cell per slab
+        let (ap, dp) = (SyncPtr(self.alpha_pad.as_mut_ptr()), SyncPtr(self.drag_pad.as_mut_ptr()));
+        let fp = [
+            SyncPtr(self.fpad[0].as_mut_ptr()),
+            SyncPtr(self.fpad[1].as_mut_ptr()),
+            SyncPtr(self.fpad[2].as_mut_ptr()),
+        ];
+        let bad = (0..n[2])
+            .into_par_iter()
+            .with_min_len(cs.min_slabs())
+            .map(|k| {
+                let mut first: Option<(usize, usize)> = None; // (flat cell, check index)
+                for j in 0..n[1] {
+                    let (lo, hi) = cs.row(j, k);
+                    for i in lo..hi {
+                        let cc = lc.at(i, j, k);
+                        if th[cc] <= 0.0 {
+                            continue;
+                        }
+                        let c = grid.index(i, j, k);
+                        for (q, (_, v, lo_, hi_)) in checks.iter().enumerate() {
+                            let x = v[c];
+                            if !(x >= *lo_ && x <= *hi_) && first.is_none() {
+                                first = Some((c, q));
+                            }
+                        }
+                        // SAFETY: slab k of every padded array is written by this task only.
+                        unsafe {
+                            ap.write(cc, checks[0].1[c]);
+                            dp.write(cc, checks[5].1[c]);
+                            for a in 0..3 {
+                                fp[a].write(cc, checks[2 + a].1[c]);
+                            }
                         }
                     }
-                });
-        };
-        copy(&mut self.alpha_pad, self.alpha_c.as_slice(), 1.0);
-        copy(&mut self.drag_pad, self.drag.as_slice(), 0.0);
-        for a in 0..3 {
-            copy(&mut self.fpad[a], self.force[a].as_slice(), 0.0);
+                }
+                first
+            })
+            .reduce(
+                || None,
+                |x, y| match (x, y) {
+                    (Some(a), Some(b)) => Some(if a.0 <= b.0 { a } else { b }),
+                    (a, b) => a.or(b),
+                },
+            );
+        if let Some((c, q)) = bad {
+            let (name, v, lo, hi) = checks[q];
+            return Err(FvmError::InvalidField { field: name, cell: grid.ijk(c), value: v[c], min: lo, max: hi });
         }
         let per = self.per;
-        fill_cell_ghosts(&lc, n, per, &mut self.alpha_pad, |_, _| {
-            CellGhost::ZeroGradient
-        });
-        fill_cell_ghosts(&lc, n, per, &mut self.drag_pad, |_, _| {
-            CellGhost::ZeroGradient
-        });
+        fill_cell_ghosts(&lc, n, per, &mut self.alpha_pad, |_, _| CellGhost::ZeroGradient);
+        fill_cell_ghosts(&lc, n, per, &mut self.drag_pad, |_, _| CellGhost::ZeroGradient);
         for a in 0..3 {
-            fill_cell_ghosts(&lc, n, per, &mut self.fpad[a], |_, _| {
-                CellGhost::ZeroGradient
-            });
+            fill_cell_ghosts(&lc, n, per, &mut self.fpad[a], |_, _| CellGhost::ZeroGradient);
         }
         // alpha at faces (solid-aware mean of the two cells)
         for a in 0..3 {
@@ -881,28 +933,15 @@ impl FluidSolver {
             if !comp.solved {
                 continue;
             }
-            let lay = comp.lay;
             let (th, al) = (&self.th, &self.alpha_pad);
-            let m = lay.m;
-            let slab = lay.slab();
-            comp.af
-                .par_chunks_mut(slab)
-                .with_min_len(crate::par::slabs_min(slab))
-                .enumerate()
-                .for_each(|(kk, out)| {
-                    if kk < GV || kk >= GV + m[2] {
-                        return;
-                    }
-                    let k = kk - GV;
-                    for j in 0..m[1] {
-                        for i in 0..m[0] {
-                            let cp = lc.at(i, j, k);
-                            let cm = cp - lc.s[a];
-                            out[lay.at(i, j, k) - kk * slab] =
-                                face_mean(th[cm], th[cp], al[cm], al[cp], 1.0);
-                        }
-                    }
-                });
+            let afp = SyncPtr(comp.af.as_mut_ptr());
+            let dm = lc.s[a];
+            for_nodes(&comp.lay, &comp.spans, comp.full_range(), |p, i, j, k| {
+                let cp = lc.at(i, j, k);
+                let cm = cp - dm;
+                // SAFETY: each node is visited by one task.
+                unsafe { afp.write(p, face_mean(th[cm], th[cp], al[cm], al[cp], 1.0)) };
+            });
         }
         Ok(())
     }
@@ -911,16 +950,10 @@ impl FluidSolver {
     pub(crate) fn set_pd_ghosts(&mut self) {
         let bcs = self.params.boundaries;
         let is2d = self.is2d;
-        fill_cell_ghosts(
-            &self.lay_c,
-            self.n,
-            self.per,
-            &mut self.pd,
-            |a, s| match bcs.get(a, s) {
-                BoundaryCondition::Open { p_dyn } if !(is2d && a == 1) => CellGhost::Value(p_dyn),
-                _ => CellGhost::ZeroGradient,
-            },
-        );
+        fill_cell_ghosts(&self.lay_c, self.n, self.per, &mut self.pd, |a, s| match bcs.get(a, s) {
+            BoundaryCondition::Open { p_dyn } if !(is2d && a == 1) => CellGhost::Value(p_dyn),
+            _ => CellGhost::ZeroGradient,
+        });
     }
 
     /// Predictor u* and the correction coefficients c_f.
@@ -933,56 +966,33 @@ impl FluidSolver {
             let sp = &self.sp;
             let comp = &mut self.comps[a];
             if !comp.solved {
-                comp.us.fill(0.0);
-                comp.cf.fill(0.0);
                 continue;
             }
-            let lay = comp.lay;
-            let range = comp.range;
-            let slab = lay.slab();
-            let (u, ap, af, adv, vis, ep) = (
-                &comp.u,
-                &comp.ap,
-                &comp.af,
-                &comp.adv,
-                &comp.vis,
-                &comp.eprev,
-            );
-            comp.us
-                .par_chunks_mut(slab)
-                .with_min_len(crate::par::slabs_min(slab))
-                .zip(comp.cf.par_chunks_mut(slab))
-                .enumerate()
-                .for_each(|(kk, (uo, co))| {
-                    uo.fill(0.0);
-                    co.fill(0.0);
-                    if kk < GV + range[2][0] || kk >= GV + range[2][1] {
-                        return;
-                    }
-                    let k = kk - GV;
-                    for j in range[1][0]..range[1][1] {
-                        for i in range[0][0]..range[0][1] {
-                            let pidx = lay.at(i, j, k);
-                            let l = pidx - kk * slab;
-                            if ap[pidx] <= 0.0 {
-                                continue;
-                            }
-                            let cp = lc.at(i, j, k);
-                            let cm = cp - lc.s[a];
-                            let alpha = af[pidx];
-                            let kf = face_mean(th[cm], th[cp], dr[cm], dr[cp], 0.0);
-                            let ff = face_mean(th[cm], th[cp], fp[cm], fp[cp], 0.0);
-                            let fi = [i, j, k][a] as isize;
-                            let gp = (pd[cp] - pd[cm]) / sp.dc(a, fi);
-                            let e = c1 * (vis[pidx] - adv[pidx]) + c0 * ep[pidx];
-                            let d = alpha / dt + kf * inv_rho;
-                            let rhs =
-                                alpha * u[pidx] / dt + e + ff * inv_rho - alpha * gp * inv_rho;
-                            uo[l] = rhs / d;
-                            co[l] = alpha * inv_rho / d;
-                        }
-                    }
-                });
+            let (u, ap, af, adv, vis, ep) = (&comp.u, &comp.ap, &comp.af, &comp.adv, &comp.vis, &comp.eprev);
+            let (up, cp_) = (SyncPtr(comp.us.as_mut_ptr()), SyncPtr(comp.cf.as_mut_ptr()));
+            let dm = lc.s[a];
+            for_nodes(&comp.lay, &comp.spans, comp.range, |p, i, j, k| {
+                let (mut uo, mut co) = (0.0, 0.0);
+                if ap[p] > 0.0 {
+                    let cp = lc.at(i, j, k);
+                    let cm = cp - dm;
+                    let alpha = af[p];
+                    let kf = face_mean(th[cm], th[cp], dr[cm], dr[cp], 0.0);
+                    let ff = face_mean(th[cm], th[cp], fp[cm], fp[cp], 0.0);
+                    let fi = [i, j, k][a] as isize;
+                    let gp = (pd[cp] - pd[cm]) / sp.dc(a, fi);
+                    let e = c1 * (vis[p] - adv[p]) + c0 * ep[p];
+                    let d = alpha / dt + kf * inv_rho;
+                    let rhs = alpha * u[p] / dt + e + ff * inv_rho - alpha * gp * inv_rho;
+                    uo = rhs / d;
+                    co = alpha * inv_rho / d;
+                }
+                // SAFETY: each node is visited by one task.
+                unsafe {
+                    up.write(p, uo);
+                    cp_.write(p, co);
+                }
+            });
             // embedded-wall term, point implicit: D -> D + a_w
             for cn in comp.cut.iter() {
                 let p = cn.p;
@@ -1040,11 +1050,7 @@ impl FluidSolver {
                                 let cell = lc.at(qc[0], qc[1], qc[2]);
                                 let alpha = comp.af[ib];
                                 let d = alpha / dt + self.drag_pad[cell] * inv_rho;
-                                comp.us[ib] = if n[a] > 1 {
-                                    comp.us[at(qi)]
-                                } else {
-                                    comp.u[ib]
-                                };
+                                comp.us[ib] = if n[a] > 1 { comp.us[at(qi)] } else { comp.u[ib] };
                                 comp.cf[ib] = alpha * inv_rho / d;
                             }
                             _ => {
@@ -1070,41 +1076,26 @@ impl FluidSolver {
         let (t, tdir) = self.mg.fine_coefficients_mut();
         for a in 0..3 {
             let comp = &comps[a];
+            if !comp.solved {
+                continue;
+            }
             let lay = comp.lay;
             let (b, c) = ((a + 1) % 3, (a + 2) % 3);
-            let slab = lc.slab();
-            let kmax = if a == 2 { n[2] + 1 } else { n[2] };
-            t[a].par_chunks_mut(slab)
-                .with_min_len(crate::par::slabs_min(slab))
-                .enumerate()
-                .for_each(|(kk, out)| {
-                    out.fill(0.0);
-                    if !comp.solved || kk < 1 || kk > kmax {
-                        return;
-                    }
-                    let k = kk - 1;
-                    let jmax = if a == 1 { n[1] + 1 } else { n[1] };
-                    let imax = if a == 0 { n[0] + 1 } else { n[0] };
-                    for j in 0..jmax {
-                        for i in 0..imax {
-                            let q = [i, j, k];
-                            let fa = q[a];
-                            if (fa == 0 || fa == n[a]) && (!per[a] || n[a] == 1) {
-                                continue;
-                            }
-                            let pidx = lay.at(i, j, k);
-                            let s = grid.widths(b)[q[b]] * grid.widths(c)[q[c]];
-                            out[lc.at(i, j, k) - kk * slab] =
-                                comp.ap[pidx] * s * comp.af[pidx] * comp.cf[pidx]
-                                    / sp.dc(a, fa as isize);
-                        }
-                    }
-                });
-            tdir[a]
-                .par_iter_mut()
-                .with_min_len(crate::par::MIN_LEN)
-                .for_each(|v| *v = 0.0);
-            if !comp.solved || per[a] {
+            let tp = SyncPtr(t[a].as_mut_ptr());
+            let _ = lay;
+            for_nodes(&comp.lay, &comp.spans, comp.full_range(), |p, i, j, k| {
+                let q = [i, j, k];
+                let fa = q[a];
+                let v = if (fa == 0 || fa == n[a]) && (!per[a] || n[a] == 1) {
+                    0.0
+                } else {
+                    let s = grid.widths(b)[q[b]] * grid.widths(c)[q[c]];
+                    comp.ap[p] * s * comp.af[p] * comp.cf[p] / sp.dc(a, fa as isize)
+                };
+                // SAFETY: each face is visited by one task.
+                unsafe { tp.write(lc.at(i, j, k), v) };
+            });
+            if per[a] {
                 continue;
             }
             for side in 0..2 {
@@ -1117,91 +1108,106 @@ impl FluidSolver {
                         q[b] = jb;
                         q[c] = jc;
                         q[a] = if side == 0 { 0 } else { n[a] };
-                        let pidx = lay.at(q[0], q[1], q[2]);
+                        let pidx = comp.lay.at(q[0], q[1], q[2]);
                         let s = grid.widths(b)[jb] * grid.widths(c)[jc];
-                        let tv = comp.ap[pidx] * s * comp.af[pidx] * comp.cf[pidx]
-                            / sp.dc(a, q[a] as isize);
+                        let tv = comp.ap[pidx] * s * comp.af[pidx] * comp.cf[pidx] / sp.dc(a, q[a] as isize);
                         if side == 1 {
                             q[a] -= 1;
                         }
-                        tdir[a][lc.at(q[0], q[1], q[2])] += tv;
+                        tdir[a][lc.at(q[0], q[1], q[2])] = tv;
                     }
                 }
             }
         }
     }
 
+    /// theta V dalpha/dt + sum_f A S alpha u of fluid cell (i, j, k) [m^3/s] with face velocities `which(comp)`.
+    #[inline(always)]
+    fn cell_divergence(&self, i: usize, j: usize, k: usize, dt: Real, predicted: bool) -> (Real, Real) {
+        let grid = &self.grid;
+        let cc = self.lay_c.at(i, j, k);
+        let flat = grid.index(i, j, k);
+        let (alpha, alpha0) = (self.alpha_c.as_slice(), self.alpha_prev.as_slice());
+        let src = self.th[cc] * grid.cell_volume(i, j, k) * (alpha[flat] - alpha0[flat]) / dt;
+        let mut div = src;
+        for (a, comp) in self.comps.iter().enumerate() {
+            if !comp.solved {
+                continue;
+            }
+            let (bb, c2) = ((a + 1) % 3, (a + 2) % 3);
+            let q = [i, j, k];
+            let s = grid.widths(bb)[q[bb]] * grid.widths(c2)[q[c2]];
+            let p0 = comp.lay.at(i, j, k);
+            let p1 = p0 + comp.lay.s[a];
+            let u = if predicted { &comp.us } else { &comp.u };
+            div += s * (comp.ap[p1] * comp.af[p1] * u[p1] - comp.ap[p0] * comp.af[p0] * u[p0]);
+        }
+        (div, src)
+    }
+
     /// Writes b = -(sum_f A S alpha u* + theta V dalpha/dt) into the solver and
     /// returns (velocity scale, net source of closed regions).
     fn poisson_rhs(&mut self, dt: Real) -> (Real, Real) {
-        let n = self.n;
         let lc = self.lay_c;
-        let grid = &self.grid;
-        let comps = &self.comps;
-        let th = &self.th;
-        let inv_area = &self.inv_area;
-        let (alpha, alpha0) = (self.alpha_c.as_slice(), self.alpha_prev.as_slice());
-        let is2d = self.is2d;
-        // max |u*| over faces
+        let mut partials = std::mem::take(&mut self.part_sm);
+        // max |u*| over the faces
         let mut umax: Real = 0.0;
-        for c in comps.iter() {
+        for c in self.comps.iter() {
             if !c.solved {
                 continue;
             }
-            let m =
-                c.us.par_iter()
-                    .zip(c.ap.par_iter())
-                    .map(|(u, a)| if *a > 0.0 { u.abs() } else { 0.0 })
-                    .reduce(|| 0.0, Real::max);
+            let (us, ap) = (&c.us, &c.ap);
+            let m = c
+                .spans
+                .sum_max_k(&mut partials, |k| {
+                    let mut m: Real = 0.0;
+                    for j in 0..c.lay.m[1] {
+                        let (lo, hi) = c.spans.row(j, k);
+                        let row = c.lay.at(0, j, k);
+                        for p in row + lo..row + hi {
+                            if ap[p] > 0.0 {
+                                m = m.max(us[p].abs());
+                            }
+                        }
+                    }
+                    (0.0, m)
+                })
+                .1;
             umax = umax.max(m);
         }
-        let b = self.mg.rhs_mut();
-        let slab = lc.slab();
-        let (_, smax) = {
-            let bp = SyncPtr(b.as_mut_ptr());
-            sum_max_slabs(n[2], n[0] * n[1], &mut self.part_sm, |k| {
-                let mut smax: Real = 0.0;
-                for j in 0..n[1] {
-                    for i in 0..n[0] {
+        let mut b = std::mem::take(self.mg.rhs_mut());
+        let bp = SyncPtr(b.as_mut_ptr());
+        let (sum, smax) = {
+            let invd = self.mg.fine_inv_diag();
+            let (inv_area, th) = (&self.inv_area, &self.th);
+            let cs = &self.cell_spans;
+            let this = &*self;
+            cs.sum_max_k(&mut partials, |k| {
+                let (mut smax, mut sum): (Real, Real) = (0.0, 0.0);
+                for j in 0..cs.m[1] {
+                    let (lo, hi) = cs.row(j, k);
+                    for i in lo..hi {
                         let cc = lc.at(i, j, k);
                         let mut val = 0.0;
                         if th[cc] > 0.0 {
-                            let flat = grid.index(i, j, k);
-                            let src =
-                                th[cc] * grid.cell_volume(i, j, k) * (alpha[flat] - alpha0[flat])
-                                    / dt;
+                            let (div, src) = this.cell_divergence(i, j, k, dt, true);
                             smax = smax.max(src.abs() * inv_area[cc]);
-                            let mut div = src;
-                            for (a, comp) in comps.iter().enumerate() {
-                                if a == 1 && is2d {
-                                    continue;
-                                }
-                                let (bb, c2) = ((a + 1) % 3, (a + 2) % 3);
-                                let q = [i, j, k];
-                                let s = grid.widths(bb)[q[bb]] * grid.widths(c2)[q[c2]];
-                                let p0 = comp.lay.at(i, j, k);
-                                let p1 = p0 + comp.lay.s[a];
-                                div += s
-                                    * (comp.ap[p1] * comp.af[p1] * comp.us[p1]
-                                        - comp.ap[p0] * comp.af[p0] * comp.us[p0]);
+                            if invd[cc] != 0.0 {
+                                val = -div;
                             }
-                            val = -div;
                         }
+                        sum += val;
                         // SAFETY: slab k of the cell array is written by this task only.
                         unsafe { bp.write(cc, val) };
                     }
                 }
-                (0.0, smax)
+                (sum, smax)
             })
         };
-        let _ = slab;
+        self.part_sm = partials;
+        *self.mg.rhs_mut() = b;
         // closed-region net source (before the solver's projection)
-        let mut defect = 0.0;
-        if self.mg.closed_regions() > 0 {
-            let b = self.mg.rhs_mut();
-            let s: Real = b.iter().sum();
-            defect = s.abs();
-        }
+        let defect = if self.mg.closed_regions() > 0 { sum.abs() } else { 0.0 };
         (umax.max(smax), defect)
     }
 
@@ -1215,35 +1221,34 @@ impl FluidSolver {
             if !comp.solved {
                 continue;
             }
-            let lay = comp.lay;
-            let m = lay.m;
-            let slab = lay.slab();
             let cf = &comp.cf;
             // one periodic cell along a: the face couples the cell to itself, grad phi = 0
             let flat_axis = self.per[a] && self.n[a] == 1;
-            let bad = comp
-                .us
-                .par_chunks_mut(slab)
-                .with_min_len(crate::par::slabs_min(slab))
-                .enumerate()
-                .map(|(kk, uo)| {
-                    if kk < GV || kk >= GV + m[2] {
-                        return None;
-                    }
-                    let k = kk - GV;
-                    for j in 0..m[1] {
-                        for i in 0..m[0] {
-                            let pidx = lay.at(i, j, k);
-                            let l = pidx - kk * slab;
-                            let c = cf[pidx];
-                            if c > 0.0 && !flat_axis {
-                                let cp = lc.at(i, j, k);
-                                let cm = cp - lc.s[a];
-                                let fa = [i, j, k][a] as isize;
-                                uo[l] -= c * (phi[cp] - phi[cm]) / sp.dc(a, fa);
-                            }
-                            if !uo[l].is_finite() {
-                                return Some([i, j, k]);
+            let up = SyncPtr(comp.us.as_mut_ptr());
+            let dm = lc.s[a];
+            let sp_ = &comp.spans;
+            let lay = comp.lay;
+            let range = comp.full_range();
+            let bad = (0..lay.m[2])
+                .into_par_iter()
+                .with_min_len(sp_.min_slabs())
+                .map(|k| {
+                    for j in range[1][0]..range[1][1] {
+                        let (lo, hi) = sp_.row(j, k);
+                        for i in lo.max(range[0][0])..hi.min(range[0][1]) {
+                            let p = lay.at(i, j, k);
+                            let c = cf[p];
+                            // SAFETY: slab k is written by this task only.
+                            unsafe {
+                                if c > 0.0 && !flat_axis {
+                                    let cp = lc.at(i, j, k);
+                                    let cm = cp - dm;
+                                    let fa = [i, j, k][a] as isize;
+                                    up.write(p, up.read(p) - c * (phi[cp] - phi[cm]) / sp.dc(a, fa));
+                                }
+                                if !up.read(p).is_finite() {
+                                    return Some([i, j, k]);
+                                }
                             }
                         }
                     }
@@ -1251,10 +1256,7 @@ impl FluidSolver {
                 })
                 .reduce(|| None, |x, y| x.or(y));
             if let Some(cell) = bad {
-                return Err(FvmError::NonFinite {
-                    field: ["u", "v", "w"][a],
-                    cell,
-                });
+                return Err(FvmError::NonFinite { field: ["u", "v", "w"][a], cell });
             }
         }
         Ok(())
@@ -1262,49 +1264,36 @@ impl FluidSolver {
 
     /// max_c |theta V dalpha/dt + sum_f A S alpha u| / S_c with the corrected velocity [m/s].
     fn continuity_residual(&mut self, dt: Real) -> Real {
-        let n = self.n;
         let lc = self.lay_c;
-        let grid = &self.grid;
-        let comps = &self.comps;
-        let th = &self.th;
-        let inv_area = &self.inv_area;
-        let (alpha, alpha0) = (self.alpha_c.as_slice(), self.alpha_prev.as_slice());
-        let is2d = self.is2d;
-        let (_, m) = sum_max_slabs(n[2], n[0] * n[1], &mut self.part_sm, |k| {
-            let mut mx: Real = 0.0;
-            for j in 0..n[1] {
-                for i in 0..n[0] {
-                    let cc = lc.at(i, j, k);
-                    if th[cc] <= 0.0 {
-                        continue;
-                    }
-                    let flat = grid.index(i, j, k);
-                    let mut div =
-                        th[cc] * grid.cell_volume(i, j, k) * (alpha[flat] - alpha0[flat]) / dt;
-                    for (a, comp) in comps.iter().enumerate() {
-                        if a == 1 && is2d {
+        let mut partials = std::mem::take(&mut self.part_sm);
+        let m = {
+            let (inv_area, th) = (&self.inv_area, &self.th);
+            let cs = &self.cell_spans;
+            let this = &*self;
+            cs.sum_max_k(&mut partials, |k| {
+                let mut mx: Real = 0.0;
+                for j in 0..cs.m[1] {
+                    let (lo, hi) = cs.row(j, k);
+                    for i in lo..hi {
+                        let cc = lc.at(i, j, k);
+                        if th[cc] <= 0.0 {
                             continue;
                         }
-                        let (bb, c2) = ((a + 1) % 3, (a + 2) % 3);
-                        let q = [i, j, k];
-                        let s = grid.widths(bb)[q[bb]] * grid.widths(c2)[q[c2]];
-                        let p0 = comp.lay.at(i, j, k);
-                        let p1 = p0 + comp.lay.s[a];
-                        div += s
-                            * (comp.ap[p1] * comp.af[p1] * comp.us[p1]
-                                - comp.ap[p0] * comp.af[p0] * comp.us[p0]);
+                        let (div, _) = this.cell_divergence(i, j, k, dt, true);
+                        mx = mx.max(div.abs() * inv_area[cc]);
                     }
-                    mx = mx.max(div.abs() * inv_area[cc]);
                 }
-            }
-            (0.0, mx)
-        });
+                (0.0, mx)
+            })
+            .1
+        };
+        self.part_sm = partials;
         m
     }
 
     /// Cell-centred outputs from the committed state (`dt > 0`: Du/Dt includes
     /// (u_c^{n+1} - u_c^n)/dt, else only the advective part).
-    fn outputs(&mut self, dt: Real) {
+    fn outputs(&mut self, dt: Real, all_cells: bool) {
         let n = self.n;
         let lc = self.lay_c;
         let grid = &self.grid;
@@ -1317,11 +1306,12 @@ impl FluidSolver {
         let sp = &self.sp;
         // viscous output on faces (explicit + implicit wall part) into the scratch `us`
         for comp in self.comps.iter_mut() {
-            let (us, vis) = (&mut comp.us, &comp.vis);
-            us.par_iter_mut()
-                .with_min_len(crate::par::MIN_LEN)
-                .zip(vis.par_iter())
-                .for_each(|(s, v)| *s = *v);
+            if !comp.solved {
+                continue;
+            }
+            let (up, vis) = (SyncPtr(comp.us.as_mut_ptr()), &comp.vis);
+            // SAFETY: each node is visited by one task.
+            for_nodes(&comp.lay, &comp.spans, comp.full_range(), |p, _, _, _| unsafe { up.write(p, vis[p]) });
             for cn in comp.cut.iter() {
                 comp.us[cn.p] -= cn.aw * comp.u[cn.p];
             }
@@ -1350,105 +1340,97 @@ impl FluidSolver {
         let ddo = [d0.as_mut_slice(), d1.as_mut_slice(), d2.as_mut_slice()];
         let pptr = SyncPtr(self.p.as_mut_slice().as_mut_ptr());
         let pdptr = SyncPtr(self.p_dyn.as_mut_slice().as_mut_ptr());
-        let vptr = [
-            SyncPtr(vel[0].as_mut_ptr()),
-            SyncPtr(vel[1].as_mut_ptr()),
-            SyncPtr(vel[2].as_mut_ptr()),
-        ];
-        let gptr = [
-            SyncPtr(gpo[0].as_mut_ptr()),
-            SyncPtr(gpo[1].as_mut_ptr()),
-            SyncPtr(gpo[2].as_mut_ptr()),
-        ];
-        let sptr = [
-            SyncPtr(vso[0].as_mut_ptr()),
-            SyncPtr(vso[1].as_mut_ptr()),
-            SyncPtr(vso[2].as_mut_ptr()),
-        ];
-        let dptr = [
-            SyncPtr(ddo[0].as_mut_ptr()),
-            SyncPtr(ddo[1].as_mut_ptr()),
-            SyncPtr(ddo[2].as_mut_ptr()),
-        ];
+        let vptr = [SyncPtr(vel[0].as_mut_ptr()), SyncPtr(vel[1].as_mut_ptr()), SyncPtr(vel[2].as_mut_ptr())];
+        let gptr = [SyncPtr(gpo[0].as_mut_ptr()), SyncPtr(gpo[1].as_mut_ptr()), SyncPtr(gpo[2].as_mut_ptr())];
+        let sptr = [SyncPtr(vso[0].as_mut_ptr()), SyncPtr(vso[1].as_mut_ptr()), SyncPtr(vso[2].as_mut_ptr())];
+        let dptr = [SyncPtr(ddo[0].as_mut_ptr()), SyncPtr(ddo[1].as_mut_ptr()), SyncPtr(ddo[2].as_mut_ptr())];
         let _ = slab;
-        (0..n[2])
-            .into_par_iter()
-            .with_min_len(crate::par::slabs_min(n[0] * n[1]))
-            .for_each(|k| {
-                for j in 0..n[1] {
-                    for i in 0..n[0] {
-                        let flat = grid.index(i, j, k);
-                        let cc = lc.at(i, j, k);
-                        let xc = grid.cell_center(i, j, k);
-                        let hyd = rho * g.dot(&(xc - x0));
-                        // SAFETY: every flat cell index is written by the task of its slab only.
-                        unsafe {
-                            if solid[flat] || th[cc] <= 0.0 {
-                                pptr.write(flat, hyd);
-                                pdptr.write(flat, 0.0);
-                                for a in 0..3 {
-                                    let old = vptr[a].read(flat);
-                                    let _ = old;
-                                    vptr[a].write(flat, 0.0);
-                                    gptr[a].write(flat, rho * g[a]);
-                                    sptr[a].write(flat, 0.0);
-                                    dptr[a].write(flat, 0.0);
-                                }
+        let cs = if all_cells { &self.all_spans } else { &self.cell_spans };
+        cs.par_k(|k| {
+            for j in 0..n[1] {
+                let (lo, hi) = cs.row(j, k);
+                for i in lo..hi {
+                    let flat = grid.index(i, j, k);
+                    let cc = lc.at(i, j, k);
+                    let xc = grid.cell_center(i, j, k);
+                    let hyd = rho * g.dot(&(xc - x0));
+                    // SAFETY: every flat cell index is written by the task of its slab only.
+                    unsafe {
+                        if solid[flat] || th[cc] <= 0.0 {
+                            pptr.write(flat, hyd);
+                            pdptr.write(flat, 0.0);
+                            for a in 0..3 {
+                                let old = vptr[a].read(flat);
+                                let _ = old;
+                                vptr[a].write(flat, 0.0);
+                                gptr[a].write(flat, rho * g[a]);
+                                sptr[a].write(flat, 0.0);
+                                dptr[a].write(flat, 0.0);
+                            }
+                            continue;
+                        }
+                        pptr.write(flat, hyd + pd[cc]);
+                        pdptr.write(flat, pd[cc]);
+                        for (a, comp) in comps.iter().enumerate() {
+                            if a == 1 && is2d {
+                                vptr[a].write(flat, 0.0);
+                                gptr[a].write(flat, rho * g[a]);
+                                sptr[a].write(flat, 0.0);
+                                dptr[a].write(flat, 0.0);
                                 continue;
                             }
-                            pptr.write(flat, hyd + pd[cc]);
-                            pdptr.write(flat, pd[cc]);
-                            for (a, comp) in comps.iter().enumerate() {
-                                if a == 1 && is2d {
-                                    vptr[a].write(flat, 0.0);
-                                    gptr[a].write(flat, rho * g[a]);
-                                    sptr[a].write(flat, 0.0);
-                                    dptr[a].write(flat, 0.0);
-                                    continue;
-                                }
-                                let q = [i, j, k];
-                                let mut q1 = q;
-                                q1[a] += 1;
-                                let p0 = comp.lay.at(i, j, k);
-                                let p1 = comp.lay.at(q1[0], q1[1], q1[2]);
-                                let uc = 0.5 * (comp.u[p0] + comp.u[p1]);
-                                // pressure gradient
-                                let (w0, w1) = (face_w(a, q, p0), face_w(a, q1, p1));
-                                let gm = (pd[cc] - pd[cc - lc.s[a]]) / sp.dc(a, q[a] as isize);
-                                let gpp = (pd[cc + lc.s[a]] - pd[cc]) / sp.dc(a, q1[a] as isize);
-                                let gp = if w0 + w1 > 0.0 {
-                                    (w0 * gm + w1 * gpp) / (w0 + w1)
-                                } else {
-                                    0.0
-                                };
-                                // face means over active faces
-                                let (a0, a1) = (comp.ap[p0] > 0.0, comp.ap[p1] > 0.0);
-                                let cnt = a0 as usize + a1 as usize;
-                                let mut vs = 0.0;
-                                let mut ad = 0.0;
-                                if a0 {
-                                    vs += comp.us[p0] / comp.af[p0];
-                                    ad += comp.adv[p0] / comp.af[p0];
-                                }
-                                if a1 {
-                                    vs += comp.us[p1] / comp.af[p1];
-                                    ad += comp.adv[p1] / comp.af[p1];
-                                }
-                                if cnt > 0 {
-                                    vs /= cnt as Real;
-                                    ad /= cnt as Real;
-                                }
-                                let old = vptr[a].read(flat);
-                                let dd = if dt > 0.0 { (uc - old) / dt + ad } else { ad };
-                                vptr[a].write(flat, uc);
-                                gptr[a].write(flat, rho * g[a] + gp);
-                                sptr[a].write(flat, rho * vs);
-                                dptr[a].write(flat, dd);
+                            let q = [i, j, k];
+                            let mut q1 = q;
+                            q1[a] += 1;
+                            let p0 = comp.lay.at(i, j, k);
+                            let p1 = comp.lay.at(q1[0], q1[1], q1[2]);
+                            let uc = 0.5 * (comp.u[p0] + comp.u[p1]);
+                            // pressure gradient
+                            let (w0, w1) = (face_w(a, q, p0), face_w(a, q1, p1));
+                            let gm = (pd[cc] - pd[cc - lc.s[a]]) / sp.dc(a, q[a] as isize);
+                            let gpp = (pd[cc + lc.s[a]] - pd[cc]) / sp.dc(a, q1[a] as isize);
+                            let gp = if w0 + w1 > 0.0 { (w0 * gm + w1 * gpp) / (w0 + w1) } else { 0.0 };
+                            // face means over active faces
+                            let (a0, a1) = (comp.ap[p0] > 0.0, comp.ap[p1] > 0.0);
+                            let cnt = a0 as usize + a1 as usize;
+                            let mut vs = 0.0;
+                            let mut ad = 0.0;
+                            if a0 {
+                                vs += comp.us[p0] / comp.af[p0];
+                                ad += comp.adv[p0] / comp.af[p0];
                             }
+                            if a1 {
+                                vs += comp.us[p1] / comp.af[p1];
+                                ad += comp.adv[p1] / comp.af[p1];
+                            }
+                            if cnt > 0 {
+                                vs /= cnt as Real;
+                                ad /= cnt as Real;
+                            }
+                            let old = vptr[a].read(flat);
+                            let dd = if dt > 0.0 { (uc - old) / dt + ad } else { ad };
+                            vptr[a].write(flat, uc);
+                            gptr[a].write(flat, rho * g[a] + gp);
+                            sptr[a].write(flat, rho * vs);
+                            dptr[a].write(flat, dd);
                         }
                     }
                 }
-            });
+            }
+        });
+    }
+}
+
+/// Lap timer of the phases of a step.
+struct Clock(Instant);
+impl Clock {
+    fn start() -> Clock {
+        Clock(Instant::now())
+    }
+    fn lap(&mut self, acc: &mut Real) {
+        let now = Instant::now();
+        *acc += (now - self.0).as_secs_f64();
+        self.0 = now;
     }
 }
 

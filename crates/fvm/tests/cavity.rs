@@ -54,12 +54,8 @@ pub fn cavity(n: usize, re: Real, scheme: AdvectionScheme, t_max: Real, tol: Rea
     p.courant_max = 0.5;
     p.viscous_number_max = 0.5;
     p.max_dt = 1.0;
-    p.boundaries = Boundaries::default().with(
-        Side::ZMax,
-        BoundaryCondition::NoSlipWall {
-            velocity: Vec3::new(1.0, 0.0, 0.0),
-        },
-    );
+    p.boundaries =
+        Boundaries::default().with(Side::ZMax, BoundaryCondition::NoSlipWall { velocity: Vec3::new(1.0, 0.0, 0.0) });
     let mut s = FluidSolver::new(grid.clone(), geo, p).unwrap();
     let t0 = std::time::Instant::now();
     let mut prev = (s.face_velocity(0), s.face_velocity(2));
@@ -67,8 +63,11 @@ pub fn cavity(n: usize, re: Real, scheme: AdvectionScheme, t_max: Real, tol: Rea
     let mut change_rate = Real::INFINITY;
     let (mut cycles, mut lf, mut nsolves) = (0usize, 0.0, 0usize);
     let mut max_cont: Real = 0.0;
+    let (mut tmom, mut tpre) = (0.0, 0.0);
     while s.time() < t_max {
         let r = s.step_adaptive().unwrap();
+        tmom += r.time_momentum_s;
+        tpre += r.time_pressure_s;
         max_cont = max_cont.max(r.continuity_residual);
         if r.pressure.cycles > 0 {
             cycles += r.pressure.cycles;
@@ -92,6 +91,7 @@ pub fn cavity(n: usize, re: Real, scheme: AdvectionScheme, t_max: Real, tol: Rea
             }
         }
     }
+    eprintln!("cavity {n} Re {re}: momentum {tmom:.2} s, pressure {tpre:.2} s, steps {}", s.steps());
     // centreline profiles: u on the faces x = 0.5, w on the faces z = 0.5
     let ux = s.face_velocity(0);
     let uz = s.face_velocity(2);
@@ -112,11 +112,7 @@ pub fn cavity(n: usize, re: Real, scheme: AdvectionScheme, t_max: Real, tol: Rea
     }
     xs.push(1.0);
     ws.push(0.0);
-    let (gu, gv) = if re < 500.0 {
-        (&ghia::U_RE100, &ghia::V_RE100)
-    } else {
-        (&ghia::U_RE1000, &ghia::V_RE1000)
-    };
+    let (gu, gv) = if re < 500.0 { (&ghia::U_RE100, &ghia::V_RE100) } else { (&ghia::U_RE1000, &ghia::V_RE1000) };
     let mut max_dev: Real = 0.0;
     let mut u_dev = Vec::new();
     let mut v_dev = Vec::new();
@@ -151,7 +147,18 @@ fn table(c: &Cavity) -> String {
         "Re = {}, {}x{} (2D mode), t = {:.1} ({} steps, final max |du/dt| = {:.1e}), wall {:.0} s; \
          pressure: {:.1} PCG-MG cycles per step on average, mean reduction factor {:.3}; \
          max continuity residual {:.1e}. **Max deviation {:.4} (= {:.2} % of the lid speed).**\n\n",
-        c.re, c.n, c.n, c.t, c.steps, c.change_rate, c.wall_s, c.mean_cycles, c.mean_factor, c.max_continuity, c.max_dev, 100.0 * c.max_dev
+        c.re,
+        c.n,
+        c.n,
+        c.t,
+        c.steps,
+        c.change_rate,
+        c.wall_s,
+        c.mean_cycles,
+        c.mean_factor,
+        c.max_continuity,
+        c.max_dev,
+        100.0 * c.max_dev
     );
     s.push_str("| y | u(0.5, y) ifprs | Ghia | dev | | x | v(x, 0.5) ifprs | Ghia | dev |\n|---|---|---|---|---|---|---|---|---|\n");
     for (a, b) in c.u_dev.iter().zip(&c.v_dev) {
@@ -185,7 +192,10 @@ fn cavity_re100_128_against_ghia() {
     let c = cavity(128, 100.0, AdvectionScheme::LimitedLinear, 60.0, 1e-5);
     common::write_case(
         "Lid-driven cavity, Re = 100 (Ghia, Ghia & Shin 1982)",
-        &format!("Command: `cargo test --release -p ifprs-fvm --test cavity -- --ignored cavity_re100_128`\n\n{}", table(&c)),
+        &format!(
+            "Command: `cargo test --release -p ifprs-fvm --test cavity -- --ignored cavity_re100_128`\n\n{}",
+            table(&c)
+        ),
     );
     assert!(c.max_dev < 0.02, "max deviation {}", c.max_dev);
 }
@@ -196,7 +206,10 @@ fn cavity_re1000_128_against_ghia() {
     let c = cavity(128, 1000.0, AdvectionScheme::LimitedLinear, 150.0, 1e-5);
     common::write_case(
         "Lid-driven cavity, Re = 1000 (Ghia, Ghia & Shin 1982)",
-        &format!("Command: `cargo test --release -p ifprs-fvm --test cavity -- --ignored cavity_re1000_128`\n\n{}", table(&c)),
+        &format!(
+            "Command: `cargo test --release -p ifprs-fvm --test cavity -- --ignored cavity_re1000_128`\n\n{}",
+            table(&c)
+        ),
     );
     assert!(c.max_dev < 0.02, "max deviation {}", c.max_dev);
 }

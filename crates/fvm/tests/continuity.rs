@@ -18,11 +18,7 @@ struct Mode {
 fn modes(rng: &mut Rng, n: usize, kmax: Real) -> Vec<Mode> {
     (0..n)
         .map(|_| Mode {
-            k: Vec3::new(
-                rng.uniform_in(-kmax, kmax),
-                rng.uniform_in(-kmax, kmax),
-                rng.uniform_in(-kmax, kmax),
-            ),
+            k: Vec3::new(rng.uniform_in(-kmax, kmax), rng.uniform_in(-kmax, kmax), rng.uniform_in(-kmax, kmax)),
             phase: rng.uniform_in(0.0, 6.3),
             omega: rng.uniform_in(-30.0, 30.0),
             amp: rng.uniform_in(-1.0, 1.0),
@@ -31,10 +27,7 @@ fn modes(rng: &mut Rng, n: usize, kmax: Real) -> Vec<Mode> {
 }
 
 fn field(ms: &[Mode], x: Vec3, t: Real) -> Real {
-    ms.iter()
-        .map(|m| m.amp * (m.k.dot(&x) + m.phase + m.omega * t).sin())
-        .sum::<Real>()
-        / ms.len() as Real
+    ms.iter().map(|m| m.amp * (m.k.dot(&x) + m.phase + m.omega * t).sin()).sum::<Real>() / ms.len() as Real
 }
 
 fn case(seed: u64, closed: bool, two_d: bool) {
@@ -46,29 +39,18 @@ fn case(seed: u64, closed: bool, two_d: bool) {
             g,
             Box::new(Difference(
                 BoxShape::new(Vec3::new(-1.0, -1.0, -1.0), Vec3::new(1.0, 1.0, 1.0)),
-                Sphere {
-                    center: Vec3::new(0.12, 0.0, 0.14),
-                    radius: 0.05,
-                },
+                Sphere { center: Vec3::new(0.12, 0.0, 0.14), radius: 0.05 },
             )),
         )
     } else {
         let g = Grid::uniform([14, 12, 16], Vec3::zeros(), Vec3::new(0.14, 0.12, 0.16)).unwrap();
-        let pipe = PipeInterior::new(
-            Vec3::new(0.03, 0.06, 0.02),
-            Vec3::new(0.12, 0.07, 0.2),
-            0.03,
-        );
+        let pipe = PipeInterior::new(Vec3::new(0.03, 0.06, 0.02), Vec3::new(0.12, 0.07, 0.2), 0.03);
         let tank = BoxShape::new(Vec3::new(-1.0, -1.0, -1.0), Vec3::new(1.0, 1.0, 0.07));
         (g, Box::new(Union(pipe, tank)))
     };
     let geo = Geometry::from_sdf(&grid, shape.as_ref(), CutCellOptions::default()).unwrap();
     let mut p = FluidParams::default();
-    p.turbulence = if seed % 2 == 0 {
-        Turbulence::Wale { cw: 0.325 }
-    } else {
-        Turbulence::Laminar
-    };
+    p.turbulence = if seed % 2 == 0 { Turbulence::Wale { cw: 0.325 } } else { Turbulence::Laminar };
     if !closed {
         p.boundaries = Boundaries::default()
             .with(Side::ZMax, BoundaryCondition::OPEN)
@@ -76,27 +58,17 @@ fn case(seed: u64, closed: bool, two_d: bool) {
     }
     let mut s = FluidSolver::new(grid.clone(), geo, p).unwrap();
     let am = modes(&mut rng, 4, 60.0);
-    let um = [
-        modes(&mut rng, 3, 50.0),
-        modes(&mut rng, 3, 50.0),
-        modes(&mut rng, 3, 50.0),
-    ];
+    let um = [modes(&mut rng, 3, 50.0), modes(&mut rng, 3, 50.0), modes(&mut rng, 3, 50.0)];
     let umag = rng.uniform_in(0.01, 0.2);
     s.set_velocity(|x| {
         Vec3::new(
             umag * field(&um[0], x, 0.0),
-            if two_d {
-                0.0
-            } else {
-                umag * field(&um[1], x, 0.0)
-            },
+            if two_d { 0.0 } else { umag * field(&um[1], x, 0.0) },
             umag * field(&um[2], x, 0.0),
         )
     })
     .unwrap();
-    let fluid: Vec<usize> = (0..grid.cells())
-        .filter(|&c| s.geometry().is_fluid(c))
-        .collect();
+    let fluid: Vec<usize> = (0..grid.cells()).filter(|&c| s.geometry().is_fluid(c)).collect();
     let theta = s.geometry().cell_fluid_fraction().to_vec();
     let alpha_at = |t: Real| -> Vec<Real> {
         let mut a: Vec<Real> = (0..grid.cells())
@@ -140,11 +112,7 @@ fn case(seed: u64, closed: bool, two_d: bool) {
             r.velocity_scale
         );
         if closed {
-            assert!(
-                r.closed_volume_defect < 1e-12,
-                "defect {}",
-                r.closed_volume_defect
-            );
+            assert!(r.closed_volume_defect < 1e-12, "defect {}", r.closed_volume_defect);
         }
     }
 }

@@ -14,16 +14,8 @@ fn small() -> FluidSolver {
 
 #[test]
 fn non_positive_spacing_names_axis_and_cell() {
-    let e = Grid::new(
-        vec![0.0, 0.1, 0.2],
-        vec![0.0, 0.1, 0.05, 0.3],
-        vec![0.0, 1.0],
-    )
-    .unwrap_err();
-    assert!(
-        matches!(e, FvmError::NonPositiveSpacing { axis: 1, index: 1, width } if width < 0.0),
-        "{e}"
-    );
+    let e = Grid::new(vec![0.0, 0.1, 0.2], vec![0.0, 0.1, 0.05, 0.3], vec![0.0, 1.0]).unwrap_err();
+    assert!(matches!(e, FvmError::NonPositiveSpacing { axis: 1, index: 1, width } if width < 0.0), "{e}");
     assert!(e.to_string().contains("axis 1 at cell 1"));
 }
 
@@ -38,18 +30,12 @@ fn grid_without_fluid_is_an_error() {
 #[test]
 fn fixed_dt_above_the_courant_limit_names_cell_number_and_limit() {
     let mut s = small();
-    s.set_velocity(|x| Vec3::new(0.0, 0.0, if x.x > 0.05 && x.z > 0.05 { 2.0 } else { 0.1 }))
-        .unwrap();
+    s.set_velocity(|x| Vec3::new(0.0, 0.0, if x.x > 0.05 && x.z > 0.05 { 2.0 } else { 0.1 })).unwrap();
     let dt = 0.01; // 2 m/s * 0.01 s / 0.01 m = 2 > 1
     let before = s.w().as_slice().to_vec();
     let e = s.step(dt).unwrap_err();
     match e {
-        FvmError::CourantAboveLimit {
-            cell,
-            courant,
-            limit,
-            dt: d,
-        } => {
+        FvmError::CourantAboveLimit { cell, courant, limit, dt: d } => {
             assert!(cell[0] >= 5 && cell[2] >= 4, "cell {cell:?}");
             assert!((courant - 2.0).abs() < 1e-9, "courant {courant}");
             assert_eq!(limit, COURANT_LIMIT);
@@ -85,21 +71,13 @@ fn a_solver_that_fails_to_converge_reports_cycles_and_residual() {
     p.pressure.max_cycles = 2;
     p.pressure.tolerance = 1e-15;
     let mut s = FluidSolver::new(grid.clone(), Geometry::all_fluid(&grid), p).unwrap();
-    s.set_velocity(|x| Vec3::new((40.0 * x.z).sin() * 0.1, 0.0, (30.0 * x.x).cos() * 0.1))
-        .unwrap();
+    s.set_velocity(|x| Vec3::new((40.0 * x.z).sin() * 0.1, 0.0, (30.0 * x.x).cos() * 0.1)).unwrap();
     let before = s.u().as_slice().to_vec();
     let e = s.step(1e-3).unwrap_err();
     match e {
-        FvmError::SolverNotConverged {
-            iterations,
-            residual,
-            tolerance,
-        } => {
+        FvmError::SolverNotConverged { iterations, residual, tolerance } => {
             assert_eq!(iterations, 2);
-            assert!(
-                residual > tolerance && residual.is_finite(),
-                "{residual} {tolerance}"
-            );
+            assert!(residual > tolerance && residual.is_finite(), "{residual} {tolerance}");
         }
         other => panic!("unexpected {other}"),
     }
@@ -115,17 +93,7 @@ fn non_finite_or_out_of_range_inputs_name_field_and_cell() {
     let c = grid.index(3, 2, 7);
     s.force_density_x_mut()[c] = Real::NAN;
     let e = s.step(1e-3).unwrap_err();
-    assert!(
-        matches!(
-            e,
-            FvmError::InvalidField {
-                field: "force_density_x",
-                cell: [3, 2, 7],
-                ..
-            }
-        ),
-        "{e}"
-    );
+    assert!(matches!(e, FvmError::InvalidField { field: "force_density_x", cell: [3, 2, 7], .. }), "{e}");
     s.force_density_x_mut()[c] = 0.0;
     s.alpha_c_mut()[c] = 1.5;
     let e = s.step(1e-3).unwrap_err();
@@ -136,25 +104,10 @@ fn non_finite_or_out_of_range_inputs_name_field_and_cell() {
     s.alpha_c_mut()[c] = 0.5;
     s.drag_coeff_mut()[c] = -1.0;
     let e = s.step(1e-3).unwrap_err();
-    assert!(
-        matches!(
-            e,
-            FvmError::InvalidField {
-                field: "drag_coeff",
-                ..
-            }
-        ),
-        "{e}"
-    );
+    assert!(matches!(e, FvmError::InvalidField { field: "drag_coeff", .. }), "{e}");
     s.drag_coeff_mut()[c] = 0.0;
-    assert!(matches!(
-        s.step(Real::NAN),
-        Err(FvmError::InvalidTimeStep { .. })
-    ));
-    assert!(matches!(
-        s.step(-1.0),
-        Err(FvmError::InvalidTimeStep { .. })
-    ));
+    assert!(matches!(s.step(Real::NAN), Err(FvmError::InvalidTimeStep { .. })));
+    assert!(matches!(s.step(-1.0), Err(FvmError::InvalidTimeStep { .. })));
     // now valid again
     s.alpha_c_prev_mut()[c] = 0.5;
     s.step(1e-3).unwrap();
@@ -171,10 +124,7 @@ fn invalid_parameters_and_mismatched_geometry() {
     p.density = -1.0;
     assert!(matches!(
         FluidSolver::new(grid.clone(), geo.clone(), p),
-        Err(FvmError::InvalidParameter {
-            name: "density",
-            ..
-        })
+        Err(FvmError::InvalidParameter { name: "density", .. })
     ));
     let mut p = FluidParams::default();
     p.courant_max = 2.0;
@@ -183,13 +133,7 @@ fn invalid_parameters_and_mismatched_geometry() {
     );
     let mut p = FluidParams::default();
     p.boundaries = Boundaries::default().with(Side::XMin, BoundaryCondition::Periodic);
-    assert!(matches!(
-        FluidSolver::new(grid.clone(), geo.clone(), p),
-        Err(FvmError::InvalidBoundaries { .. })
-    ));
+    assert!(matches!(FluidSolver::new(grid.clone(), geo.clone(), p), Err(FvmError::InvalidBoundaries { .. })));
     let other = Grid::uniform([4, 4, 5], Vec3::zeros(), Vec3::new(1.0, 1.0, 1.0)).unwrap();
-    assert!(matches!(
-        FluidSolver::new(other, geo, FluidParams::default()),
-        Err(FvmError::SizeMismatch { .. })
-    ));
+    assert!(matches!(FluidSolver::new(other, geo, FluidParams::default()), Err(FvmError::SizeMismatch { .. })));
 }

@@ -30,15 +30,8 @@ pub fn mg_run(scene: IfpScene, mode: MultigridMode, label: &str) -> MgRun {
     p.tolerance = 1e-10;
     let mut mg = Multigrid::for_geometry(&grid, &geo, &bnd, p).unwrap();
     let mut rng = Rng::new(7);
-    let b: Vec<Real> = (0..grid.cells())
-        .map(|c| {
-            if geo.is_fluid(c) {
-                rng.uniform_in(-1.0, 1.0)
-            } else {
-                0.0
-            }
-        })
-        .collect();
+    let b: Vec<Real> =
+        (0..grid.cells()).map(|c| if geo.is_fluid(c) { rng.uniform_in(-1.0, 1.0) } else { 0.0 }).collect();
     let mut phi = vec![0.0; grid.cells()];
     let t0 = std::time::Instant::now();
     let report = mg.solve(&b, &mut phi).unwrap();
@@ -56,11 +49,7 @@ pub fn mg_run(scene: IfpScene, mode: MultigridMode, label: &str) -> MgRun {
 }
 
 fn row(r: &MgRun) -> String {
-    let factors: Vec<String> = r
-        .history
-        .windows(2)
-        .map(|w| format!("{:.3}", w[1] / w[0]))
-        .collect();
+    let factors: Vec<String> = r.history.windows(2).map(|w| format!("{:.3}", w[1] / w[0])).collect();
     format!(
         "| {} | {} | {} | {} | {} | {} | **{:.3}** | {:.3} | {:.2} | {} |\n",
         r.label,
@@ -78,17 +67,9 @@ fn row(r: &MgRun) -> String {
 
 #[test]
 fn multigrid_factor_on_the_vertical_pipe_grid() {
-    let r = mg_run(
-        IfpScene::default().with_angle(90.0),
-        MultigridMode::Pcg,
-        "90 deg, 7.5 mm, PCG",
-    );
+    let r = mg_run(IfpScene::default().with_angle(90.0), MultigridMode::Pcg, "90 deg, 7.5 mm, PCG");
     eprint!("{}", row(&r));
-    assert!(
-        r.report.mean_factor <= 0.15,
-        "mean factor {}",
-        r.report.mean_factor
-    );
+    assert!(r.report.mean_factor <= 0.15, "mean factor {}", r.report.mean_factor);
 }
 
 #[test]
@@ -102,21 +83,9 @@ fn multigrid_factor_table() {
             &format!("90 deg, {tag}, PCG"),
         ));
     }
-    runs.push(mg_run(
-        IfpScene::default().with_angle(90.0),
-        MultigridMode::VCycle,
-        "90 deg, 7.5 mm, V-cycle only",
-    ));
-    runs.push(mg_run(
-        IfpScene::default().with_angle(60.0),
-        MultigridMode::Pcg,
-        "60 deg, 7.5 mm, PCG",
-    ));
-    runs.push(mg_run(
-        IfpScene::default().with_angle(60.0),
-        MultigridMode::VCycle,
-        "60 deg, 7.5 mm, V-cycle only",
-    ));
+    runs.push(mg_run(IfpScene::default().with_angle(90.0), MultigridMode::VCycle, "90 deg, 7.5 mm, V-cycle only"));
+    runs.push(mg_run(IfpScene::default().with_angle(60.0), MultigridMode::Pcg, "60 deg, 7.5 mm, PCG"));
+    runs.push(mg_run(IfpScene::default().with_angle(60.0), MultigridMode::VCycle, "60 deg, 7.5 mm, V-cycle only"));
     let mut body = String::from(
         "Command: `cargo test --release -p ifprs-fvm --test multigrid_pipe -- --ignored`\n\n\
          Thesis scene (`ifprs_fvm::cases::IfpScene`: 120 mm pipe, 2.88 m long, 15 mm wall, its mouth in the centre of a 0.36 m \
@@ -132,12 +101,7 @@ fn multigrid_factor_table() {
     common::write_case("Multigrid on the masked pipe grid", &body);
     for r in &runs {
         if r.label.contains("PCG") {
-            assert!(
-                r.report.mean_factor <= 0.15,
-                "{}: {}",
-                r.label,
-                r.report.mean_factor
-            );
+            assert!(r.report.mean_factor <= 0.15, "{}: {}", r.label, r.report.mean_factor);
         }
     }
 }

@@ -25,12 +25,8 @@ pub fn pipe_flow(d: usize, offset: (Real, Real)) -> PipeRun {
     let hi = Vec3::new(nx as Real * h / 2.0, nx as Real * h / 2.0, h);
     let grid = Grid::uniform([nx, nx, 1], lo, hi).unwrap();
     let c = Vec3::new(offset.0 * h, offset.1 * h, 0.0);
-    let pipe = PipeInterior::new(
-        c - Vec3::new(0.0, 0.0, 1.0),
-        c + Vec3::new(0.0, 0.0, 1.0),
-        r,
-    )
-    .closed_ends(false, false);
+    let pipe =
+        PipeInterior::new(c - Vec3::new(0.0, 0.0, 1.0), c + Vec3::new(0.0, 0.0, 1.0), r).closed_ends(false, false);
     let geo = Geometry::from_sdf(&grid, &pipe, CutCellOptions::default()).unwrap();
     let mut p = FluidParams::default();
     p.density = 1.0;
@@ -51,10 +47,7 @@ pub fn pipe_flow(d: usize, offset: (Real, Real)) -> PipeRun {
         tm += r.time_momentum_s;
         tp += r.time_pressure_s;
     }
-    eprintln!(
-        "momentum {tm:.3} pressure {tp:.3} total {:.3}",
-        t0.elapsed().as_secs_f64()
-    );
+    eprintln!("momentum {tm:.3} pressure {tp:.3} total {:.3}", t0.elapsed().as_secs_f64());
     let w = s.face_velocity(2);
     let ap = s.geometry().face_aperture(2);
     let mut q = 0.0;
@@ -64,23 +57,14 @@ pub fn pipe_flow(d: usize, offset: (Real, Real)) -> PipeRun {
         umax = umax.max(w[c]);
     }
     let q_exact = std::f64::consts::PI * g * r.powi(4) / 8.0;
-    PipeRun {
-        cells_across: d,
-        q,
-        q_exact,
-        umax,
-        steps: s.steps(),
-    }
+    PipeRun { cells_across: d, q, q_exact, umax, steps: s.steps() }
 }
 
 #[test]
 fn poiseuille_flow_rate_within_2_percent_at_16_cells() {
     let run = pipe_flow(16, (0.0, 0.0));
     let err = run.q / run.q_exact - 1.0;
-    eprintln!(
-        "Q {} exact {} err {err:.4e} umax {} steps {}",
-        run.q, run.q_exact, run.umax, run.steps
-    );
+    eprintln!("Q {} exact {} err {err:.4e} umax {} steps {}", run.q, run.q_exact, run.umax, run.steps);
     assert!(err.abs() < 0.02, "flow-rate error {err}");
     // off-centre axis: a different cut pattern
     let run = pipe_flow(16, (0.31, 0.17));

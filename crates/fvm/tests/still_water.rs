@@ -8,24 +8,13 @@ use ifprs_fvm::sdf::{BoxShape, Complement, Difference, Sphere};
 use ifprs_fvm::*;
 
 fn still_box(turb: Turbulence, gravity: Vec3, open_top: bool, seed: u64) -> (Real, Real, Real) {
-    let grid = Grid::uniform(
-        [14, 10, 18],
-        Vec3::new(0.0, 0.0, 0.0),
-        Vec3::new(0.14, 0.10, 0.18),
-    )
-    .unwrap();
+    let grid = Grid::uniform([14, 10, 18], Vec3::new(0.0, 0.0, 0.0), Vec3::new(0.14, 0.10, 0.18)).unwrap();
     // a tank with a solid ball inside: cut cells everywhere around the ball
     let shape = Difference(
         BoxShape::new(Vec3::new(-1.0, -1.0, -1.0), Vec3::new(1.0, 1.0, 1.0)),
-        Sphere {
-            center: Vec3::new(0.07, 0.05, 0.08),
-            radius: 0.031,
-        },
+        Sphere { center: Vec3::new(0.07, 0.05, 0.08), radius: 0.031 },
     );
-    let _ = Complement(Sphere {
-        center: Vec3::zeros(),
-        radius: 1.0,
-    });
+    let _ = Complement(Sphere { center: Vec3::zeros(), radius: 1.0 });
     let geo = Geometry::from_sdf(&grid, &shape, CutCellOptions::default()).unwrap();
     let mut p = FluidParams::default();
     p.gravity = gravity;
@@ -36,11 +25,7 @@ fn still_box(turb: Turbulence, gravity: Vec3, open_top: bool, seed: u64) -> (Rea
     }
     let mut s = FluidSolver::new(grid.clone(), geo, p.clone()).unwrap();
     let mut rng = Rng::new(seed);
-    let (k1, k2, ph) = (
-        rng.uniform_in(20.0, 60.0),
-        rng.uniform_in(20.0, 60.0),
-        rng.uniform_in(0.0, 6.0),
-    );
+    let (k1, k2, ph) = (rng.uniform_in(20.0, 60.0), rng.uniform_in(20.0, 60.0), rng.uniform_in(0.0, 6.0));
     for c in 0..grid.cells() {
         let [i, j, k] = grid.ijk(c);
         let x = grid.cell_center(i, j, k);
@@ -54,12 +39,7 @@ fn still_box(turb: Turbulence, gravity: Vec3, open_top: bool, seed: u64) -> (Rea
         let r = s.step(2e-3).unwrap();
         assert!(r.continuity_residual < 1e-9 || r.velocity_scale == 0.0);
         for a in 0..3 {
-            umax = umax.max(
-                s.velocity(a)
-                    .as_slice()
-                    .iter()
-                    .fold(0.0, |m: Real, v| m.max(v.abs())),
-            );
+            umax = umax.max(s.velocity(a).as_slice().iter().fold(0.0, |m: Real, v| m.max(v.abs())));
         }
     }
     // full pressure against rho g.(x - x_ref), gradient against rho g
@@ -83,13 +63,9 @@ fn still_box(turb: Turbulence, gravity: Vec3, open_top: bool, seed: u64) -> (Rea
 
 #[test]
 fn still_water_with_non_uniform_alpha_stays_at_rest() {
-    for (i, turb) in [
-        Turbulence::Laminar,
-        Turbulence::Wale { cw: 0.325 },
-        Turbulence::Smagorinsky { cs: 0.17 },
-    ]
-    .into_iter()
-    .enumerate()
+    for (i, turb) in [Turbulence::Laminar, Turbulence::Wale { cw: 0.325 }, Turbulence::Smagorinsky { cs: 0.17 }]
+        .into_iter()
+        .enumerate()
     {
         for (g, open) in [
             (Vec3::new(0.0, 0.0, -9.81), false),
@@ -97,15 +73,9 @@ fn still_water_with_non_uniform_alpha_stays_at_rest() {
             (Vec3::new(0.0, 0.0, -9.81), true),
         ] {
             let (umax, perr, gerr) = still_box(turb, g, open, 11 + i as u64);
-            assert!(
-                umax < 1e-8,
-                "{turb:?} g {g:?} open {open}: spurious velocity {umax}"
-            );
+            assert!(umax < 1e-8, "{turb:?} g {g:?} open {open}: spurious velocity {umax}");
             assert!(perr <= 1e-9 * 998.2 * 9.81 * 0.2, "pressure error {perr}");
-            assert!(
-                gerr <= 1e-9 * 998.2 * 9.81,
-                "pressure-gradient error {gerr}"
-            );
+            assert!(gerr <= 1e-9 * 998.2 * 9.81, "pressure-gradient error {gerr}");
         }
     }
 }

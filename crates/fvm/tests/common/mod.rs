@@ -36,10 +36,7 @@ pub fn write_case(case: &str, body: &str) {
     let block = format!("{head}\n\n{}\n", body.trim_end());
     if let Some(start) = fluid.find(&format!("{head}\n")) {
         let rest = &fluid[start + head.len()..];
-        let end = rest
-            .find("\n### ")
-            .map(|e| start + head.len() + e + 1)
-            .unwrap_or(fluid.len());
+        let end = rest.find("\n### ").map(|e| start + head.len() + e + 1).unwrap_or(fluid.len());
         fluid.replace_range(start..end, &block);
     } else {
         if !fluid.ends_with("\n\n") {
@@ -87,9 +84,5 @@ fn split_section(text: &str, heading: &str) -> (String, String, String) {
         }
         p += line.len();
     }
-    (
-        text[..s].to_string(),
-        text[s..end].trim_end().to_string() + "\n",
-        text[end..].to_string(),
-    )
+    (text[..s].to_string(), text[s..end].trim_end().to_string() + "\n", text[end..].to_string())
 }
