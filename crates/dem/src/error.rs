@@ -198,11 +198,12 @@ pub enum DemError {
 
 /// Returns `Err($err)` from the enclosing function unless `$cond` holds.
 macro_rules! ensure {
-    ($cond:expr, $err:expr) => {
-        if !$cond {
+    ($cond:expr, $err:expr) => {{
+        let ok: bool = $cond;
+        if !ok {
             return Err($err);
         }
-    };
+    }};
 }
 pub(crate) use ensure;
 

@@ -43,6 +43,8 @@ pub struct TriMeshWall {
     mesh: TriMesh,
     tris: Vec<Triangle>,
     face_normals: Vec<Vec3>,
+    /// `n . a` of each triangle's plane (unit normal `n`, first vertex `a`).
+    plane_offsets: Vec<Real>,
     merge_angle_deg: Real,
     cos_merge: Real,
 }
@@ -94,18 +96,24 @@ impl TriMeshWall {
         let points: Vec<Point<Real>> = vertices.iter().map(|v| Point::from(*v)).collect();
         let mesh = TriMesh::new(points, kept).map_err(|e| mesh_err(format!("parry: {e}")))?;
         let tris: Vec<Triangle> = mesh.triangles().collect();
-        let face_normals = tris
+        let face_normals: Vec<Vec3> = tris
             .iter()
             .map(|t| {
                 let n = (t.b - t.a).cross(&(t.c - t.a));
                 n / n.norm()
             })
             .collect();
+        let plane_offsets = tris
+            .iter()
+            .zip(&face_normals)
+            .map(|(t, n)| n.dot(&t.a.coords))
+            .collect();
         let deg = 20.0;
         Ok(TriMeshWall {
             mesh,
             tris,
             face_normals,
+            plane_offsets,
             merge_angle_deg: deg,
             cos_merge: (deg as Real).to_radians().cos(),
         })
@@ -322,6 +330,9 @@ impl TriMeshWall {
         let aabb = Aabb::new(Point::from(p - h), Point::from(p + h));
         let start = out.len();
         for t in self.mesh.bvh().intersect_aabb(&aabb) {
+            if self.plane_distance(t, p) >= reach {
+                continue;
+            }
             let q = self.tris[t as usize].project_local_point(&pt, false).point;
             if (q - pt).norm_squared() < reach * reach {
                 out.push(t);
@@ -337,6 +348,13 @@ impl TriMeshWall {
             .project_local_point(&Point::from(p), false)
             .point
             .coords
+    }
+
+    /// Distance from `p` to the plane of triangle `t` [m], a lower bound of
+    /// the distance to the triangle (cheap rejection test).
+    #[inline]
+    pub(crate) fn plane_distance(&self, t: u32, p: Vec3) -> Real {
+        (self.face_normals[t as usize].dot(&p) - self.plane_offsets[t as usize]).abs()
     }
 
     /// Unit face normal of triangle `t` (from its winding).
@@ -357,7 +375,7 @@ impl TriMeshWall {
 fn read_stl(bytes: &[u8]) -> Result<Vec<[Vec3; 3]>, String> {
     if bytes.len() >= 84 {
         let n = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as usize;
-        if 84usize.checked_add(n.checked_mul(50).unwrap_or(usize::MAX)) == Some(bytes.len()) {
+        if 84usize.checked_add(n.saturating_mul(50)) == Some(bytes.len()) {
             let mut out = Vec::with_capacity(n);
             for t in 0..n {
                 let base = 84 + 50 * t + 12;

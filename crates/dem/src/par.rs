@@ -77,6 +77,19 @@ impl<'a, T> SharedMut<'a, T> {
     }
 }
 
+impl<T> SharedMut<'_, T> {
+    /// Mutable sub-slice `r`.
+    ///
+    /// # Safety
+    /// `r` lies inside the slice and overlaps no other live borrow.
+    #[inline(always)]
+    #[allow(clippy::mut_from_ref)]
+    pub(crate) unsafe fn slice_mut(&self, r: Range<usize>) -> &mut [T] {
+        debug_assert!(r.start <= r.end && r.end <= self.len);
+        std::slice::from_raw_parts_mut(self.ptr.add(r.start), r.end - r.start)
+    }
+}
+
 impl<T: Copy> SharedMut<'_, T> {
     /// Reads element `i`.
     ///

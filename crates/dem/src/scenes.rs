@@ -52,15 +52,16 @@ pub fn peer_material() -> Material {
 /// The peer parameters: Hertz, dt_fixed 5e-5 s, 6 steps per collision minimum,
 /// given gravity and skin ratio.
 pub fn peer_params(gravity: Vec3, skin_ratio: Real) -> DemParams {
-    let mut p = DemParams::default();
-    p.gravity = gravity;
-    p.contact_model = ContactModel::Hertz;
-    p.dt_fixed = Some(PEER_DT);
-    p.collision_resolution_steps = 6;
-    p.skin_ratio = skin_ratio;
-    // LIGGGHTS' `hertz tangential history` has no twisting resistance.
-    p.twisting_friction = false;
-    p
+    DemParams {
+        gravity,
+        contact_model: ContactModel::Hertz,
+        dt_fixed: Some(PEER_DT),
+        collision_resolution_steps: 6,
+        skin_ratio,
+        // LIGGGHTS' `hertz tangential history` has no twisting resistance.
+        twisting_friction: false,
+        ..Default::default()
+    }
 }
 
 /// Floor side of the bed for `n` particles [m].
@@ -109,10 +110,8 @@ pub fn settle(
     let mass = sys.particles().total_mass();
     let t0 = sys.time();
     loop {
-        let mut ke = 0.0;
-        for _ in 0..1000 {
-            ke = sys.advance(PEER_DT)?.kinetic_energy;
-        }
+        // One advance of 1000 fixed steps (the collision time is checked at its start).
+        let ke = sys.advance(1000.0 * PEER_DT)?.kinetic_energy;
         let vr = (2.0 * ke / mass).sqrt();
         let t = sys.time() - t0;
         if (t >= min_time && vr < v_rms) || t >= max_time {
@@ -123,6 +122,7 @@ pub fn settle(
 
 /// Which walls the pipe scene uses.
 #[derive(Clone, Debug)]
+#[allow(clippy::large_enum_variant)]
 pub enum PipeWalls {
     /// [`Wall::Pipe`] with both caps.
     Analytic,
@@ -283,4 +283,87 @@ pub fn contacts_per_particle(sys: &DemSystem) -> Real {
         }
     }
     count as Real / n as Real
+}
+
+/// Writes positions, velocities, angular velocities, diameters, densities and
+/// materials of `p` to a little-endian binary cache file (used by the
+/// benchmarks to settle a bed once; not a stable exchange format).
+pub fn write_state(p: &Particles, path: &std::path::Path) -> std::io::Result<()> {
+    let n = p.len();
+    let mut b = Vec::with_capacity(8 + n * 12 * 8);
+    b.extend_from_slice(&(n as u64).to_le_bytes());
+    for c in [
+        &p.x,
+        &p.y,
+        &p.z,
+        &p.u,
+        &p.v,
+        &p.w,
+        &p.omega_x,
+        &p.omega_y,
+        &p.omega_z,
+        &p.diameter,
+        &p.density,
+    ] {
+        for v in c.as_slice() {
+            b.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    for m in p.material.as_slice() {
+        b.extend_from_slice(&(*m as u64).to_le_bytes());
+    }
+    std::fs::write(path, b)
+}
+
+/// Reads a file written by [`write_state`] into new particles (fresh ids,
+/// zero coupling slots). `None` if the file is missing or malformed.
+pub fn read_state(path: &std::path::Path) -> Option<Particles> {
+    let b = std::fs::read(path).ok()?;
+    let word = |k: usize| -> Option<[u8; 8]> { b.get(8 * k..8 * k + 8)?.try_into().ok() };
+    let n = u64::from_le_bytes(word(0)?) as usize;
+    if b.len() != 8 + n * 12 * 8 {
+        return None;
+    }
+    let col = |c: usize, i: usize| Real::from_le_bytes(word(1 + c * n + i).unwrap_or_default());
+    let mut p = Particles::with_capacity(n);
+    for i in 0..n {
+        let v = |c: usize| Vec3::new(col(c, i), col(c + 1, i), col(c + 2, i));
+        p.push(ParticleInit {
+            position: v(0),
+            velocity: v(3),
+            angular_velocity: v(6),
+            diameter: col(9, i),
+            density: col(10, i),
+            material: u64::from_le_bytes(word(1 + 11 * n + i).unwrap_or_default()) as u32,
+        });
+    }
+    Some(p)
+}
+
+/// A settled peer bed of `n` particles, cached in `cache_dir` (settled once
+/// with [`bed`] and [`settle`], then read back; contact history starts afresh
+/// on reading).
+pub fn settled_bed(
+    n: usize,
+    seed: u64,
+    skin_ratio: Real,
+    cache_dir: &std::path::Path,
+) -> Result<DemSystem, DemError> {
+    let path = cache_dir.join(format!("peer_bed_n{n}_seed{seed}.bin"));
+    let fresh = bed(n, seed, skin_ratio)?;
+    if let Some(p) = read_state(&path) {
+        if p.len() == n {
+            return DemSystem::new(
+                p,
+                fresh.materials().to_vec(),
+                fresh.walls().to_vec(),
+                fresh.params().clone(),
+            );
+        }
+    }
+    let mut sys = fresh;
+    settle(&mut sys, 0.5, 3.0, 0.002)?;
+    let _ = std::fs::create_dir_all(cache_dir);
+    let _ = write_state(sys.particles(), &path);
+    Ok(sys)
 }

@@ -479,6 +479,54 @@ fn eval_pair_dir<const HERTZ: bool>(
     })
 }
 
+/// Pairs screened per block before the full kernel.
+const SCREEN_BLOCK: usize = 256;
+
+/// Screens pairs `p0..p1`: writes the indices of pairs within reach (centre
+/// distance below the sum of radii plus the kick window) to `near` and returns
+/// their number; clears the history of pairs out of reach.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn screen(
+    p0: usize,
+    p1: usize,
+    pi: &[u32],
+    pj: &[u32],
+    st: &[PState],
+    window: Real,
+    hist: &mut [ContactHist],
+    near: &mut [u32; SCREEN_BLOCK],
+) -> usize {
+    screen_block(p0, pi, pj, st, window, &mut hist[p0..p1], near)
+}
+
+/// [`screen`] on the history slice of the block starting at pair `p0`.
+#[inline(always)]
+fn screen_block(
+    p0: usize,
+    pi: &[u32],
+    pj: &[u32],
+    st: &[PState],
+    window: Real,
+    hist: &mut [ContactHist],
+    near: &mut [u32; SCREEN_BLOCK],
+) -> usize {
+    let mut k = 0usize;
+    for (q, h) in hist.iter_mut().enumerate() {
+        let p = p0 + q;
+        let (a, b) = (&st[pi[p] as usize], &st[pj[p] as usize]);
+        let d2 = (b.p - a.p).norm_squared();
+        let lim = a.r + b.r + window;
+        let is_near = d2 < lim * lim;
+        near[k] = p as u32;
+        k += is_near as usize;
+        if !is_near && h.is_active() {
+            *h = ContactHist::INACTIVE;
+        }
+    }
+    k
+}
+
 /// A particle as the first body of wall contacts.
 struct WallBody {
     pos: Vec3,
@@ -1367,26 +1415,29 @@ impl DemSystem {
         let np = list.len();
         let (mut pair_contacts, mut new_contacts, mut max_ratio) = (0usize, 0usize, 0.0 as Real);
         if serial {
-            // Pair order scatter, keeping particle i's sum in registers over its
-            // row (bitwise the same sums as the gather of the parallel path).
+            // Scatter in pair order (bitwise the same sums as the gather of the
+            // parallel path). Pairs are first screened in blocks without
+            // branches on the distance, so the full kernel runs only for pairs
+            // within reach and the CPU can overlap consecutive contacts.
             self.fct.fill([0.0; 6]);
             let fct = &mut self.fct;
-            let (rs, pj) = (&list.row_start, &list.pj);
-            for i in 0..n {
-                let (r0, r1) = (rs[i] as usize, rs[i + 1] as usize);
-                if r0 == r1 {
-                    continue;
-                }
-                let mut acc = fct[i];
-                for p in r0..r1 {
-                    let j = pj[p] as usize;
+            let (pi, pj) = (&list.pi, &list.pj);
+            let mut near = [0u32; SCREEN_BLOCK];
+            let mut p0 = 0usize;
+            while p0 < np {
+                let p1 = (p0 + SCREEN_BLOCK).min(np);
+                let k = screen(p0, p1, pi, pj, pst, window, &mut list.hist, &mut near);
+                for &p in &near[..k] {
+                    let p = p as usize;
+                    let (i, j) = (pi[p] as usize, pj[p] as usize);
                     if let Some(e) = eval_pair::<HERTZ>(i, j, pst, mat, &ctx, &mut list.hist[p]) {
-                        acc[0] += e.f.x;
-                        acc[1] += e.f.y;
-                        acc[2] += e.f.z;
-                        acc[3] += e.ti.x;
-                        acc[4] += e.ti.y;
-                        acc[5] += e.ti.z;
+                        let fi = &mut fct[i];
+                        fi[0] += e.f.x;
+                        fi[1] += e.f.y;
+                        fi[2] += e.f.z;
+                        fi[3] += e.ti.x;
+                        fi[4] += e.ti.y;
+                        fi[5] += e.ti.z;
                         let fj = &mut fct[j];
                         fj[0] -= e.f.x;
                         fj[1] -= e.f.y;
@@ -1396,10 +1447,12 @@ impl DemSystem {
                         fj[5] += e.tj.z;
                         pair_contacts += e.touching as usize;
                         new_contacts += e.new_contact as usize;
-                        max_ratio = max_ratio.max(e.ratio);
+                        if e.ratio > max_ratio {
+                            max_ratio = e.ratio;
+                        }
                     }
                 }
-                fct[i] = acc;
+                p0 = p1;
             }
         } else {
             let hist = SharedMut::new(&mut list.hist);
@@ -1410,27 +1463,48 @@ impl DemSystem {
                 .into_par_iter()
                 .map(|c| {
                     let (mut k, mut nc, mut mr) = (0usize, 0usize, 0.0 as Real);
-                    for p in chunk_range(c, PAIR_CHUNK, np) {
-                        // SAFETY: pair p belongs to chunk c only.
-                        let h = unsafe { hist.get_mut(p) };
-                        match eval_pair::<HERTZ>(pi[p] as usize, pj[p] as usize, pst, mat, &ctx, h)
-                        {
-                            Some(e) => unsafe {
-                                out.write(
-                                    p,
-                                    PairOut {
-                                        f: e.f,
-                                        ti: e.ti,
-                                        tj: e.tj,
-                                    },
-                                );
-                                active.write(p, 1);
+                    let r = chunk_range(c, PAIR_CHUNK, np);
+                    // SAFETY: the pairs of chunk c are touched by this task only.
+                    let hist_c = unsafe { hist.slice_mut(r.clone()) };
+                    let mut near = [0u32; SCREEN_BLOCK];
+                    let mut p0 = r.start;
+                    while p0 < r.end {
+                        let p1 = (p0 + SCREEN_BLOCK).min(r.end);
+                        for p in p0..p1 {
+                            unsafe { active.write(p, 0) };
+                        }
+                        let hist_b = &mut hist_c[p0 - r.start..p1 - r.start];
+                        let cnt = screen_block(p0, pi, pj, pst, window, hist_b, &mut near);
+                        for &p in &near[..cnt] {
+                            let p = p as usize;
+                            let h = &mut hist_c[p - r.start];
+                            if let Some(e) = eval_pair::<HERTZ>(
+                                pi[p] as usize,
+                                pj[p] as usize,
+                                pst,
+                                mat,
+                                &ctx,
+                                h,
+                            ) {
+                                unsafe {
+                                    out.write(
+                                        p,
+                                        PairOut {
+                                            f: e.f,
+                                            ti: e.ti,
+                                            tj: e.tj,
+                                        },
+                                    );
+                                    active.write(p, 1);
+                                }
                                 k += e.touching as usize;
                                 nc += e.new_contact as usize;
-                                mr = mr.max(e.ratio);
-                            },
-                            None => unsafe { active.write(p, 0) },
+                                if e.ratio > mr {
+                                    mr = e.ratio;
+                                }
+                            }
                         }
+                        p0 = p1;
                     }
                     (k, nc, mr)
                 })
@@ -1518,6 +1592,10 @@ impl DemSystem {
                                     hits.clear();
                                     while q < cands.len() && cands[q].0 as usize == w {
                                         let tri = cands[q].1;
+                                        if mesh.plane_distance(tri, b.pos) >= reach {
+                                            q += 1;
+                                            continue;
+                                        }
                                         let dv = mesh.closest_point(tri, b.pos) - b.pos;
                                         let dist = dv.norm();
                                         if dist < reach {

@@ -23,6 +23,7 @@ use ifprs_core::{Real, Vec3};
 /// Wall shapes. Vectors are in metres; normals need not be unit length.
 #[derive(Clone, Debug)]
 #[non_exhaustive]
+#[allow(clippy::large_enum_variant)] // walls are few; the mesh stays inline for a simple API
 pub enum Wall {
     /// Infinite plane through `point`; particles live on the side `normal` points to.
     Plane {

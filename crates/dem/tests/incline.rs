@@ -3,6 +3,7 @@
 //!   rolling-resistance coefficient) accelerates at g (sin t - mu cos t);
 //! * rolling without slip (mu large enough, no rolling resistance) accelerates
 //!   at 5/7 g sin t, with omega R = u;
+//!
 //! within 1 %, for both contact models.
 
 mod common;
