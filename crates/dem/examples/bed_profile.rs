@@ -1,56 +1,10 @@
-//! Development helper: settles the peer bed once (cached under
-//! `target/dem_bed_cache/`), then times steps with a phase breakdown.
-//! `cargo run --release -p ifprs-dem --example bed_profile -- N STEPS THREADS`
+//! Development helper: times the settled peer bed with a phase breakdown.
+//! `cargo run --release -p ifprs-dem --example bed_profile -- N STEPS THREADS [sort]`
+//! (`STEPS_PER_ADVANCE=k` runs k steps per `advance`). The settled bed is
+//! cached under `target/dem_bench_cache/` (shared with `benches/dem_contacts.rs`).
 
-use ifprs_core::Real;
 use ifprs_dem::scenes;
-use ifprs_dem::{DemSystem, ParticleInit, Particles};
-use std::io::{Read, Write};
 use std::time::Instant;
-
-fn save(p: &Particles, path: &std::path::Path) {
-    let mut f = std::fs::File::create(path).unwrap();
-    for c in [
-        &p.x,
-        &p.y,
-        &p.z,
-        &p.u,
-        &p.v,
-        &p.w,
-        &p.omega_x,
-        &p.omega_y,
-        &p.omega_z,
-        &p.diameter,
-    ] {
-        for v in c.as_slice() {
-            f.write_all(&v.to_le_bytes()).unwrap();
-        }
-    }
-}
-
-fn load(n: usize, path: &std::path::Path) -> Option<Particles> {
-    let mut b = Vec::new();
-    std::fs::File::open(path).ok()?.read_to_end(&mut b).ok()?;
-    if b.len() != n * 10 * 8 {
-        return None;
-    }
-    let col = |k: usize, i: usize| {
-        Real::from_le_bytes(b[(k * n + i) * 8..(k * n + i) * 8 + 8].try_into().unwrap())
-    };
-    let mut p = Particles::with_capacity(n);
-    for i in 0..n {
-        let v = |k| ifprs_core::Vec3::new(col(k, i), col(k + 1, i), col(k + 2, i));
-        p.push(ParticleInit {
-            position: v(0),
-            velocity: v(3),
-            angular_velocity: v(6),
-            diameter: col(9, i),
-            density: scenes::PEER_DENSITY,
-            material: 0,
-        });
-    }
-    Some(p)
-}
 
 /// CPU time of the calling thread [s] (Linux schedstat), for timing on a busy machine.
 fn thread_cpu_s() -> f64 {
@@ -66,50 +20,39 @@ fn thread_cpu_s() -> f64 {
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
-    let n: usize = a.get(1).map_or(10_000, |s| s.parse().unwrap());
-    let steps: usize = a.get(2).map_or(500, |s| s.parse().unwrap());
-    let threads: usize = a.get(3).map_or(1, |s| s.parse().unwrap());
+    let n: usize = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(10_000);
+    let steps: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(500);
+    let threads: usize = a.get(3).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let per_call: usize = std::env::var("STEPS_PER_ADVANCE")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .unwrap();
+        .expect("pool");
     pool.install(|| {
-        let dir = std::path::Path::new("target/dem_bed_cache");
-        std::fs::create_dir_all(dir).unwrap();
-        let path = dir.join(format!("bed_{n}.bin"));
-        let sys0 = scenes::bed(n, 15_485_863, 0.1).unwrap();
-        let mut sys = match load(n, &path) {
-            Some(p) => DemSystem::new(p, sys0.materials().to_vec(), sys0.walls().to_vec(), sys0.params().clone())
-                .unwrap(),
-            None => {
-                let mut s = sys0;
-                let t = Instant::now();
-                let (ts, vr) = scenes::settle(&mut s, 0.5, 3.0, 0.002).unwrap();
-                eprintln!("settled {ts} s in {:.1} s, vrms {vr:.2e}", t.elapsed().as_secs_f64());
-                save(s.particles(), &path);
-                s
-            }
-        };
+        let cache = std::path::Path::new("target/dem_bench_cache");
+        let mut sys = scenes::settled_bed(n, 15_485_863, 0.1, cache).expect("bed");
         if a.get(4).is_some_and(|s| s == "sort") {
             sys.sort_spatially();
         }
-        for _ in 0..50 {
-            sys.advance(scenes::PEER_DT).unwrap();
-        }
+        sys.advance(50.0 * scenes::PEER_DT).expect("warm-up");
         sys.reset_phase_times();
         let b0 = sys.neighbor_builds();
         let t = Instant::now();
         let c0 = thread_cpu_s();
-        let per_call: usize = std::env::var("STEPS_PER_ADVANCE").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
         for _ in 0..steps / per_call {
-            sys.advance(per_call as f64 * scenes::PEER_DT).unwrap();
+            sys.advance(per_call as f64 * scenes::PEER_DT).expect("advance");
         }
         let wall = t.elapsed().as_secs_f64();
         let cpu = thread_cpu_s() - c0;
-        let ps = (n * steps) as f64;
+        let ps = (n * (steps / per_call) * per_call) as f64;
         let pt = sys.phase_times();
         println!(
-            "N={n} threads={threads}: {:.0} ns/particle-step ({:.2e} p-steps/s, this thread's CPU {:.0} ns); integrate {:.0}, neighbour {:.0}, pairs {:.0}, walls+gather {:.0} ns; builds {}, contacts/particle {:.2}, list pairs/particle {:.2}",
+            "N={n} threads={threads}: {:.0} ns/particle-step ({:.2e} p-steps/s, this thread's CPU {:.0} ns); \
+             integrate {:.0}, neighbour {:.0}, pairs {:.0}, walls+gather {:.0} ns; builds {}, contacts/particle {:.2}, \
+             list pairs/particle {:.2}",
             wall / ps * 1e9,
             ps / wall,
             cpu / ps * 1e9,

@@ -17,10 +17,9 @@
 //!   are stored grouped by `i` (row `i` holds its partners `j > i`), so every
 //!   pair appears once and the layout does not depend on the thread count.
 //! * The transposed index (for each `j`, the pairs where it is the second
-//!   body, in increasing pair order) lets each particle gather its pair forces
-//!   in a fixed order: first the pairs where it is `j`, then its own row, which
-//!   is the order of the pair index. A sequential pass that scatters each pair
-//!   force to `i` and `j` in pair order therefore gives bitwise the same sums.
+//!   body, in increasing pair order) lets a particle gather, in a fixed order,
+//!   the forces of pairs computed by another block (see
+//!   [`crate::system`], "Parallelism and determinism").
 //! * Wall candidates: analytic walls whose features are within `R + skin`, and
 //!   each mesh triangle within `R + skin` (BVH query).
 //! * History transfer: a rebuilt pair inherits the history of the same pair
@@ -41,15 +40,14 @@ pub(crate) const WHOLE_WALL: u32 = u32::MAX;
 /// Marker for "no old index" in index maps.
 pub(crate) const NO_INDEX: u32 = u32::MAX;
 
-/// Per-pair force result for the parallel gather path.
+/// Force and torque on the second body `j` of a pair whose `j` lies in
+/// another pair-force block than `i` (gathered by `j` afterwards).
 #[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct PairOut {
-    /// Force on `i` [N].
+    /// Force on `j` [N].
     pub f: Vec3,
-    /// Torque on `i` [N m].
-    pub ti: Vec3,
     /// Torque on `j` [N m].
-    pub tj: Vec3,
+    pub t: Vec3,
 }
 
 #[derive(Default)]
@@ -248,9 +246,9 @@ pub(crate) struct PairList {
     /// Transposed index: pairs where particle `k` is `j` are `t_list[t_start[k]..t_start[k+1]]`.
     pub t_start: Vec<u32>,
     pub t_list: Vec<u32>,
-    /// Per-pair results (parallel path).
+    /// Second-body results of pairs crossing pair-force blocks.
     pub out: Vec<PairOut>,
-    /// 1 when the pair produced a force in the last evaluation.
+    /// 1 when `out` holds this pair's result of the last evaluation.
     pub active: Vec<u8>,
     /// Wall candidates per particle: `(wall, triangle or WHOLE_WALL)`.
     pub wc_start: Vec<u32>,

@@ -12,8 +12,6 @@ use std::ops::Range;
 
 /// Particles per chunk in particle loops.
 pub(crate) const PARTICLE_CHUNK: usize = 512;
-/// Pairs per chunk in the pair-force loop.
-pub(crate) const PAIR_CHUNK: usize = 2048;
 
 /// Number of chunks of size `ch` covering `n` items.
 #[inline]

@@ -35,12 +35,18 @@
 //! next are done in one pass over memory (same arithmetic).
 //!
 //! # Parallelism and determinism
-//! Hot loops run over fixed-size chunks with rayon. Pair forces go to a
-//! per-pair array and every particle gathers them in a fixed order (the pair
-//! order); with one thread the same sums are formed by scattering in pair
-//! order, which is bitwise the same. Energy and wall-force sums are taken per
-//! chunk and added in chunk order. The results are therefore identical for
-//! any thread count.
+//! Hot loops run over fixed-size chunks with rayon. Pair forces are owned by
+//! blocks of consecutive particles whose size depends on N only
+//! (`clamp(N/4, 512, 8192)`). A block computes the rows of its particles in
+//! pair order (no atomics): both sides of a pair inside the block are added
+//! directly, the first side of a pair that leaves the block too, and the
+//! second side of such a pair is stored per pair and added afterwards by its
+//! owner in pair order, followed by the wall contacts. Energy and wall-force
+//! sums are taken per chunk and added in chunk order. Every sum is therefore
+//! formed in the same order whatever the number of threads, and results are
+//! bitwise identical for any thread count (`tests/determinism.rs`). Spatially
+//! sorted particles ([`DemSystem::sort_spatially`]) keep most pairs inside
+//! their block.
 
 use crate::contact::{
     contact, hertz_collision_time, linear_collision_time, ContactHist, ContactInput, ContactModel,
@@ -50,7 +56,7 @@ use crate::error::{ensure, non_negative, positive, DemError};
 use crate::insert::{Inserter, InserterState, Remover};
 use crate::material::{linear_stiffness_from_modulus, pair_table, Material, PairProperties};
 use crate::neighbor::{BuildInput, PairList, PairOut, NO_INDEX, WHOLE_WALL};
-use crate::par::{chunk_range, n_chunks, SharedMut, PAIR_CHUNK, PARTICLE_CHUNK};
+use crate::par::{chunk_range, n_chunks, SharedMut, PARTICLE_CHUNK};
 use crate::particles::Particles;
 use crate::walls::{Geom, Wall, WallDef};
 use ifprs_core::{Column, Real, Vec3};
@@ -479,28 +485,21 @@ fn eval_pair_dir<const HERTZ: bool>(
     })
 }
 
+/// Particles per pair-force block: a function of N only (never of the thread
+/// count), large enough that few pairs cross blocks, small enough for two
+/// threads to share the work of 10^3 particles.
+fn pair_block(n: usize) -> usize {
+    (n / 4).clamp(512, 8192)
+}
+
 /// Pairs screened per block before the full kernel.
 const SCREEN_BLOCK: usize = 256;
 
-/// Screens pairs `p0..p1`: writes the indices of pairs within reach (centre
-/// distance below the sum of radii plus the kick window) to `near` and returns
-/// their number; clears the history of pairs out of reach.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn screen(
-    p0: usize,
-    p1: usize,
-    pi: &[u32],
-    pj: &[u32],
-    st: &[PState],
-    window: Real,
-    hist: &mut [ContactHist],
-    near: &mut [u32; SCREEN_BLOCK],
-) -> usize {
-    screen_block(p0, pi, pj, st, window, &mut hist[p0..p1], near)
-}
-
-/// [`screen`] on the history slice of the block starting at pair `p0`.
+/// Screens the pairs of the block starting at pair `p0` (history slice
+/// `hist`): writes the indices of pairs within reach (centre distance below
+/// the sum of radii plus the kick window) to `near` and returns their number;
+/// clears the history of pairs out of reach. No branch on the distance, so the
+/// full kernel then runs back to back over the pairs that matter.
 #[inline(always)]
 fn screen_block(
     p0: usize,
@@ -877,8 +876,9 @@ impl DemSystem {
     }
 
     /// Reorders the particles along the cells of the neighbour grid (cells of
-    /// one diameter, x fastest, then y, then z; index order inside a cell), so
-    /// that neighbours are close in memory. Contact history is kept; particle
+    /// the largest diameter plus skin; the axis of smallest extent fastest, the
+    /// largest slowest; index order inside a cell), so that neighbours are
+    /// close in memory and mostly in the same pair-force block. Contact history is kept; particle
     /// indices change (ids do not). Returns the permutation (new -> old index).
     pub fn sort_spatially(&mut self) -> Vec<u32> {
         let p = &self.particles;
@@ -901,13 +901,19 @@ impl DemSystem {
         let dims: Vec<u64> = (0..3)
             .map(|k| (((hi[k] - lo[k]) / cell).floor() as u64).min(1 << 20) + 1)
             .collect();
+        // The axis of largest extent varies slowest, so blocks of consecutive
+        // particles are slabs across the smallest extents and few contacts
+        // cross them.
+        let mut axes = [0usize, 1, 2];
+        axes.sort_by_key(|&k| std::cmp::Reverse(dims[k]));
         let key = |i: usize| -> u64 {
             let c: Vec<u64> = (0..3)
                 .map(|k| {
                     (((p.position(i)[k] - lo[k]) / cell).floor().max(0.0) as u64).min(dims[k] - 1)
                 })
                 .collect();
-            c[0] + dims[0] * (c[1] + dims[1] * c[2])
+            let (a, b, f) = (axes[0], axes[1], axes[2]);
+            c[f] + dims[f] * (c[b] + dims[b] * c[a])
         };
         let mut order: Vec<(u64, u32)> = (0..n).map(|i| (key(i), i as u32)).collect();
         order.sort_unstable();
@@ -1409,93 +1415,78 @@ impl DemSystem {
         let pst = &self.st;
         let mat = self.particles.material.as_slice();
         let n = self.particles.len();
-        let serial = rayon::current_num_threads() == 1;
         let t0 = Instant::now();
         let list = &mut self.list;
-        let np = list.len();
-        let (mut pair_contacts, mut new_contacts, mut max_ratio) = (0usize, 0usize, 0.0 as Real);
-        if serial {
-            // Scatter in pair order (bitwise the same sums as the gather of the
-            // parallel path). Pairs are first screened in blocks without
-            // branches on the distance, so the full kernel runs only for pairs
-            // within reach and the CPU can overlap consecutive contacts.
-            self.fct.fill([0.0; 6]);
-            let fct = &mut self.fct;
-            let (pi, pj) = (&list.pi, &list.pj);
-            let mut near = [0u32; SCREEN_BLOCK];
-            let mut p0 = 0usize;
-            while p0 < np {
-                let p1 = (p0 + SCREEN_BLOCK).min(np);
-                let k = screen(p0, p1, pi, pj, pst, window, &mut list.hist, &mut near);
-                for &p in &near[..k] {
-                    let p = p as usize;
-                    let (i, j) = (pi[p] as usize, pj[p] as usize);
-                    if let Some(e) = eval_pair::<HERTZ>(i, j, pst, mat, &ctx, &mut list.hist[p]) {
-                        let fi = &mut fct[i];
-                        fi[0] += e.f.x;
-                        fi[1] += e.f.y;
-                        fi[2] += e.f.z;
-                        fi[3] += e.ti.x;
-                        fi[4] += e.ti.y;
-                        fi[5] += e.ti.z;
-                        let fj = &mut fct[j];
-                        fj[0] -= e.f.x;
-                        fj[1] -= e.f.y;
-                        fj[2] -= e.f.z;
-                        fj[3] += e.tj.x;
-                        fj[4] += e.tj.y;
-                        fj[5] += e.tj.z;
-                        pair_contacts += e.touching as usize;
-                        new_contacts += e.new_contact as usize;
-                        if e.ratio > max_ratio {
-                            max_ratio = e.ratio;
-                        }
-                    }
-                }
-                p0 = p1;
-            }
-        } else {
+        // Pair forces, owned by blocks of particles (see `pair_block`): block b
+        // computes the rows of its particles, adds both sides of pairs inside
+        // the block directly and the first side of pairs leaving the block; the
+        // second side of those goes to `out` and is gathered below. The blocks
+        // depend on N only, so the sums are the same for any thread count.
+        let blk = pair_block(n);
+        let nb = n_chunks(n, blk);
+        let (pair_contacts, new_contacts, max_ratio) = {
+            let fct = SharedMut::new(&mut self.fct);
             let hist = SharedMut::new(&mut list.hist);
             let out = SharedMut::new(&mut list.out);
             let active = SharedMut::new(&mut list.active);
-            let (pi, pj) = (&list.pi, &list.pj);
-            let (a, b, c) = (0..n_chunks(np, PAIR_CHUNK))
+            let (pi, pj, rs) = (&list.pi, &list.pj, &list.row_start);
+            (0..nb)
                 .into_par_iter()
-                .map(|c| {
+                .map(|bk| {
+                    let parts = chunk_range(bk, blk, n);
+                    let (i_end, prange) =
+                        (parts.end, rs[parts.start] as usize..rs[parts.end] as usize);
+                    // SAFETY: block bk owns its particles' accumulators and its rows' pairs.
+                    let (fb, hb) =
+                        unsafe { (fct.slice_mut(parts.clone()), hist.slice_mut(prange.clone())) };
+                    fb.fill([0.0; 6]);
                     let (mut k, mut nc, mut mr) = (0usize, 0usize, 0.0 as Real);
-                    let r = chunk_range(c, PAIR_CHUNK, np);
-                    // SAFETY: the pairs of chunk c are touched by this task only.
-                    let hist_c = unsafe { hist.slice_mut(r.clone()) };
                     let mut near = [0u32; SCREEN_BLOCK];
-                    let mut p0 = r.start;
-                    while p0 < r.end {
-                        let p1 = (p0 + SCREEN_BLOCK).min(r.end);
+                    let mut p0 = prange.start;
+                    while p0 < prange.end {
+                        let p1 = (p0 + SCREEN_BLOCK).min(prange.end);
                         for p in p0..p1 {
                             unsafe { active.write(p, 0) };
                         }
-                        let hist_b = &mut hist_c[p0 - r.start..p1 - r.start];
-                        let cnt = screen_block(p0, pi, pj, pst, window, hist_b, &mut near);
+                        let cnt = screen_block(
+                            p0,
+                            pi,
+                            pj,
+                            pst,
+                            window,
+                            &mut hb[p0 - prange.start..p1 - prange.start],
+                            &mut near,
+                        );
                         for &p in &near[..cnt] {
                             let p = p as usize;
-                            let h = &mut hist_c[p - r.start];
-                            if let Some(e) = eval_pair::<HERTZ>(
-                                pi[p] as usize,
-                                pj[p] as usize,
-                                pst,
-                                mat,
-                                &ctx,
-                                h,
-                            ) {
+                            let (i, j) = (pi[p] as usize, pj[p] as usize);
+                            let h = &mut hb[p - prange.start];
+                            if let Some(e) = eval_pair::<HERTZ>(i, j, pst, mat, &ctx, h) {
+                                let fi = &mut fb[i - parts.start];
+                                fi[0] += e.f.x;
+                                fi[1] += e.f.y;
+                                fi[2] += e.f.z;
+                                fi[3] += e.ti.x;
+                                fi[4] += e.ti.y;
+                                fi[5] += e.ti.z;
+                                // Second body: inside the block directly, otherwise
+                                // via `out` (selected without a branch).
+                                let inside = j < i_end;
+                                let mut spare: Acc6 = [0.0; 6];
+                                let fj = if inside {
+                                    &mut fb[j - parts.start]
+                                } else {
+                                    &mut spare
+                                };
+                                fj[0] -= e.f.x;
+                                fj[1] -= e.f.y;
+                                fj[2] -= e.f.z;
+                                fj[3] += e.tj.x;
+                                fj[4] += e.tj.y;
+                                fj[5] += e.tj.z;
                                 unsafe {
-                                    out.write(
-                                        p,
-                                        PairOut {
-                                            f: e.f,
-                                            ti: e.ti,
-                                            tj: e.tj,
-                                        },
-                                    );
-                                    active.write(p, 1);
+                                    out.write(p, PairOut { f: -e.f, t: e.tj });
+                                    active.write(p, (!inside) as u8);
                                 }
                                 k += e.touching as usize;
                                 nc += e.new_contact as usize;
@@ -1508,11 +1499,8 @@ impl DemSystem {
                     }
                     (k, nc, mr)
                 })
-                .reduce(|| (0, 0, 0.0), |x, y| (x.0 + y.0, x.1 + y.1, x.2.max(y.2)));
-            pair_contacts = a;
-            new_contacts = b;
-            max_ratio = c;
-        }
+                .reduce(|| (0, 0, 0.0), |x, y| (x.0 + y.0, x.1 + y.1, x.2.max(y.2)))
+        };
         let t1 = Instant::now();
         self.timings.pair_forces_s += (t1 - t0).as_secs_f64();
 
@@ -1541,29 +1529,24 @@ impl DemSystem {
                 let och = &old[c];
                 for (local, k) in chunk_range(c, PARTICLE_CHUNK, n).enumerate() {
                     // SAFETY: particle k belongs to chunk c only.
-                    let (mut f, mut t) = if serial {
-                        let a = unsafe { fct.read(k) };
-                        (Vec3::new(a[0], a[1], a[2]), Vec3::new(a[3], a[4], a[5]))
-                    } else {
-                        let (mut f, mut t) = (Vec3::zeros(), Vec3::zeros());
-                        for &p in
-                            &list.t_list[list.t_start[k] as usize..list.t_start[k + 1] as usize]
-                        {
-                            if list.active[p as usize] != 0 {
-                                let o = &list.out[p as usize];
-                                f -= o.f;
-                                t += o.tj;
-                            }
+                    // Own block's pair sums, then the pairs from earlier blocks
+                    // (in pair order), then the walls.
+                    let a = unsafe { fct.read(k) };
+                    let (mut f, mut t) = (Vec3::new(a[0], a[1], a[2]), Vec3::new(a[3], a[4], a[5]));
+                    let first = (k / blk) * blk;
+                    let tl = &list.t_list[list.t_start[k] as usize..list.t_start[k + 1] as usize];
+                    for &p in tl {
+                        let p = p as usize;
+                        // Pairs from earlier blocks come first in the list.
+                        if (list.pi[p] as usize) >= first {
+                            break;
                         }
-                        for p in list.row_start[k] as usize..list.row_start[k + 1] as usize {
-                            if list.active[p] != 0 {
-                                let o = &list.out[p];
-                                f += o.f;
-                                t += o.ti;
-                            }
+                        if list.active[p] != 0 {
+                            let o = &list.out[p];
+                            f += o.f;
+                            t += o.t;
                         }
-                        (f, t)
-                    };
+                    }
                     let cands = &list.wc[list.wc_start[k] as usize..list.wc_start[k + 1] as usize];
                     if !cands.is_empty() {
                         let olds =
