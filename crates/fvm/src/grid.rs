@@ -267,6 +267,9 @@ pub(crate) struct Spacing {
     /// `half_at_boundary`, used by the pressure) or the full width (distance to
     /// the mirrored ghost node, used by the velocity stencils).
     pub dc: [Vec<Real>; 3],
+    /// Reciprocals of `w` and `dc`.
+    pub iw: [Vec<Real>; 3],
+    pub idc: [Vec<Real>; 3],
     pub g: usize,
 }
 
@@ -305,7 +308,9 @@ impl Spacing {
                 })
                 .collect();
         }
-        Spacing { w, dc, g }
+        let iw = [0, 1, 2].map(|a| w[a].iter().map(|x| 1.0 / x).collect());
+        let idc = [0, 1, 2].map(|a| dc[a].iter().map(|x| 1.0 / x).collect());
+        Spacing { w, dc, iw, idc, g }
     }
     /// Width of cell i along axis a (i may be a ghost index).
     #[inline(always)]
@@ -316,6 +321,16 @@ impl Spacing {
     #[inline(always)]
     pub fn dc(&self, a: usize, i: isize) -> Real {
         self.dc[a][(i + self.g as isize) as usize]
+    }
+    /// 1 / [`Spacing::w`].
+    #[inline(always)]
+    pub fn iw(&self, a: usize, i: isize) -> Real {
+        self.iw[a][(i + self.g as isize) as usize]
+    }
+    /// 1 / [`Spacing::dc`].
+    #[inline(always)]
+    pub fn idc(&self, a: usize, i: isize) -> Real {
+        self.idc[a][(i + self.g as isize) as usize]
     }
 }
 

@@ -51,7 +51,9 @@ pub(crate) enum CellGhost {
     Value(Real),
 }
 
-/// Fills the one-layer ghosts of a cell array (periodic axes wrap).
+/// Fills the one-layer ghosts of a cell array (periodic axes wrap). Axis by
+/// axis (x, y, z) so edges and corners are filled too; y and z layers are
+/// copied as contiguous rows / planes.
 pub(crate) fn fill_cell_ghosts<F: Fn(usize, usize) -> CellGhost>(
     lay: &Layout,
     n: [usize; 3],
@@ -60,38 +62,48 @@ pub(crate) fn fill_cell_ghosts<F: Fn(usize, usize) -> CellGhost>(
     rule: F,
 ) {
     debug_assert_eq!(lay.g, [1, 1, 1]);
-    for a in 0..3 {
-        let (b, c) = ((a + 1) % 3, (a + 2) % 3);
-        let rb = if b < a { -1..n[b] as isize + 1 } else { 0..n[b] as isize };
-        let rc = if c < a { -1..n[c] as isize + 1 } else { 0..n[c] as isize };
-        let na = n[a] as isize;
-        let (r0, r1) =
-            if per[a] { (CellGhost::ZeroGradient, CellGhost::ZeroGradient) } else { (rule(a, 0), rule(a, 1)) };
-        for jc in rc.clone() {
-            for jb in rb.clone() {
-                let at = |t: isize| {
-                    let mut q = [0isize; 3];
-                    q[a] = t;
-                    q[b] = jb;
-                    q[c] = jc;
-                    lay.idx(q[0], q[1], q[2])
+    let set = |v: &mut [Real], dst: std::ops::Range<usize>, src: usize, g: CellGhost| match g {
+        CellGhost::ZeroGradient => v.copy_within(src..src + dst.len(), dst.start),
+        CellGhost::Value(x) => v[dst].fill(x),
+    };
+    let (p0, p1) = (lay.p[0], lay.p[1]);
+    // x: single values per interior row
+    let (r0, r1) = if per[0] { (CellGhost::ZeroGradient, CellGhost::ZeroGradient) } else { (rule(0, 0), rule(0, 1)) };
+    for k in 0..n[2] {
+        for j in 0..n[1] {
+            let row = lay.at(0, j, k);
+            let (lo, hi) = (row - 1, row + n[0]);
+            if per[0] {
+                v[lo] = v[row + n[0] - 1];
+                v[hi] = v[row];
+            } else {
+                v[lo] = match r0 {
+                    CellGhost::ZeroGradient => v[row],
+                    CellGhost::Value(x) => x,
                 };
-                if per[a] {
-                    v[at(-1)] = v[at(na - 1)];
-                    v[at(na)] = v[at(0)];
-                } else {
-                    v[at(-1)] = match r0 {
-                        CellGhost::ZeroGradient => v[at(0)],
-                        CellGhost::Value(x) => x,
-                    };
-                    v[at(na)] = match r1 {
-                        CellGhost::ZeroGradient => v[at(na - 1)],
-                        CellGhost::Value(x) => x,
-                    };
-                }
+                v[hi] = match r1 {
+                    CellGhost::ZeroGradient => v[hi - 1],
+                    CellGhost::Value(x) => x,
+                };
             }
         }
     }
+    // y: whole padded rows per interior z
+    let (r0, r1) = if per[1] { (CellGhost::ZeroGradient, CellGhost::ZeroGradient) } else { (rule(1, 0), rule(1, 1)) };
+    for k in 0..n[2] {
+        let row = |j: isize| lay.idx(-1, j, k as isize);
+        let (g0, g1) = (row(-1), row(n[1] as isize));
+        let (src0, src1) = if per[1] { (row(n[1] as isize - 1), row(0)) } else { (row(0), row(n[1] as isize - 1)) };
+        set(v, g0..g0 + p0, src0, r0);
+        set(v, g1..g1 + p0, src1, r1);
+    }
+    // z: whole padded planes
+    let (r0, r1) = if per[2] { (CellGhost::ZeroGradient, CellGhost::ZeroGradient) } else { (rule(2, 0), rule(2, 1)) };
+    let plane = |k: isize| lay.idx(-1, -1, k);
+    let (g0, g1) = (plane(-1), plane(n[2] as isize));
+    let (src0, src1) = if per[2] { (plane(n[2] as isize - 1), plane(0)) } else { (plane(0), plane(n[2] as isize - 1)) };
+    set(v, g0..g0 + p0 * p1, src0, r0);
+    set(v, g1..g1 + p0 * p1, src1, r1);
 }
 
 /// Face value of the advected velocity between `l` and `r` (neighbours `ll`, `rr`)
@@ -342,7 +354,7 @@ impl FluidSolver {
                     for &b in &others {
                         vol *= sv.w(b, q[b] as isize);
                     }
-                    let veff = vol * (0.5 * (th[cm] + th[cp])).max(0.5);
+                    let inv_veff = 1.0 / (vol * (0.5 * (th[cm] + th[cp])).max(0.5));
                     // advection, direction a
                     let fp = 0.5 * (fl[p] + fl[p + s_a]);
                     let fm = 0.5 * (fl[p - s_a] + fl[p]);
@@ -350,11 +362,11 @@ impl FluidSolver {
                     let ue_m = interp(scheme, u[p - 2 * s_a], u[p - s_a], up, u[p + s_a], fm);
                     let mut nsum = fp * (ue_p - up) - fm * (ue_m - up);
                     // viscous, direction a
-                    let (hp, hm, cvw) = (sv.w(a, fa), sv.w(a, fa - 1), sv.dc(a, fa));
-                    let mut lap = (kc[cp] * (u[p + s_a] - up) / hp - kc[cm] * (up - u[p - s_a]) / hm) / cvw;
+                    let (ihp, ihm, icvw) = (sv.iw(a, fa), sv.iw(a, fa - 1), sv.idc(a, fa));
                     // transpose part: dilatation of cells cp and cm
-                    let dua_p = (u[p + s_a] - up) / hp;
-                    let dua_m = (up - u[p - s_a]) / hm;
+                    let dua_p = (u[p + s_a] - up) * ihp;
+                    let dua_m = (up - u[p - s_a]) * ihm;
+                    let mut lap = (kc[cp] * dua_p - kc[cm] * dua_m) * icvw;
                     let mut div_p = dua_p;
                     let mut div_m = dua_m;
                     let mut tr_edges = 0.0;
@@ -380,20 +392,20 @@ impl FluidSolver {
                         nsum += fpb * (e_p - up) - fmb * (e_m - up);
                         // viscous Laplacian, direction b
                         let jb = q[b] as isize;
-                        let (hpb, hmb, cvb) = (sv.dc(b, jb + 1), sv.dc(b, jb), sv.w(b, jb));
+                        let (ihpb, ihmb, icvb) = (sv.idc(b, jb + 1), sv.idc(b, jb), sv.iw(b, jb));
                         let lsb = lc.s[b];
                         let kp = 0.25 * (kc[cm] + kc[cp] + kc[cm + lsb] + kc[cp + lsb]);
                         let km = 0.25 * (kc[cm] + kc[cp] + kc[cm - lsb] + kc[cp - lsb]);
-                        lap += (kp * (u[p + s_b] - up) / hpb - km * (up - u[p - s_b]) / hmb) / cvb;
+                        lap += (kp * (u[p + s_b] - up) * ihpb - km * (up - u[p - s_b]) * ihmb) * icvb;
                         // transpose: d/db (k du_b/da) and dilatation
-                        tr_edges += (kp * (ub[cp_p] - ub[cm_p]) - km * (ub[cp_m] - ub[cm_m])) / (cvw * cvb);
-                        div_p += (ub[cp_p] - ub[cp_m]) / cvb;
-                        div_m += (ub[cm_p] - ub[cm_m]) / cvb;
+                        tr_edges += (kp * (ub[cp_p] - ub[cm_p]) - km * (ub[cp_m] - ub[cm_m])) * (icvw * icvb);
+                        div_p += (ub[cp_p] - ub[cp_m]) * icvb;
+                        div_m += (ub[cm_p] - ub[cm_m]) * icvb;
                     }
                     let two3 = 2.0 / 3.0;
-                    let tr = (kc[cp] * (dua_p - two3 * div_p) - kc[cm] * (dua_m - two3 * div_m)) / cvw + tr_edges;
+                    let tr = (kc[cp] * (dua_p - two3 * div_p) - kc[cm] * (dua_m - two3 * div_m)) * icvw + tr_edges;
                     unsafe {
-                        aop.write(p, nsum / veff);
+                        aop.write(p, nsum * inv_veff);
                         vop.write(p, lap + tr);
                     }
                 }

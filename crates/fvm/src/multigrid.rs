@@ -1226,6 +1226,7 @@ fn prolong_add(c: &Level, f: &mut Level) {
 }
 
 #[cfg(test)]
+#[allow(clippy::field_reassign_with_default)]
 mod tests {
     use super::*;
     use crate::params::BoundaryCondition;

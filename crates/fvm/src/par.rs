@@ -42,7 +42,11 @@ pub(crate) fn argmax_slabs<F: Fn(usize) -> (Real, usize) + Sync + Send>(
     f: F,
 ) -> (Real, usize) {
     partials.resize(n, (0.0, 0));
-    partials[..n].par_iter_mut().with_min_len(slabs_min(slab)).enumerate().for_each(|(k, p)| *p = f(k));
+    if n * slab <= MIN_LEN {
+        partials[..n].iter_mut().enumerate().for_each(|(k, p)| *p = f(k));
+    } else {
+        partials[..n].par_iter_mut().with_min_len(slabs_min(slab)).enumerate().for_each(|(k, p)| *p = f(k));
+    }
     let mut best = (Real::NEG_INFINITY, 0usize);
     for &(v, i) in &partials[..n] {
         if v > best.0 || v.is_nan() && !best.0.is_nan() {
@@ -114,16 +118,29 @@ impl Spans {
     pub fn min_slabs(&self) -> usize {
         slabs_min((self.points / self.m[2].max(1)).max(1))
     }
-    /// Calls `f(k)` for every interior z-slab, in parallel.
+    /// True when the ranges hold too little work to be worth a rayon job.
+    #[inline]
+    pub fn small(&self) -> bool {
+        self.points <= MIN_LEN
+    }
+    /// Calls `f(k)` for every interior z-slab, in parallel (sequentially when small).
     pub fn par_k<F: Fn(usize) + Sync + Send>(&self, f: F) {
-        (0..self.m[2]).into_par_iter().with_min_len(self.min_slabs()).for_each(f);
+        if self.small() {
+            (0..self.m[2]).for_each(f);
+        } else {
+            (0..self.m[2]).into_par_iter().with_min_len(self.min_slabs()).for_each(f);
+        }
     }
     /// Sum over slabs of `f(k)`, deterministic (per-slab partials added in order).
     pub fn sum_k<F: Fn(usize) -> Real + Sync + Send>(&self, partials: &mut Vec<Real>, f: F) -> Real {
         let n = self.m[2];
         partials.resize(n, 0.0);
-        let ms = self.min_slabs();
-        partials[..n].par_iter_mut().with_min_len(ms).enumerate().for_each(|(k, p)| *p = f(k));
+        if self.small() {
+            partials[..n].iter_mut().enumerate().for_each(|(k, p)| *p = f(k));
+        } else {
+            let ms = self.min_slabs();
+            partials[..n].par_iter_mut().with_min_len(ms).enumerate().for_each(|(k, p)| *p = f(k));
+        }
         partials[..n].iter().sum()
     }
     /// (sum, max) over slabs of `f(k)`, deterministic.
@@ -134,8 +151,12 @@ impl Spans {
     ) -> (Real, Real) {
         let n = self.m[2];
         partials.resize(n, (0.0, 0.0));
-        let ms = self.min_slabs();
-        partials[..n].par_iter_mut().with_min_len(ms).enumerate().for_each(|(k, p)| *p = f(k));
+        if self.small() {
+            partials[..n].iter_mut().enumerate().for_each(|(k, p)| *p = f(k));
+        } else {
+            let ms = self.min_slabs();
+            partials[..n].par_iter_mut().with_min_len(ms).enumerate().for_each(|(k, p)| *p = f(k));
+        }
         let mut s = 0.0;
         let mut m: Real = 0.0;
         for &(a, b) in &partials[..n] {

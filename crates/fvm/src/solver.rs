@@ -117,14 +117,19 @@ pub(crate) fn for_nodes<F: Fn(usize, usize, usize, usize) + Sync + Send>(
     range: [[usize; 2]; 3],
     f: F,
 ) {
-    (range[2][0]..range[2][1]).into_par_iter().with_min_len(spans.min_slabs()).for_each(|k| {
+    let slab = |k: usize| {
         for j in range[1][0]..range[1][1] {
             let (lo, hi) = spans.row(j, k);
             for i in lo.max(range[0][0])..hi.min(range[0][1]) {
                 f(lay.at(i, j, k), i, j, k);
             }
         }
-    });
+    };
+    if spans.small() {
+        (range[2][0]..range[2][1]).for_each(slab);
+    } else {
+        (range[2][0]..range[2][1]).into_par_iter().with_min_len(spans.min_slabs()).for_each(slab);
+    }
 }
 
 /// Deterministic arg-max over the slabs of `spans`.
@@ -520,6 +525,42 @@ impl FluidSolver {
     /// Fluid material acceleration `Du/Dt = du/dt + u.grad u` at cell centres [m/s^2].
     pub fn dudt(&self, axis: usize) -> &Column<Real> {
         &self.dudt[axis]
+    }
+    /// `grad_p(0)`: full-pressure gradient, x [Pa/m].
+    pub fn grad_p_x(&self) -> &Column<Real> {
+        &self.grad_p[0]
+    }
+    /// `grad_p(1)`: full-pressure gradient, y [Pa/m].
+    pub fn grad_p_y(&self) -> &Column<Real> {
+        &self.grad_p[1]
+    }
+    /// `grad_p(2)`: full-pressure gradient, z [Pa/m].
+    pub fn grad_p_z(&self) -> &Column<Real> {
+        &self.grad_p[2]
+    }
+    /// `visc(0)`: viscous stress divergence per fluid volume, x [N/m^3].
+    pub fn visc_x(&self) -> &Column<Real> {
+        &self.visc[0]
+    }
+    /// `visc(1)`: viscous stress divergence per fluid volume, y [N/m^3].
+    pub fn visc_y(&self) -> &Column<Real> {
+        &self.visc[1]
+    }
+    /// `visc(2)`: viscous stress divergence per fluid volume, z [N/m^3].
+    pub fn visc_z(&self) -> &Column<Real> {
+        &self.visc[2]
+    }
+    /// `dudt(0)`: material acceleration, x [m/s^2].
+    pub fn dudt_x(&self) -> &Column<Real> {
+        &self.dudt[0]
+    }
+    /// `dudt(1)`: material acceleration, y [m/s^2].
+    pub fn dudt_y(&self) -> &Column<Real> {
+        &self.dudt[1]
+    }
+    /// `dudt(2)`: material acceleration, z [m/s^2].
+    pub fn dudt_z(&self) -> &Column<Real> {
+        &self.dudt[2]
     }
     /// Sub-grid kinematic viscosity [m^2/s] (0 when laminar).
     pub fn nu_sgs(&self) -> &Column<Real> {

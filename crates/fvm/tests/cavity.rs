@@ -92,6 +92,11 @@ pub fn cavity(n: usize, re: Real, scheme: AdvectionScheme, t_max: Real, tol: Rea
         }
     }
     eprintln!("cavity {n} Re {re}: momentum {tmom:.2} s, pressure {tpre:.2} s, steps {}", s.steps());
+    if std::env::var("FVM_PHASES").is_ok() {
+        for (name, t) in s.phase_times() {
+            eprintln!("  {name:50} {t:.3}");
+        }
+    }
     // centreline profiles: u on the faces x = 0.5, w on the faces z = 0.5
     let ux = s.face_velocity(0);
     let uz = s.face_velocity(2);

@@ -3,10 +3,12 @@
 //! velocity scale, is below 1e-9 for random smooth moving alpha_c fields,
 //! random smooth initial velocities, random forcing and drag, on grids with
 //! embedded solids (cut cells), open and closed boxes.
+#![allow(clippy::needless_range_loop)]
 
 use ifprs_core::rng::Rng;
 use ifprs_fvm::sdf::{BoxShape, Difference, PipeInterior, Sphere, Union};
 use ifprs_fvm::*;
+mod common;
 
 struct Mode {
     k: Vec3,
@@ -30,7 +32,7 @@ fn field(ms: &[Mode], x: Vec3, t: Real) -> Real {
     ms.iter().map(|m| m.amp * (m.k.dot(&x) + m.phase + m.omega * t).sin()).sum::<Real>() / ms.len() as Real
 }
 
-fn case(seed: u64, closed: bool, two_d: bool) {
+fn case(seed: u64, closed: bool, two_d: bool) -> (Real, Real, usize) {
     let mut rng = Rng::new(seed);
     let h = 0.01;
     let (grid, shape): (Grid, Box<dyn ifprs_fvm::sdf::Sdf>) = if two_d {
@@ -88,6 +90,7 @@ fn case(seed: u64, closed: bool, two_d: bool) {
         a
     };
     let dt = 2e-3;
+    let (mut worst, mut scale, mut cycles): (Real, Real, usize) = (0.0, 0.0, 0);
     let a0 = alpha_at(0.0);
     s.alpha_c_prev_mut().copy_from_slice(&a0);
     s.alpha_c_mut().copy_from_slice(&a0);
@@ -114,7 +117,11 @@ fn case(seed: u64, closed: bool, two_d: bool) {
         if closed {
             assert!(r.closed_volume_defect < 1e-12, "defect {}", r.closed_volume_defect);
         }
+        worst = worst.max(r.continuity_residual);
+        scale = scale.max(r.velocity_scale);
+        cycles = cycles.max(r.pressure.cycles);
     }
+    (worst, scale, cycles)
 }
 
 #[test]
@@ -124,4 +131,36 @@ fn continuity_residual_below_1e9_for_random_moving_alpha() {
         case(200 + seed, true, false);
         case(300 + seed, seed % 2 == 0, true);
     }
+}
+
+#[test]
+#[ignore = "cargo test --release -p ifprs-fvm --test continuity -- --ignored"]
+fn continuity_property_table() {
+    let mut body = String::from(
+        "Command: `cargo test --release -p ifprs-fvm --test continuity -- --ignored`\n\n\
+         Random smooth alpha_c(x, t) = 0.7 + 0.25 sum of 4 moving sine modes (|k| up to 60 /m, omega up to 30 /s), \
+         random smooth initial velocity (0.01-0.2 m/s), random force density and drag (K = 500 (1 - alpha)), \
+         6 steps of 2 ms each; grids with embedded solids (3D: inclined pipe + tank, 14x12x16; 2D: tank with a \
+         ball, 24x30); open boxes (dynamic pressure on two faces) and closed boxes (alpha change with zero \
+         net volume); Laminar and WALE alternating. Residual = max over cells and steps of \
+         |theta V dalpha/dt + sum_f A S alpha_f u_f| / S_c / U (U = velocity scale of the step).\n\n\
+         | case | seeds | worst residual | max PCG cycles |\n|---|---|---|---|\n",
+    );
+    for (tag, closed, two_d, base) in [
+        ("3D open", false, false, 1000u64),
+        ("3D closed", true, false, 2000),
+        ("2D open", false, true, 3000),
+        ("2D closed", true, true, 4000),
+    ] {
+        let mut worst: Real = 0.0;
+        let mut cyc = 0;
+        for seed in 0..16 {
+            let (w, _, c) = case(base + seed, closed, two_d);
+            worst = worst.max(w);
+            cyc = cyc.max(c);
+        }
+        body.push_str(&format!("| {tag} | 16 | {worst:.2e} | {cyc} |\n"));
+        assert!(worst < 1e-9);
+    }
+    common::write_case("Continuity residual with moving alpha_c (property test)", &body);
 }

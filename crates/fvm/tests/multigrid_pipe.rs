@@ -28,13 +28,17 @@ pub fn mg_run(scene: IfpScene, mode: MultigridMode, label: &str) -> MgRun {
     let mut p = MultigridParams::default();
     p.mode = mode;
     p.tolerance = 1e-10;
+    p.max_cycles = if mode == MultigridMode::VCycle { 400 } else { 100 };
     let mut mg = Multigrid::for_geometry(&grid, &geo, &bnd, p).unwrap();
     let mut rng = Rng::new(7);
     let b: Vec<Real> =
         (0..grid.cells()).map(|c| if geo.is_fluid(c) { rng.uniform_in(-1.0, 1.0) } else { 0.0 }).collect();
     let mut phi = vec![0.0; grid.cells()];
     let t0 = std::time::Instant::now();
-    let report = mg.solve(&b, &mut phi).unwrap();
+    let report = match mg.solve(&b, &mut phi) {
+        Ok(r) => r,
+        Err(e) => panic!("{label}: {e}"),
+    };
     let solve_s = t0.elapsed().as_secs_f64();
     MgRun {
         label: label.to_string(),

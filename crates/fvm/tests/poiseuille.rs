@@ -13,6 +13,7 @@ pub struct PipeRun {
     pub q_exact: Real,
     pub umax: Real,
     pub steps: u64,
+    pub wall_s: Real,
 }
 
 /// Steady pipe flow at `d` cells across the diameter (R = 0.5, nu = 1, rho = 1,
@@ -39,15 +40,12 @@ pub fn pipe_flow(d: usize, offset: (Real, Real)) -> PipeRun {
     let mut s = FluidSolver::new(grid.clone(), geo, p).unwrap();
     s.force_density_z_mut().fill(g);
     let t_end = 3.0 * r * r;
-    let (mut tm, mut tp) = (0.0, 0.0);
     let t0 = std::time::Instant::now();
     while s.time() < t_end {
         let dt = s.stable_dt().min(t_end - s.time() + 1e-15);
-        let r = s.step(dt).unwrap();
-        tm += r.time_momentum_s;
-        tp += r.time_pressure_s;
+        s.step(dt).unwrap();
     }
-    eprintln!("momentum {tm:.3} pressure {tp:.3} total {:.3}", t0.elapsed().as_secs_f64());
+    let wall_s = t0.elapsed().as_secs_f64();
     let w = s.face_velocity(2);
     let ap = s.geometry().face_aperture(2);
     let mut q = 0.0;
@@ -57,7 +55,7 @@ pub fn pipe_flow(d: usize, offset: (Real, Real)) -> PipeRun {
         umax = umax.max(w[c]);
     }
     let q_exact = std::f64::consts::PI * g * r.powi(4) / 8.0;
-    PipeRun { cells_across: d, q, q_exact, umax, steps: s.steps() }
+    PipeRun { cells_across: d, q, q_exact, umax, steps: s.steps(), wall_s }
 }
 
 #[test]
@@ -74,11 +72,40 @@ fn poiseuille_flow_rate_within_2_percent_at_16_cells() {
 }
 
 #[test]
-#[ignore]
-fn scratch_order() {
-    for d in [8, 16, 32, 64] {
-        let run = pipe_flow(d, (0.0, 0.0));
-        let err = run.q / run.q_exact - 1.0;
-        eprintln!("d {d} err {err:.4e} umax {} steps {}", run.umax, run.steps);
+#[ignore = "minutes: cargo test --release -p ifprs-fvm --test poiseuille -- --ignored"]
+fn poiseuille_convergence_table() {
+    let runs: Vec<PipeRun> = [8, 16, 32, 64].iter().map(|&d| pipe_flow(d, (0.0, 0.0))).collect();
+    let off: Vec<PipeRun> = [8, 16, 32, 64].iter().map(|&d| pipe_flow(d, (0.31, 0.17))).collect();
+    let mut body = String::from(
+        "Command: `cargo test --release -p ifprs-fvm --test poiseuille -- --ignored`\n\n\
+         Pipe along z (periodic, one cell long), radius R = 0.5, nu = 1, rho = 1, uniform body force G = 16 \
+         (u_max = G R^2 / (4 nu) = 1), run from rest to t = 3 R^2 / nu (steady to ~1e-8). Exact flow rate \
+         Q = pi G R^4 / (8 mu). Cut-cell apertures in the flux and the pressure operator, Shortley-Weller no-slip \
+         with the SDF wall distance in the viscous term. Order = log2(err_coarse / err_fine).\n\n\
+         | cells across D | axis | Q / Q_exact - 1 | order | u_max - 1 | steps | wall [s] |\n|---|---|---|---|---|---|---|\n",
+    );
+    for (set, tag) in [(&runs, "centred"), (&off, "offset (0.31 h, 0.17 h)")] {
+        for (i, r) in set.iter().enumerate() {
+            let e = r.q / r.q_exact - 1.0;
+            let o = if i > 0 {
+                let ep = set[i - 1].q / set[i - 1].q_exact - 1.0;
+                format!("{:.2}", common::order(ep.abs(), e.abs(), 2.0))
+            } else {
+                "-".into()
+            };
+            body.push_str(&format!(
+                "| {} | {} | {:+.3e} | {} | {:+.2e} | {} | {:.1} |\n",
+                r.cells_across,
+                tag,
+                e,
+                o,
+                r.umax - 1.0,
+                r.steps,
+                r.wall_s
+            ));
+        }
     }
+    common::write_case("Hagen-Poiseuille flow in a circular pipe (cut cells)", &body);
+    let e16 = runs[1].q / runs[1].q_exact - 1.0;
+    assert!(e16.abs() < 0.02);
 }

@@ -6,6 +6,7 @@
 use ifprs_core::rng::Rng;
 use ifprs_fvm::sdf::{BoxShape, Complement, Difference, Sphere};
 use ifprs_fvm::*;
+mod common;
 
 fn still_box(turb: Turbulence, gravity: Vec3, open_top: bool, seed: u64) -> (Real, Real, Real) {
     let grid = Grid::uniform([14, 10, 18], Vec3::new(0.0, 0.0, 0.0), Vec3::new(0.14, 0.10, 0.18)).unwrap();
@@ -78,4 +79,41 @@ fn still_water_with_non_uniform_alpha_stays_at_rest() {
             assert!(gerr <= 1e-9 * 998.2 * 9.81, "pressure-gradient error {gerr}");
         }
     }
+}
+
+#[test]
+#[ignore = "cargo test --release -p ifprs-fvm --test still_water -- --ignored"]
+fn still_water_table() {
+    let mut body = String::from(
+        "Command: `cargo test --release -p ifprs-fvm --test still_water -- --ignored`\n\n\
+         Tank 0.14 x 0.10 x 0.18 m with a solid ball (cut cells), water, static alpha_c = 0.65 + 0.3 (product of \
+         sines), drag K = 1000 (1 - alpha), 20 steps of 2 ms. Limits: |u| < 1e-8 m/s, pressure and its gradient \
+         equal to rho g.(x - x_ref) and rho g to 1e-9 relative.\n\n\
+         | closure | gravity [m/s^2] | top | max abs(u) [m/s] | max pressure error [Pa] | max grad-p error [Pa/m] |\n|---|---|---|---|---|---|\n",
+    );
+    for (i, turb) in [Turbulence::Laminar, Turbulence::Wale { cw: 0.325 }, Turbulence::Smagorinsky { cs: 0.17 }]
+        .into_iter()
+        .enumerate()
+    {
+        for (g, open) in [
+            (Vec3::new(0.0, 0.0, -9.81), false),
+            (Vec3::new(4.9, 1.0, -8.5), false),
+            (Vec3::new(0.0, 0.0, -9.81), true),
+        ] {
+            let (umax, perr, gerr) = still_box(turb, g, open, 11 + i as u64);
+            body.push_str(&format!(
+                "| {:?} | ({}, {}, {}) | {} | {:.1e} | {:.1e} | {:.1e} |\n",
+                turb,
+                g.x,
+                g.y,
+                g.z,
+                if open { "open" } else { "closed" },
+                umax,
+                perr,
+                gerr
+            ));
+            assert!(umax < 1e-8);
+        }
+    }
+    common::write_case("Still water with non-uniform alpha_c", &body);
 }

@@ -54,3 +54,55 @@ fn perf_mg_solve() {
     let t = t0.elapsed().as_secs_f64();
     eprintln!("{cyc} cycles in {t:.3} s: {:.1} ms per cycle", 1e3 * t / cyc as Real);
 }
+
+#[test]
+#[ignore]
+fn courant_stability_probe() {
+    use std::f64::consts::PI;
+    for scheme in [AdvectionScheme::Central, AdvectionScheme::LimitedLinear] {
+        for c in [0.5, 0.7, 0.9, 1.0] {
+            let n = 32;
+            let grid = Grid::uniform_2d(n, n, (0.0, 2.0 * PI), (0.0, 2.0 * PI), 0.2).unwrap();
+            let mut p = FluidParams::default();
+            p.density = 1.0;
+            p.kinematic_viscosity = 1e-5;
+            p.gravity = Vec3::zeros();
+            p.advection = scheme;
+            p.boundaries = Boundaries::default().periodic(0).periodic(2);
+            p.max_dt = 10.0;
+            let mut s = FluidSolver::new(grid.clone(), Geometry::all_fluid(&grid), p).unwrap();
+            // TGV plus a small perturbation (breaks the symmetry)
+            s.set_velocity(|x| {
+                Vec3::new(
+                    x.x.sin() * x.z.cos() + 0.05 * (3.0 * x.z).sin(),
+                    0.0,
+                    -x.x.cos() * x.z.sin() + 0.05 * (2.0 * x.x).cos(),
+                )
+            })
+            .unwrap();
+            let e0: Real = (0..grid.cells()).map(|i| s.u()[i].powi(2) + s.w()[i].powi(2)).sum();
+            let h = 2.0 * PI / n as Real;
+            let mut ok = true;
+            let mut emax: Real = 1.0;
+            for _ in 0..3000 {
+                // fixed dt at the target Courant number of the initial peak speed (sum of |u|+|w| <= ~2.1)
+                let dt = c * h / 2.1;
+                match s.step(dt) {
+                    Ok(_) => {}
+                    Err(e) => {
+                        eprintln!("{scheme:?} C {c}: {e}");
+                        ok = false;
+                        break;
+                    }
+                }
+                let e: Real = (0..grid.cells()).map(|i| s.u()[i].powi(2) + s.w()[i].powi(2)).sum();
+                emax = emax.max(e / e0);
+                if !(e / e0 < 10.0) {
+                    ok = false;
+                    break;
+                }
+            }
+            eprintln!("{scheme:?} C {c}: t {:.1} stable {ok} max energy ratio {emax:.4}", s.time());
+        }
+    }
+}
