@@ -174,10 +174,37 @@ class Contention:
         return False
 
 
-def load_snapshot() -> dict:
+QUIET = {"max_wait_s": 0.0, "threshold": 0.2}
+
+
+def machine_busy_fraction(sample_s: float = 1.0) -> float | None:
+    """Fraction of all cores busy over sample_s while this script idles."""
+    b0 = _busy_s()
+    time.sleep(sample_s)
+    b1 = _busy_s()
+    if b0 is None or b1 is None:
+        return None
+    return max(0.0, (b1 - b0) / (sample_s * (os.cpu_count() or 1)))
+
+
+def wait_quiet() -> dict:
+    """Before a timed run, wait (at most QUIET['max_wait_s']) until other
+    processes use less than QUIET['threshold'] of the machine."""
+    t0 = time.perf_counter()
+    busy = machine_busy_fraction()
+    while (busy is not None and busy > QUIET["threshold"]
+           and time.perf_counter() - t0 < QUIET["max_wait_s"]):
+        time.sleep(4.0)
+        busy = machine_busy_fraction()
+    return {"waited_s": round(time.perf_counter() - t0, 1),
+            "busy_fraction_before": None if busy is None else round(busy, 3)}
+
+
+def load_snapshot(wait: bool = True) -> dict:
+    snap = {"quiet": wait_quiet()} if wait else {}
     la = os.getloadavg()
-    snap = {"loadavg_1_5_15": [round(x, 2) for x in la], "speed_probe_s": speed_probe(),
-            "memory_probe_s": memory_probe()}
+    snap.update({"loadavg_1_5_15": [round(x, 2) for x in la], "speed_probe_s": speed_probe(),
+                 "memory_probe_s": memory_probe()})
     try:
         snap["uptime"] = subprocess.run(
             ["uptime"], capture_output=True, text=True, timeout=10
@@ -375,7 +402,12 @@ def _lg_bed_once(lg: Liggghts, n, npr, steps, restart, r) -> dict:
     return rec
 
 
-def _lg_bed_summary(n, npr, steps, reps, settle) -> dict:
+def _counts(reps) -> dict:
+    return {"repeats_clean": sum(map(is_clean, reps)), "repeats_run": len(reps)}
+
+
+def _lg_bed_summary(n, npr, steps, all_reps, settle) -> dict:
+    reps = clean_only(all_reps)
     z = median([r["coordination"] for r in reps])
     return {
         "engine": "liggghts", "scene": "bed", "n": n, "threads": npr, "steps": steps,
@@ -387,7 +419,8 @@ def _lg_bed_summary(n, npr, steps, reps, settle) -> dict:
         "pairs_per_particle": z / 2 if z is not None else None,
         "settle": {k: settle.get(k) for k in ("settled", "geometry", "process_wall_s",
                                                "warnings", "cmd", "reused") if k in settle},
-        "repeats": reps,
+        **_counts(all_reps),
+        "repeats": all_reps,
     }
 
 
@@ -407,7 +440,8 @@ def _lg_pipe_once(lg: Liggghts, walls, npr, sim_time, stl, r) -> dict:
     return rec
 
 
-def _lg_pipe_summary(walls, npr, sim_time, reps) -> dict:
+def _lg_pipe_summary(walls, npr, sim_time, all_reps) -> dict:
+    reps = clean_only(all_reps)
     nsteps = round(sim_time / 5e-5)
     wall = median([r["loop_s"] for r in reps])
     return {
@@ -415,7 +449,8 @@ def _lg_pipe_summary(walls, npr, sim_time, reps) -> dict:
         "steps": nsteps, "sim_time_s": sim_time, "skin_m": PIPE_SKIN[walls],
         "wall_s": wall,
         "particle_steps_per_s": 550 * nsteps / wall if wall else None,
-        "repeats": reps,
+        **_counts(all_reps),
+        "repeats": all_reps,
     }
 
 
@@ -499,7 +534,8 @@ def _us_bed_once(ip: Ifprs, n, t, steps, r) -> dict:
     return rec
 
 
-def _us_bed_summary(n, t, steps, reps) -> dict:
+def _us_bed_summary(n, t, steps, all_reps) -> dict:
+    reps = clean_only([r for r in all_reps if r["result"]]) or all_reps
     ok = [r["result"] for r in reps if r["result"]]
     return {
         "engine": "ifprs", "scene": "bed", "n": n, "threads": t, "steps": steps,
@@ -507,7 +543,8 @@ def _us_bed_summary(n, t, steps, reps) -> dict:
         "wall_s": median([o.get("wall_s") for o in ok]),
         "contacts_per_particle": median([o.get("contacts_per_particle") for o in ok]),
         "error": None if ok else "no result (see repeats[].error_tail)",
-        "repeats": reps,
+        **_counts(all_reps),
+        "repeats": all_reps,
     }
 
 
@@ -521,7 +558,8 @@ def _us_pipe_once(ip: Ifprs, walls, t, sim_time, stl, r) -> dict:
     return rec
 
 
-def _us_pipe_summary(walls, t, sim_time, reps) -> dict:
+def _us_pipe_summary(walls, t, sim_time, all_reps) -> dict:
+    reps = clean_only([r for r in all_reps if r["result"]]) or all_reps
     ok = [r["result"] for r in reps if r["result"]]
     return {
         "engine": "ifprs", "scene": "pipe", "walls": walls, "n": 550, "threads": t,
@@ -529,47 +567,107 @@ def _us_pipe_summary(walls, t, sim_time, reps) -> dict:
         "wall_s": median([o.get("wall_s") for o in ok]),
         "particle_steps_per_s": median([o.get("particle_steps_per_s") for o in ok]),
         "error": None if ok else "no result (see repeats[].error_tail)",
-        "repeats": reps,
+        **_counts(all_reps),
+        "repeats": all_reps,
     }
 
 
+CONTENTION = {"max_other_cpu": 0.15, "max_retries": 3}
+
+
+def is_clean(rec: dict) -> bool:
+    f = rec.get("other_cpu_fraction")
+    return f is None or f <= CONTENTION["max_other_cpu"]
+
+
+def clean_only(reps: list[dict]) -> list[dict]:
+    """Repeats not disturbed by other processes; all of them if none is clean."""
+    ok = [r for r in reps if is_clean(r)]
+    return ok or reps
+
+
+def _interleaved(jobs, repeats) -> list[list[dict]]:
+    """jobs: callables taking the repeat index.  Runs them in turn (engine A,
+    engine B, A, B, ...) until each has `repeats` clean repeats or has used
+    CONTENTION['max_retries'] extra tries; a repeat during which other
+    processes used more than CONTENTION['max_other_cpu'] of the machine is
+    kept in the record, flagged, and redone."""
+    reps: list[list[dict]] = [[] for _ in jobs]
+    for attempt in range(repeats + CONTENTION["max_retries"]):
+        for k, job in enumerate(jobs):
+            if sum(map(is_clean, reps[k])) >= repeats or attempt >= repeats + CONTENTION["max_retries"]:
+                continue
+            rec = job(attempt)
+            rec["contended"] = not is_clean(rec)
+            if rec["contended"]:
+                log(f"  (other processes used {rec.get('other_cpu_fraction')} of the machine "
+                    "during that run: flagged, will be repeated)")
+            reps[k].append(rec)
+        if all(sum(map(is_clean, r)) >= repeats for r in reps):
+            break
+    return reps
+
+
 def run_all(lg: Liggghts | None, ip: Ifprs | None, scenes, sizes, threads, pipe_threads,
-            walls_list, steps, sim_time, repeats, resettle, stl) -> list[dict]:
+            walls_list, steps, sim_time, repeats, resettle, stl, checkpoint=None,
+            previous=None) -> list[dict]:
     """Run every configuration; the two engines' repeats are interleaved
-    (LIGGGHTS, ifprs, LIGGGHTS, ...) so both meet the same machine phases."""
-    out: list[dict] = []
+    (LIGGGHTS, ifprs, LIGGGHTS, ...) so both meet the same machine phases.
+    checkpoint(results_so_far) is called after every configuration."""
+    class _Out(list):
+        def append(self, item):
+            super().append(item)
+            if checkpoint is not None:
+                checkpoint(list(self))
+
+    out = _Out()
+    previous = previous or {}
+
+    def reuse(key):
+        """A LIGGGHTS summary from --resume with enough undisturbed repeats."""
+        old = previous.get(key)
+        if old is not None:
+            log(f"LIGGGHTS {key}: reused from --resume file")
+        return old
     if "bed" in scenes:
         for n in sizes:
             restart, settle = (None, {})
-            if lg is not None:
+            need_lg = lg is not None and any(
+                ("bed", n, t) not in previous for t in threads)
+            if need_lg:
                 restart, settle = _lg_settle(lg, n, max(threads), resettle)
                 if restart is None:
-                    out.append({"engine": "liggghts", "scene": "bed", "n": n,
-                                "error": "settling failed", "settle": settle})
+                    log(f"LIGGGHTS bed N={n}: settling failed, no LIGGGHTS bed numbers")
             for t in threads:
-                lreps, ureps = [], []
-                for r in range(repeats):
-                    if lg is not None and restart is not None:
-                        lreps.append(_lg_bed_once(lg, n, t, steps, restart, r))
-                    if ip is not None:
-                        ureps.append(_us_bed_once(ip, n, t, steps, r))
-                if lreps:
-                    out.append(_lg_bed_summary(n, t, steps, lreps, settle))
-                if ureps:
-                    out.append(_us_bed_summary(n, t, steps, ureps))
+                jobs, kinds = [], []
+                old = reuse(("bed", n, t)) if lg is not None else None
+                if old is not None:
+                    out.append(old)
+                elif lg is not None and restart is not None:
+                    jobs.append(lambda r, t=t: _lg_bed_once(lg, n, t, steps, restart, r))
+                    kinds.append("lg")
+                if ip is not None:
+                    jobs.append(lambda r, t=t: _us_bed_once(ip, n, t, steps, r))
+                    kinds.append("us")
+                for kind, reps in zip(kinds, _interleaved(jobs, repeats)):
+                    out.append(_lg_bed_summary(n, t, steps, reps, settle) if kind == "lg"
+                               else _us_bed_summary(n, t, steps, reps))
     if "pipe" in scenes:
         for walls in walls_list:
             for t in pipe_threads:
-                lreps, ureps = [], []
-                for r in range(repeats):
-                    if lg is not None:
-                        lreps.append(_lg_pipe_once(lg, walls, t, sim_time, stl, r))
-                    if ip is not None:
-                        ureps.append(_us_pipe_once(ip, walls, t, sim_time, stl, r))
-                if lreps:
-                    out.append(_lg_pipe_summary(walls, t, sim_time, lreps))
-                if ureps:
-                    out.append(_us_pipe_summary(walls, t, sim_time, ureps))
+                jobs, kinds = [], []
+                old = reuse(("pipe", walls, t)) if lg is not None else None
+                if old is not None:
+                    out.append(old)
+                elif lg is not None:
+                    jobs.append(lambda r, t=t, w=walls: _lg_pipe_once(lg, w, t, sim_time, stl, r))
+                    kinds.append("lg")
+                if ip is not None:
+                    jobs.append(lambda r, t=t, w=walls: _us_pipe_once(ip, w, t, sim_time, stl, r))
+                    kinds.append("us")
+                for kind, reps in zip(kinds, _interleaved(jobs, repeats)):
+                    out.append(_lg_pipe_summary(walls, t, sim_time, reps) if kind == "lg"
+                               else _us_pipe_summary(walls, t, sim_time, reps))
     return out
 
 
@@ -586,13 +684,19 @@ def _find(results, engine, scene, threads, n=None, walls=None):
     return None
 
 
-def _ours_cell(r, key, ifprs_state, digits=None):
+def _dagger(r, repeats) -> str:
+    if r is None or "repeats_clean" not in r:
+        return ""
+    return "†" if r["repeats_clean"] < repeats else ""
+
+
+def _ours_cell(r, key, ifprs_state, digits=None, repeats=0):
     if r is None:
         return ifprs_state
     if r.get(key) is None:
         return "failed"
     v = r[key]
-    return f"{v:.{digits}f}" if digits is not None else fmt_sci(v)
+    return (f"{v:.{digits}f}" if digits is not None else fmt_sci(v)) + _dagger(r, repeats)
 
 
 def render_section(data: dict) -> str:
@@ -615,6 +719,18 @@ def render_section(data: dict) -> str:
              f"before every run: CPU loop {meta.get('speed_probe_range_s', 'n/a')} s, memory "
              f"gather {meta.get('memory_probe_range_s', 'n/a')} s; CPU share used by other "
              f"processes during the runs {meta.get('other_cpu_fraction_range', 'not recorded')}).")
+    q = meta.get("quiet_wait") or {}
+    if q.get("max_wait_s"):
+        L.append(f"- Before each run the driver waited (up to {q['max_wait_s']:g} s) until other "
+                 f"processes used less than {q['threshold']:.0%} of the machine.")
+    c = meta.get("contention_policy") or {}
+    if c:
+        L.append(f"- A run during which other processes used more than {c['max_other_cpu']:.0%} "
+                 f"of the machine is flagged and redone (up to {c['max_retries']} extra tries); "
+                 "the median is over the undisturbed runs. † marks a cell with fewer than "
+                 f"{meta['repeats']} undisturbed runs (median over all its runs then), "
+                 "or one from a run in which contention was not yet measured; read † numbers "
+                 "as lower bounds for LIGGGHTS.")
     L.append(f"- Median of {meta['repeats']} runs each. LIGGGHTS time = its own `Loop time` "
              "of the timed `run` only (setup, mesh import and the settling of the bed are not "
              "timed); ifprs time = `wall_s` printed by `dem_peer`.")
@@ -624,6 +740,10 @@ def render_section(data: dict) -> str:
              "nu 0.25, e 0.5, mu 0.5, no rolling friction, dt 5e-5 s. LIGGGHTS neighbour skin "
              f"{BED_SKIN * 1e3:g} mm (bed), {PIPE_SKIN['analytic'] * 1e3:g} mm (pipe, analytic) "
              f"and {PIPE_SKIN['mesh'] * 1e3:g} mm (pipe, mesh), chosen from a small sweep.")
+    if meta.get("resumed_from"):
+        L.append("- Assembled (`--no-run --resume`) from the measurement runs "
+                 + ", ".join(f"`{Path(f).name}`" for f in meta["resumed_from"])
+                 + " (later files win per configuration); all their runs are in the JSON.")
     if not meta.get("ifprs_available"):
         L.append(f"- ifprs: **pending** — {meta.get('ifprs_reason', 'not run')}.")
     L.append("")
@@ -650,8 +770,10 @@ def render_section(data: dict) -> str:
                 up = us.get("particle_steps_per_s") if us else None
                 ratio = f"{up / lp:.2f}" if (lp and up) else ifprs_state if us is None else "n/a"
                 lz = lg.get("coordination") if lg else None
-                L.append(f"| {n:,} | {t} | {fmt_sci(lp) if lg else 'not run'} | "
-                         f"{_ours_cell(us, 'particle_steps_per_s', ifprs_state)} | {ratio} | "
+                L.append(f"| {n:,} | {t} | "
+                         f"{fmt_sci(lp) + _dagger(lg, meta['repeats']) if lg else 'not run'} | "
+                         f"{_ours_cell(us, 'particle_steps_per_s', ifprs_state, repeats=meta['repeats'])}"
+                         f" | {ratio} | "
                          f"{f'{lz:.2f}' if lz is not None else 'n/a'} | "
                          f"{_ours_cell(us, 'contacts_per_particle', ifprs_state, 2)} |")
         L.append("")
@@ -675,8 +797,9 @@ def render_section(data: dict) -> str:
                 uw = us.get("wall_s") if us else None
                 ratio = f"{lw / uw:.2f}" if (lw and uw) else ifprs_state if us is None else "n/a"
                 label = "analytic (cylinder + 2 planes)" if walls == "analytic" else "mesh (20,880 triangles)"
-                L.append(f"| {label} | {t} | {f'{lw:.2f}' if lw else 'not run'} | "
-                         f"{_ours_cell(us, 'wall_s', ifprs_state, 2)} | {ratio} |")
+                L.append(f"| {label} | {t} | "
+                         f"{f'{lw:.2f}' + _dagger(lg, meta['repeats']) if lw else 'not run'} | "
+                         f"{_ours_cell(us, 'wall_s', ifprs_state, 2, meta['repeats'])} | {ratio} |")
         L.append("")
         for t in threads:
             parts = []
@@ -757,15 +880,34 @@ def main(argv=None) -> int:
                     help="take LIGGGHTS results from a results JSON instead of running it "
                          "(default with --only ifprs: latest full results/liggghts_*.json)")
     ap.add_argument("--resettle", action="store_true", help="settle the LIGGGHTS beds anew")
+    ap.add_argument("--resume", metavar="JSON", action="append", default=[],
+                    help="results or work/partial_results.json of an interrupted run: its "
+                         "LIGGGHTS measurements with enough undisturbed repeats are kept, "
+                         "the rest is run (repeatable; later files win)")
     ap.add_argument("--no-build", action="store_true", help="don't run cargo build")
+    ap.add_argument("--no-run", action="store_true",
+                    help="run nothing: write the JSON and docs from the --resume files' "
+                         "LIGGGHTS results (all of them, undisturbed or not)")
     ap.add_argument("--no-docs", action="store_true", help="don't touch docs/benchmarks.md")
     ap.add_argument("--liggghts-exe", help="LIGGGHTS executable (default: liggghts on PATH)")
     ap.add_argument("--workdir", default=str(HERE / "work"),
                     help="logs, restart files, STL (default benches/peers/work, git-ignored)")
     ap.add_argument("--out", help="results JSON path (default results/<engines>_<date>.json)")
     ap.add_argument("--timeout", type=float, default=3600, help="per-run timeout, s")
+    ap.add_argument("--wait-quiet", type=float, default=120, metavar="S",
+                    help="before each timed run wait up to S seconds until other processes "
+                         "use less than --quiet-threshold of the machine (default 120; 0 = off)")
+    ap.add_argument("--max-other-cpu", type=float, default=0.15,
+                    help="a run during which other processes used more than this fraction of "
+                         "the machine is flagged and redone (default 0.15)")
+    ap.add_argument("--max-retries", type=int, default=3,
+                    help="extra tries per measurement for flagged runs (default 3)")
+    ap.add_argument("--quiet-threshold", type=float, default=0.2,
+                    help="machine busy fraction counted as quiet (default 0.2)")
     args = ap.parse_args(argv)
 
+    QUIET["max_wait_s"], QUIET["threshold"] = args.wait_quiet, args.quiet_threshold
+    CONTENTION["max_other_cpu"], CONTENTION["max_retries"] = args.max_other_cpu, args.max_retries
     sizes = [1000, 10000] if args.quick else parse_list(args.sizes)
     scenes = parse_list(args.scenes, str)
     threads = parse_list(args.threads)
@@ -797,7 +939,9 @@ def main(argv=None) -> int:
         "sizes": sizes, "steps": args.steps, "threads": threads, "pipe_threads": pipe_threads,
         "walls": walls, "scenes": scenes, "sim_time_s": args.sim_time, "repeats": args.repeats,
         "liggghts_skin_m": {"bed": BED_SKIN, "pipe": PIPE_SKIN},
-        "load_at_start": load_snapshot(),
+        "quiet_wait": dict(QUIET),
+        "contention_policy": dict(CONTENTION),
+        "load_at_start": load_snapshot(wait=False),
         "argv": sys.argv[1:],
     }
     results: list[dict] = []
@@ -821,7 +965,8 @@ def main(argv=None) -> int:
     elif reuse:
         path = None
         if reuse == "latest":
-            cands = sorted(p for p in RESULTS.glob("liggghts_*.json") if "quick" not in p.name)
+            cands = sorted(p for p in RESULTS.glob("liggghts_*.json")
+                           if re.fullmatch(r"liggghts_\d{4}-\d\d-\d\d\.json", p.name))
             path = cands[-1] if cands else None
         else:
             path = Path(reuse)
@@ -849,10 +994,42 @@ def main(argv=None) -> int:
         else:
             meta["ifprs_reason"] = ip.reason
     else:
-        meta["ifprs_reason"] = "not run (--only liggghts); dem_peer results pending"
+        meta["ifprs_reason"] = ("not measured yet (`--only liggghts`); once `dem_peer` exists, "
+                                "`.venv/bin/python benches/peers/compare_liggghts.py --only ifprs` "
+                                "fills these columns, reusing the LIGGGHTS numbers")
 
-    results += run_all(lg_active, us_active, scenes, sizes, threads, pipe_threads, walls,
-                       args.steps, args.sim_time, args.repeats, args.resettle, stl)
+    previous = {}
+    for f in args.resume:
+        for r in json.loads(Path(f).read_text()).get("results", []):
+            if r.get("engine") != "liggghts" or r.get("steps") is None:
+                continue
+            if r.get("scene") == "bed" and r.get("steps") != args.steps:
+                continue
+            if "repeats_clean" not in r:
+                # from a run before contention was measured: count it as disturbed
+                r["repeats_clean"] = 0
+                r["contention_not_measured"] = True
+            if r.get("repeats_clean", 0) < args.repeats and not args.no_run:
+                continue
+            key = (("bed", r["n"], r["threads"]) if r["scene"] == "bed"
+                   else ("pipe", r["walls"], r["threads"]))
+            previous[key] = r
+    if previous:
+        meta["resumed_from"] = args.resume
+    partial = workdir / "partial_results.json"
+
+    def checkpoint(done):
+        partial.write_text(json.dumps({"meta": meta, "results": results + done}, indent=1,
+                                      default=str) + "\n")
+
+    if args.no_run:
+        lg_active = us_active = None
+        results += list(previous.values())
+        meta["liggghts_version"] = meta.get("liggghts_version") or lg.version()
+    else:
+        results += run_all(lg_active, us_active, scenes, sizes, threads, pipe_threads, walls,
+                           args.steps, args.sim_time, args.repeats, args.resettle, stl,
+                           checkpoint, previous)
 
     loads = [rep["load_before"]["loadavg_1_5_15"][0]
              for r in results for rep in r.get("repeats", []) if "load_before" in rep]
