@@ -269,17 +269,25 @@ def measure_restitution(d: float, u_in: float, pair: bool):
     ts = np.array([h[0] for h in hist])
     gaps = np.array([h[1] for h in hist])
     uns = np.array([h[2] for h in hist])
-    contact = np.nonzero(gaps <= 0)[0]
-    if len(contact) == 0:
-        raise RuntimeError("no contact happened")
-    i0, i1 = contact[0] - 1, contact[-1] + 1
-    # extrapolate the free-flight velocities to the contact instant (linear fits over 4 steps)
-    def extrap(idx, sl):
-        a, b = np.polyfit(ts[sl], uns[sl], 1)
-        return a * ts[idx] + b
+    # The collision lasts microseconds, far less than a fluid step: find the step
+    # where the normal velocity reverses, and extrapolate the free flight on both
+    # sides (linear fits over up to 4 steps) to the contact instant.
+    flipped = np.nonzero(uns > 0)[0]
+    if len(flipped) == 0 or flipped[0] < 2:
+        raise RuntimeError("no rebound happened")
+    k = int(flipped[0])
+    t_c = ts[k - 1] + gaps[k - 1] / max(-uns[k - 1], 1e-12)
+    pre = slice(max(k - 4, 0), k)
+    post = slice(k, min(k + 4, len(ts)))
 
-    u_before = -extrap(i0 + 1, slice(max(i0 - 3, 0), i0 + 1))
-    u_after = extrap(i1 - 1, slice(i1, min(i1 + 4, len(ts))))
+    def at_contact(sl):
+        if sl.stop - sl.start < 2:
+            return float(uns[sl.start])
+        a, b = np.polyfit(ts[sl], uns[sl], 1)
+        return float(a * t_c + b)
+
+    u_before = -at_contact(pre)
+    u_after = at_contact(post)
     m = 7800.0 * math.pi / 6 * d**3
     m_am = m + 0.5 * OIL_RHO * math.pi / 6 * d**3
     r = 0.5 * d
