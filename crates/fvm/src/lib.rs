@@ -41,6 +41,7 @@
 //! alpha_c, an explicit force field and an implicit drag-coefficient field
 //! from `ifprs-coupling`, and hands back cell-centred fields.
 
+#![warn(missing_docs)]
 // Index loops over several arrays at once are the clearest form of the stencils.
 #![allow(clippy::needless_range_loop)]
 // `!(x <= limit)` is deliberate throughout: it also rejects NaN.

@@ -109,3 +109,53 @@ fn poiseuille_convergence_table() {
     let e16 = runs[1].q / runs[1].q_exact - 1.0;
     assert!(e16.abs() < 0.02);
 }
+
+/// Free-slip walls (embedded pipe wall, and domain walls) exert no shear: a
+/// uniform body force accelerates the water as a plug, u = G t / rho.
+#[test]
+fn free_slip_walls_give_plug_flow() {
+    // embedded free-slip pipe
+    let d = 12;
+    let h = 1.0 / d as Real;
+    let nx = d + 4;
+    let lo = Vec3::new(-(nx as Real) * h / 2.0, -(nx as Real) * h / 2.0, 0.0);
+    let grid = Grid::uniform([nx, nx, 1], lo, Vec3::new(-lo.x, -lo.y, h)).unwrap();
+    let pipe = PipeInterior::new(Vec3::new(0.0, 0.0, -1.0), Vec3::new(0.0, 0.0, 1.0), 0.5).closed_ends(false, false);
+    let geo = Geometry::from_sdf(&grid, &pipe, CutCellOptions::default()).unwrap();
+    let mut p = FluidParams::default();
+    p.density = 2.0;
+    p.kinematic_viscosity = 0.1;
+    p.gravity = Vec3::zeros();
+    p.embedded_wall = EmbeddedWall::FreeSlip;
+    p.boundaries = Boundaries::default().periodic(2);
+    let mut s = FluidSolver::new(grid.clone(), geo, p).unwrap();
+    s.force_density_z_mut().fill(3.0);
+    for _ in 0..20 {
+        s.step(1e-3).unwrap();
+    }
+    let exact = 3.0 / 2.0 * s.time();
+    let w = s.face_velocity(2);
+    let ap = s.geometry().face_aperture(2);
+    for c in 0..nx * nx {
+        if ap[c] > 0.0 {
+            assert!((w[c] / exact - 1.0).abs() < 1e-12, "embedded free slip: {} vs {exact}", w[c]);
+        }
+    }
+    // 2D channel, periodic in x, free-slip domain walls in z
+    let grid = Grid::uniform_2d(8, 10, (0.0, 1.0), (0.0, 1.0), 0.1).unwrap();
+    let mut p = FluidParams::default();
+    p.density = 1.0;
+    p.kinematic_viscosity = 0.05;
+    p.gravity = Vec3::zeros();
+    p.boundaries = Boundaries::all(BoundaryCondition::FreeSlipWall).periodic(0);
+    let mut s = FluidSolver::new(grid.clone(), Geometry::all_fluid(&grid), p).unwrap();
+    s.force_density_x_mut().fill(0.5);
+    for _ in 0..20 {
+        s.step(2e-3).unwrap();
+    }
+    let exact = 0.5 * s.time();
+    for c in 0..grid.cells() {
+        assert!((s.u()[c] / exact - 1.0).abs() < 1e-12, "free-slip channel: {} vs {exact}", s.u()[c]);
+        assert!(s.w()[c].abs() < 1e-14);
+    }
+}
