@@ -1,0 +1,323 @@
+"""Analysis of inclined-fall-pipe runs (thesis section 5.5.2, chapter 6).
+
+All functions work on particle snapshots as written by
+:class:`ifprs.ParquetWriter` (one table with ``time_s`` and ``step``
+columns, see :func:`ifprs.read_series`) or on a list of tables, for the pipe
+of :func:`ifprs.scenes.inclined_fall_pipe`: axis along +z, mouth at z = 0,
+closed top at z = L, gravity's cross component along -x (the lower side).
+
+Measurements of the thesis:
+
+- particles in the **test section** (the lower 1.44 m of the pipe, the lab's
+  pipe length): :func:`in_test_section`;
+- the **start-up** and **end** phases, detected from N(t) and the mean speed
+  (:func:`detect_phases`; thesis figure 5.15): the end phase starts when N(t)
+  starts to drop (no more particles arrive from the holding half), the
+  start-up ends at the first time the mean speed reaches the mean speed at
+  the start of the end phase;
+- in the steady window, the **mean speed** and the **production**
+  ``N avg|u| m_p / L`` (thesis 5.5.2): :func:`steady_state`;
+- **speed bands** min/q1/median/q3/max over time (figure 6.33): :func:`speed_bands`.
+
+What the thesis could only describe by eye:
+
+- **clusters**: particles in the test section sorted along the pipe axis;
+  two consecutive particles belong to the same cluster when the axial gap
+  between their centres is below ``link * d_p`` (default ``link = 1.5``:
+  centres within one and a half diameters, i.e. surfaces within half a
+  diameter along the pipe); :func:`clusters` returns each cluster's particle
+  count, length, mean axial speed and the gaps between clusters;
+- a **flow-class indicator** after the thesis's classes A-E (table 6.1):
+  :func:`classify`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Iterable, Optional, Sequence, Union
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+TEST_SECTION_M = 1.44
+
+
+@dataclass
+class PipeGeometry:
+    """Where the pipe is (defaults: thesis table 5.6)."""
+
+    radius_m: float = 0.06
+    mouth_z_m: float = 0.0
+    test_length_m: float = TEST_SECTION_M
+    lower_side: tuple = (-1.0, 0.0)  # unit vector (x, y) pointing to the pipe's lower side
+
+
+def _snapshots(run: Union[pa.Table, Sequence[pa.Table]]) -> list[tuple[float, pa.Table]]:
+    if isinstance(run, pa.Table):
+        t = run.column("time_s").to_numpy()
+        out = []
+        for tv in np.unique(t):
+            out.append((float(tv), run.filter(pc.equal(run.column("time_s"), tv))))
+        return out
+    return [(float(s.schema.metadata[b"time_s"]) if s.schema.metadata and b"time_s" in s.schema.metadata else float(s.column("time_s")[0].as_py()), s) for s in run]
+
+
+def in_test_section(snap: pa.Table, geom: PipeGeometry = PipeGeometry()) -> np.ndarray:
+    """Mask of particles inside the pipe within the test section (the lower ``test_length_m``)."""
+    x, y, z = (snap.column(c).to_numpy() for c in "xyz")
+    r = np.hypot(x, y)
+    return (z >= geom.mouth_z_m) & (z <= geom.mouth_z_m + geom.test_length_m) & (r <= geom.radius_m)
+
+
+def speed(snap: pa.Table) -> np.ndarray:
+    """Velocity magnitude |u_p| of every particle [m/s]."""
+    u, v, w = (snap.column(c).to_numpy() for c in "uvw")
+    return np.sqrt(u * u + v * v + w * w)
+
+
+@dataclass
+class Series:
+    """Time series of the test section."""
+
+    t: np.ndarray
+    n: np.ndarray
+    mean_speed: np.ndarray
+    bands: np.ndarray  # (len(t), 5): min, q1, median, q3, max of |u|
+
+
+def time_series(run, geom: PipeGeometry = PipeGeometry()) -> Series:
+    """N(t), mean speed and speed bands of the particles in the test section."""
+    ts, ns, ms, bands = [], [], [], []
+    for t, snap in _snapshots(run):
+        m = in_test_section(snap, geom)
+        s = speed(snap)[m]
+        ts.append(t)
+        ns.append(int(m.sum()))
+        ms.append(float(s.mean()) if len(s) else math.nan)
+        bands.append(np.quantile(s, [0, 0.25, 0.5, 0.75, 1.0]) if len(s) else [math.nan] * 5)
+    order = np.argsort(ts)
+    return Series(np.array(ts)[order], np.array(ns)[order], np.array(ms)[order], np.array(bands)[order])
+
+
+def _smooth(x: np.ndarray, k: int) -> np.ndarray:
+    if k <= 1 or len(x) < k:
+        return x.astype(float)
+    pad = k // 2
+    xp = np.pad(x.astype(float), pad, mode="edge")
+    return np.array([np.median(xp[i : i + k]) for i in range(len(x))])
+
+
+def detect_phases(s: Series, drop: float = 0.95, window_s: float = 0.1) -> tuple[Optional[float], Optional[float]]:
+    """(end of start-up, start of end phase) [s], or None where not found.
+
+    The end phase starts at the last time the (median-smoothed) N(t) is at
+    least ``drop`` times its maximum; the start-up ends at the first time the
+    mean speed reaches 98% of the mean speed at the start of the end phase.
+    For a production-fed run where N never drops, the end phase is the end of
+    the run.
+    """
+    if len(s.t) < 3:
+        return None, None
+    dt = float(np.median(np.diff(s.t)))
+    k = max(1, int(round(window_s / dt)) | 1)
+    n = _smooth(s.n, k)
+    if n.max() <= 0:
+        return None, None
+    above = np.nonzero(n >= drop * n.max())[0]
+    i_end = int(above[-1])
+    t_end = float(s.t[i_end])
+    v = _smooth(np.nan_to_num(s.mean_speed), k)
+    target = 0.98 * v[i_end]
+    reach = np.nonzero(v[: i_end + 1] >= target)[0]
+    if len(reach) == 0:
+        return None, t_end
+    t_start = float(s.t[reach[0]])
+    return t_start, t_end
+
+
+@dataclass
+class SteadyState:
+    """Mean speed and production in the steady window."""
+
+    t_start_s: Optional[float]
+    t_end_s: Optional[float]
+    mean_speed_m_s: float
+    n_mean: float
+    production_kg_s: float
+
+
+def steady_state(run, d_p: float = 0.014, rho_p: float = 2650.0, geom: PipeGeometry = PipeGeometry(), series: Optional[Series] = None) -> SteadyState:
+    """Mean speed and production = N avg|u| m_p / L over the steady window (thesis 5.5.2)."""
+    s = series or time_series(run, geom)
+    t0, t1 = detect_phases(s)
+    if t0 is None or t1 is None or t1 <= t0:
+        return SteadyState(t0, t1, math.nan, math.nan, math.nan)
+    sel = (s.t >= t0) & (s.t <= t1)
+    m_p = rho_p * math.pi / 6 * d_p**3
+    n = s.n[sel].astype(float)
+    v = s.mean_speed[sel]
+    prod = float(np.mean(n * v) * m_p / geom.test_length_m)
+    return SteadyState(t0, t1, float(np.nanmean(v)), float(n.mean()), prod)
+
+
+def speed_bands(run, geom: PipeGeometry = PipeGeometry()) -> Series:
+    """Alias of :func:`time_series` (its ``bands`` are min, q1, median, q3, max)."""
+    return time_series(run, geom)
+
+
+@dataclass
+class Cluster:
+    """A connected group of particles along the pipe."""
+
+    n: int
+    z_min_m: float
+    z_max_m: float
+    length_m: float
+    speed_m_s: float  # mean axial speed (positive down the pipe)
+    ids: np.ndarray = field(repr=False)
+
+
+def clusters(snap: pa.Table, geom: PipeGeometry = PipeGeometry(), link: float = 1.5) -> list[Cluster]:
+    """Clusters of the test-section particles along the pipe axis (see module doc)."""
+    m = in_test_section(snap, geom)
+    z = snap.column("z").to_numpy()[m]
+    w = snap.column("w").to_numpy()[m]
+    d = snap.column("diameter").to_numpy()[m]
+    ids = snap.column("id").to_numpy()[m]
+    if len(z) == 0:
+        return []
+    o = np.argsort(z)
+    z, w, d, ids = z[o], w[o], d[o], ids[o]
+    gaps = np.diff(z)
+    breaks = np.nonzero(gaps >= link * 0.5 * (d[1:] + d[:-1]))[0]
+    starts = np.concatenate([[0], breaks + 1])
+    ends = np.concatenate([breaks + 1, [len(z)]])
+    out = []
+    for a, b in zip(starts, ends):
+        out.append(Cluster(int(b - a), float(z[a]), float(z[b - 1]), float(z[b - 1] - z[a] + 0.5 * (d[a] + d[b - 1])), float(-np.mean(w[a:b])), ids[a:b]))
+    return out
+
+
+@dataclass
+class ClusterStats:
+    """Cluster statistics of one snapshot."""
+
+    time_s: float
+    n_clusters: int  # groups of at least `min_size` particles
+    n_singles: int
+    mean_size: float
+    max_size: int
+    mean_length_m: float
+    mean_gap_m: float
+    dispersion_index: float  # var/mean of counts in axial bins; 1 = random, <1 even, >1 clustered
+
+
+def cluster_stats(snap: pa.Table, time_s: float = math.nan, geom: PipeGeometry = PipeGeometry(), link: float = 1.5, min_size: int = 3, bin_d: float = 5.0) -> ClusterStats:
+    """Counts, sizes, lengths and gaps of clusters, and the index of dispersion of the axial density."""
+    cl = clusters(snap, geom, link)
+    big = [c for c in cl if c.n >= min_size]
+    singles = sum(1 for c in cl if c.n == 1)
+    gaps = [b.z_min_m - a.z_max_m for a, b in zip(big, big[1:])]
+    m = in_test_section(snap, geom)
+    z = snap.column("z").to_numpy()[m]
+    d = float(np.median(snap.column("diameter").to_numpy())) if snap.num_rows else 0.014
+    nb = max(1, int(geom.test_length_m / (bin_d * d)))
+    counts, _ = np.histogram(z, bins=nb, range=(geom.mouth_z_m, geom.mouth_z_m + geom.test_length_m))
+    disp = float(counts.var() / counts.mean()) if counts.mean() > 0 else math.nan
+    return ClusterStats(
+        time_s,
+        len(big),
+        singles,
+        float(np.mean([c.n for c in big])) if big else 0.0,
+        max((c.n for c in cl), default=0),
+        float(np.mean([c.length_m for c in big])) if big else 0.0,
+        float(np.mean(gaps)) if gaps else math.nan,
+        disp,
+    )
+
+
+def cluster_series(run, geom: PipeGeometry = PipeGeometry(), **kw) -> list[ClusterStats]:
+    """:func:`cluster_stats` for every snapshot of a run."""
+    return [cluster_stats(s, t, geom, **kw) for t, s in _snapshots(run)]
+
+
+@dataclass
+class FlowClass:
+    """The thesis's classes (table 6.1) as measured quantities."""
+
+    classes: str  # e.g. "A,C"
+    off_wall_fraction: float  # particles more than one diameter off the wall
+    lower_side_fraction: float  # particles in the lower half of the cross-section
+    lateral_std_m: float  # standard deviation of the cross-section position across the lower side
+    dispersion_index: float
+
+
+def lateral_spread(snap: pa.Table, geom: PipeGeometry = PipeGeometry()) -> tuple[float, float, float]:
+    """(off-wall fraction, lower-side fraction, lateral standard deviation [m]) of the test section."""
+    m = in_test_section(snap, geom)
+    x, y = snap.column("x").to_numpy()[m], snap.column("y").to_numpy()[m]
+    d = snap.column("diameter").to_numpy()[m]
+    if len(x) == 0:
+        return math.nan, math.nan, math.nan
+    r = np.hypot(x, y)
+    wall_gap = geom.radius_m - r - 0.5 * d
+    lx, ly = geom.lower_side
+    along = x * lx + y * ly
+    across = -x * ly + y * lx
+    return float(np.mean(wall_gap > d)), float(np.mean(along > 0)), float(np.std(across))
+
+
+def classify(run, geom: PipeGeometry = PipeGeometry(), t_window: Optional[tuple] = None) -> FlowClass:
+    """Flow classes after thesis table 6.1, from averages over the snapshots in ``t_window``:
+
+    - **E** total chaos / vertical pipe: no preferred side (lower-side fraction below 0.65) and
+      more than half of the particles more than one diameter off the wall;
+    - **D** some chaos: more than 15% of the particles more than one diameter off the wall;
+    - **B** two-layer flow with particles in suspension: 5-15% off the wall;
+    - **A** two-layer flow: at most 5% off the wall;
+    - **C** rock clusters (added to A, B or D): index of dispersion of the axial particle
+      density above 2 (random placement gives about 1, an even lattice well below 1).
+
+    The thresholds are this engine's documented reading of the thesis's visual classes,
+    not values from the thesis.
+    """
+    snaps = _snapshots(run)
+    if t_window is not None:
+        snaps = [(t, s) for t, s in snaps if t_window[0] <= t <= t_window[1]] or snaps
+    vals = np.array([lateral_spread(s, geom) for _, s in snaps])
+    disp = np.array([cluster_stats(s, t, geom).dispersion_index for t, s in snaps])
+    off, lower, lat = (float(np.nanmean(vals[:, k])) for k in range(3))
+    di = float(np.nanmean(disp))
+    if lower < 0.65 and off > 0.5:
+        base = "E"
+    elif off > 0.15:
+        base = "D"
+    elif off > 0.05:
+        base = "B"
+    else:
+        base = "A"
+    classes = base + (",C" if di > 2.0 and base != "E" else "")
+    return FlowClass(classes, off, lower, lat, di)
+
+
+__all__ = [
+    "PipeGeometry",
+    "in_test_section",
+    "speed",
+    "time_series",
+    "detect_phases",
+    "steady_state",
+    "speed_bands",
+    "clusters",
+    "cluster_stats",
+    "cluster_series",
+    "lateral_spread",
+    "classify",
+    "Series",
+    "SteadyState",
+    "Cluster",
+    "ClusterStats",
+    "FlowClass",
+]

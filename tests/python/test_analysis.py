@@ -1,0 +1,81 @@
+"""IFP analysis functions on synthetic snapshots with known answers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pyarrow as pa
+import pytest
+
+from ifprs import analysis as an
+
+
+def snap(z, x=None, y=None, w=None, d=0.014, t=0.0):
+    z = np.asarray(z, float)
+    n = len(z)
+    x = np.full(n, -0.06 + 0.007) if x is None else np.asarray(x, float)
+    y = np.zeros(n) if y is None else np.asarray(y, float)
+    w = np.full(n, -0.5) if w is None else np.asarray(w, float)
+    cols = {
+        "id": pa.array(np.arange(n, dtype=np.uint64)),
+        "x": x, "y": y, "z": z, "u": np.zeros(n), "v": np.zeros(n), "w": w,
+        "diameter": np.full(n, d), "time_s": np.full(n, t),
+    }
+    return pa.table(cols)
+
+
+def test_clusters_are_split_at_gaps_of_one_and_a_half_diameters():
+    d = 0.014
+    # three groups: 4 touching particles, a single, 3 touching particles
+    z = [0.1, 0.1 + d, 0.1 + 2 * d, 0.1 + 3 * d, 0.5, 0.9, 0.9 + 1.2 * d, 0.9 + 2.4 * d]
+    cl = an.clusters(snap(z))
+    assert [c.n for c in cl] == [4, 1, 3]
+    assert cl[0].length_m == pytest.approx(4 * d)
+    st = an.cluster_stats(snap(z), min_size=3)
+    assert st.n_clusters == 2 and st.n_singles == 1 and st.max_size == 4
+    assert st.mean_gap_m == pytest.approx(0.9 - (0.1 + 3 * d))
+
+
+def test_particles_outside_the_test_section_are_not_counted():
+    s = snap([-0.05, 0.2, 1.43, 1.45, 2.5])
+    assert an.in_test_section(s).tolist() == [False, True, True, False, False]
+
+
+def test_dispersion_index_separates_even_random_and_clustered_layers():
+    rng = np.random.default_rng(0)
+    even = np.linspace(0.0, 1.44, 100, endpoint=False) + 0.007
+    random = rng.uniform(0, 1.44, 100)
+    clustered = np.concatenate([c + rng.uniform(0, 0.06, 20) for c in (0.1, 0.4, 0.7, 1.0, 1.3)])
+    di = [an.cluster_stats(snap(z)).dispersion_index for z in (even, random, clustered)]
+    assert di[0] < 0.3 and 0.4 < di[1] < 2.0 and di[2] > 4.0
+
+
+def test_phases_and_production_of_a_synthetic_run_match_the_construction():
+    # N = 100 until t = 2 s then falls; mean speed ramps to 0.8 m/s by t = 0.5 s
+    d, rho, L = 0.014, 2650.0, 1.44
+    tables = []
+    for t in np.arange(0.0, 3.0, 0.02):
+        n = 100 if t <= 2.0 else max(0, int(100 - 100 * (t - 2.0)))
+        v = 0.8 * min(1.0, t / 0.5)
+        tables.append(snap(np.linspace(0.01, 1.43, n), w=np.full(n, -v), t=t))
+    run = pa.concat_tables(tables)
+    ss = an.steady_state(run, d_p=d, rho_p=rho)
+    assert ss.t_start_s == pytest.approx(0.5, abs=0.03)
+    assert ss.t_end_s == pytest.approx(2.0, abs=0.05)
+    assert ss.mean_speed_m_s == pytest.approx(0.8, rel=1e-3)
+    m_p = rho * math.pi / 6 * d**3
+    assert ss.production_kg_s == pytest.approx(100 * 0.8 * m_p / L, rel=1e-3)
+
+
+def test_flow_classes_follow_the_documented_thresholds():
+    rng = np.random.default_rng(1)
+    z = rng.uniform(0, 1.44, 200)
+    wall = snap(z)  # all on the lower wall, random along the pipe
+    assert an.classify(wall).classes == "A"
+    clustered = snap(np.concatenate([c + rng.uniform(0, 0.05, 40) for c in (0.2, 0.6, 1.0, 1.35)]))
+    assert an.classify(clustered).classes == "A,C"
+    r = 0.045 * np.sqrt(rng.uniform(0, 1, 200))
+    th = rng.uniform(0, 2 * np.pi, 200)
+    chaos = snap(z, x=r * np.cos(th), y=r * np.sin(th))
+    assert an.classify(chaos).classes == "E"
