@@ -702,7 +702,7 @@ def _ours_cell(r, key, ifprs_state, digits=None, repeats=0):
 def render_section(data: dict) -> str:
     res = data["results"]
     meta = data["meta"]
-    ifprs_state = "pending" if not meta.get("ifprs_available") else "n/a"
+    ifprs_state = "pending" if not meta.get("ifprs_available") else "not run"
     L = []
     L.append(f"## {SECTION}")
     L.append("")
@@ -730,7 +730,7 @@ def render_section(data: dict) -> str:
                  "the median is over the undisturbed runs. † marks a cell with fewer than "
                  f"{meta['repeats']} undisturbed runs (median over all its runs then), "
                  "or one from a run in which contention was not yet measured; read † numbers "
-                 "as lower bounds for LIGGGHTS.")
+                 "as lower bounds for that engine, and a ratio next to one with care.")
     L.append(f"- Median of {meta['repeats']} runs each. LIGGGHTS time = its own `Loop time` "
              "of the timed `run` only (setup, mesh import and the settling of the bed are not "
              "timed); ifprs time = `wall_s` printed by `dem_peer`.")
@@ -768,7 +768,8 @@ def render_section(data: dict) -> str:
                     continue
                 lp = lg.get("particle_steps_per_s") if lg else None
                 up = us.get("particle_steps_per_s") if us else None
-                ratio = f"{up / lp:.2f}" if (lp and up) else ifprs_state if us is None else "n/a"
+                ratio = (f"{up / lp:.2f}" + ("†" if _dagger(lg, meta["repeats"]) or _dagger(us, meta["repeats"]) else "")
+                         if (lp and up) else ifprs_state if us is None else "n/a")
                 lz = lg.get("coordination") if lg else None
                 L.append(f"| {n:,} | {t} | "
                          f"{fmt_sci(lp) + _dagger(lg, meta['repeats']) if lg else 'not run'} | "
@@ -795,7 +796,8 @@ def render_section(data: dict) -> str:
                     continue
                 lw = lg.get("wall_s") if lg else None
                 uw = us.get("wall_s") if us else None
-                ratio = f"{lw / uw:.2f}" if (lw and uw) else ifprs_state if us is None else "n/a"
+                ratio = (f"{lw / uw:.2f}" + ("†" if _dagger(lg, meta["repeats"]) or _dagger(us, meta["repeats"]) else "")
+                         if (lw and uw) else ifprs_state if us is None else "n/a")
                 label = "analytic (cylinder + 2 planes)" if walls == "analytic" else "mesh (20,880 triangles)"
                 L.append(f"| {label} | {t} | "
                          f"{f'{lw:.2f}' + _dagger(lg, meta['repeats']) if lw else 'not run'} | "
@@ -994,7 +996,7 @@ def main(argv=None) -> int:
         else:
             meta["ifprs_reason"] = ip.reason
     else:
-        meta["ifprs_reason"] = ("not measured yet (`--only liggghts`); once `dem_peer` exists, "
+        meta["ifprs_reason"] = ("not measured in this pass (`--only liggghts`); "
                                 "`.venv/bin/python benches/peers/compare_liggghts.py --only ifprs` "
                                 "fills these columns, reusing the LIGGGHTS numbers")
 
