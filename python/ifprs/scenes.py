@@ -221,7 +221,9 @@ def inclined_fall_pipe(
             "particles": particles,
             "insertion": insertion,
             "removal": removal,
-            "fluid": {**WATER, "geometry": geometry, "grid": grid},
+            # a relative continuity tolerance of 1e-6 of the velocity scale (OpenFOAM-like);
+            # the speed-vs-accuracy study (docs/speed-vs-accuracy.md) shows its effect
+            "fluid": {**WATER, "geometry": geometry, "grid": grid, "pressure_tolerance": 1e-6},
             "dem": {"contact_model": "hertz", "walls": walls},
             "coupling": {"kernel": kernel, "gamma": gamma},
             "time": {"dt_s": dt_s, "end_s": end_s, "adaptive": True},
