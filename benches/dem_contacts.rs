@@ -90,6 +90,7 @@ fn main() {
         .unwrap_or_else(|| vec![1_000, 10_000, 100_000]);
     let root = repo_root();
     let cache = root.join("target").join("dem_bench_cache");
+    let load_before = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     let mut rows = Vec::new();
     for &n in &sizes {
         for threads in [1, 2] {
@@ -101,7 +102,14 @@ fn main() {
             rows.push(r);
         }
     }
-    let table = render(&rows);
+    let load_after = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    let first = |s: &str| s.split_whitespace().next().unwrap_or("?").to_string();
+    let mut table = render(&rows);
+    table.push_str(&format!(
+        "\n1-minute load average of the machine before / after the run: {} / {} (2 logical CPUs; a load above ~1 means other work shared the cores, which hides the 2-thread speed-up).\n",
+        first(&load_before),
+        first(&load_after)
+    ));
     println!("{table}");
     if std::env::var_os("DEM_BENCH_NO_DOCS").is_none() {
         let path = root.join("docs").join("benchmarks.md");

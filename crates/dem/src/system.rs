@@ -32,7 +32,11 @@
 //! `m_eff / beta` is compared with `dt`: the velocity relaxes monotonically
 //! towards `u_drag + F / beta`. Without drag the scheme is the symplectic
 //! velocity Verlet. The second kick of one sub-step and the first kick of the
-//! next are done in one pass over memory (same arithmetic).
+//! next are done in one pass over memory (same arithmetic). The coupling slots
+//! are read once per advance into per-particle kick coefficients, and during
+//! an advance the state lives in a packed per-particle record that the
+//! kernels read; the particle columns are written back at the end of the
+//! advance (or when an error is returned).
 //!
 //! # Parallelism and determinism
 //! Hot loops run over fixed-size chunks with rayon. Pair forces are owned by
