@@ -14,7 +14,7 @@ use ifprs_fvm::{FluidParams, FluidSolver, Multigrid, MultigridParams, Real};
 use rayon::prelude::*;
 use std::fmt::Write;
 
-/// Bytes per cell one momentum step must move at least (8-byte values; every
+/// Bytes per swept cell one momentum step must move at least (8-byte values; every
 /// array read or written once per pass it appears in), counted from the passes
 /// of `FluidSolver::step` (see docs/benchmarks.md, "Fluid"):
 /// inputs 6 columns read + 5 padded copies + 3 face alphas (+2 reads) = 16;
@@ -24,7 +24,7 @@ use std::fmt::Write;
 /// 3 x (3 u + 3 flux + th + kc + ap + 2 writes) = 33; outputs 3 x 8 + 6 = 30.
 const MOMENTUM_BYTES_PER_CELL: Real = 8.0 * (16.0 + 36.0 + 12.0 + 13.0 + 10.0 + 13.0 + 14.0 + 12.0 + 4.0 + 33.0 + 30.0);
 
-/// Bytes per fine cell of one PCG iteration with a V(3,3) cycle: 12
+/// Bytes per swept fine cell of one PCG iteration with a V(3,3) cycle: 12
 /// red-black half-sweeps of 7 arrays (phi, rhs, 1/diag, three conductances,
 /// phi written), residual 8, transfers 4, operator 8, vector updates and
 /// reductions 18; coarse levels add 1/7.
@@ -46,6 +46,7 @@ struct Row {
     label: String,
     cells: usize,
     fluid: usize,
+    swept: usize,
     momentum: Timing,
     pressure: Timing,
     cycles: Real,
@@ -59,6 +60,7 @@ fn step_case(scene: IfpScene, label: &str) -> Row {
     let mut p = FluidParams::default();
     p.boundaries = bnd;
     let mut s = FluidSolver::new(grid.clone(), geo, p).unwrap();
+    let swept = s.swept_cells();
     // drive the water down the pipe as a rock stream would (explicit force
     // density in the upper half of the pipe, some drag), and let it develop
     let mut rng = Rng::new(3);
@@ -90,6 +92,7 @@ fn step_case(scene: IfpScene, label: &str) -> Row {
         label: label.into(),
         cells,
         fluid,
+        swept,
         momentum: tm,
         pressure: tp,
         cycles: cyc / reps as Real,
@@ -104,7 +107,7 @@ fn timing(mut v: Vec<Real>) -> Timing {
     Timing { median_s, min_s: v[0], max_s: v[n - 1], reps: n }
 }
 
-fn solve_case(scene: IfpScene) -> (usize, Timing, usize, Real) {
+fn solve_case(scene: IfpScene) -> (usize, usize, usize, Timing, usize) {
     let (grid, geo, bnd) = ifp_scene(&scene).unwrap();
     let mut p = MultigridParams::default();
     p.tolerance = 1e-8;
@@ -113,13 +116,11 @@ fn solve_case(scene: IfpScene) -> (usize, Timing, usize, Real) {
     let b: Vec<Real> = (0..grid.cells()).map(|c| if geo.is_fluid(c) { rng.uniform_in(-1.0, 1.0) } else { 0.0 }).collect();
     let mut phi = vec![0.0; grid.cells()];
     let mut cycles = 0;
-    let mut factor = 0.0;
     let t = time(1, 3, || {
         let r = mg.solve(&b, &mut phi).unwrap();
         cycles = r.cycles;
-        factor = r.mean_factor;
     });
-    (grid.cells(), t, cycles, factor)
+    (grid.cells(), geo.fluid_cells(), mg.swept_cells(), t, cycles)
 }
 
 fn write_section(body: &str) {
@@ -172,7 +173,7 @@ fn main() {
     let mut solves = Vec::new();
     for cell in [0.03, 0.015, 0.0075] {
         let s = solve_case(IfpScene::default().with_angle(90.0).with_cell(cell));
-        eprintln!("solve {} cells: {:.4} s, {} cycles", s.0, s.1.median_s, s.2);
+        eprintln!("solve {} cells: {:.4} s, {} cycles", s.0, s.3.median_s, s.4);
         solves.push((cell, s));
     }
 
@@ -196,62 +197,72 @@ fn main() {
         b,
         "Scene: `ifprs_fvm::cases::IfpScene` (thesis: 120 mm pipe, 2.88 m, 15 mm wall, mouth in a 0.36 m tank), \
          water, flow driven down the pipe by an explicit force density with an implicit drag coefficient \
-         (as the rocks would), adaptive dt (Courant 0.5). Cells = the whole masked box the loops sweep; \
-         fluid = cells with fluid. *Momentum* = everything of a step except the pressure (inputs, predictor, \
+         (as the rocks would), adaptive dt (Courant 0.5). Box cells = the grid (bounding box of pipe and tank); \
+         fluid = cells with fluid; swept = cells inside the per-row fluid ranges, which is what the loops visit. *Momentum* = everything of a step except the pressure (inputs, predictor, \
          explicit operator, outputs); *pressure* = Poisson setup (coarse operators, Cholesky of the coarsest level), \
          PCG-multigrid solve to 1e-11 of the velocity scale, correction.\n"
     )
     .unwrap();
     writeln!(
         b,
-        "Traffic model: a momentum step must move at least {:.0} B per cell, a PCG iteration {:.0} B per fine cell \
-         (counted pass by pass in `benches/fvm_step.rs`); *of bound* = (bytes / time) / bandwidth.\n",
+        "Traffic model: a momentum step must move at least {:.0} B per swept cell, a PCG iteration {:.0} B per swept \
+         fine cell (counted pass by pass in `benches/fvm_step.rs`). The loops run only over the per-row ranges of \
+         fluid cells (*swept* cells, between the fluid count and the box), so the bound is taken over those: \
+         *of bound* = (bytes / time) / bandwidth. Cells/s are given per box cell and per fluid cell.\n",
         MOMENTUM_BYTES_PER_CELL, PCG_BYTES_PER_CELL
     )
     .unwrap();
-    writeln!(b, "| grid | cells | fluid cells | momentum [ms] | cells/s | of bound | pressure [ms] | PCG cycles | factor/cycle | cells/s | of bound |").unwrap();
-    writeln!(b, "|---|---|---|---|---|---|---|---|---|---|---|").unwrap();
+    writeln!(b, "| grid | box cells | fluid cells | swept | momentum [ms] | box cells/s | fluid cells/s | of bound | pressure [ms] | PCG cycles | factor/cycle | fluid cells/s | of bound |").unwrap();
+    writeln!(b, "|---|---|---|---|---|---|---|---|---|---|---|---|---|").unwrap();
     for r in &rows {
-        let cm = r.cells as Real / r.momentum.median_s;
-        let cp = r.cells as Real / r.pressure.median_s;
-        let fm = MOMENTUM_BYTES_PER_CELL * cm / bw;
-        let fp = PCG_BYTES_PER_CELL * r.cycles * cp / bw;
+        let fm = MOMENTUM_BYTES_PER_CELL * r.swept as Real / r.momentum.median_s / bw;
+        let fp = PCG_BYTES_PER_CELL * r.cycles * r.swept as Real / r.pressure.median_s / bw;
         writeln!(
             b,
-            "| {} | {} | {} | {:.2} | {:.2e} | {:.0} % | {:.2} | {:.1} | {:.3} | {:.2e} | {:.0} % |",
+            "| {} | {} | {} | {} | {:.2} | {:.2e} | {:.2e} | {:.0} % | {:.2} | {:.1} | {:.3} | {:.2e} | {:.0} % |",
             r.label,
             r.cells,
             r.fluid,
+            r.swept,
             1e3 * r.momentum.median_s,
-            cm,
+            r.cells as Real / r.momentum.median_s,
+            r.fluid as Real / r.momentum.median_s,
             100.0 * fm,
             1e3 * r.pressure.median_s,
             r.cycles,
             r.factor,
-            cp,
+            r.fluid as Real / r.pressure.median_s,
             100.0 * fp
         )
         .unwrap();
     }
-    writeln!(b, "\nPressure solve alone (unit-coefficient Poisson operator of the scene, random right-hand side, tolerance 1e-8 relative): cost per cell stays flat from 10^4 to 10^6 cells.\n").unwrap();
-    writeln!(b, "| cell | cells | solve [ms] | cycles | ms per cycle per 10^6 cells | cells x cycles / s | of bound |").unwrap();
-    writeln!(b, "|---|---|---|---|---|---|---|").unwrap();
-    for (cell, (cells, t, cycles, _f)) in &solves {
-        let per = t.median_s / (*cycles as Real) / (*cells as Real / 1e6);
-        let rate = *cells as Real * *cycles as Real / t.median_s;
+    writeln!(b, "\nPressure solve alone (unit-coefficient Poisson operator of the scene, random right-hand side, tolerance 1e-8 relative, PCG with V(3,3)): the cycle count and the cost per swept cell and cycle stay flat from 10^4 to 10^6 cells.\n").unwrap();
+    writeln!(b, "| cell | box cells | fluid cells | swept | solve [ms] | cycles | ns per swept cell and cycle | of bound |").unwrap();
+    writeln!(b, "|---|---|---|---|---|---|---|---|").unwrap();
+    for (cell, (cells, fluid, swept, t, cycles)) in &solves {
+        let per = t.median_s / (*cycles as Real * *swept as Real);
         writeln!(
             b,
-            "| {:.1} mm | {} | {:.1} | {} | {:.1} | {:.2e} | {:.0} % |",
+            "| {:.1} mm | {} | {} | {} | {:.1} | {} | {:.1} | {:.0} % |",
             cell * 1e3,
             cells,
+            fluid,
+            swept,
             1e3 * t.median_s,
             cycles,
-            1e3 * per,
-            rate,
-            100.0 * PCG_BYTES_PER_CELL * rate / bw
+            1e9 * per,
+            100.0 * PCG_BYTES_PER_CELL / per / bw
         )
         .unwrap();
     }
+    writeln!(
+        b,
+        "\nReading: the cost follows the fluid, not the box (the 60 deg box is 4x the 90 deg one at equal cost). \
+         The momentum kernels are compute-bound (10-15 % of the bandwidth bound: limiter branches, cut-cell \
+         stencils, index arithmetic); the pressure solve, dominated by the red-black smoother, runs at 40-80 % \
+         of it, with a cycle count and a cost per swept cell and cycle that do not grow with the grid."
+    )
+    .unwrap();
     write_section(&b);
     print!("{b}");
 }

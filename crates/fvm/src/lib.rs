@@ -15,7 +15,7 @@
 //! - [`solver`]: [`FluidSolver`], the projection step and its outputs;
 //! - [`multigrid`]: the pressure solver ([`Multigrid`]), usable on its own;
 //! - [`cases`]: the thesis pipe scene for verification and benchmarks;
-//! - [`error`]: [`FvmError`].
+//! - [`error`]: the error type, [`FvmError`].
 //!
 //! One coupled step, as seen from here: the coupling writes `alpha_c`
 //! (t^{n+1}; `alpha_c_prev` holds t^n), the force density and the drag

@@ -539,6 +539,10 @@ impl Multigrid {
     pub fn level_dims(&self) -> Vec<[usize; 3]> {
         self.levels.iter().map(|l| l.n).collect()
     }
+    /// Fine cells inside the per-row active ranges the smoother sweeps.
+    pub fn swept_cells(&self) -> usize {
+        self.levels[0].spans.points
+    }
     /// Unknowns of the coarsest (direct) level.
     pub fn coarse_unknowns(&self) -> usize {
         self.dense_map.len()

@@ -437,6 +437,12 @@ impl FluidSolver {
         PHASES.iter().copied().zip(self.phases.iter().copied())
     }
 
+    /// Cells inside the per-row fluid ranges the cell loops sweep (the cost
+    /// scale of a step; between the fluid-cell count and the box size).
+    pub fn swept_cells(&self) -> usize {
+        self.cell_spans.points
+    }
+
     /// The pressure solver (levels, history of the last solve).
     pub fn multigrid(&self) -> &Multigrid {
         &self.mg

@@ -184,8 +184,8 @@ fn table(c: &Cavity) -> String {
 
 #[test]
 fn cavity_re100_coarse_smoke() {
-    // 48 x 48 in a few seconds: the profile is already close to Ghia's.
-    let c = cavity(48, 100.0, AdvectionScheme::LimitedLinear, 30.0, 1e-4);
+    // 32 x 32 in a few seconds: the profile is already close to Ghia's.
+    let c = cavity(32, 100.0, AdvectionScheme::LimitedLinear, 30.0, 1e-4);
     eprintln!("{}", table(&c));
     assert!(c.max_dev < 0.03, "max deviation {}", c.max_dev);
     assert!(c.max_continuity < 1e-9);

@@ -2,6 +2,7 @@
 //! stiff coupling (dt far above the relaxation time rho/K), and the momentum
 //! the fluid gains equals the momentum `f_exp - K u` hands it (a periodic box
 //! with alpha = 1: pressure, viscous and advective terms sum to zero).
+#![allow(clippy::needless_range_loop)]
 
 use ifprs_core::rng::Rng;
 use ifprs_fvm::*;
