@@ -253,7 +253,8 @@ def measure_restitution(d: float, u_in: float, pair: bool):
     """Runs one wet collision; returns (Stokes number with added mass, measured e_wet/e_dry, u_in measured)."""
     sim = Simulation(_collision_scene(d, u_in, pair))
     dt = sim.scene["time"]["dt_s"]
-    hist = []  # (gap, relative normal velocity)
+    hist = []  # (time, gap, relative normal velocity)
+    touched = False
     for _ in range(20000):
         sim.step(1)
         t = sim.particles()
@@ -264,17 +265,20 @@ def measure_restitution(d: float, u_in: float, pair: bool):
         else:
             gap, un = z[0] - 0.5 * d, w[0]
         hist.append((sim.time, gap, un))
-        if len(hist) > 3 and hist[-1][1] > 0.3 * d and un > 0:
+        touched |= gap < 0.05 * d or un >= 0
+        if un > 0 and gap > 0.3 * d:
             break
+        if touched and abs(un) < 1e-4 * u_in:
+            break  # a fully damped collision: the sphere has stopped at the wall
     ts = np.array([h[0] for h in hist])
     gaps = np.array([h[1] for h in hist])
     uns = np.array([h[2] for h in hist])
     # The collision lasts microseconds, far less than a fluid step: find the step
     # where the normal velocity reverses, and extrapolate the free flight on both
     # sides (linear fits over up to 4 steps) to the contact instant.
-    flipped = np.nonzero(uns > 0)[0]
+    flipped = np.nonzero(uns >= 0)[0]
     if len(flipped) == 0 or flipped[0] < 2:
-        raise RuntimeError("no rebound happened")
+        raise RuntimeError("the collision did not happen")
     k = int(flipped[0])
     t_c = ts[k - 1] + gaps[k - 1] / max(-uns[k - 1], 1e-12)
     pre = slice(max(k - 4, 0), k)
@@ -287,7 +291,8 @@ def measure_restitution(d: float, u_in: float, pair: bool):
         return float(a * t_c + b)
 
     u_before = -at_contact(pre)
-    u_after = at_contact(post)
+    # a sphere that stays at the wall (St* ~ 1: e_wet ~ 0) has no free flight after contact
+    u_after = max(at_contact(post), 0.0) if uns[min(k + 1, len(uns) - 1)] > 1e-4 * u_in else 0.0
     m = 7800.0 * math.pi / 6 * d**3
     m_am = m + 0.5 * OIL_RHO * math.pi / 6 * d**3
     r = 0.5 * d
