@@ -22,8 +22,9 @@ use ifprs_core::{Real, Vec3};
 /// end is closed. The tank's side faces at x_min, y_min and y_max are open
 /// (hydrostatic pressure: the tank is a cut-out of a larger basin), its
 /// bottom is a wall. The grid is uniform with cell edge `cell` and covers
-/// the bounding box of tank and pipe, so most cells are solid: the
-/// multigrid and the loops see the masked box.
+/// the bounding box of tank and pipe, so most cells are solid (80 % at 90
+/// deg, 95 % at 60 deg); the loops and the multigrid visit only the per-row
+/// ranges of fluid cells, so the cost follows the fluid.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[non_exhaustive]
 pub struct IfpScene {

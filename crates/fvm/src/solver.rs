@@ -465,11 +465,11 @@ impl FluidSolver {
     pub fn alpha_c_prev_mut(&mut self) -> &mut [Real] {
         self.alpha_prev.as_mut_slice()
     }
-    /// Explicit force density on the fluid along `axis` [N/m^3], per cell.
+    /// Explicit force density on the fluid along `axis` (0, 1, 2) [N/m^3], per cell.
     pub fn force_density(&self, axis: usize) -> &Column<Real> {
         &self.force[axis]
     }
-    /// Write access to the explicit force density along `axis` [N/m^3].
+    /// Write access to the explicit force density along `axis` (0, 1, 2) [N/m^3].
     pub fn force_density_mut(&mut self, axis: usize) -> &mut [Real] {
         self.force[axis].as_mut_slice()
     }

@@ -2,7 +2,7 @@
 //! deviation of the centreline profiles must stay under 2 % of the lid speed
 //! at 128 x 128 for Re = 100 and Re = 1000.
 //!
-//! The 128 x 128 runs take minutes and are ignored by default:
+//! The 128 x 128 runs take 10-30 minutes (40-50 k steps) and are ignored by default:
 //! `cargo test --release -p ifprs-fvm --test cavity -- --ignored`
 //! (they write their tables to docs/verification.md, "Fluid").
 
@@ -192,7 +192,7 @@ fn cavity_re100_coarse_smoke() {
 }
 
 #[test]
-#[ignore = "minutes: cargo test --release -p ifprs-fvm --test cavity -- --ignored"]
+#[ignore = "10-30 min: cargo test --release -p ifprs-fvm --test cavity -- --ignored"]
 fn cavity_re100_128_against_ghia() {
     let c = cavity(128, 100.0, AdvectionScheme::LimitedLinear, 60.0, 1e-5);
     common::write_case(
@@ -206,7 +206,7 @@ fn cavity_re100_128_against_ghia() {
 }
 
 #[test]
-#[ignore = "minutes: cargo test --release -p ifprs-fvm --test cavity -- --ignored"]
+#[ignore = "10-30 min: cargo test --release -p ifprs-fvm --test cavity -- --ignored"]
 fn cavity_re1000_128_against_ghia() {
     let c = cavity(128, 1000.0, AdvectionScheme::LimitedLinear, 150.0, 1e-5);
     common::write_case(
