@@ -6,6 +6,8 @@
 - ``ifprs info SCENE.toml`` prints the resolved parameters, cell and particle
   counts, predicted DEM sub-steps and memory, and warnings.
 - ``ifprs verify [CASE ...]`` runs verification cases and prints their tables.
+- ``ifprs sweep SWEEP.toml [--scheduler ADDRESS]`` runs a parameter sweep
+  through Dask and collects the results in one Parquet dataset.
 """
 
 from __future__ import annotations
@@ -83,6 +85,26 @@ def cmd_verify(args: argparse.Namespace) -> int:
     return verify.main(args.cases, quick=args.quick, write_docs=args.write_docs)
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep import load_sweep, run_sweep
+
+    spec = load_sweep(args.sweep)
+    if args.out:
+        spec["output"] = args.out
+
+    def report(r):
+        tag = "ok    " if r["status"] == "ok" else "FAILED"
+        extra = f"{r.get('wall_s', 0):.1f} s" if r["status"] == "ok" else r["error"]
+        print(f"[{tag}] {r['case']}: {extra}", flush=True)
+
+    table = run_sweep(spec, scheduler=args.scheduler, n_workers=args.workers, progress=report)
+    failed = [r for r in table.to_pylist() if r["status"] != "ok"]
+    print(f"wrote {spec['output']}/summary.parquet ({table.num_rows} cases, {len(failed)} failed)")
+    for r in failed:
+        print(f"  failed: {r['case']} (scene parameters {r['params']}): {r['error']}", file=sys.stderr)
+    return 1 if failed else 0
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     p = argparse.ArgumentParser(prog="ifprs", description="ifprs: semi-resolved CFD-DEM for rocks in inclined fall pipes")
     sub = p.add_subparsers(dest="command", required=True)
@@ -103,6 +125,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     v.add_argument("--quick", action="store_true", help="coarse, fast variants")
     v.add_argument("--write-docs", action="store_true", help="write the tables into docs/verification.md")
     v.set_defaults(fn=cmd_verify)
+    w = sub.add_parser("sweep", help="run a parameter sweep through Dask")
+    w.add_argument("sweep", help="sweep TOML file")
+    w.add_argument("--scheduler", default=None, help="address of a Dask scheduler (default: a local cluster)")
+    w.add_argument("--workers", type=int, default=None, help="local cluster workers (default: one per core)")
+    w.add_argument("--out", default=None, help="output directory (default: the sweep file's 'output')")
+    w.set_defaults(fn=cmd_sweep)
     args = p.parse_args(argv)
     try:
         return args.fn(args)

@@ -152,17 +152,22 @@ def hindered_settling(quick: bool = False) -> CaseResult:
         speeds = []
 
         def rec(s):
-            if s.time < 0.4:
+            if s.time < 0.3:
                 return
             t = s.particles()
             z = t.column("z").to_numpy()
             w = t.column("w").to_numpy()
-            # the homogeneous core: away from the top interface and the growing bed
-            lo, hi = np.quantile(z, [0.35, 0.65])
-            sel = (z > lo) & (z < hi)
-            speeds.append(-float(np.mean(w[sel])))
+            # The homogeneous core: the middle third between the top of the sediment
+            # (particles at rest) and the suspension's top interface.
+            resting = np.abs(w) < 0.05
+            z_bed = float(np.quantile(z[resting], 0.9)) if resting.sum() > 10 else 0.0
+            z_top = float(np.quantile(z, 0.99))
+            lo, hi = z_bed + (z_top - z_bed) / 3, z_top - (z_top - z_bed) / 3
+            sel = (z > lo) & (z < hi) & ~resting
+            if hi - lo > 0.1 and sel.sum() > 20:
+                speeds.append(-float(np.mean(w[sel])))
 
-        sim.run(until=0.7 if quick else 0.9, progress=False, callbacks=[rec], every=0.02)
+        sim.run(until=0.6 if quick else 0.7, progress=False, callbacks=[rec], every=0.02)
         u = float(np.mean(speeds))
         ref = HINDERED_V1[phi]
         err = (u - ref) / ref
@@ -176,7 +181,7 @@ def hindered_settling(quick: bool = False) -> CaseResult:
         ["alpha_p", "u sim [m/s]", "Di Felice V1 [m/s]", "error [%]", "Richardson-Zaki (Rowe n) [m/s]", "within 5%"],
         rows,
         ok,
-        "mean particle velocity in the homogeneous core of a batch-settling suspension within 5% of the Di Felice (1994) equilibrium with Brown & Lawler drag and mixture buoyancy (reference_data/hindered_settling_d10mm.csv, convention V1)",
+        "mean particle velocity in the homogeneous core (the middle third between the sediment top and the suspension's top interface, t = 0.3-0.7 s) of a batch-settling suspension in a closed 0.2 x 0.2 x 1.2 m box within 5% of the Di Felice (1994) equilibrium with Brown & Lawler drag and mixture buoyancy (reference_data/hindered_settling_d10mm.csv, convention V1)",
         command="ifprs verify hindered_settling --write-docs",
     )
 

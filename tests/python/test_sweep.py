@@ -1,0 +1,63 @@
+"""Sweeps: a local Dask cluster of two workers, one case failing on purpose."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pyarrow.parquet as pq
+import pytest
+
+pytest.importorskip("dask.distributed")
+
+from ifprs.errors import SceneError
+from ifprs.sweep import cases, check_sweep, run_sweep
+
+
+def test_grid_and_extras_expand_to_the_cartesian_product_plus_extras():
+    spec = check_sweep({"preset": "pipe_pour", "grid": {"angle_deg": [30, 60], "n_particles": [10, 20]}, "extra": [{"angle_deg": 90}], "fixed": {"end_s": 0.1}})
+    cs = cases(spec)
+    assert len(cs) == 5 and all(c["end_s"] == 0.1 for c in cs)
+    assert cs[-1]["angle_deg"] == 90
+
+
+def test_a_bad_sweep_file_names_the_key():
+    with pytest.raises(SceneError, match="unknown key 'grids'"):
+        check_sweep({"preset": "pipe_pour", "grids": {}})
+    with pytest.raises(SceneError, match="not a preset"):
+        check_sweep({"preset": "no_such_preset"})
+
+
+def test_two_worker_sweep_keeps_good_results_and_reports_the_failed_case(tmp_path):
+    spec = check_sweep(
+        {
+            "name": "tiny",
+            "preset": "pipe_pour",
+            "output": str(tmp_path / "out"),
+            "until_s": 0.02,
+            "fixed": {"length_m": 0.3, "end_s": 0.02},
+            "grid": {"n_particles": [5, 8]},
+            # 10^5 particles do not fit in a 0.3 m pipe: placement fails with a SceneError
+            "extra": [{"n_particles": 100000}],
+        }
+    )
+    table = run_sweep(spec, n_workers=2)
+    rows = {json.loads(r["params"])["n_particles"]: r for r in table.to_pylist()}
+    assert rows[5]["status"] == "ok" and rows[8]["status"] == "ok"
+    assert rows[100000]["status"] == "failed" and "could only place" in rows[100000]["error"]
+    assert rows[5]["simulated_s"] == pytest.approx(0.02)
+    t = pq.read_table(tmp_path / "out" / "summary.parquet")
+    assert t.num_rows == 3
+    assert (tmp_path / "out" / rows[8]["case"] / "particles").is_dir()
+
+
+def test_cli_sweep_exits_non_zero_and_names_the_failed_scene(tmp_path):
+    f = tmp_path / "sweep.toml"
+    f.write_text(
+        f'name = "cli"\npreset = "pipe_pour"\noutput = "{tmp_path / "o"}"\nuntil_s = 0.01\n[fixed]\nlength_m = 0.3\n[grid]\nn_particles = [4, 100000]\n'
+    )
+    r = subprocess.run([sys.executable, "-m", "ifprs.cli", "sweep", str(f), "--workers", "2"], capture_output=True, text=True)
+    assert r.returncode == 1
+    assert "n_particles=100000" in r.stderr and "could only place" in r.stderr
+    assert "2 cases, 1 failed" in r.stdout
