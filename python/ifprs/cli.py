@@ -105,6 +105,24 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def cmd_plot(args: argparse.Namespace) -> int:
+    from . import plots
+
+    d = Path(args.directory)
+    if (d / "summary.parquet").exists():
+        import pyarrow.parquet as pq
+
+        t = pq.read_table(d / "summary.parquet")
+        out = Path(args.out) if args.out else d / "pictures"
+        out.mkdir(parents=True, exist_ok=True)
+        paths = [plots.velocity_over_production(t, out / "velocity_over_production.png"), plots.velocity_over_angle(t, out / "velocity_over_angle.png")]
+    else:
+        paths = plots.plot_run(d, args.out, times=args.times or ())
+    for p in paths:
+        print(f"wrote {p}")
+    return 0
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     p = argparse.ArgumentParser(prog="ifprs", description="ifprs: semi-resolved CFD-DEM for rocks in inclined fall pipes")
     sub = p.add_subparsers(dest="command", required=True)
@@ -131,6 +149,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     w.add_argument("--workers", type=int, default=None, help="local cluster workers (default: one per core)")
     w.add_argument("--out", default=None, help="output directory (default: the sweep file's 'output')")
     w.set_defaults(fn=cmd_sweep)
+    pl = sub.add_parser("plot", help="PNG pictures of a run directory (snapshots, speed bands) or a sweep (velocity over production/angle)")
+    pl.add_argument("directory", help="output directory of `ifprs run` or `ifprs sweep`")
+    pl.add_argument("--out", default=None, help="where to write the PNGs (default: DIRECTORY/pictures)")
+    pl.add_argument("--times", type=float, nargs="*", help="snapshot times [s] to draw (default: middle and end)")
+    pl.set_defaults(fn=cmd_plot)
     args = p.parse_args(argv)
     try:
         return args.fn(args)

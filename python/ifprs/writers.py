@@ -20,7 +20,7 @@ from __future__ import annotations
 import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
-from typing import Any, Union
+from typing import Any, Optional, Union
 
 import numpy as np
 import pyarrow as pa
@@ -53,11 +53,16 @@ def _with_time(table: pa.Table, time_s: float, step: int) -> pa.Table:
 class ParquetWriter:
     """Appends particle (and optionally field) snapshots to a Parquet dataset in ``directory``."""
 
-    def __init__(self, directory: PathLike, *, particles: bool = True, fields: bool = False, forces: bool = False):
+    def __init__(self, directory: PathLike, *, particles: bool = True, fields: bool = False, forces: bool = False, fields_plane: Optional[tuple] = None, fields_every: int = 1):
+        """``fields_plane = ("y", 0.0)`` keeps only the layer of cells nearest to y = 0
+        (a mid-plane slice for pictures); ``fields_every = k`` writes fields with every
+        k-th snapshot only."""
         self.directory = Path(directory)
         self.particles = particles
         self.fields = fields
         self.forces = forces
+        self.fields_plane = fields_plane
+        self.fields_every = max(1, int(fields_every))
         self.count = 0
         for kind, on in (("particles", particles), ("fields", fields)):
             if on:
@@ -73,8 +78,15 @@ class ParquetWriter:
         if self.particles:
             t = _with_time(sim.particles(forces=self.forces), sim.time, sim.step_count)
             _atomic_write(self.directory / "particles" / name, lambda p: pq.write_table(t, p))
-        if self.fields:
-            t = _with_time(sim.fields(), sim.time, sim.step_count)
+        if self.fields and self.count % self.fields_every == 0:
+            f = sim.fields()
+            if self.fields_plane is not None:
+                axis, value = self.fields_plane
+                c = f.column(axis).to_numpy()
+                levels = np.unique(c)
+                keep = c == levels[np.argmin(np.abs(levels - value))]
+                f = f.filter(pa.array(keep))
+            t = _with_time(f, sim.time, sim.step_count)
             _atomic_write(self.directory / "fields" / name, lambda p: pq.write_table(t, p))
         self.count += 1
 
