@@ -574,7 +574,7 @@ impl CoupledSystem {
         // Interaction force over the step: accumulated drag impulse plus added mass
         // C_AM rho_f V (Du_f/Dt - du_p/dt), per particle still present.
         let p = self.dem.particles();
-        let imp = drag_impulse(&self.dem, &u_before, &ids_before, dt);
+        let imp = drag_impulse(&self.dem);
         let mut from_particles = Vec3::zeros();
         let before: std::collections::HashMap<u64, usize> =
             if p.id.as_slice() == ids_before.as_slice() {
@@ -663,32 +663,8 @@ impl CoupledSystem {
     }
 }
 
-/// Drag impulse each particle received during the last DEM advance [N s].
-fn drag_impulse(
-    dem: &DemSystem,
-    u_before: &[Vec<Real>; 3],
-    ids_before: &[u64],
-    dt: Real,
-) -> [Vec<Real>; 3] {
-    // PROVISIONAL (trapezoidal estimate) until the DEM accumulates the exact impulse.
-    let p = dem.particles();
-    let n = p.len();
-    let same = p.id.as_slice() == ids_before;
-    let mut out = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
-    if !same {
-        return out;
-    }
-    let ud = [
-        p.drag_u.as_slice(),
-        p.drag_v.as_slice(),
-        p.drag_w.as_slice(),
-    ];
-    let u = [p.u.as_slice(), p.v.as_slice(), p.w.as_slice()];
-    for i in 0..n {
-        let beta = p.drag_coeff[i];
-        for a in 0..3 {
-            out[a][i] = beta * (ud[a][i] - 0.5 * (u[a][i] + u_before[a][i])) * dt;
-        }
-    }
-    out
+/// Drag impulse each particle received during the last DEM advance [N s]:
+/// the DEM's exact accumulation over every kick, aligned with its particles.
+fn drag_impulse(dem: &DemSystem) -> [&[Real]; 3] {
+    dem.drag_impulse()
 }

@@ -31,7 +31,11 @@
 //! each kick unconditionally stable however short the particle response time
 //! `m_eff / beta` is compared with `dt`: the velocity relaxes monotonically
 //! towards `u_drag + F / beta`. Without drag the scheme is the symplectic
-//! velocity Verlet. The second kick of one sub-step and the first kick of the
+//! velocity Verlet. The drag impulse each kick actually applies,
+//! `h beta (u_drag - u_new)`, is summed per particle over the advance
+//! ([`DemSystem::drag_impulse`]; skipped when no particle has
+//! `drag_coeff > 0`), so the coupling can hand exactly that momentum to the
+//! fluid. The second kick of one sub-step and the first kick of the
 //! next are done in one pass over memory (same arithmetic). The coupling slots
 //! are read once per advance into per-particle kick coefficients, and during
 //! an advance the state lives in a packed per-particle record that the
@@ -368,6 +372,16 @@ struct KickCoef {
     c: Real,
 }
 
+/// Implicit-drag data of one particle for the impulse accumulation (only
+/// filled in advances where some particle has `drag_coeff > 0`).
+#[derive(Clone, Copy, Debug, Default)]
+struct DragCoef {
+    /// Drag target velocity `u_drag` [m/s].
+    ud: Vec3,
+    /// `h beta` [kg].
+    hb: Real,
+}
+
 struct PairEval {
     f: Vec3,
     ti: Vec3,
@@ -613,6 +627,14 @@ pub struct DemSystem {
     state_valid: bool,
     /// Per-advance kick coefficients.
     kick: Vec<KickCoef>,
+    /// Per-advance implicit-drag data (empty use when `drag_on` is false).
+    drag: Vec<DragCoef>,
+    /// Some particle has `drag_coeff > 0` in the current advance.
+    drag_on: bool,
+    /// Implicit-drag impulse of the last advance, per axis and particle [N s].
+    drag_imp: [Vec<Real>; 3],
+    /// `drag_imp` may hold non-zero values.
+    drag_imp_nonzero: bool,
     forces_valid: bool,
     wall_hist: Vec<WallChunk>,
     wall_next: Vec<WallChunk>,
@@ -699,6 +721,10 @@ impl DemSystem {
             st: Vec::new(),
             state_valid: false,
             kick: Vec::new(),
+            drag: Vec::new(),
+            drag_on: false,
+            drag_imp: Default::default(),
+            drag_imp_nonzero: false,
             forces_valid: false,
             wall_hist: Vec::new(),
             wall_next: Vec::new(),
@@ -763,6 +789,26 @@ impl DemSystem {
             drag_v: &mut p.drag_v,
             drag_w: &mut p.drag_w,
         }
+    }
+
+    /// Impulse of the implicit drag `beta (u_drag - u)` each particle received
+    /// during the last [`DemSystem::advance`], per axis (x, y, z) [N s].
+    ///
+    /// It is the impulse the kicks actually applied, not an estimate: in a
+    /// kick `u' = (m_eff u + h (F + beta u_drag)) / (m_eff + h beta)` the drag
+    /// impulse is `h beta (u_drag - u')`, summed over every kick of the
+    /// advance, so that `m_eff (u_end - u_start) = (F_contact + m g + F_ext) dt
+    /// + J_drag` holds to round-off. The slices are aligned with the particle
+    /// order after the advance: particles removed at its end are dropped,
+    /// particles inserted at its end have zero impulse. Later removals and
+    /// reorderings through [`DemSystem::remove_particles_where`] and
+    /// [`DemSystem::sort_spatially`] are applied to it too (edits through
+    /// [`DemSystem::particles_mut`] are not: until the next advance it refers
+    /// to the particles before the edit). All zero when no particle had
+    /// `drag_coeff > 0` (then nothing is accumulated).
+    pub fn drag_impulse(&self) -> [&[Real]; 3] {
+        let [x, y, z] = &self.drag_imp;
+        [x.as_slice(), y.as_slice(), z.as_slice()]
     }
 
     /// Material table.
@@ -1336,12 +1382,46 @@ impl DemSystem {
             }
         }
         self.wall_hist = fresh;
+        self.remap_drag_impulse(&map);
         self.pending_map = Some(composed);
         self.list_valid = false;
         self.forces_valid = false;
         self.state_valid = false;
         self.resize_buffers();
         self.compute_reps();
+    }
+
+    /// Carries the drag impulses over a change of particle order:
+    /// `map[new] = old` (or `NO_INDEX`, zero impulse).
+    fn remap_drag_impulse(&mut self, map: &[u32]) {
+        let n = map.len();
+        if !self.drag_imp_nonzero {
+            for c in &mut self.drag_imp {
+                c.resize(n, 0.0);
+            }
+            return;
+        }
+        for c in &mut self.drag_imp {
+            let v: Vec<Real> = map
+                .iter()
+                .map(|&o| c.get(o as usize).copied().unwrap_or(0.0))
+                .collect();
+            *c = v;
+        }
+    }
+
+    /// Prepares the drag impulse accumulators for an advance of `n` particles.
+    fn reset_drag_impulse(&mut self) {
+        let n = self.particles.len();
+        if self.drag_on || self.drag_imp_nonzero {
+            for c in &mut self.drag_imp {
+                c.clear();
+            }
+        }
+        for c in &mut self.drag_imp {
+            c.resize(n, 0.0);
+        }
+        self.drag_imp_nonzero = self.drag_on;
     }
 
     fn rebuild(&mut self, map: Option<&[u32]>) {
@@ -1720,16 +1800,29 @@ impl DemSystem {
     }
 
     /// Per-advance kick coefficients from the coupling slots (constant over
-    /// the sub-steps), refreshing masses in the packed state. Returns the first
-    /// particle with an invalid coupling slot.
+    /// the sub-steps), refreshing masses in the packed state, and the drag
+    /// data for the impulse accumulation when some `drag_coeff > 0`. Returns
+    /// the first particle with an invalid coupling slot.
     fn prepare_kicks(&mut self, dt: Real) -> Option<usize> {
         let n = self.particles.len();
         let g = self.params.gravity;
         let rot = self.params.rotation;
         let h = 0.5 * dt;
+        self.drag_on = self
+            .particles
+            .drag_coeff
+            .as_slice()
+            .iter()
+            .any(|&b| b > 0.0);
+        self.reset_drag_impulse();
+        let drag_on = self.drag_on;
+        if drag_on {
+            self.drag.resize(n, DragCoef::default());
+        }
         let p = &self.particles;
         self.kick.resize(n, KickCoef::default());
         let kick = SharedMut::new(&mut self.kick);
+        let drag = SharedMut::new(&mut self.drag);
         let st = SharedMut::new(&mut self.st);
         (0..n_chunks(n, PARTICLE_CHUNK))
             .into_par_iter()
@@ -1741,9 +1834,8 @@ impl DemSystem {
                     let am = p.added_mass[i];
                     let beta = p.drag_coeff[i];
                     let me = m + am;
-                    let f = m * g
-                        + Vec3::new(p.force_x[i], p.force_y[i], p.force_z[i])
-                        + beta * Vec3::new(p.drag_u[i], p.drag_v[i], p.drag_w[i]);
+                    let ud = Vec3::new(p.drag_u[i], p.drag_v[i], p.drag_w[i]);
+                    let f = m * g + Vec3::new(p.force_x[i], p.force_y[i], p.force_z[i]) + beta * ud;
                     let t = Vec3::new(p.torque_x[i], p.torque_y[i], p.torque_z[i]);
                     let inv = 1.0 / (me + h * beta);
                     let ok = (f.x + f.y + f.z + t.x + t.y + t.z).is_finite()
@@ -1767,6 +1859,9 @@ impl DemSystem {
                                 c: c_rot,
                             },
                         );
+                        if drag_on {
+                            drag.write(i, DragCoef { ud, hb: h * beta });
+                        }
                         let s = st.get_mut(i);
                         s.m = m;
                         s.me = me;
@@ -1787,11 +1882,28 @@ impl DemSystem {
     /// displacement since the last build, max squared speed, first particle
     /// with a non-finite state).
     fn kick_drift(&mut self, dt: Real, double_kick: bool) -> (Real, Real, Option<usize>) {
+        if self.drag_on {
+            self.kick_drift_impl::<true>(dt, double_kick)
+        } else {
+            self.kick_drift_impl::<false>(dt, double_kick)
+        }
+    }
+
+    /// [`DemSystem::kick_drift`]; `DRAG` accumulates the implicit-drag impulse
+    /// `h beta (u_drag - u')` of every kick.
+    fn kick_drift_impl<const DRAG: bool>(
+        &mut self,
+        dt: Real,
+        double_kick: bool,
+    ) -> (Real, Real, Option<usize>) {
         let n = self.particles.len();
         let fct = &self.fct;
         let kick = &self.kick;
+        let drag = &self.drag;
         let x0 = &self.list.x0;
         let st = SharedMut::new(&mut self.st);
+        let [jx, jy, jz] = &mut self.drag_imp;
+        let (jx, jy, jz) = (SharedMut::new(jx), SharedMut::new(jy), SharedMut::new(jz));
         (0..n_chunks(n, PARTICLE_CHUNK))
             .into_par_iter()
             .map(|c| {
@@ -1805,9 +1917,24 @@ impl DemSystem {
                     let s = unsafe { st.get_mut(i) };
                     let mut u = k.a * s.v + k.b * f;
                     let mut w = s.w + k.c * t;
+                    let mut imp = Vec3::zeros();
+                    if DRAG {
+                        imp = drag[i].hb * (drag[i].ud - u);
+                    }
                     if double_kick {
                         u = k.a * u + k.b * f;
                         w += k.c * t;
+                        if DRAG {
+                            imp += drag[i].hb * (drag[i].ud - u);
+                        }
+                    }
+                    if DRAG {
+                        // SAFETY: particle i belongs to chunk c only.
+                        unsafe {
+                            *jx.get_mut(i) += imp.x;
+                            *jy.get_mut(i) += imp.y;
+                            *jz.get_mut(i) += imp.z;
+                        }
                     }
                     let x = s.p + dt * u;
                     s.v = u;
@@ -1844,10 +1971,21 @@ impl DemSystem {
     /// columns. Returns (kinetic energy, max squared speed, first particle
     /// with a non-finite state).
     fn final_kick(&mut self) -> (Real, Real, Option<usize>) {
+        if self.drag_on {
+            self.final_kick_impl::<true>()
+        } else {
+            self.final_kick_impl::<false>()
+        }
+    }
+
+    fn final_kick_impl<const DRAG: bool>(&mut self) -> (Real, Real, Option<usize>) {
         let n = self.particles.len();
         let fct = &self.fct;
         let kick = &self.kick;
+        let drag = &self.drag;
         let st = SharedMut::new(&mut self.st);
+        let [jx, jy, jz] = &mut self.drag_imp;
+        let (jx, jy, jz) = (SharedMut::new(jx), SharedMut::new(jy), SharedMut::new(jz));
         let mv = kin_cols(&mut self.particles);
         let parts: Vec<(Real, Real, Option<usize>)> = (0..n_chunks(n, PARTICLE_CHUNK))
             .into_par_iter()
@@ -1861,6 +1999,12 @@ impl DemSystem {
                         let s = st.get_mut(i);
                         let u = k.a * s.v + k.b * (Vec3::new(fc[0], fc[1], fc[2]) + k.f);
                         let w = s.w + k.c * (Vec3::new(fc[3], fc[4], fc[5]) + k.t);
+                        if DRAG {
+                            let imp = drag[i].hb * (drag[i].ud - u);
+                            *jx.get_mut(i) += imp.x;
+                            *jy.get_mut(i) += imp.y;
+                            *jz.get_mut(i) += imp.z;
+                        }
                         s.v = u;
                         s.w = w;
                         mv.x.write(i, s.p.x);
