@@ -11,9 +11,22 @@
 //! (inside a box corner, at the junction of a pipe and its cap) gets one
 //! contact per face, as it should.
 //!
-//! Pipe features: 0 the cylinder (used while the centre's axial position is
-//! within `[0, L]`), 1 the cap at `a`, 2 the cap at `b`, 3 and 4 the circular
-//! rim edges of an open end at `a` and `b` (a thin-walled pipe mouth).
+//! Pipe features: 0 the cylinder, 1 the cap at `a`, 2 the cap at `b`, 3 and
+//! 4 the circular rim edges of an open end at `a` and `b` (a thin-walled pipe
+//! mouth).
+//!
+//! # The pipe is a thin wall seen from inside
+//! The cylinder acts only on particles whose centre is inside it (radial
+//! distance `r <= R` from the axis and axial position within `[0, L]`), and a
+//! cap only on centres inside the radius on the pipe's side of it. A centre
+//! outside the radius is in the space around the pipe (in the inclined fall
+//! pipe, the tank around the pipe's immersed end that particles enter through
+//! the mouth): the cylinder does not act on it, so it is never pulled into the
+//! pipe, and it is not an error at construction. The rim edges of open ends
+//! act from every side: beyond the end, and from outside next to the mouth
+//! (closest point on the nearer rim), so a particle in the tank that touches
+//! the lip bounces off it. A solid outer surface, where one is needed, is
+//! another wall (a triangle mesh of the outer surface: meshes are two-sided).
 
 use crate::error::{ensure, DemError};
 use crate::mesh::TriMeshWall;
@@ -43,7 +56,9 @@ pub enum Wall {
         inside: bool,
     },
     /// Inside of the finite circular cylinder with axis from `a` to `b` (any
-    /// direction) and inner `radius`, with optional flat end caps.
+    /// direction) and inner `radius`, with optional flat end caps. A thin
+    /// wall seen from inside: particles whose centre is outside the radius
+    /// feel only the rims of open ends (see the module docs).
     Pipe {
         /// Axis start [m].
         a: Vec3,
@@ -293,7 +308,12 @@ impl Geom {
                 let radial = ap - s * e;
                 let r = radial.norm();
                 let rho = if r > 0.0 { radial / r } else { perp };
-                if (0.0..=len).contains(&s) {
+                let inside = r <= radius;
+                let within = (0.0..=len).contains(&s);
+                // The cylinder and the caps are seen from inside only: the
+                // pipe is a thin wall, and a centre outside the radius (or
+                // beyond a cap) is in the space around the pipe.
+                if within && inside {
                     let dist = radius - r;
                     if dist < reach {
                         f(WallHit {
@@ -302,8 +322,13 @@ impl Geom {
                             dist,
                         });
                     }
-                } else {
-                    let (open, end, key) = if s < 0.0 {
+                }
+                // Rim edges of open ends: beyond the end from any side, and
+                // from outside the radius next to the mouth (the lip seen
+                // from the space around the pipe).
+                if !within || !inside {
+                    let near_a = if within { s <= 0.5 * len } else { s < 0.0 };
+                    let (open, end, key) = if near_a {
                         (!cap_a, a, 3)
                     } else {
                         (!cap_b, a + len * e, 4)
@@ -320,15 +345,15 @@ impl Geom {
                         }
                     }
                 }
-                if r <= radius {
-                    if cap_a && s < reach {
+                if inside {
+                    if cap_a && s >= 0.0 && s < reach {
                         f(WallHit {
                             key: 1,
                             n: -e,
                             dist: s,
                         });
                     }
-                    if cap_b && len - s < reach {
+                    if cap_b && s <= len && len - s < reach {
                         f(WallHit {
                             key: 2,
                             n: e,
@@ -423,13 +448,137 @@ mod tests {
         // Near cap a and the side: two contacts.
         let p = a + 0.01 * e + 0.08 * side;
         assert_eq!(collect(&g, p, 0.05).len(), 2);
-        // Outside the pipe radially: negative distance.
-        assert!(g.min_signed_distance(a + 0.5 * e + 0.2 * side) < 0.0);
+        // Outside the pipe radially: no cylinder contact (thin wall seen
+        // from inside); the only feature in reach of anything is the open rim.
+        assert!(collect(&g, a + 0.5 * e + 0.2 * side, 0.5).is_empty());
+        assert!(g.min_signed_distance(a + 0.5 * e + 0.2 * side) > 0.0);
         // Beyond the open end near the rim: rim contact (key 4).
         let p = b + 0.01 * e + 0.095 * side;
         let h = collect(&g, p, 0.05);
         assert_eq!(h.len(), 1);
         assert_eq!(h[0].key, 4);
+    }
+
+    /// The pipe hits as they were before the one-sided change, for centres
+    /// inside the radius (reference for "inside it is unchanged").
+    fn old_inside_hits(g: &Geom, p: Vec3, reach: Real) -> Vec<(u32, Vec3, Real)> {
+        let Geom::Pipe {
+            a,
+            e,
+            len,
+            radius,
+            cap_a,
+            cap_b,
+            perp,
+        } = *g
+        else {
+            unreachable!()
+        };
+        let mut v = Vec::new();
+        let ap = p - a;
+        let s = ap.dot(&e);
+        let radial = ap - s * e;
+        let r = radial.norm();
+        assert!(r <= radius);
+        let rho = if r > 0.0 { radial / r } else { perp };
+        if (0.0..=len).contains(&s) {
+            if radius - r < reach {
+                v.push((0, rho, radius - r));
+            }
+        } else {
+            let (open, end, key) = if s < 0.0 {
+                (!cap_a, a, 3)
+            } else {
+                (!cap_b, a + len * e, 4)
+            };
+            let dv = end + radius * rho - p;
+            if open && dv.norm() < reach && dv.norm() > 0.0 {
+                v.push((key, dv / dv.norm(), dv.norm()));
+            }
+        }
+        if cap_a && s < reach {
+            v.push((1, -e, s));
+        }
+        if cap_b && len - s < reach {
+            v.push((2, e, len - s));
+        }
+        v
+    }
+
+    #[test]
+    fn pipe_inside_is_unchanged_and_outside_feels_only_the_open_rim() {
+        use ifprs_core::rng::Rng;
+        let a = Vec3::new(0.1, -0.2, 0.3);
+        let b = a + Vec3::new(0.6, 0.2, -0.9);
+        let radius = 0.06;
+        let mut rng = Rng::new(11);
+        for (cap_a, cap_b) in [(false, false), (true, false), (false, true), (true, true)] {
+            let g = Geom::new(
+                &Wall::Pipe {
+                    a,
+                    b,
+                    radius,
+                    cap_a,
+                    cap_b,
+                },
+                0,
+            )
+            .unwrap();
+            let Geom::Pipe { e, len, perp, .. } = g else {
+                unreachable!()
+            };
+            let q = e.cross(&perp);
+            for _ in 0..20_000 {
+                let s = rng.uniform_in(-0.05, len + 0.05);
+                let th = rng.uniform_in(0.0, 2.0 * std::f64::consts::PI);
+                let r = rng.uniform_in(0.0, 2.0 * radius);
+                let p = a + s * e + r * (th.cos() * perp + th.sin() * q);
+                let reach = 0.01;
+                let got: Vec<(u32, Vec3, Real)> = collect(&g, p, reach)
+                    .iter()
+                    .map(|h| (h.key, h.n, h.dist))
+                    .collect();
+                let within = (0.0..=len).contains(&s);
+                if r <= radius && within {
+                    // Inside: exactly the hits of the two-sided version.
+                    assert_eq!(got, old_inside_hits(&g, p, reach), "inside at s {s}, r {r}");
+                } else if r <= radius {
+                    // Beyond an end inside the radius: the open rim only.
+                    let open = if s < 0.0 { !cap_a } else { !cap_b };
+                    assert!(got.len() <= open as usize, "beyond an end: {got:?}");
+                } else {
+                    // Outside the radius: no cylinder and no cap, never a
+                    // negative distance; only the rim of an open end nearby.
+                    assert!(
+                        got.iter().all(|h| h.0 >= 3 && h.2 > 0.0),
+                        "outside: {got:?}"
+                    );
+                    let end_dist = if s <= 0.5 * len {
+                        s.abs()
+                    } else {
+                        (len - s).abs()
+                    };
+                    if end_dist > reach || r - radius > reach {
+                        assert!(got.is_empty(), "outside, far from the mouth: {got:?}");
+                    }
+                }
+                if r > radius || !within {
+                    assert!(g.min_signed_distance(p) > 0.0);
+                }
+            }
+            // The lip seen from outside next to an open mouth: rim contact,
+            // the normal towards the rim point.
+            let p = b - 0.004 * e + (radius + 0.003) * perp;
+            let h = collect(&g, p, 0.01);
+            if cap_b {
+                assert!(h.is_empty());
+            } else {
+                assert_eq!(h.len(), 1);
+                assert_eq!(h[0].key, 4);
+                assert!((h[0].dist - 0.005).abs() < 1e-12);
+                assert!((h[0].n - (0.8 * e - 0.6 * perp)).norm() < 1e-9);
+            }
+        }
     }
 
     #[test]

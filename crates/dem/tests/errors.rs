@@ -152,16 +152,12 @@ fn particles_outside_walls_or_inside_a_solid_are_rejected() {
         cap_a: true,
         cap_b: true,
     };
+    // The pipe is a thin wall seen from inside: a particle beside it or
+    // beyond a cap is in the space around it (tests/pipe_wall.rs), not an error.
     let outside = one(Vec3::new(0.5, 0.2, 0.0), 0.01, 2650.0);
-    assert!(matches!(
-        sys(outside, vec![pipe.clone().with_material(0)]),
-        Err(DemError::ParticleOutsideWall { .. })
-    ));
+    sys(outside, vec![pipe.clone().with_material(0)]).unwrap();
     let beyond_cap = one(Vec3::new(-0.1, 0.0, 0.0), 0.01, 2650.0);
-    assert!(matches!(
-        sys(beyond_cap, vec![pipe.with_material(0)]),
-        Err(DemError::ParticleOutsideWall { .. })
-    ));
+    sys(beyond_cap, vec![pipe.with_material(0)]).unwrap();
     let solid = Wall::Box {
         min: Vec3::zeros(),
         max: Vec3::repeat(1.0),
