@@ -392,6 +392,8 @@ def classify(run, geom: PipeGeometry = PipeGeometry(), t_window: Optional[tuple]
 
 __all__ = [
     "PipeGeometry",
+    "pipe_geometry_of",
+    "pipe_summary",
     "in_test_section",
     "speed",
     "time_series",
@@ -411,3 +413,57 @@ __all__ = [
     "ClusterStats",
     "FlowClass",
 ]
+
+
+def pipe_geometry_of(scene) -> Optional[PipeGeometry]:
+    """The pipe of an inclined-fall-pipe scene (a ``pipe`` wall along +z with
+    its mouth at z = 0, gravity's cross component giving the lower side), or
+    None for any other scene."""
+    walls = scene["dem"].get("walls", []) if scene["dem"] else []
+    g = scene["gravity_m_s2"]
+    for w in walls:
+        if w.get("shape") != "pipe":
+            continue
+        s, e = w["start_m"], w["end_m"]
+        if s[0] == 0.0 and s[1] == 0.0 and e[0] == 0.0 and e[1] == 0.0 and e[2] > s[2]:
+            cross = math.hypot(g[0], g[1])
+            side = (g[0] / cross, g[1] / cross) if cross > 0 else (-1.0, 0.0)
+            return PipeGeometry(radius_m=float(w["radius_m"]), mouth_z_m=float(s[2]), lower_side=side)
+    return None
+
+
+def pipe_summary(scene, run_dir) -> dict:
+    """The measurements of one inclined-fall-pipe run (thesis 5.5.2 and the
+    cluster statistics): steady window, mean speed, production, particles in
+    the test section, flow classes, lateral spread, clusters. ``run_dir`` is
+    the Parquet directory of the run."""
+    from .writers import read_series
+
+    geom = pipe_geometry_of(scene) or PipeGeometry()
+    run = read_series(run_dir)
+    m = scene["materials"][0]
+    # the mean particle mass of the run as an equivalent diameter (polydisperse scenes too)
+    d = run.column("diameter").to_numpy()
+    d_p = float(np.mean(d**3) ** (1.0 / 3.0)) if d.size else math.nan
+    series = time_series(run, geom)
+    ss = steady_state(run, d_p=d_p, rho_p=m["density_kg_m3"], geom=geom, series=series)
+    window = (ss.t_start_s, ss.t_end_s) if ss.t_start_s is not None and ss.t_end_s is not None and ss.t_end_s > ss.t_start_s else None
+    fc = classify(run, geom=geom, t_window=window)
+    cl = cluster_series(run, geom=geom)
+    sel = [c for c in cl if window is None or window[0] <= c.time_s <= window[1]] or cl
+    mean = lambda xs: float(sum(xs) / len(xs)) if xs else math.nan  # noqa: E731
+    return {
+        "t_steady_start_s": ss.t_start_s if ss.t_start_s is not None else math.nan,
+        "t_steady_end_s": ss.t_end_s if ss.t_end_s is not None else math.nan,
+        "mean_speed_m_s": ss.mean_speed_m_s,
+        "production_kg_s": ss.production_kg_s,
+        "n_test_section": ss.n_mean,
+        "flow_class": fc.classes,
+        "off_wall_fraction": fc.off_wall_fraction,
+        "lateral_std_m": fc.lateral_std_m,
+        "dispersion_index": fc.dispersion_index,
+        "clusters": mean([c.n_clusters for c in sel]),
+        "cluster_size": mean([c.mean_size for c in sel]),
+        "cluster_length_m": mean([c.mean_length_m for c in sel]),
+        "cluster_gap_m": mean([c.mean_gap_m for c in sel if not math.isnan(c.mean_gap_m)]),
+    }

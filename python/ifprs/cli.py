@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -41,7 +42,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     o = scene["output"]
     writers = []
     if "parquet" in o["formats"]:
-        writers.append(ParquetWriter(out / "parquet", particles=o["particles"], fields=o["fields"] and scene["fluid"] is not None, forces=o["forces"]))
+        plane = None if o["fields_slice"] == "all" else (o["fields_slice"][0], 0.0)
+        writers.append(ParquetWriter(out / "parquet", particles=o["particles"], fields=o["fields"] and scene["fluid"] is not None, forces=o["forces"], fields_plane=plane))
     if "vtk" in o["formats"]:
         writers.append(VTKWriter(out / "vtk", particles=o["particles"], fields=o["fields"] and scene["fluid"] is not None))
     until = scene["time"]["end_s"] if args.until is None else args.until
@@ -61,10 +63,42 @@ def cmd_run(args: argparse.Namespace) -> int:
         "particles": sim.particles().num_rows,
         "last_step": sim.last_report,
     }
+    pictures = _pipe_outputs(scene, out, summary) if "parquet" in o["formats"] else []
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
     print(f"wrote {out}/: scene.toml, summary.json" + "".join(f", {p.name}/" for p in out.iterdir() if p.is_dir()))
     print(f"simulated {sim.time:.3g} s in {wall:.3g} s wall ({summary['wall_s_per_simulated_s']:.3g} s per simulated s)")
+    if "pipe" in summary:
+        ps = summary["pipe"]
+        if math.isnan(ps["mean_speed_m_s"]):
+            print("pipe: no steady window detected in this run (too short, or the test section never filled)")
+        else:
+            print(
+                f"pipe: steady window {ps['t_steady_start_s']:.2f}-{ps['t_steady_end_s']:.2f} s, mean speed {ps['mean_speed_m_s']:.3f} m/s, "
+                f"production {ps['production_kg_s']:.3f} kg/s, {ps['n_test_section']:.0f} particles in the test section"
+            )
+        print(f"pipe: {ps['clusters']:.1f} clusters of 3 or more on average, flow classes {ps['flow_class']}, dispersion index {ps['dispersion_index']:.2f}")
+    for p in pictures:
+        print(f"picture: {p}")
     return 0
+
+
+def _pipe_outputs(scene, out: Path, summary: dict) -> list[Path]:
+    """For an inclined-fall-pipe scene: its measurements into ``summary['pipe']``
+    and the snapshot and speed-band pictures under ``out/pictures`` (when
+    matplotlib is installed). Returns the pictures written."""
+    from . import analysis as an
+
+    if an.pipe_geometry_of(scene) is None or not (out / "parquet").is_dir():
+        return []
+    summary["pipe"] = an.pipe_summary(scene, out / "parquet")
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        print("pictures: skipped (matplotlib is not installed: pip install 'ifprs[plot]')")
+        return []
+    from .plots import plot_run
+
+    return plot_run(out)
 
 
 def cmd_info(args: argparse.Namespace) -> int:
@@ -97,7 +131,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         extra = f"{r.get('wall_s', 0):.1f} s" if r["status"] == "ok" else r["error"]
         print(f"[{tag}] {r['case']}: {extra}", flush=True)
 
-    table = run_sweep(spec, scheduler=args.scheduler, n_workers=args.workers, progress=report)
+    table = run_sweep(spec, scheduler=args.scheduler, n_workers=args.workers, progress=report, resume=args.resume, only=args.only)
     failed = [r for r in table.to_pylist() if r["status"] != "ok"]
     print(f"wrote {spec['output']}/summary.parquet ({table.num_rows} cases, {len(failed)} failed)")
     for r in failed:
@@ -148,6 +182,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     w.add_argument("--scheduler", default=None, help="address of a Dask scheduler (default: a local cluster)")
     w.add_argument("--workers", type=int, default=None, help="local cluster workers (default: one per core)")
     w.add_argument("--out", default=None, help="output directory (default: the sweep file's 'output')")
+    w.add_argument("--resume", action="store_true", help="skip the cases that already have an 'ok' row in OUTPUT/summary.parquet")
+    w.add_argument("--only", action="append", default=[], metavar="KEY=VALUE", help="run only the cases with this parameter value, or without it with KEY!=VALUE (repeatable; rows of other cases already in the summary are kept)")
     w.set_defaults(fn=cmd_sweep)
     pl = sub.add_parser("plot", help="PNG pictures of a run directory (snapshots, speed bands) or a sweep (velocity over production/angle)")
     pl.add_argument("directory", help="output directory of `ifprs run` or `ifprs sweep`")

@@ -310,6 +310,7 @@ OUTPUT = Table(
         "every_s": Param(F, 0.05, "s", "snapshot interval", min=0.0, min_exclusive=True),
         "particles": Param(B, True, "", "write particle snapshots"),
         "fields": Param(B, False, "", "write fluid field snapshots"),
+        "fields_slice": Param(S, "all", "", "cells of the field snapshots: all, or the layer of cells nearest to x = 0, y = 0 or z = 0 (a mid-plane slice for pictures)", choices=["all", "x0", "y0", "z0"]),
         "formats": Param(S, ["parquet"], "", "parquet and/or vtk", variable_length=True, choices=["parquet", "vtk"]),
         "forces": Param(B, False, "", "add force columns to particle snapshots"),
     },

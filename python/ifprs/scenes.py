@@ -88,8 +88,18 @@ def settling_sphere(
 
 
 def default_scene() -> Scene:
-    """The scene ``ifprs run`` uses without a scene file."""
-    return pipe_pour()
+    """The scene ``ifprs run`` uses without a scene file: the thesis's inclined
+    fall pipe (:func:`inclined_fall_pipe`) at 60 degrees with 550 rocks of 14 mm
+    placed at random, Cd factor 3, gamma 1, for 2 s, on a coarse grid (15 mm
+    cells in the pipe instead of 7.5 mm) so that it runs in minutes on two
+    cores. It writes particle snapshots and a mid-plane slice of the fluid
+    every 0.05 s; ``ifprs run`` adds the pipe's summary and pictures. The
+    thesis grid is ``inclined_fall_pipe(angle_deg=60)``."""
+    d = inclined_fall_pipe(angle_deg=60.0, n_particles=550, dx_pipe=0.015, end_s=2.0).to_dict()
+    d["name"] = "ifp_60deg_550_particles_demo"
+    d["description"] += "; coarse 15 mm pipe cells (the demo of `ifprs run`)"
+    d["output"].update(fields=True, fields_slice="y0")
+    return Scene(d)
 
 
 __all__ = ["pipe_pour", "settling_sphere", "default_scene"]

@@ -29,7 +29,9 @@ address is given, so the same command scales to many machines. Each task
 writes its particle snapshots to ``output/<case>/`` (Parquet) and returns a
 summary row (parameters, wall time, cost per simulated second, and for pipe
 scenes the steady mean speed, production, cluster statistics and flow
-class). Rows are collected into ``output/summary.parquet``. A failing case
+class). Rows are collected into ``output/summary.parquet``, rewritten after
+every finished case; ``--resume`` skips the cases that already have an ``ok``
+row there, so a long study can be stopped and continued. A failing case
 does not stop the others: its row carries ``status = "failed"`` and the
 error, and the command reports it with its scene.
 """
@@ -38,12 +40,12 @@ from __future__ import annotations
 
 import itertools
 import json
-import math
+import shutil
 import time
 import tomllib
 import traceback
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Optional, Sequence
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -102,6 +104,32 @@ def cases(spec: dict) -> list[dict]:
     return out
 
 
+def select_cases(todo: list[dict], only: Sequence[str]) -> list[dict]:
+    """The cases whose parameters match every filter of ``only``: ``KEY=VALUE``
+    (the case sets KEY to VALUE) or ``KEY!=VALUE`` (it does not; a case that
+    leaves KEY unset passes). Values are compared as numbers where both parse
+    as numbers."""
+    want = []
+    for f in only:
+        if "=" not in f:
+            raise SceneError(f"sweep --only {f!r}: expected KEY=VALUE or KEY!=VALUE, e.g. angle_deg=75")
+        k, v = f.split("=", 1)
+        neg = k.endswith("!")
+        want.append((k.rstrip("!").strip(), v.strip(), neg))
+
+    def same(a: Any, b: str) -> bool:
+        try:
+            return float(a) == float(b)
+        except (TypeError, ValueError):
+            return str(a) == b
+
+    known = {k for p in todo for k in p}
+    for k, _, _ in want:
+        if k not in known:
+            raise SceneError(f"sweep --only {k}=...: no case sets '{k}'; the cases set: {', '.join(sorted(known))}")
+    return [p for p in todo if all((k in p and same(p[k], v)) != neg for k, v, neg in want)]
+
+
 def case_name(params: dict) -> str:
     parts = []
     for k, v in sorted(params.items()):
@@ -139,52 +167,60 @@ def run_case(spec: dict, params: dict) -> dict:
         row["scene_hash"] = scene.hash()
         until = float(spec.get("until_s", scene["time"]["end_s"]))
         out = Path(spec["output"]) / name
+        if out.exists():  # a case run again (resumed after a failure) starts from an empty directory
+            shutil.rmtree(out)
+        out.mkdir(parents=True)
+        scene.save(out / "scene.toml")
         sim = Simulation(scene, threads=spec.get("threads_per_case", 1))
-        writer = ParquetWriter(out)
-        sim.run(until=until, progress=False, writers=[writer], every=None)
-        sim.close()
+        sim.add_writer(ParquetWriter(out), every=float(spec["snapshot_every_s"]))
+        try:
+            sim.run(until=until, progress=False)
+        finally:
+            sim.close()  # the snapshots written so far stay readable after a failure
         wall = time.perf_counter() - t0
         row.update(simulated_s=sim.time, steps=sim.step_count, wall_s=wall, wall_s_per_simulated_s=wall / max(sim.time, 1e-300))
-        if "preset" in spec and spec["preset"] == "inclined_fall_pipe":
-            row.update(_pipe_summary(scene, out))
+        from . import analysis as an
+
+        if an.pipe_geometry_of(scene) is not None:
+            row.update(an.pipe_summary(scene, out))
     except Exception as e:  # noqa: BLE001 - a sweep reports every failure and goes on
         row.update(status="failed", error=f"{type(e).__name__}: {e}", traceback=traceback.format_exc(), wall_s=time.perf_counter() - t0)
     return row
 
 
-def _pipe_summary(scene, out: Path) -> dict:
-    from . import analysis as an
-    from .writers import read_series
-
-    run = read_series(out)
-    m = scene["materials"][0]
-    d_p = scene["insertion"][0]["diameter"]["diameter_m"] if scene["insertion"] else scene["particles"][0]["diameter"]["diameter_m"]
-    series = an.time_series(run)
-    ss = an.steady_state(run, d_p=d_p, rho_p=m["density_kg_m3"], series=series)
-    window = (ss.t_start_s, ss.t_end_s) if ss.t_start_s is not None and ss.t_end_s is not None and ss.t_end_s > ss.t_start_s else None
-    fc = an.classify(run, t_window=window)
-    cl = an.cluster_series(run)
-    sel = [c for c in cl if window is None or window[0] <= c.time_s <= window[1]] or cl
-    mean = lambda xs: float(sum(xs) / len(xs)) if xs else math.nan  # noqa: E731
-    return {
-        "t_steady_start_s": ss.t_start_s if ss.t_start_s is not None else math.nan,
-        "t_steady_end_s": ss.t_end_s if ss.t_end_s is not None else math.nan,
-        "mean_speed_m_s": ss.mean_speed_m_s,
-        "production_kg_s": ss.production_kg_s,
-        "n_test_section": ss.n_mean,
-        "flow_class": fc.classes,
-        "off_wall_fraction": fc.off_wall_fraction,
-        "lateral_std_m": fc.lateral_std_m,
-        "dispersion_index": fc.dispersion_index,
-        "clusters": mean([c.n_clusters for c in sel]),
-        "cluster_size": mean([c.mean_size for c in sel]),
-        "cluster_length_m": mean([c.mean_length_m for c in sel]),
-        "cluster_gap_m": mean([c.mean_gap_m for c in sel if not math.isnan(c.mean_gap_m)]),
-    }
+def _write_summary(rows: list[dict], path: Path) -> pa.Table:
+    rows = sorted(rows, key=lambda r: r["case"])
+    cols = sorted({k for r in rows for k in r})
+    table = pa.table({c: [r.get(c) for r in rows] for c in cols})
+    tmp = path.with_suffix(".parquet.tmp")
+    pq.write_table(table, tmp)
+    tmp.replace(path)  # atomic: a reader never sees half a file
+    return table
 
 
-def run_sweep(spec: dict, scheduler: Optional[str] = None, n_workers: Optional[int] = None, progress: Callable[[dict], None] = lambda r: None) -> pa.Table:
-    """Runs every case on a Dask cluster and writes ``output/summary.parquet``."""
+def finished_cases(output: str | Path) -> list[dict]:
+    """The rows of ``output/summary.parquet`` whose case ran to the end (status ok)."""
+    path = Path(output) / "summary.parquet"
+    if not path.exists():
+        return []
+    return [r for r in pq.read_table(path).to_pylist() if r.get("status") == "ok"]
+
+
+def run_sweep(
+    spec: dict,
+    scheduler: Optional[str] = None,
+    n_workers: Optional[int] = None,
+    progress: Callable[[dict], None] = lambda r: None,
+    resume: bool = False,
+    only: Sequence[str] = (),
+) -> pa.Table:
+    """Runs every case on a Dask cluster and writes ``output/summary.parquet``.
+
+    The summary is rewritten after every finished case, so a sweep stopped
+    part-way keeps the rows of the cases it finished; with ``resume`` the
+    cases that already have an ``ok`` row there are not run again (failed
+    cases are). ``only`` (``KEY=VALUE`` filters) runs the matching cases;
+    the rows of the others already in the summary are kept."""
     try:
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError as e:  # pragma: no cover
@@ -192,7 +228,16 @@ def run_sweep(spec: dict, scheduler: Optional[str] = None, n_workers: Optional[i
     out = Path(spec["output"])
     out.mkdir(parents=True, exist_ok=True)
     (out / "sweep.json").write_text(json.dumps(spec, indent=2, default=str))
-    todo = cases(spec)
+    kept = {r["case"]: r for r in finished_cases(out)} if (resume or only) else {}
+    todo = select_cases(cases(spec), only) if only else cases(spec)
+    if only and not todo:
+        raise SceneError(f"sweep --only {' '.join(only)}: no case of the sweep matches")
+    names = {case_name(p) for p in todo}
+    if resume:
+        todo = [p for p in todo if case_name(p) not in kept]
+    rows = [r for name, r in kept.items() if resume or name not in names]
+    if not todo:
+        return _write_summary(rows, out / "summary.parquet")
     cluster = None
     if scheduler is None:
         import os
@@ -201,22 +246,18 @@ def run_sweep(spec: dict, scheduler: Optional[str] = None, n_workers: Optional[i
         client = Client(cluster)
     else:
         client = Client(scheduler)
-    rows = []
     try:
         futures = [client.submit(run_case, spec, p, key=f"ifprs-{i}-{case_name(p)}", pure=False) for i, p in enumerate(todo)]
         for f in as_completed(futures):
             r = f.result()
             rows.append(r)
+            _write_summary(rows, out / "summary.parquet")
             progress(r)
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
-    rows.sort(key=lambda r: r["case"])
-    cols = sorted({k for r in rows for k in r})
-    table = pa.table({c: [r.get(c) for r in rows] for c in cols})
-    pq.write_table(table, out / "summary.parquet")
-    return table
+    return _write_summary(rows, out / "summary.parquet")
 
 
-__all__ = ["load_sweep", "check_sweep", "cases", "run_case", "run_sweep", "build_scene"]
+__all__ = ["load_sweep", "check_sweep", "cases", "run_case", "run_sweep", "build_scene", "finished_cases", "select_cases"]

@@ -106,3 +106,40 @@ def _placement_series(placement):
         t.append(sim.time)
         di.append(analysis.occupied_dispersion_index(sim.particles(), geom))
     return np.array(t), np.array(di)
+
+
+def test_default_scene_is_the_thesis_pipe_on_a_coarse_grid():
+    sc = scenes.default_scene()
+    assert sc["name"].startswith("ifp_60deg")
+    assert sc["particles"][0]["count"] == 550
+    assert sc["fluid"]["grid"]["refine"][0]["spacing_m"] == 0.015
+    assert sc["dem"]["walls"][0]["radius_m"] == 0.06 and sc["dem"]["walls"][0]["end_m"][2] == 2.88
+    assert sc["output"]["fields"] and sc["output"]["fields_slice"] == "y0"
+    g = sc["gravity_m_s2"]
+    assert math.degrees(math.atan2(-g[2], -g[0])) == pytest.approx(60.0)
+
+
+def test_ifprs_run_of_a_pipe_scene_writes_its_summary_and_pictures(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    import json
+
+    d = scenes.inclined_fall_pipe(angle_deg=60, n_particles=40, pipe_length_m=0.6, dx_pipe=0.02, dx_tank=0.04, tank_width_m=0.24, tank_below_m=0.16, tank_above_m=0.08, end_s=0.1).to_dict()
+    d["output"].update(fields=True, fields_slice="y0", every_s=0.02)
+    from ifprs.scene import Scene
+
+    f = tmp_path / "pipe.toml"
+    Scene(d).save(f)
+    assert cli_main(["run", str(f), "--out", str(tmp_path / "o"), "--quiet", "--threads", "1"]) == 0
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    p = s["pipe"]
+    for k in ("mean_speed_m_s", "production_kg_s", "clusters", "flow_class", "dispersion_index"):
+        assert k in p
+    pics = sorted(x.name for x in (tmp_path / "o" / "pictures").glob("*.png"))
+    assert "speed_bands.png" in pics and any(x.endswith("_speed.png") for x in pics) and any(x.endswith("_id.png") for x in pics)
+    out = capsys.readouterr().out
+    assert "pipe:" in out and "picture:" in out
+    # the fluid snapshot is the mid-plane slice only
+    import pyarrow.parquet as pq
+
+    fields = pq.read_table(next((tmp_path / "o" / "parquet" / "fields").glob("*.parquet")))
+    assert len(set(fields.column("y").to_pylist())) == 1

@@ -12,7 +12,7 @@ import pytest
 pytest.importorskip("dask.distributed")
 
 from ifprs.errors import SceneError
-from ifprs.sweep import cases, check_sweep, run_sweep
+from ifprs.sweep import cases, check_sweep, run_sweep, select_cases
 
 
 def test_grid_and_extras_expand_to_the_cartesian_product_plus_extras():
@@ -52,6 +52,28 @@ def test_two_worker_sweep_keeps_good_results_and_reports_the_failed_case(tmp_pat
     assert (tmp_path / "out" / rows[8]["case"] / "particles").is_dir()
 
 
+def test_resumed_sweep_reruns_only_the_failed_and_missing_cases(tmp_path):
+    spec = check_sweep(
+        {
+            "name": "resume",
+            "preset": "pipe_pour",
+            "output": str(tmp_path / "out"),
+            "until_s": 0.01,
+            "fixed": {"length_m": 0.3, "end_s": 0.01},
+            "grid": {"n_particles": [5, 100000]},
+        }
+    )
+    first = {json.loads(r["params"])["n_particles"]: r for r in run_sweep(spec, n_workers=1).to_pylist()}
+    assert first[5]["status"] == "ok" and first[100000]["status"] == "failed"
+    # a third case added later; the finished one must not run again
+    spec["grid"]["n_particles"].append(6)
+    second = {json.loads(r["params"])["n_particles"]: r for r in run_sweep(spec, n_workers=1, resume=True).to_pylist()}
+    assert set(second) == {5, 6, 100000}
+    assert second[5]["wall_s"] == first[5]["wall_s"]  # the row kept, not a new run
+    assert second[6]["status"] == "ok" and second[100000]["status"] == "failed"
+    assert pq.read_table(tmp_path / "out" / "summary.parquet").num_rows == 3
+
+
 def test_cli_sweep_exits_non_zero_and_names_the_failed_scene(tmp_path):
     f = tmp_path / "sweep.toml"
     f.write_text(
@@ -61,3 +83,15 @@ def test_cli_sweep_exits_non_zero_and_names_the_failed_scene(tmp_path):
     assert r.returncode == 1
     assert "n_particles=100000" in r.stderr and "could only place" in r.stderr
     assert "2 cases, 1 failed" in r.stdout
+
+
+def test_only_filters_select_by_value_and_exclude_with_not_equal():
+    spec = check_sweep({"preset": "inclined_fall_pipe", "grid": {"angle_deg": [60.0, 75.0], "cd_factor": [1.0, 3.0]}, "extra": [{"angle_deg": 75.0, "cd_factor": 3.0, "gamma": 3.0}]})
+    todo = cases(spec)
+    sel = select_cases(todo, ["angle_deg=75", "cd_factor=3"])
+    assert sel == [{"angle_deg": 75.0, "cd_factor": 3.0}, {"angle_deg": 75.0, "cd_factor": 3.0, "gamma": 3.0}]
+    assert select_cases(todo, ["angle_deg=75", "cd_factor=3", "gamma!=3"]) == [{"angle_deg": 75.0, "cd_factor": 3.0}]
+    with pytest.raises(SceneError, match="no case sets 'dx'"):
+        select_cases(todo, ["dx=1"])
+    with pytest.raises(SceneError, match="KEY=VALUE"):
+        select_cases(todo, ["angle_deg"])

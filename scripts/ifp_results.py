@@ -1,0 +1,157 @@
+"""Tables and figures of the inclined-fall-pipe study for docs/results.md.
+
+Reads the summary of a sweep run by ``ifprs sweep studies/ifp_study.toml``
+(``runs/ifp-study/summary.parquet`` and the per-case Parquet snapshots) and
+writes, into ``docs/results.md``:
+
+- section "The study: every case run" (one row per case, with its cost in
+  wall seconds per simulated second),
+- section "Distance factor gamma = 3 at 75 degrees" (thesis 6.3.3) when both
+  75-degree 550-rock Cd-3 cases have run,
+- figures under ``docs/figures/``: mean speed over angle, speed bands and
+  snapshots of selected cases.
+
+Usage::
+
+    .venv/bin/python scripts/ifp_results.py runs/ifp-study [--no-figures]
+
+Only measured numbers are written; a case that has not run is listed as such.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benches"))
+from docs_section import write_section  # noqa: E402
+
+from ifprs import analysis as an  # noqa: E402
+from ifprs.sweep import case_name, cases, load_sweep  # noqa: E402
+from ifprs.writers import read_series  # noqa: E402
+
+VARIATIONS = ("gamma", "dt_s", "dx_pipe")
+
+
+def fmt(x, spec: str = ".2f") -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "-"
+    return format(x, spec)
+
+
+def case_label(p: dict) -> str:
+    extra = ", ".join(f"{k} {p[k]:g}" for k in VARIATIONS if k in p)
+    return f"{p['angle_deg']:g} | {p['n_particles']} | {p['cd_factor']:g} | {extra or 'thesis'}"
+
+
+def study_table(spec: dict, rows: dict) -> str:
+    head = (
+        "| angle [deg] | rocks | Cd factor | variation | status | simulated [s] | steady window [s] | mean speed [m/s] "
+        "| production [kg/s] | rocks in test section | classes | clusters >= 3 | dispersion index | off-wall fraction | wall s per simulated s |\n"
+        "|---:|---:|---:|---|---|---:|---|---:|---:|---:|---|---:|---:|---:|---:|\n"
+    )
+    out = []
+    for p in cases(spec):
+        r = rows.get(case_name(p))
+        if r is None:
+            out.append(f"| {case_label(p)} | not run | | | | | | | | | | | |")
+            continue
+        if r["status"] != "ok":
+            out.append(f"| {case_label(p)} | failed: {r['error'][:80]} | | | | | | | | | | | |")
+            continue
+        win = f"{fmt(r.get('t_steady_start_s'))}-{fmt(r.get('t_steady_end_s'))}" if not math.isnan(r.get("t_steady_start_s", math.nan)) else "none found"
+        out.append(
+            f"| {case_label(p)} | ok | {fmt(r['simulated_s'])} | {win} | {fmt(r.get('mean_speed_m_s'), '.3f')} "
+            f"| {fmt(r.get('production_kg_s'), '.3f')} | {fmt(r.get('n_test_section'), '.0f')} | {r.get('flow_class', '-')} "
+            f"| {fmt(r.get('clusters'), '.1f')} | {fmt(r.get('dispersion_index'))} | {fmt(r.get('off_wall_fraction'))} "
+            f"| {fmt(r['wall_s_per_simulated_s'], '.0f')} |"
+        )
+    return head + "\n".join(out) + "\n"
+
+
+def gamma_section(spec: dict, rows: dict, out_dir: Path) -> str | None:
+    base = rows.get(case_name({**spec["fixed"], "angle_deg": 75.0, "n_particles": 550, "cd_factor": 3.0}))
+    g3 = rows.get(case_name({**spec["fixed"], "angle_deg": 75.0, "n_particles": 550, "cd_factor": 3.0, "gamma": 3.0}))
+    if not base or not g3 or base["status"] != "ok" or g3["status"] != "ok":
+        return None
+    lines = ["| quantity | gamma 1 | gamma 3 | gamma 3 / gamma 1 |", "|---|---:|---:|---:|"]
+
+    def ratio(a, b):
+        return fmt(b / a) if a and not math.isnan(a) and not math.isnan(b) else "-"
+
+    for key, label, f in (
+        ("mean_speed_m_s", "mean speed in the steady window [m/s]", ".3f"),
+        ("production_kg_s", "production [kg/s]", ".3f"),
+        ("dispersion_index", "dispersion index of the axial density", ".2f"),
+        ("clusters", "clusters of 3 or more (mean over the window)", ".1f"),
+        ("cluster_size", "rocks per cluster", ".1f"),
+        ("cluster_length_m", "cluster length [m]", ".3f"),
+        ("off_wall_fraction", "fraction of rocks > 1 d off the wall", ".2f"),
+        ("wall_s_per_simulated_s", "cost [wall s per simulated s]", ".0f"),
+    ):
+        a, b = base.get(key, math.nan), g3.get(key, math.nan)
+        lines.append(f"| {label} | {fmt(a, f)} | {fmt(b, f)} | {ratio(a, b)} |")
+    # the dispersion index over time for both, from the snapshots
+    series = {}
+    for name, r in (("gamma 1", base), ("gamma 3", g3)):
+        run = read_series(out_dir / r["case"])
+        series[name] = [(c.time_s, c.dispersion_index) for c in an.cluster_series(run)]
+    t_rows = ["| t [s] | dispersion index, gamma 1 | dispersion index, gamma 3 |", "|---:|---:|---:|"]
+    g1, g3s = series["gamma 1"], dict(series["gamma 3"])
+    for t, d in g1[::4]:
+        t_rows.append(f"| {t:.2f} | {fmt(d)} | {fmt(g3s.get(t, math.nan))} |")
+    return "\n".join(lines) + "\n\nDispersion index over time (every fourth snapshot):\n\n" + "\n".join(t_rows) + "\n"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("run_dir", nargs="?", default="runs/ifp-study")
+    ap.add_argument("--sweep", default=str(ROOT / "studies" / "ifp_study.toml"))
+    ap.add_argument("--docs", default=str(ROOT / "docs" / "results.md"))
+    ap.add_argument("--no-figures", action="store_true")
+    args = ap.parse_args()
+    spec = load_sweep(args.sweep)
+    run_dir = Path(args.run_dir)
+    table = pq.read_table(run_dir / "summary.parquet")
+    rows = {r["case"]: r for r in table.to_pylist()}
+    docs = Path(args.docs)
+    n_ok = sum(r["status"] == "ok" for r in rows.values())
+    body = (
+        f"Command: `ifprs sweep studies/ifp_study.toml --resume` (then `.venv/bin/python scripts/ifp_results.py {run_dir}`); "
+        f"{n_ok} of {len(cases(spec))} cases run. Every case: the thesis scene (table 5.6: 120 mm x 2.88 m pipe, 14 mm rocks of "
+        f"2650 kg/m^3, 7.5 mm pipe cells, tank 0.36 m), rocks placed at random over the whole pipe at t = 0 (seed 1), "
+        f"{spec['until_s']:g} s simulated, snapshots every {spec['snapshot_every_s']:g} s, one engine thread per case. "
+        "Steady window, mean speed and production as in thesis 5.5.2 (`ifprs.analysis.steady_state`); classes after thesis "
+        "table 6.1 (`analysis.classify`); clusters of 3 or more rocks linked by axial gaps below 1.5 d (`analysis.cluster_stats`), "
+        "averaged over the steady window; the cost is the wall time of the case on this 2-core host while the other core ran "
+        "another case.\n\n" + study_table(spec, rows)
+    )
+    write_section(docs, "The study: every case run", body)
+    g = gamma_section(spec, rows, run_dir)
+    if g is not None:
+        write_section(docs, "Distance factor gamma = 3 at 75 degrees (thesis 6.3.3)", "75 degrees, 550 rocks, Cd factor 3; the same seed and placement.\n\n" + g)
+    if not args.no_figures:
+        from ifprs import plots
+
+        fig = ROOT / "docs" / "figures"
+        fig.mkdir(parents=True, exist_ok=True)
+        base = pa.Table.from_pylist([r for r in rows.values() if not any(k in json.loads(r["params"]) for k in VARIATIONS)])
+        if base.num_rows:
+            print(plots.velocity_over_angle(base, fig / "ifp_velocity_over_angle.png"))
+        for r in rows.values():
+            if r["status"] == "ok" and json.loads(r["params"]).get("n_particles") == 550:
+                for p in plots.plot_run(run_dir / r["case"], out=fig / f"ifp_{r['case'].replace(',', '_').replace('=', '')}"):
+                    print(p)
+    print(f"wrote {docs}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
