@@ -403,8 +403,6 @@ pub(crate) struct ContactInput {
     pub w_rel: Vec3,
     /// Reduced radius [m].
     pub r_star: Real,
-    /// `sqrt(r_star)`.
-    pub sqrt_r_star: Real,
     /// Reduced translational inertia (with added mass) [kg].
     pub m_star: Real,
     /// `1 / m_star` [1/kg].
@@ -447,31 +445,56 @@ fn c4(p: Real) -> Real {
 /// Window averages of `max(delta(s), 0)^p` for p = 3/2, 1/2, 1/4 and the
 /// fraction `phi` of the window in contact, `delta(s) = d + s`, `s` uniform in
 /// `[-w, w]`. Requires `d + w > 0`.
-#[inline(always)]
+#[cfg(test)]
 pub(crate) fn window_hertz(d: Real, w: Real) -> (Real, Real, Real, Real) {
+    let t = hertz_window_terms(d, w, 1.0, 1.0);
+    (t.sa15, t.sa05, t.smr0, t.phi)
+}
+
+/// The window averages of [`contact`]'s Hertz branch, premultiplied by the
+/// pair's constants so that a contact inside its window costs two square
+/// roots (`sqrt(R* d)`, `sqrt(m* sqrt(R* d))`) instead of four.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct HertzTerms {
+    /// `sqrt(R*) <max(delta, 0)^(3/2)>` [m^2].
+    pub sa15: Real,
+    /// `sqrt(R*) <max(delta, 0)^(1/2)>` [m] (the contact radius `a`).
+    pub sa05: Real,
+    /// `sqrt(m* sqrt(R*)) <max(delta, 0)^(1/4)>` [kg^(1/2) m^(1/2)].
+    pub smr0: Real,
+    /// Fraction of the window in contact.
+    pub phi: Real,
+}
+
+/// [`HertzTerms`] of the overlap `d` over the window half-width `w` for the
+/// reduced radius `r_star` [m] and reduced mass `m_star` [kg]. Requires `d + w > 0`.
+#[inline(always)]
+pub(crate) fn hertz_window_terms(d: Real, w: Real, r_star: Real, m_star: Real) -> HertzTerms {
     if w <= WIN_TAYLOR * d {
-        let s = d.sqrt();
-        let q = s.sqrt();
-        let x2 = if d > 0.0 { (w / d) * (w / d) } else { 0.0 };
+        // sqrt(R*) d^(1/2) = sqrt(R* d) and sqrt(m* sqrt(R*)) d^(1/4) = sqrt(m* sqrt(R* d)).
+        let t = (r_star * d).sqrt();
+        let u = (m_star * t).sqrt();
+        let x2 = (w / d) * (w / d);
         let x4 = x2 * x2;
-        (
-            d * s * (1.0 + c2(1.5) * x2 + c4(1.5) * x4),
-            s * (1.0 + c2(0.5) * x2 + c4(0.5) * x4),
-            q * (1.0 + c2(0.25) * x2 + c4(0.25) * x4),
-            1.0,
-        )
+        HertzTerms {
+            sa15: d * t * (1.0 + c2(1.5) * x2 + c4(1.5) * x4),
+            sa05: t * (1.0 + c2(0.5) * x2 + c4(0.5) * x4),
+            smr0: u * (1.0 + c2(0.25) * x2 + c4(0.25) * x4),
+            phi: 1.0,
+        }
     } else {
         let hi = d + w;
         let lo = (d - w).max(0.0);
         let inv = 0.5 / w;
         let (shi, slo) = (hi.sqrt(), lo.sqrt());
         let (qhi, qlo) = (shi.sqrt(), slo.sqrt());
-        (
-            (hi * hi * shi - lo * lo * slo) / 2.5 * inv,
-            (hi * shi - lo * slo) / 1.5 * inv,
-            (hi * qhi - lo * qlo) / 1.25 * inv,
-            (hi - lo) * inv,
-        )
+        let sr = r_star.sqrt();
+        HertzTerms {
+            sa15: sr * (hi * hi * shi - lo * lo * slo) / 2.5 * inv,
+            sa05: sr * (hi * shi - lo * slo) / 1.5 * inv,
+            smr0: (m_star * sr).sqrt() * (hi * qhi - lo * qlo) / 1.25 * inv,
+            phi: (hi - lo) * inv,
+        }
     }
 }
 
@@ -492,9 +515,16 @@ pub(crate) fn window_linear(d: Real, w: Real) -> (Real, Real) {
 /// `m* r' = -(F_el + c r)` over the step (see the module docs).
 #[inline(always)]
 pub(crate) fn dashpot_factor(z: Real) -> Real {
-    if z < 1e-2 {
-        // Taylor series, error < z^4/120 < 1e-10.
-        1.0 - z * (0.5 - z * (1.0 / 6.0 - z * (1.0 / 24.0)))
+    if z < 0.25 {
+        // Taylor series sum_k (-z)^k / (k+1)!, k <= 8: error < z^9/10! < 1e-12.
+        1.0 - z
+            * (1.0 / 2.0
+                - z * (1.0 / 6.0
+                    - z * (1.0 / 24.0
+                        - z * (1.0 / 120.0
+                            - z * (1.0 / 720.0
+                                - z * (1.0 / 5040.0
+                                    - z * (1.0 / 40320.0 - z * (1.0 / 362880.0))))))))
     } else {
         -(-z).exp_m1() / z
     }
@@ -510,6 +540,13 @@ fn to_tangent_plane(v: Vec3, n: &Vec3) -> Vec3 {
     let old2 = v.norm_squared();
     if a * a <= 1e-16 * old2 {
         return p;
+    }
+    // |v| / |p| = (1 - x)^(-1/2), x = a^2 / |v|^2 (the normal share).
+    let x = a * a / old2;
+    if x < 1e-4 {
+        // Series to x^2: error 5/16 x^3 < 1e-12 (the stored spring turns by
+        // less than 0.6 degrees per step inside a resolved contact).
+        return p * (1.0 + x * (0.5 + 0.375 * x));
     }
     let new2 = p.norm_squared();
     if new2 > 0.0 {
@@ -597,24 +634,22 @@ pub(crate) fn contact<const HERTZ: bool>(
             )
         }
         true => {
-            let (a15, a05, a025, phi) = window_hertz(d, w);
-            let sr = inp.sqrt_r_star;
+            let t = hertz_window_terms(d, w, inp.r_star, m);
             // sqrt(m* S) = sqrt(stiffness modulus) * sqrt(m* sqrt(R*)) * delta^(1/4)
-            let smr = (m * sr).sqrt() * a025 * h.damp;
+            let smr = t.smr0 * h.damp;
             let eta = if cfg.tangential_damping {
                 pp.sqrt_8g_star * smr
             } else {
                 0.0
             };
-            let es = pp.e_star * sr;
             (
-                4.0 / 3.0 * es * a15,
+                4.0 / 3.0 * pp.e_star * t.sa15,
                 pp.sqrt_2e_star * smr,
-                8.0 * pp.g_star * sr * a05,
+                8.0 * pp.g_star * t.sa05,
                 eta,
-                2.0 * es * a05,
-                phi,
-                sr * a05,
+                2.0 * pp.e_star * t.sa05,
+                t.phi,
+                t.sa05,
             )
         }
     };

@@ -389,7 +389,10 @@ struct PairEval {
     f: Vec3,
     ti: Vec3,
     tj: Vec3,
-    ratio: Real,
+    /// Overlap [m] and the smaller diameter [m]: the overlap ratio is their
+    /// quotient, divided out only when it is a new maximum.
+    delta: Real,
+    d_min: Real,
     touching: bool,
     new_contact: bool,
 }
@@ -403,6 +406,7 @@ struct ForceCtx<'a> {
     window: Real,
 }
 
+/// The pair `(i, j)` that [`screen_block`] found within reach.
 #[inline(always)]
 fn eval_pair<const HERTZ: bool>(
     i: usize,
@@ -417,6 +421,7 @@ fn eval_pair<const HERTZ: bool>(
     let sum = a.r + b.r;
     let lim = sum + ctx.window;
     let d2 = dv.norm_squared();
+    // Repeats the screen's test: the kernel compiles to fewer instructions with it.
     if d2 >= lim * lim {
         if h.is_active() {
             *h = ContactHist::INACTIVE;
@@ -486,7 +491,6 @@ fn eval_pair_dir<const HERTZ: bool>(
         v_c,
         w_rel: a.w - b.w,
         r_star,
-        sqrt_r_star: r_star.sqrt(),
         m_star,
         inv_m_star,
         m_star_dry,
@@ -500,7 +504,8 @@ fn eval_pair_dir<const HERTZ: bool>(
         f: out.f,
         ti: li * nf + out.m_roll,
         tj: lj * nf - out.m_roll,
-        ratio: delta / (2.0 * a.r.min(b.r)),
+        delta,
+        d_min: 2.0 * a.r.min(b.r),
         touching: delta > 0.0,
         new_contact: out.new_contact,
     })
@@ -598,7 +603,6 @@ impl WallBody {
             v_c: self.u + (lever * self.om).cross(&nrm),
             w_rel: self.om,
             r_star: self.r,
-            sqrt_r_star: self.r.sqrt(),
             m_star: self.me,
             inv_m_star: 1.0 / self.me,
             m_star_dry: self.m,
@@ -1580,28 +1584,25 @@ impl DemSystem {
                                 fi[4] += e.ti.y;
                                 fi[5] += e.ti.z;
                                 // Second body: inside the block directly, otherwise
-                                // via `out` (selected without a branch).
-                                let inside = j < i_end;
-                                let mut spare: Acc6 = [0.0; 6];
-                                let fj = if inside {
-                                    &mut fb[j - parts.start]
+                                // via `out`, gathered by its own block below.
+                                if j < i_end {
+                                    let fj = &mut fb[j - parts.start];
+                                    fj[0] -= e.f.x;
+                                    fj[1] -= e.f.y;
+                                    fj[2] -= e.f.z;
+                                    fj[3] += e.tj.x;
+                                    fj[4] += e.tj.y;
+                                    fj[5] += e.tj.z;
                                 } else {
-                                    &mut spare
-                                };
-                                fj[0] -= e.f.x;
-                                fj[1] -= e.f.y;
-                                fj[2] -= e.f.z;
-                                fj[3] += e.tj.x;
-                                fj[4] += e.tj.y;
-                                fj[5] += e.tj.z;
-                                unsafe {
-                                    out.write(p, PairOut { f: -e.f, t: e.tj });
-                                    active.write(p, (!inside) as u8);
+                                    unsafe {
+                                        out.write(p, PairOut { f: -e.f, t: e.tj });
+                                        active.write(p, 1);
+                                    }
                                 }
                                 k += e.touching as usize;
                                 nc += e.new_contact as usize;
-                                if e.ratio > mr {
-                                    mr = e.ratio;
+                                if e.delta > mr * e.d_min {
+                                    mr = e.delta / e.d_min;
                                 }
                             }
                         }
@@ -1637,13 +1638,18 @@ impl DemSystem {
                 st.new_contacts = 0;
                 st.max_ratio = 0.0;
                 let och = &old[c];
-                for (local, k) in chunk_range(c, PARTICLE_CHUNK, n).enumerate() {
+                let range = chunk_range(c, PARTICLE_CHUNK, n);
+                // First particle of k's pair block, advanced without a division per particle.
+                let mut first = (range.start / blk) * blk;
+                for (local, k) in range.enumerate() {
+                    while k >= first + blk {
+                        first += blk;
+                    }
                     // SAFETY: particle k belongs to chunk c only.
                     // Own block's pair sums, then the pairs from earlier blocks
                     // (in pair order), then the walls.
                     let a = unsafe { fct.read(k) };
                     let (mut f, mut t) = (Vec3::new(a[0], a[1], a[2]), Vec3::new(a[3], a[4], a[5]));
-                    let first = (k / blk) * blk;
                     let tl = &list.t_list[list.t_start[k] as usize..list.t_start[k + 1] as usize];
                     for &p in tl {
                         let p = p as usize;
