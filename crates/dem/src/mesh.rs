@@ -402,6 +402,15 @@ impl TriMeshWall {
         self.geo[t as usize].hit(p, reach)
     }
 
+    /// [`TriMeshWall::hit`] without the bounding-box pre-test, for the
+    /// candidates of a neighbour build (already within reach plus half the
+    /// skin of `p` then): the plane test comes first and reads one cache line
+    /// of the triangle instead of the box and the triangle.
+    #[inline(always)]
+    pub(crate) fn hit_candidate(&self, t: u32, p: Vec3, reach: Real) -> Option<(Vec3, Real)> {
+        self.geo[t as usize].hit(p, reach)
+    }
+
     /// Closest point of triangle `t` to `p` [m].
     #[cfg(test)]
     pub(crate) fn closest_point(&self, t: u32, p: Vec3) -> Vec3 {

@@ -1691,7 +1691,9 @@ impl DemSystem {
                                     hits.clear();
                                     while q < cands.len() && cands[q].0 as usize == w {
                                         let tri = cands[q].1;
-                                        if let Some((dv, dist)) = mesh.hit(tri, b.pos, reach) {
+                                        if let Some((dv, dist)) =
+                                            mesh.hit_candidate(tri, b.pos, reach)
+                                        {
                                             let nrm = if dist > 0.0 {
                                                 dv / dist
                                             } else {
