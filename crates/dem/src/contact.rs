@@ -515,16 +515,14 @@ pub(crate) fn window_linear(d: Real, w: Real) -> (Real, Real) {
 /// `m* r' = -(F_el + c r)` over the step (see the module docs).
 #[inline(always)]
 pub(crate) fn dashpot_factor(z: Real) -> Real {
-    if z < 0.25 {
-        // Taylor series sum_k (-z)^k / (k+1)!, k <= 8: error < z^9/10! < 1e-12.
-        1.0 - z
-            * (1.0 / 2.0
-                - z * (1.0 / 6.0
-                    - z * (1.0 / 24.0
-                        - z * (1.0 / 120.0
-                            - z * (1.0 / 720.0
-                                - z * (1.0 / 5040.0
-                                    - z * (1.0 / 40320.0 - z * (1.0 / 362880.0))))))))
+    if z < 0.1 {
+        // Taylor series sum_k (-z)^k / (k+1)!, k <= 5: error < z^6/7! < 2e-10
+        // (resolved dry contacts have z ~ 0.01-0.1). Evaluated in Estrin's
+        // form: the factor sits on the longest dependency chain of the
+        // contact kernel, and this form halves its latency against Horner's.
+        let z2 = z * z;
+        (1.0 - 0.5 * z)
+            + z2 * ((1.0 / 6.0 - z * (1.0 / 24.0)) + z2 * (1.0 / 120.0 - z * (1.0 / 720.0)))
     } else {
         -(-z).exp_m1() / z
     }

@@ -454,11 +454,12 @@ fn eval_pair_dir<const HERTZ: bool>(
     let lj = b.r - 0.5 * delta;
     let v_c = a.v - b.v + (li * a.w + lj * b.w).cross(&n);
     let (ma, mb) = (a.me, b.me);
-    // One division for 1/(R_a + R_b), 1/(m_a + m_b) and 1/(m_a m_b).
-    let q = 1.0 / (sum * (ma + mb) * ma * mb);
-    let r_star = a.r * b.r * q * (ma + mb) * ma * mb;
-    let m_star = ma * mb * q * sum * ma * mb;
-    let inv_m_star = (ma + mb) * q * sum * (ma + mb);
+    // Three independent divisions rather than one shared one: R* feeds the
+    // longest dependency chain of the kernel (sqrt(R* delta), then the
+    // damping), and short separate chains finish earlier.
+    let r_star = a.r * b.r / sum;
+    let m_star = ma * mb / (ma + mb);
+    let inv_m_star = (ma + mb) / (ma * mb);
     let pp = &ctx.table[mat_a as usize * ctx.nmat + mat_b as usize];
     let first = !h.is_active();
     let m_star_dry = if first { a.m * b.m / (a.m + b.m) } else { 0.0 };
