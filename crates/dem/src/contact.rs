@@ -792,6 +792,34 @@ mod tests {
     }
 
     #[test]
+    fn dashpot_factor_matches_the_exponential_form_on_both_sides_of_the_series_switch() {
+        let zs: [Real; 10] = [1e-8, 1e-4, 0.01, 0.05, 0.0999, 0.1, 0.1001, 0.5, 3.0, 50.0];
+        for z in zs {
+            let exact = -(-z).exp_m1() / z;
+            let got = dashpot_factor(z);
+            assert!(
+                (got / exact - 1.0).abs() < 3e-10,
+                "z = {z}: {got} vs {exact}"
+            );
+        }
+    }
+
+    #[test]
+    fn tangent_plane_rotation_keeps_the_spring_length_and_removes_the_normal_part() {
+        let n = Vec3::new(0.0, 0.0, 1.0);
+        // Normal shares x = sin^2 of the turn from 1e-14 (skipped) through the
+        // series range (< 1e-4) to large turns (exact rescale).
+        let shares: [Real; 8] = [1e-14, 1e-9, 1e-6, 5e-5, 9.9e-5, 1e-4, 1e-2, 0.5];
+        for x in shares {
+            let v = Vec3::new((1.0 - x).sqrt(), 0.0, x.sqrt()) * 3e-4;
+            let p = to_tangent_plane(v, &n);
+            assert!(p.dot(&n).abs() <= 1e-20, "x = {x}: normal part left");
+            let rel = p.norm() / v.norm() - 1.0;
+            assert!(rel.abs() < 1e-12, "x = {x}: length changed by {rel}");
+        }
+    }
+
+    #[test]
     fn wall_stokes_number_is_the_consistent_legendre_form() {
         let wet = WetRestitution::new(935.0, 0.0100);
         let (d, rho, u): (Real, Real, Real) = (0.003, 7800.0, 0.585);
