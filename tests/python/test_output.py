@@ -4,6 +4,7 @@ a real reader, Ctrl-C leaves a consistent state, the CLI writes its output."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -148,3 +149,21 @@ def test_cli_reports_scene_errors_without_a_traceback(tmp_path):
     r = subprocess.run([sys.executable, "-m", "ifprs.cli", "info", str(bad)], capture_output=True, text=True)
     assert r.returncode == 2
     assert "SceneError" in r.stderr and "materials[0].density_kg_m3" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_landing_on_an_output_time_takes_no_step_shorter_than_half_the_nominal_step():
+    """An output time just past one full step (here by 1e-5 of a step) is reached in two
+    equal steps, not in a full step and a sliver: a sliver step makes the fluid's pressure
+    gradient and material acceleration of order rho du / dt, which the next step's
+    particle forces read (a kick of ~10 m/s to every rock of the IFP runs)."""
+    sim = Simulation(ifprs.scenes.settling_sphere(dx=0.03, width_m=0.3, height_m=0.6, end_s=1.0))
+    eng = sim._engine
+    eng.advance(1, math.inf, 1e9)
+    dt = eng.last_report()["dt_s"]
+    until = eng.time + dt * (1.0 + 1e-5)
+    dts = []
+    while eng.time < until - 1e-15:
+        eng.advance(1, until, 1e9)
+        dts.append(eng.last_report()["dt_s"])
+    assert eng.time == until
+    assert len(dts) == 2 and min(dts) >= 0.5 * dt * (1.0 - 1e-9), dts

@@ -191,12 +191,21 @@ impl Engine {
         };
         while steps < max_steps && self.time < until - eps {
             let remaining = until - self.time;
-            // avoid a sliver step: stretch to land on `until` if within 1e-6 of dt
+            // Land on `until` without a sliver step: within 1e-6 of dt the step
+            // is stretched; between one and two steps away the rest is split into
+            // two equal steps (each at least dt/2). A sliver step (dt ~ 1e-9 s
+            // after an output time fell just past a full step) makes the fluid's
+            // pressure gradient and material acceleration of order rho du / dt,
+            // and the next step's particle forces read those fields: a kick of
+            // ~10 m/s to every rock in the pipe (docs/verification.md, "Sliver
+            // steps").
             let dt_nominal = self.next_dt()?;
             let dt_max = if remaining < dt_nominal * (1.0 + 1e-6) {
                 remaining
+            } else if remaining < 2.0 * dt_nominal {
+                0.5 * remaining
             } else {
-                dt_nominal.min(remaining)
+                dt_nominal
             };
             self.step_once(dt_max)?;
             if (until - self.time).abs() <= eps {
