@@ -242,7 +242,10 @@ def run_sweep(
     if scheduler is None:
         import os
 
-        cluster = LocalCluster(n_workers=n_workers or max(1, (os.cpu_count() or 1) // max(1, spec.get("threads_per_case", 1))), threads_per_worker=1, processes=True, dashboard_address=None)
+        # The dashboard on a free port (":0"): None means the default 8787, and a
+        # second sweep on the same machine (or a test beside a running sweep) then
+        # warns and its cluster fails to start under warnings-as-errors.
+        cluster = LocalCluster(n_workers=n_workers or max(1, (os.cpu_count() or 1) // max(1, spec.get("threads_per_case", 1))), threads_per_worker=1, processes=True, dashboard_address=":0")
         client = Client(cluster)
     else:
         client = Client(scheduler)
