@@ -38,6 +38,13 @@ from ifprs.sweep import case_name, cases, load_sweep  # noqa: E402
 from ifprs.writers import read_series  # noqa: E402
 
 VARIATIONS = ("gamma", "dt_s", "dx_pipe")
+# Cases drawn as pictures (speed bands, snapshots at 1.5 s): the distance-factor
+# pair and the thesis's reference angle, (angle, rocks, Cd factor, gamma) -> folder.
+FIGURE_CASES = {
+    (75.0, 550, 3.0, 1.0): "ifp_75deg_gamma1",
+    (75.0, 550, 3.0, 3.0): "ifp_75deg_gamma3",
+    (60.0, 550, 3.0, 1.0): "ifp_60deg_550",
+}
 
 
 def fmt(x, spec: str = ".2f") -> str:
@@ -51,27 +58,56 @@ def case_label(p: dict) -> str:
     return f"{p['angle_deg']:g} | {p['n_particles']} | {p['cd_factor']:g} | {extra or 'thesis'}"
 
 
-def study_table(spec: dict, rows: dict) -> str:
+# A rock faster than this [m/s] marks a snapshot taken just after a pressure pulse
+# (docs/verification.md, "Known defect"): sliding and falling rocks here move at
+# 0.3-1.5 m/s, and a pulse drives the whole pipe's rocks at up to ~19 m/s.
+PULSE_SPEED = 3.0
+
+
+def pulses(run_dir: Path, case: str, window: tuple) -> tuple[int, int, float]:
+    """(snapshots with a rock above PULSE_SPEED inside the steady window, outside it,
+    the largest rock speed of the run [m/s])."""
+    try:
+        run = read_series(run_dir / case)
+    except Exception:  # noqa: BLE001 - a case without snapshots shows no pulse count
+        return (0, 0, math.nan)
+    inside = outside = 0
+    top = 0.0
+    for t, snap in an._snapshots(run):
+        v = float(an.speed(snap).max()) if snap.num_rows else 0.0
+        top = max(top, v)
+        if v > PULSE_SPEED:
+            if window[0] <= t <= window[1]:
+                inside += 1
+            else:
+                outside += 1
+    return inside, outside, top
+
+
+def study_table(spec: dict, rows: dict, run_dir: Path = Path("runs/ifp-study")) -> str:
     head = (
         "| angle [deg] | rocks | Cd factor | variation | status | simulated [s] | steady window [s] | mean speed [m/s] "
-        "| production [kg/s] | rocks in test section | classes | clusters >= 3 | dispersion index | off-wall fraction | wall s per simulated s |\n"
-        "|---:|---:|---:|---|---|---:|---|---:|---:|---:|---|---:|---:|---:|---:|\n"
+        "| production [kg/s] | rocks in test section | classes | clusters >= 3 | dispersion index | off-wall fraction "
+        f"| pulse snapshots in / out of the window (fastest rock > {PULSE_SPEED:g} m/s) | fastest rock [m/s] | wall s per simulated s |\n"
+        "|---:|---:|---:|---|---|---:|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|\n"
     )
     out = []
     for p in cases(spec):
         r = rows.get(case_name(p))
         if r is None:
-            out.append(f"| {case_label(p)} | not run | | | | | | | | | | | |")
+            out.append(f"| {case_label(p)} | not run | | | | | | | | | | | | | |")
             continue
         if r["status"] != "ok":
-            out.append(f"| {case_label(p)} | failed: {r['error'][:80]} | | | | | | | | | | | |")
+            out.append(f"| {case_label(p)} | failed: {r['error'][:80]} | | | | | | | | | | | | | |")
             continue
+        t0, t1 = r.get("t_steady_start_s", math.nan), r.get("t_steady_end_s", math.nan)
+        pin, pout, top = pulses(run_dir, r["case"], (t0, t1) if not math.isnan(t0) else (math.inf, -math.inf))
         win = f"{fmt(r.get('t_steady_start_s'))}-{fmt(r.get('t_steady_end_s'))}" if not math.isnan(r.get("t_steady_start_s", math.nan)) else "none found"
         out.append(
             f"| {case_label(p)} | ok | {fmt(r['simulated_s'])} | {win} | {fmt(r.get('mean_speed_m_s'), '.3f')} "
             f"| {fmt(r.get('production_kg_s'), '.3f')} | {fmt(r.get('n_test_section'), '.0f')} | {r.get('flow_class', '-')} "
             f"| {fmt(r.get('clusters'), '.1f')} | {fmt(r.get('dispersion_index'))} | {fmt(r.get('off_wall_fraction'))} "
-            f"| {fmt(r['wall_s_per_simulated_s'], '.0f')} |"
+            f"| {pin} / {pout} | {fmt(top, '.1f')} | {fmt(r['wall_s_per_simulated_s'], '.0f')} |"
         )
     return head + "\n".join(out) + "\n"
 
@@ -131,24 +167,37 @@ def main() -> int:
         "Steady window, mean speed and production as in thesis 5.5.2 (`ifprs.analysis.steady_state`); classes after thesis "
         "table 6.1 (`analysis.classify`); clusters of 3 or more rocks linked by axial gaps below 1.5 d (`analysis.cluster_stats`), "
         "averaged over the steady window; the cost is the wall time of the case on this 2-core host while the other core ran "
-        "another case.\n\n" + study_table(spec, rows)
+        "another case.\n\n" + study_table(spec, rows, run_dir)
     )
-    write_section(docs, "The study: every case run", body)
-    g = gamma_section(spec, rows, run_dir)
-    if g is not None:
-        write_section(docs, "Distance factor gamma = 3 at 75 degrees (thesis 6.3.3)", "75 degrees, 550 rocks, Cd factor 3; the same seed and placement.\n\n" + g)
+    fig = ROOT / "docs" / "figures"
+    pictures: dict[str, list[Path]] = {}
     if not args.no_figures:
         from ifprs import plots
 
-        fig = ROOT / "docs" / "figures"
         fig.mkdir(parents=True, exist_ok=True)
         base = pa.Table.from_pylist([r for r in rows.values() if not any(k in json.loads(r["params"]) for k in VARIATIONS)])
         if base.num_rows:
             print(plots.velocity_over_angle(base, fig / "ifp_velocity_over_angle.png"))
         for r in rows.values():
-            if r["status"] == "ok" and json.loads(r["params"]).get("n_particles") == 550:
-                for p in plots.plot_run(run_dir / r["case"], out=fig / f"ifp_{r['case'].replace(',', '_').replace('=', '')}"):
-                    print(p)
+            prm = json.loads(r["params"])
+            key = FIGURE_CASES.get((prm.get("angle_deg"), prm.get("n_particles"), prm.get("cd_factor"), prm.get("gamma", 1.0)))
+            if r["status"] == "ok" and key and not any(k in prm for k in ("dt_s", "dx_pipe")):
+                pictures[key] = plots.plot_run(run_dir / r["case"], out=fig / key, times=(1.5,))
+                for q in pictures[key]:
+                    print(q)
+    if (fig / "ifp_velocity_over_angle.png").exists():
+        body += "\n\n![mean speed in the steady window over the pipe angle](figures/ifp_velocity_over_angle.png)"
+    for q in pictures.get("ifp_60deg_550", []):
+        if q.name == "speed_bands.png" or q.name.endswith(".png"):
+            body += f"\n\n![60 degrees, 550 rocks, Cd factor 3: {q.stem.replace('_', ' ')}](figures/ifp_60deg_550/{q.name})"
+    write_section(docs, "The study: every case run", body)
+    g = gamma_section(spec, rows, run_dir)
+    if g is not None:
+        for key, what in (("ifp_75deg_gamma1", "gamma 1"), ("ifp_75deg_gamma3", "gamma 3")):
+            for q in pictures.get(key, []):
+                if q.name == "speed_bands.png" or q.name.endswith("_id.png"):
+                    g += f"\n\n![{what}: {q.stem.replace('_', ' ')}](figures/{key}/{q.name})"
+        write_section(docs, "Distance factor gamma = 3 at 75 degrees (thesis 6.3.3)", "75 degrees, 550 rocks, Cd factor 3; the same seed and placement.\n\n" + g)
     print(f"wrote {docs}")
     return 0
 
