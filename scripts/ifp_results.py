@@ -188,8 +188,7 @@ def main() -> int:
     if (fig / "ifp_velocity_over_angle.png").exists():
         body += "\n\n![mean speed in the steady window over the pipe angle](figures/ifp_velocity_over_angle.png)"
     for q in pictures.get("ifp_60deg_550", []):
-        if q.name == "speed_bands.png" or q.name.endswith(".png"):
-            body += f"\n\n![60 degrees, 550 rocks, Cd factor 3: {q.stem.replace('_', ' ')}](figures/ifp_60deg_550/{q.name})"
+        body += f"\n\n![60 degrees, 550 rocks, Cd factor 3: {q.stem.replace('_', ' ')}](figures/ifp_60deg_550/{q.name})"
     write_section(docs, "The study: every case run", body)
     g = gamma_section(spec, rows, run_dir)
     if g is not None:

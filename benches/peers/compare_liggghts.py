@@ -747,10 +747,6 @@ def render_section(data: dict) -> str:
         L.append("- Assembled (`--no-run --resume`) from the measurement runs "
                  + ", ".join(f"`{Path(f).name}`" for f in meta["resumed_from"])
                  + " (later files win per configuration); all their runs are in the JSON.")
-    if meta.get("merged_from"):
-        L.append("- Joined (`--merge`) from the measurement passes "
-                 + ", ".join(f"`{f}`" for f in meta["merged_from"])
-                 + ", run one after the other on the same machine; all their runs are in the JSON.")
     if not meta.get("ifprs_available"):
         L.append(f"- ifprs: **pending** — {meta.get('ifprs_reason', 'not run')}.")
     L.append("")
@@ -879,10 +875,6 @@ def main(argv=None) -> int:
                     help="results or work/partial_results.json of an interrupted run: its "
                          "LIGGGHTS measurements with enough undisturbed repeats are kept, "
                          "the rest is run (repeatable; later files win)")
-    ap.add_argument("--merge", metavar="JSON", action="append", default=[],
-                    help="run nothing: join the results files of separate passes (both engines, "
-                         "e.g. 10^3-10^4 + pipe, then 10^5 alone) into one JSON and docs section; "
-                         "later files win per configuration (repeatable)")
     ap.add_argument("--no-build", action="store_true", help="don't run cargo build")
     ap.add_argument("--no-run", action="store_true",
                     help="run nothing: write the JSON and docs from the --resume files' "
@@ -923,9 +915,6 @@ def main(argv=None) -> int:
         reuse = "latest"
     if reuse:
         run_lg = False
-    if args.merge:
-        run_lg = run_us = False
-        reuse = None
 
     date = _dt.date.today().isoformat()
     lg = Liggghts(args.liggghts_exe, workdir, args.timeout)
@@ -1024,20 +1013,7 @@ def main(argv=None) -> int:
         partial.write_text(json.dumps({"meta": meta, "results": results + done}, indent=1,
                                       default=str) + "\n")
 
-    if args.merge:
-        merged: dict = {}
-        for f in args.merge:
-            d = json.loads(Path(f).read_text())
-            for r in d.get("results", []):
-                key = (r.get("engine"), r.get("scene"), r.get("n"), r.get("walls"), r.get("threads"))
-                merged[key] = r
-            for k in ("date", "cpu", "cpu_count", "liggghts_version", "mpirun_version", "steps",
-                      "repeats", "quiet_wait", "contention_policy", "ifprs_available", "ifprs_exe"):
-                if k in d.get("meta", {}):
-                    meta[k] = d["meta"][k]
-        meta["merged_from"] = [Path(f).name for f in args.merge]
-        results = list(merged.values())
-    elif args.no_run:
+    if args.no_run:
         lg_active = us_active = None
         results += list(previous.values())
         meta["liggghts_version"] = meta.get("liggghts_version") or lg.version()
@@ -1065,8 +1041,7 @@ def main(argv=None) -> int:
         meta["memory_probe_range_s"] = f"{min(mprobes):.3f}-{max(mprobes):.3f}"
     meta["finished"] = _dt.datetime.now().isoformat(timespec="seconds")
 
-    engines = "compare" if (args.merge or (run_us and (run_lg or reuse))) else (
-        "ifprs" if run_us else "liggghts")
+    engines = "compare" if (run_us and (run_lg or reuse)) else ("ifprs" if run_us else "liggghts")
     out = Path(args.out) if args.out else RESULTS / (
         f"{engines}_{date}{'_quick' if args.quick else ''}.json")
     data = {"meta": meta, "results": results, "results_file": out.name}
