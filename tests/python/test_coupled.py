@@ -94,8 +94,9 @@ def test_a_kernel_wider_than_the_domain_is_refused():
     strict=True,
     reason=(
         "known defect (docs/verification.md, 'Pressure pulses at insertion and removal'): in the closed "
-        "production-fed sliding layer the spatial std of p_dyn jumps from ~40 Pa to 1-5 kPa at steps where "
-        "rocks are inserted or removed (a volume source in a closed domain); one late pulse is 1.13x the "
+        "production-fed sliding layer the spatial std of p_dyn jumps from a median of ~40 Pa to 1-5 kPa in "
+        "~40 % of the samples (likely volume sources of inserted/removed rocks in a closed domain); one late "
+        "pulse is 1.13x the "
         "early maximum, so the late-max bound fails. The pulses were there before; the DEM kernel changes of "
         "2026-12-16 moved one past the bound. Remove this marker with the fix."
     ),
