@@ -90,23 +90,40 @@ def test_a_kernel_wider_than_the_domain_is_refused():
         Simulation(sc)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "known defect (docs/verification.md, 'Pressure pulses at insertion and removal'): in the closed "
-        "production-fed sliding layer the spatial std of p_dyn jumps from a median of ~40 Pa to 1-5 kPa in "
-        "~40 % of the samples (likely volume sources of inserted/removed rocks in a closed domain); one late "
-        "pulse is 1.13x the "
-        "early maximum, so the late-max bound fails. The pulses were there before; the DEM kernel changes of "
-        "2026-12-16 moved one past the bound. Remove this marker with the fix."
-    ),
-)
 def test_continuity_term_stays_stable_in_a_dense_bed_and_a_production_fed_sliding_layer():
     """Quick version (10^3 steps) of the continuity_stability case; the full 10^4-step case runs in `ifprs verify`.
     The sliding-layer scene starts empty and is fed by insertion, so it also covers coupled steps whose
     particles all appeared during the previous DEM advance."""
     r = cases.continuity_stability(quick=True)
     assert r.passed, r.rows
+
+
+def _still_box_with_a_rock_inserted_and_one_removed():
+    """A closed box of still water without gravity: one rock at rest sits in a removal box from the start and
+    one rock is inserted at rest during the first steps (2.1e-3 kg at 0.5 kg/s: the first at about 4 ms)."""
+    sc = _suspension(n=1, gravity=(0.0, 0.0, 0.0))
+    sc["particles"] = [{"material": "rock", "placement": "explicit", "positions_m": [0.05, 0.05, 0.05], "diameters_m": [0.012]}]
+    sc["insertion"] = [{"material": "rock", "region": {"shape": "box", "lower_m": [0.03, 0.03, 0.13], "upper_m": [0.07, 0.07, 0.17]},
+                        "mass_rate_kg_s": 0.5, "diameter": {"kind": "constant", "diameter_m": 0.012}, "end_s": 0.006}]
+    sc["removal"] = [{"region": {"shape": "box", "lower_m": [0.02, 0.02, 0.02], "upper_m": [0.08, 0.08, 0.08]}}]
+    return sc
+
+
+def test_inserting_and_removing_rocks_in_a_closed_box_does_not_stir_the_water():
+    """A rock that appears or vanishes within one step is no volume source for the fluid (docs/verification.md,
+    'Pressure pulses at insertion and removal'). Before, the closed box's projection turned its V_p / dt into a
+    radial flow of order 0.1 m/s and pressure pulses of kPa; now the water, and the rocks in it, stay at rest."""
+    sim = Simulation(_still_box_with_a_rock_inserted_and_one_removed())
+    counts = []
+    for _ in range(10):
+        sim.step()
+        counts.append(sim.particles().num_rows)
+        assert sim.last_report["continuity_residual"] < 1e-6
+    assert counts[0] == 0 and counts[-1] >= 1, counts  # the removal and an insertion did happen
+    f = sim.fields()
+    speed = np.sqrt(sum(f.column(c).to_numpy() ** 2 for c in ("u", "v", "w")))
+    assert speed.max() < 1e-9, speed.max()
+    assert np.abs(sim.particles().column("w").to_numpy()).max() < 1e-9
 
 
 @pytest.mark.slow
