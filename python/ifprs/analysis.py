@@ -265,6 +265,62 @@ def cluster_series(run, geom: PipeGeometry = PipeGeometry(), **kw) -> list[Clust
 
 
 @dataclass
+class Outflow:
+    """Mass leaving the pipe through its mouth between consecutive snapshots."""
+
+    t: np.ndarray  # interval midpoints [s]
+    rate_kg_s: np.ndarray  # mass out per interval over its length [kg/s]
+    cumulative_kg: np.ndarray  # mass out since the first snapshot, at the interval ends [kg]
+
+    def mean_rate(self, t_window: Optional[tuple] = None) -> float:
+        """Mean outflow [kg/s] over the intervals inside ``t_window`` (all intervals if None)."""
+        if len(self.t) == 0:
+            return math.nan
+        sel = np.ones(len(self.t), bool) if t_window is None else (self.t >= t_window[0]) & (self.t <= t_window[1])
+        if not sel.any():
+            return math.nan
+        return float(np.mean(self.rate_kg_s[sel]))
+
+
+def mouth_outflow(run, geom: PipeGeometry = PipeGeometry(), rho_p: float = 2650.0) -> Outflow:
+    """The production measured where the lab measures it, at the mouth.
+
+    A particle leaves the pipe between two snapshots when it is inside the
+    pipe (above the mouth, within the radius) in the first and not in the
+    second (below the mouth, or removed); one that re-enters counts back. Its
+    mass is ``rho_p pi d^3 / 6`` from its ``diameter`` column. Snapshots must be
+    close enough that no particle enters and leaves the pipe in between (at
+    1 m/s and 0.05 s, 5 cm). This is independent of the thesis's
+    ``N avg|u| m_p / L`` (:func:`steady_state`), which equals it in a steady
+    state of uniform speed."""
+    snaps = sorted(_snapshots(run), key=lambda ts: ts[0])
+
+    def inside(snap: pa.Table) -> dict:
+        x, y, z = (snap.column(c).to_numpy() for c in "xyz")
+        m = (z > geom.mouth_z_m) & (np.hypot(x, y) <= geom.radius_m)
+        ids = snap.column("id").to_numpy()[m]
+        d = snap.column("diameter").to_numpy()[m]
+        return dict(zip(ids.tolist(), (rho_p * math.pi / 6 * d**3).tolist()))
+
+    ts, rates, cum = [], [], []
+    total = 0.0
+    prev_t, prev = -math.inf, None
+    seen: set = set()  # ids that have been inside: one of them found inside again re-entered
+    for t, snap in snaps:
+        now = inside(snap)
+        if prev is not None and t > prev_t:
+            left = sum(m for i, m in prev.items() if i not in now)
+            back = sum(m for i, m in now.items() if i not in prev and i in seen)
+            total += left - back
+            ts.append(0.5 * (prev_t + t))
+            rates.append((left - back) / (t - prev_t))
+            cum.append(total)
+        seen |= set(now)
+        prev_t, prev = t, now
+    return Outflow(np.array(ts), np.array(rates), np.array(cum))
+
+
+@dataclass
 class FlowClass:
     """The thesis's classes (table 6.1) as measured quantities."""
 
@@ -407,6 +463,8 @@ __all__ = [
     "lateral_spread_series",
     "LateralSpread",
     "classify",
+    "mouth_outflow",
+    "Outflow",
     "Series",
     "SteadyState",
     "Cluster",
@@ -449,6 +507,7 @@ def pipe_summary(scene, run_dir) -> dict:
     ss = steady_state(run, d_p=d_p, rho_p=m["density_kg_m3"], geom=geom, series=series)
     window = (ss.t_start_s, ss.t_end_s) if ss.t_start_s is not None and ss.t_end_s is not None and ss.t_end_s > ss.t_start_s else None
     fc = classify(run, geom=geom, t_window=window)
+    outflow = mouth_outflow(run, geom, rho_p=m["density_kg_m3"]).mean_rate(window) if window is not None else math.nan
     cl = cluster_series(run, geom=geom)
     sel = [c for c in cl if window is None or window[0] <= c.time_s <= window[1]] or cl
     mean = lambda xs: float(sum(xs) / len(xs)) if xs else math.nan  # noqa: E731
@@ -457,6 +516,7 @@ def pipe_summary(scene, run_dir) -> dict:
         "t_steady_end_s": ss.t_end_s if ss.t_end_s is not None else math.nan,
         "mean_speed_m_s": ss.mean_speed_m_s,
         "production_kg_s": ss.production_kg_s,
+        "outflow_kg_s": outflow,
         "n_test_section": ss.n_mean,
         "flow_class": fc.classes,
         "off_wall_fraction": fc.off_wall_fraction,

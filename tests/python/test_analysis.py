@@ -115,3 +115,34 @@ def test_lateral_spread_series_measures_the_cross_section_spread_of_synthetic_sn
     ls2 = an.lateral_spread_series([s1, empty, s2], t_window=(0.0, 1.0))
     assert ls2.count.tolist() == [8, 0, 8] and math.isnan(ls2.radial_std_m[1])
     assert ls2.mean_off_wall_fraction == pytest.approx(0.25)
+
+
+def test_mouth_outflow_counts_the_mass_that_leaves_the_pipe_and_matches_n_u_m_over_l_in_a_steady_stream():
+    """A uniform stream: rocks spaced 0.05 m along the axis moving down at 0.8 m/s, snapshots every 0.02 s;
+    those below the mouth are dropped (removed) half the time. Mass out per second = 0.8 / 0.05 rocks x m_p,
+    which is also N avg|u| m_p / L over the test section."""
+    d, rho, v, gap = 0.014, 2650.0, 0.8, 0.05
+    m_p = rho * math.pi / 6 * d**3
+    tables = []
+    z0 = np.arange(0.0, 2.88, gap) + 0.013
+    for k, t in enumerate(np.arange(0.0, 1.0, 0.02)):
+        z = np.concatenate([z0 - v * t, z0 + 2.88 - v * t])  # a second train follows from above
+        keep = (z < 2.88) & ((z > -0.1) if k % 2 else (z > 0.0))
+        tb = snap(z[keep], w=np.full(keep.sum(), -v), t=t)
+        ids = np.concatenate([np.arange(len(z0)), 1000 + np.arange(len(z0))])[keep]
+        tables.append(tb.set_column(0, "id", pa.array(ids.astype(np.uint64))))
+    run = pa.concat_tables(tables)
+    out = an.mouth_outflow(run, rho_p=rho)
+    expected = v / gap * m_p
+    assert out.mean_rate() == pytest.approx(expected, rel=0.03)
+    assert out.cumulative_kg[-1] == pytest.approx(expected * 0.98, rel=0.05)
+    ss_n = np.mean([an.in_test_section(t).sum() for t in tables])
+    assert ss_n * v * m_p / an.TEST_SECTION_M == pytest.approx(expected, rel=0.03)
+
+
+def test_mouth_outflow_counts_a_rock_that_re_enters_the_pipe_back():
+    z_series = [0.05, -0.02, 0.01, -0.03]  # out, back in, out again: net one rock out
+    tables = [snap([z], w=[-0.5], t=0.1 * k) for k, z in enumerate(z_series)]
+    out = an.mouth_outflow(pa.concat_tables(tables), rho_p=2650.0)
+    m_p = 2650.0 * math.pi / 6 * 0.014**3
+    assert out.cumulative_kg.tolist() == pytest.approx([m_p, 0.0, m_p])
