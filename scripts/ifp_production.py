@@ -1,0 +1,170 @@
+"""Table and figures of the production-fed inclined fall pipe for docs/results.md.
+
+Reads a sweep run by ``ifprs sweep studies/ifp_production.toml`` (its
+``summary.parquet`` and the per-case Parquet snapshots) and writes the section
+"Production-fed pipe: the steady state" of ``docs/results.md`` and the figures
+``docs/figures/ifp_production_series.png`` (rocks in the test section and
+outflow at the mouth over time, per rate) and
+``docs/figures/ifp_velocity_over_production.png``.
+
+For every case: the set production (the feeder's mass rate), the steady window
+found by ``analysis.detect_phases``, the mean speed and the thesis's production
+``N avg|u| m_p / L`` in it, and the production measured at the mouth
+(``analysis.mouth_outflow``): in a steady state the mouth passes what the feeder
+puts in, so their ratio checks both the steady state and the thesis's measure.
+
+Usage::
+
+    .venv/bin/python scripts/ifp_production.py runs/ifp-production [--no-figures]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benches"))
+from docs_section import write_section  # noqa: E402
+
+from ifprs import analysis as an  # noqa: E402
+from ifprs.scene import Scene  # noqa: E402
+from ifprs.sweep import case_name, cases, load_sweep  # noqa: E402
+from ifprs.writers import read_series  # noqa: E402
+
+HEADING = "Production-fed pipe: the steady state"
+
+
+def fmt(x, spec: str = ".3f") -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "-"
+    return format(x, spec)
+
+
+def measure(run_dir: Path, row: dict) -> dict:
+    """The steady state of one case from its snapshots."""
+    scene = Scene.load(run_dir / row["case"] / "scene.toml")
+    geom = an.pipe_geometry_of(scene) or an.PipeGeometry()
+    rho = scene["materials"][0]["density_kg_m3"]
+    run = read_series(run_dir / row["case"])
+    d = run.column("diameter").to_numpy()
+    d_p = float(np.mean(d**3) ** (1 / 3))
+    series = an.time_series(run, geom)
+    ss = an.steady_state(run, d_p=d_p, rho_p=rho, geom=geom, series=series)
+    out = an.mouth_outflow(run, geom, rho_p=rho)
+    window = (ss.t_start_s, ss.t_end_s) if ss.t_start_s is not None and ss.t_end_s is not None and ss.t_end_s > ss.t_start_s else None
+    fc = an.classify(run, geom=geom, t_window=window)
+    in_domain = [s.num_rows for _, s in an._snapshots(run)]
+    return {
+        "series": series,
+        "outflow": out,
+        "window": window,
+        "mean_speed": ss.mean_speed_m_s,
+        "production": ss.production_kg_s,
+        "n_test": ss.n_mean,
+        "outflow_mean": out.mean_rate(window) if window else math.nan,
+        "classes": fc.classes,
+        "dispersion": fc.dispersion_index,
+        "rocks_final": in_domain[-1] if in_domain else 0,
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("run_dir", nargs="?", default="runs/ifp-production")
+    ap.add_argument("--sweep", default=str(ROOT / "studies" / "ifp_production.toml"))
+    ap.add_argument("--docs", default=str(ROOT / "docs" / "results.md"))
+    ap.add_argument("--no-figures", action="store_true")
+    args = ap.parse_args()
+    spec = load_sweep(args.sweep)
+    run_dir = Path(args.run_dir)
+    rows = {r["case"]: r for r in pq.read_table(run_dir / "summary.parquet").to_pylist()}
+    lines = [
+        "| set production [kg/s] | pipe cells [mm] | status | steady window [s] | mean speed [m/s] | N avg|u| m_p / L [kg/s] "
+        "| outflow at the mouth [kg/s] | outflow / set | rocks in test section | classes | dispersion index | wall s per simulated s |",
+        "|---:|---:|---|---|---:|---:|---:|---:|---:|---|---:|---:|",
+    ]
+    measured = []
+    for p in cases(spec):
+        r = rows.get(case_name(p))
+        q, dx = p["production_kg_s"], p.get("dx_pipe", 0.0075) * 1e3
+        if r is None or r["status"] != "ok":
+            what = "not run" if r is None else f"failed: {r['error'][:80]}"
+            lines.append(f"| {q:g} | {dx:g} | {what} | | | | | | | | | |")
+            continue
+        m = measure(run_dir, r)
+        measured.append((p, r, m))
+        win = f"{m['window'][0]:.2f}-{m['window'][1]:.2f}" if m["window"] else "none found"
+        lines.append(
+            f"| {q:g} | {dx:g} | ok, {r['simulated_s']:.1f} s | {win} | {fmt(m['mean_speed'])} | {fmt(m['production'])} "
+            f"| {fmt(m['outflow_mean'])} | {fmt(m['outflow_mean'] / q, '.2f')} | {fmt(m['n_test'], '.0f')} | {m['classes']} "
+            f"| {fmt(m['dispersion'], '.2f')} | {fmt(r['wall_s_per_simulated_s'], '.0f')} |"
+        )
+    f = spec["fixed"]
+    body = (
+        f"Command: `ifprs sweep studies/ifp_production.toml --resume` (then `.venv/bin/python scripts/ifp_production.py {run_dir}`). "
+        f"{f.get('angle_deg', 60):g} degrees, Cd factor {f.get('cd_factor', 3):g}, 14 mm rocks of 2650 kg/m^3 inserted at the set mass rate "
+        "in the top 0.28 m of the closed pipe and removed 0.18 m below the mouth; the pipe starts empty; "
+        f"{spec['until_s']:g} s simulated, snapshots every {spec['snapshot_every_s']:g} s, one engine thread per case; "
+        "the cost column is wall time per simulated second on this 2-core host while other cases ran beside it. "
+        "The steady window is found from N(t) and the mean speed of the test section as for the study; "
+        "`outflow at the mouth` is the mass of rocks leaving the pipe per second, counted from the snapshots "
+        "(`analysis.mouth_outflow`), averaged over the same window.\n\n" + "\n".join(lines) + "\n"
+    )
+    if not args.no_figures and measured:
+        from ifprs import plots
+
+        plt = plots._mpl()
+        fig_dir = ROOT / "docs" / "figures"
+        fig_dir.mkdir(parents=True, exist_ok=True)
+        fig, (a0, a1) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+        for p, r, m in measured:
+            lab = f"{p['production_kg_s']:g} kg/s, {p.get('dx_pipe', 0.0075) * 1e3:g} mm"
+            (ln,) = a0.plot(m["series"].t, m["series"].n, label=lab)
+            o = m["outflow"]
+            k = 5  # 0.25 s running mean of the outflow
+            rate = np.convolve(o.rate_kg_s, np.ones(k) / k, mode="same") if len(o.rate_kg_s) >= k else o.rate_kg_s
+            a1.plot(o.t, rate, color=ln.get_color(), label=lab)
+            a1.axhline(p["production_kg_s"], color=ln.get_color(), ls=":", lw=1)
+            if m["window"]:
+                a0.axvspan(*m["window"], color=ln.get_color(), alpha=0.06)
+        a0.set_ylabel("rocks in the test section")
+        a1.set_ylabel("outflow at the mouth [kg/s]\n(0.25 s mean; dotted: set)")
+        a1.set_xlabel("time [s]")
+        a0.legend(fontsize=8)
+        for a in (a0, a1):
+            a.grid(alpha=0.3)
+        fig.tight_layout()
+        p1 = fig_dir / "ifp_production_series.png"
+        fig.savefig(p1, dpi=120)
+        plt.close(fig)
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        for dx in sorted({p.get("dx_pipe", 0.0075) for p, _, _ in measured}):
+            pts = sorted((p["production_kg_s"], m["mean_speed"], m["outflow_mean"]) for p, _, m in measured if p.get("dx_pipe", 0.0075) == dx)
+            ax.plot([o for _, _, o in pts], [v for _, v, _ in pts], "o-", label=f"pipe cells {dx * 1e3:g} mm")
+        ax.axhspan(0.45, 0.9, color="grey", alpha=0.15, label="speeds of the lab tests, 0.16-0.64 kg/s, all angles (thesis 5.5)")
+        ax.set_xlabel("production measured at the mouth [kg/s]")
+        ax.set_ylabel("mean rock speed, test section [m/s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        p2 = fig_dir / "ifp_velocity_over_production.png"
+        fig.savefig(p2, dpi=120)
+        plt.close(fig)
+        print(p1, p2)
+        body += "\n![rocks in the test section and outflow at the mouth over time](figures/ifp_production_series.png)\n"
+        body += "\n![mean speed over production](figures/ifp_velocity_over_production.png)\n"
+    write_section(Path(args.docs), HEADING, body)
+    print(f"wrote {args.docs}")
+    print(json.dumps([{k: v for k, v in m.items() if k not in ("series", "outflow")} | {"q": p["production_kg_s"]} for p, _, m in measured], default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
