@@ -27,16 +27,16 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benches"))
 from docs_section import write_section  # noqa: E402
 
+sys.path.insert(0, str(ROOT / "scripts"))
+import study_record  # noqa: E402
+
 from ifprs import analysis as an  # noqa: E402
-from ifprs.scene import Scene  # noqa: E402
 from ifprs.sweep import case_name, cases, load_sweep  # noqa: E402
-from ifprs.writers import read_series  # noqa: E402
 
 HEADING = "Production-fed pipe: the steady state"
 
@@ -47,31 +47,26 @@ def fmt(x, spec: str = ".3f") -> str:
     return format(x, spec)
 
 
-def measure(run_dir: Path, row: dict) -> dict:
-    """The steady state of one case from its snapshots."""
-    scene = Scene.load(run_dir / row["case"] / "scene.toml")
-    geom = an.pipe_geometry_of(scene) or an.PipeGeometry()
-    rho = scene["materials"][0]["density_kg_m3"]
-    run = read_series(run_dir / row["case"])
-    d = run.column("diameter").to_numpy()
-    d_p = float(np.mean(d**3) ** (1 / 3))
-    series = an.time_series(run, geom)
-    ss = an.steady_state(run, d_p=d_p, rho_p=rho, geom=geom, series=series)
-    out = an.mouth_outflow(run, geom, rho_p=rho)
-    window = (ss.t_start_s, ss.t_end_s) if ss.t_start_s is not None and ss.t_end_s is not None and ss.t_end_s > ss.t_start_s else None
-    fc = an.classify(run, geom=geom, t_window=window)
-    in_domain = [s.num_rows for _, s in an._snapshots(run)]
+def measure(row: dict, series) -> dict:
+    """The steady state of one case from its recorded series and summary row."""
+    s = study_record.as_series(series)
+    t0, t1 = an.detect_phases(s)
+    window = (t0, t1) if t0 is not None and t1 is not None and t1 > t0 else None
+    ss = an.steady_state(None, series=s)  # 14 mm rocks of 2650 kg/m^3 (the sweep's)
+    t = series.column("t_s").to_numpy()
+    rate = series.column("outflow_kg_s").to_numpy()
+    sel = (t >= window[0]) & (t <= window[1]) & ~np.isnan(rate) if window else np.zeros(len(t), bool)
     return {
-        "series": series,
-        "outflow": out,
+        "t": t,
+        "n": s.n,
+        "outflow": rate,
         "window": window,
         "mean_speed": ss.mean_speed_m_s,
         "production": ss.production_kg_s,
         "n_test": ss.n_mean,
-        "outflow_mean": out.mean_rate(window) if window else math.nan,
-        "classes": fc.classes,
-        "dispersion": fc.dispersion_index,
-        "rocks_final": in_domain[-1] if in_domain else 0,
+        "outflow_mean": float(rate[sel].mean()) if sel.any() else math.nan,
+        "classes": row.get("flow_class", "-"),
+        "dispersion": row.get("dispersion_index", math.nan),
     }
 
 
@@ -80,11 +75,12 @@ def main() -> int:
     ap.add_argument("run_dir", nargs="?", default="runs/ifp-production")
     ap.add_argument("--sweep", default=str(ROOT / "studies" / "ifp_production.toml"))
     ap.add_argument("--docs", default=str(ROOT / "docs" / "results.md"))
+    ap.add_argument("--record", default=str(ROOT / "studies" / "results" / "ifp-production"), help="the study's committed record (summary rows and series)")
     ap.add_argument("--no-figures", action="store_true")
     args = ap.parse_args()
     spec = load_sweep(args.sweep)
     run_dir = Path(args.run_dir)
-    rows = {r["case"]: r for r in pq.read_table(run_dir / "summary.parquet").to_pylist()}
+    rows, series = study_record.merge(Path(args.record), run_dir, spec, study_record.case_series)
     lines = [
         "| set production [kg/s] | pipe cells [mm] | status | steady window [s] | mean speed [m/s] | N avg|u| m_p / L [kg/s] "
         "| outflow at the mouth [kg/s] | outflow / set | rocks in test section | classes | dispersion index | wall s per simulated s |",
@@ -94,11 +90,11 @@ def main() -> int:
     for p in cases(spec):
         r = rows.get(case_name(p))
         q, dx = p["production_kg_s"], p.get("dx_pipe", 0.0075) * 1e3
-        if r is None or r["status"] != "ok":
-            what = "not run" if r is None else f"failed: {r['error'][:80]}"
+        if r is None or r["status"] != "ok" or r["case"] not in series:
+            what = "not run" if r is None else (f"failed: {r['error'][:80]}" if r["status"] != "ok" else "ok, no series recorded")
             lines.append(f"| {q:g} | {dx:g} | {what} | | | | | | | | | |")
             continue
-        m = measure(run_dir, r)
+        m = measure(r, series[r["case"]])
         measured.append((p, r, m))
         win = f"{m['window'][0]:.2f}-{m['window'][1]:.2f}" if m["window"] else "none found"
         lines.append(
@@ -126,11 +122,11 @@ def main() -> int:
         fig, (a0, a1) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
         for p, r, m in measured:
             lab = f"{p['production_kg_s']:g} kg/s, {p.get('dx_pipe', 0.0075) * 1e3:g} mm"
-            (ln,) = a0.plot(m["series"].t, m["series"].n, label=lab)
-            o = m["outflow"]
+            (ln,) = a0.plot(m["t"], m["n"], label=lab)
             k = 5  # 0.25 s running mean of the outflow
-            rate = np.convolve(o.rate_kg_s, np.ones(k) / k, mode="same") if len(o.rate_kg_s) >= k else o.rate_kg_s
-            a1.plot(o.t, rate, color=ln.get_color(), label=lab)
+            ok = ~np.isnan(m["outflow"])
+            rate = np.convolve(m["outflow"][ok], np.ones(k) / k, mode="same") if ok.sum() >= k else m["outflow"][ok]
+            a1.plot(m["t"][ok], rate, color=ln.get_color(), label=lab)
             a1.axhline(p["production_kg_s"], color=ln.get_color(), ls=":", lw=1)
             if m["window"]:
                 a0.axvspan(*m["window"], color=ln.get_color(), alpha=0.06)
@@ -162,7 +158,7 @@ def main() -> int:
         body += "\n![mean speed over production](figures/ifp_velocity_over_production.png)\n"
     write_section(Path(args.docs), HEADING, body)
     print(f"wrote {args.docs}")
-    print(json.dumps([{k: v for k, v in m.items() if k not in ("series", "outflow")} | {"q": p["production_kg_s"]} for p, _, m in measured], default=str))
+    print(json.dumps([{k: v for k, v in m.items() if k not in ("t", "n", "outflow")} | {"q": p["production_kg_s"]} for p, _, m in measured], default=str))
     return 0
 
 

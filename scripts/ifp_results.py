@@ -16,6 +16,20 @@ Usage::
     .venv/bin/python scripts/ifp_results.py runs/ifp-study [--no-figures]
 
 Only measured numbers are written; a case that has not run is listed as such.
+
+The record: run directories are not kept (``runs/`` is ignored by git, and a
+fresh machine has none), so the script also keeps the study's record under
+``studies/results/ifp-study/``: the sweep's summary rows and, per case, the
+time series of every snapshot that the tables need (rocks and speed bands of
+the test section, dispersion index, fastest rock). Rows and series already in
+the record stay; those of ``run_dir`` are added or replace them. A later
+session continues the study from the record::
+
+    mkdir -p runs/ifp-study && cp studies/results/ifp-study/summary.parquet runs/ifp-study/
+    ifprs sweep studies/ifp_study.toml --resume     # runs only the cases not in the record
+
+Pictures of particles need the snapshots, so they are redrawn only for cases
+whose run directory is present; the committed PNGs stay otherwise.
 """
 
 from __future__ import annotations
@@ -26,16 +40,18 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
+import pyarrow.compute  # noqa: F401 - pa.compute
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benches"))
 from docs_section import write_section  # noqa: E402
 
-from ifprs import analysis as an  # noqa: E402
+sys.path.insert(0, str(ROOT / "scripts"))
+import study_record  # noqa: E402
+
 from ifprs.sweep import case_name, cases, load_sweep  # noqa: E402
-from ifprs.writers import read_series  # noqa: E402
 
 VARIATIONS = ("gamma", "dt_s", "dx_pipe")
 # Cases drawn as pictures (speed bands, snapshots at 1.5 s): the distance-factor
@@ -64,27 +80,19 @@ def case_label(p: dict) -> str:
 PULSE_SPEED = 3.0
 
 
-def pulses(run_dir: Path, case: str, window: tuple) -> tuple[int, int, float]:
-    """(snapshots with a rock above PULSE_SPEED inside the steady window, outside it,
-    the largest rock speed of the run [m/s])."""
-    try:
-        run = read_series(run_dir / case)
-    except Exception:  # noqa: BLE001 - a case without snapshots shows no pulse count
-        return (0, 0, math.nan)
-    inside = outside = 0
-    top = 0.0
-    for t, snap in an._snapshots(run):
-        v = float(an.speed(snap).max()) if snap.num_rows else 0.0
-        top = max(top, v)
-        if v > PULSE_SPEED:
-            if window[0] <= t <= window[1]:
-                inside += 1
-            else:
-                outside += 1
-    return inside, outside, top
+def pulses(series: pa.Table | None, window: tuple) -> tuple[str, str]:
+    """('snapshots with a rock above PULSE_SPEED inside / outside the steady window', 'fastest rock [m/s]'),
+    or '-' without a series."""
+    if series is None:
+        return "-", "-"
+    t = series.column("t_s").to_numpy()
+    v = series.column("fastest_m_s").to_numpy()
+    hot = v > PULSE_SPEED
+    inside = int((hot & (t >= window[0]) & (t <= window[1])).sum())
+    return f"{inside} / {int(hot.sum()) - inside}", fmt(float(np.nanmax(v)), ".1f")
 
 
-def study_table(spec: dict, rows: dict, run_dir: Path = Path("runs/ifp-study")) -> str:
+def study_table(spec: dict, rows: dict, series: dict) -> str:
     head = (
         "| angle [deg] | rocks | Cd factor | variation | status | simulated [s] | steady window [s] | mean speed [m/s] "
         "| production [kg/s] | rocks in test section | classes | clusters >= 3 | dispersion index | off-wall fraction "
@@ -101,18 +109,18 @@ def study_table(spec: dict, rows: dict, run_dir: Path = Path("runs/ifp-study")) 
             out.append(f"| {case_label(p)} | failed: {r['error'][:80]} | | | | | | | | | | | | | |")
             continue
         t0, t1 = r.get("t_steady_start_s", math.nan), r.get("t_steady_end_s", math.nan)
-        pin, pout, top = pulses(run_dir, r["case"], (t0, t1) if not math.isnan(t0) else (math.inf, -math.inf))
+        pulse, top = pulses(series.get(r["case"]), (t0, t1) if not math.isnan(t0) else (math.inf, -math.inf))
         win = f"{fmt(r.get('t_steady_start_s'))}-{fmt(r.get('t_steady_end_s'))}" if not math.isnan(r.get("t_steady_start_s", math.nan)) else "none found"
         out.append(
             f"| {case_label(p)} | ok | {fmt(r['simulated_s'])} | {win} | {fmt(r.get('mean_speed_m_s'), '.3f')} "
             f"| {fmt(r.get('production_kg_s'), '.3f')} | {fmt(r.get('n_test_section'), '.0f')} | {r.get('flow_class', '-')} "
             f"| {fmt(r.get('clusters'), '.1f')} | {fmt(r.get('dispersion_index'))} | {fmt(r.get('off_wall_fraction'))} "
-            f"| {pin} / {pout} | {fmt(top, '.1f')} | {fmt(r['wall_s_per_simulated_s'], '.0f')} |"
+            f"| {pulse} | {top} | {fmt(r['wall_s_per_simulated_s'], '.0f')} |"
         )
     return head + "\n".join(out) + "\n"
 
 
-def gamma_section(spec: dict, rows: dict, out_dir: Path) -> str | None:
+def gamma_section(spec: dict, rows: dict, series: dict) -> str | None:
     base = rows.get(case_name({**spec["fixed"], "angle_deg": 75.0, "n_particles": 550, "cd_factor": 3.0}))
     g3 = rows.get(case_name({**spec["fixed"], "angle_deg": 75.0, "n_particles": 550, "cd_factor": 3.0, "gamma": 3.0}))
     if not base or not g3 or base["status"] != "ok" or g3["status"] != "ok":
@@ -134,15 +142,17 @@ def gamma_section(spec: dict, rows: dict, out_dir: Path) -> str | None:
     ):
         a, b = base.get(key, math.nan), g3.get(key, math.nan)
         lines.append(f"| {label} | {fmt(a, f)} | {fmt(b, f)} | {ratio(a, b)} |")
-    # the dispersion index over time for both, from the snapshots
-    series = {}
+    # the dispersion index over time for both, from the record's series
+    if base["case"] not in series or g3["case"] not in series:
+        return "\n".join(lines) + "\n"
+    pairs = {}
     for name, r in (("gamma 1", base), ("gamma 3", g3)):
-        run = read_series(out_dir / r["case"])
-        series[name] = [(c.time_s, c.dispersion_index) for c in an.cluster_series(run)]
+        t = series[r["case"]]
+        pairs[name] = list(zip(t.column("t_s").to_pylist(), t.column("dispersion_index").to_pylist()))
     t_rows = ["| t [s] | dispersion index, gamma 1 | dispersion index, gamma 3 |", "|---:|---:|---:|"]
-    g1, g3s = series["gamma 1"], dict(series["gamma 3"])
+    g1, g3s = pairs["gamma 1"], {round(t, 9): d for t, d in pairs["gamma 3"]}
     for t, d in g1[::4]:
-        t_rows.append(f"| {t:.2f} | {fmt(d)} | {fmt(g3s.get(t, math.nan))} |")
+        t_rows.append(f"| {t:.2f} | {fmt(d)} | {fmt(g3s.get(round(t, 9), math.nan))} |")
     return "\n".join(lines) + "\n\nDispersion index over time (every fourth snapshot):\n\n" + "\n".join(t_rows) + "\n"
 
 
@@ -151,12 +161,12 @@ def main() -> int:
     ap.add_argument("run_dir", nargs="?", default="runs/ifp-study")
     ap.add_argument("--sweep", default=str(ROOT / "studies" / "ifp_study.toml"))
     ap.add_argument("--docs", default=str(ROOT / "docs" / "results.md"))
+    ap.add_argument("--record", default=str(ROOT / "studies" / "results" / "ifp-study"), help="the study's committed record (summary rows and series)")
     ap.add_argument("--no-figures", action="store_true")
     args = ap.parse_args()
     spec = load_sweep(args.sweep)
     run_dir = Path(args.run_dir)
-    table = pq.read_table(run_dir / "summary.parquet")
-    rows = {r["case"]: r for r in table.to_pylist()}
+    rows, series = study_record.merge(Path(args.record), run_dir, spec, study_record.case_series)
     docs = Path(args.docs)
     n_ok = sum(r["status"] == "ok" for r in rows.values())
     body = (
@@ -167,7 +177,7 @@ def main() -> int:
         "Steady window, mean speed and production as in thesis 5.5.2 (`ifprs.analysis.steady_state`); classes after thesis "
         "table 6.1 (`analysis.classify`); clusters of 3 or more rocks linked by axial gaps below 1.5 d (`analysis.cluster_stats`), "
         "averaged over the steady window; the cost is the wall time of the case on this 2-core host while the other core ran "
-        "another case.\n\n" + study_table(spec, rows, run_dir)
+        "another case.\n\n" + study_table(spec, rows, series)
     )
     fig = ROOT / "docs" / "figures"
     pictures: dict[str, list[Path]] = {}
@@ -181,16 +191,19 @@ def main() -> int:
         for r in rows.values():
             prm = json.loads(r["params"])
             key = FIGURE_CASES.get((prm.get("angle_deg"), prm.get("n_particles"), prm.get("cd_factor"), prm.get("gamma", 1.0)))
-            if r["status"] == "ok" and key and not any(k in prm for k in ("dt_s", "dx_pipe")):
+            if r["status"] == "ok" and key and not any(k in prm for k in ("dt_s", "dx_pipe")) and (run_dir / r["case"] / "particles").is_dir():
                 pictures[key] = plots.plot_run(run_dir / r["case"], out=fig / key, times=(1.5,))
                 for q in pictures[key]:
                     print(q)
     if (fig / "ifp_velocity_over_angle.png").exists():
         body += "\n\n![mean speed in the steady window over the pipe angle](figures/ifp_velocity_over_angle.png)"
+    for key in FIGURE_CASES.values():
+        if key not in pictures and (fig / key).is_dir():
+            pictures[key] = sorted((fig / key).glob("*.png"))
     for q in pictures.get("ifp_60deg_550", []):
         body += f"\n\n![60 degrees, 550 rocks, Cd factor 3: {q.stem.replace('_', ' ')}](figures/ifp_60deg_550/{q.name})"
     write_section(docs, "The study: every case run", body)
-    g = gamma_section(spec, rows, run_dir)
+    g = gamma_section(spec, rows, series)
     if g is not None:
         for key, what in (("ifp_75deg_gamma1", "gamma 1"), ("ifp_75deg_gamma3", "gamma 3")):
             for q in pictures.get(key, []):

@@ -22,13 +22,13 @@ import math
 import sys
 from pathlib import Path
 
-import pyarrow.parquet as pq
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benches"))
 sys.path.insert(0, str(ROOT / "scripts"))
 from docs_section import write_section  # noqa: E402
 from ifp_results import fmt  # noqa: E402
+import study_record  # noqa: E402
 
 from ifprs.simulation import Simulation  # noqa: E402
 from ifprs.sweep import build_scene, case_name, cases, load_sweep  # noqa: E402
@@ -46,9 +46,10 @@ def main() -> int:
     ap.add_argument("run_dir", nargs="?", default="runs/ifp-tank")
     ap.add_argument("--sweep", default=str(ROOT / "studies" / "ifp_tank.toml"))
     ap.add_argument("--docs", default=str(ROOT / "docs" / "results.md"))
+    ap.add_argument("--record", default=str(ROOT / "studies" / "results" / "ifp-tank"), help="the study's committed record (summary rows)")
     args = ap.parse_args()
     spec = load_sweep(args.sweep)
-    rows = {r["case"]: r for r in pq.read_table(Path(args.run_dir) / "summary.parquet").to_pylist()}
+    rows, _ = study_record.merge(Path(args.record), Path(args.run_dir), spec)
     base = next((rows.get(case_name(p)) for p in cases(spec) if tank_of(p) == BASE), None)
     ok = lambda r: r is not None and r["status"] == "ok" and not math.isnan(r.get("mean_speed_m_s", math.nan))  # noqa: E731
     lines = [
