@@ -50,12 +50,13 @@ def fmt(x, spec: str = ".3f") -> str:
 def measure(row: dict, series) -> dict:
     """The steady state of one case from its recorded series and summary row."""
     s = study_record.as_series(series)
-    t0, t1 = an.detect_phases(s)
+    t0, t1 = an.detect_phases(s, fed=True)
     window = (t0, t1) if t0 is not None and t1 is not None and t1 > t0 else None
-    ss = an.steady_state(None, series=s)  # 14 mm rocks of 2650 kg/m^3 (the sweep's)
+    ss = an.steady_state(None, series=s, fed=True)  # 14 mm rocks of 2650 kg/m^3 (the sweep's)
     t = series.column("t_s").to_numpy()
     rate = series.column("outflow_kg_s").to_numpy()
-    sel = (t >= window[0]) & (t <= window[1]) & ~np.isnan(rate) if window else np.zeros(len(t), bool)
+    # the outflow of the intervals inside the window (a rate belongs to the interval that ends at its time)
+    sel = (t > window[0]) & (t <= window[1]) & ~np.isnan(rate) if window else np.zeros(len(t), bool)
     return {
         "t": t,
         "n": s.n,
@@ -65,8 +66,8 @@ def measure(row: dict, series) -> dict:
         "production": ss.production_kg_s,
         "n_test": ss.n_mean,
         "outflow_mean": float(rate[sel].mean()) if sel.any() else math.nan,
-        "classes": row.get("flow_class", "-"),
-        "dispersion": row.get("dispersion_index", math.nan),
+        "n_domain": (int(series.column("n_domain").to_numpy()[t >= window[0]][0]), int(series.column("n_domain").to_numpy()[-1])) if window else None,
+        "dispersion": float(np.nanmean(series.column("dispersion_index").to_numpy()[(t >= window[0]) & (t <= window[1])])) if window else math.nan,
     }
 
 
@@ -83,8 +84,8 @@ def main() -> int:
     rows, series = study_record.merge(Path(args.record), run_dir, spec, study_record.case_series)
     lines = [
         "| set production [kg/s] | pipe cells [mm] | status | steady window [s] | mean speed [m/s] | N avg|u| m_p / L [kg/s] "
-        "| outflow at the mouth [kg/s] | outflow / set | rocks in test section | classes | dispersion index | wall s per simulated s |",
-        "|---:|---:|---|---|---:|---:|---:|---:|---:|---|---:|---:|",
+        "| outflow at the mouth [kg/s] | outflow / set | rocks in test section | rocks in the domain, window start / end | dispersion index | wall s per simulated s |",
+        "|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     measured = []
     for p in cases(spec):
@@ -99,7 +100,8 @@ def main() -> int:
         win = f"{m['window'][0]:.2f}-{m['window'][1]:.2f}" if m["window"] else "none found"
         lines.append(
             f"| {q:g} | {dx:g} | ok, {r['simulated_s']:.1f} s | {win} | {fmt(m['mean_speed'])} | {fmt(m['production'])} "
-            f"| {fmt(m['outflow_mean'])} | {fmt(m['outflow_mean'] / q, '.2f')} | {fmt(m['n_test'], '.0f')} | {m['classes']} "
+            f"| {fmt(m['outflow_mean'])} | {fmt(m['outflow_mean'] / q, '.2f')} | {fmt(m['n_test'], '.0f')} "
+            f"| {'%d / %d' % m['n_domain'] if m['n_domain'] else '-'} "
             f"| {fmt(m['dispersion'], '.2f')} | {fmt(r['wall_s_per_simulated_s'], '.0f')} |"
         )
     f = spec["fixed"]

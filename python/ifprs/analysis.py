@@ -109,14 +109,24 @@ def _smooth(x: np.ndarray, k: int) -> np.ndarray:
     return np.array([np.median(xp[i : i + k]) for i in range(len(x))])
 
 
-def detect_phases(s: Series, drop: float = 0.95, window_s: float = 0.1) -> tuple[Optional[float], Optional[float]]:
+def detect_phases(s: Series, drop: float = 0.95, window_s: float = 0.1, fed: bool = False) -> tuple[Optional[float], Optional[float]]:
     """(end of start-up, start of end phase) [s], or None where not found.
 
-    The end phase starts at the last time the (median-smoothed) N(t) is at
-    least ``drop`` times its maximum; the start-up ends at the first time the
-    mean speed reaches 98% of the mean speed at the start of the end phase.
-    For a production-fed run where N never drops, the end phase is the end of
-    the run.
+    All rocks placed at t = 0 (the thesis's start): the end phase starts at
+    the last time the (median-smoothed) N(t) is at least ``drop`` times its
+    maximum; the start-up ends at the first time the mean speed reaches 98%
+    of the mean speed at the start of the end phase.
+
+    Production-fed (``fed``): the pipe fills from the top; the front arrives
+    as a dense head (N(t) of the test section overshoots) that leaves the
+    mouth in one burst, after which N(t) fluctuates about a plateau until the
+    end of the run. The start-up ends half a smoothing window after the
+    smoothed N(t) last left the band of +-20 % about its median over the last
+    quarter of the run (the plateau), and not before the smoothed mean speed
+    has reached 98 % of its median there; the window runs to the end of the
+    run. None when that happens only in the last quarter, or when N(t) drifts
+    by more than 20 % of the plateau across the window (a linear fit): the
+    run is too short to be steady.
     """
     if len(s.t) < 3:
         return None, None
@@ -125,6 +135,24 @@ def detect_phases(s: Series, drop: float = 0.95, window_s: float = 0.1) -> tuple
     n = _smooth(s.n, k)
     if n.max() <= 0:
         return None, None
+    if fed:
+        tail = s.t >= s.t[0] + 0.75 * (s.t[-1] - s.t[0])
+        v = _smooth(np.nan_to_num(s.mean_speed), k)
+        plateau = np.median(n[tail])
+        outside = np.nonzero(np.abs(n - plateau) > 0.2 * plateau)[0]
+        i_n = int(outside[-1]) + 1 + k // 2 if len(outside) else 0
+        v_ok = np.nonzero(v >= 0.98 * np.median(v[tail]))[0]
+        if plateau <= 0 or i_n >= len(s.t) or len(v_ok) == 0:
+            return None, float(s.t[-1])
+        t_start = float(max(s.t[i_n], s.t[v_ok[0]]))
+        if t_start >= float(s.t[tail][0]):
+            return None, float(s.t[-1])
+        # a plateau has no trend: N(t) still filling (or draining) across the window is no steady state
+        w = s.t >= t_start
+        slope = np.polyfit(s.t[w], s.n[w].astype(float), 1)[0]
+        if abs(slope) * (s.t[-1] - t_start) > 0.2 * plateau:
+            return None, float(s.t[-1])
+        return t_start, float(s.t[-1])
     above = np.nonzero(n >= drop * n.max())[0]
     i_end = int(above[-1])
     t_end = float(s.t[i_end])
@@ -148,10 +176,11 @@ class SteadyState:
     production_kg_s: float
 
 
-def steady_state(run, d_p: float = 0.014, rho_p: float = 2650.0, geom: PipeGeometry = PipeGeometry(), series: Optional[Series] = None) -> SteadyState:
-    """Mean speed and production = N avg|u| m_p / L over the steady window (thesis 5.5.2)."""
+def steady_state(run, d_p: float = 0.014, rho_p: float = 2650.0, geom: PipeGeometry = PipeGeometry(), series: Optional[Series] = None, fed: bool = False) -> SteadyState:
+    """Mean speed and production = N avg|u| m_p / L over the steady window (thesis 5.5.2);
+    ``fed`` for a production-fed run (:func:`detect_phases`)."""
     s = series or time_series(run, geom)
-    t0, t1 = detect_phases(s)
+    t0, t1 = detect_phases(s, fed=fed)
     if t0 is None or t1 is None or t1 <= t0:
         return SteadyState(t0, t1, math.nan, math.nan, math.nan)
     sel = (s.t >= t0) & (s.t <= t1)
@@ -504,7 +533,9 @@ def pipe_summary(scene, run_dir) -> dict:
     d = run.column("diameter").to_numpy()
     d_p = float(np.mean(d**3) ** (1.0 / 3.0)) if d.size else math.nan
     series = time_series(run, geom)
-    ss = steady_state(run, d_p=d_p, rho_p=m["density_kg_m3"], geom=geom, series=series)
+    # a scene that inserts rocks during the run is production-fed
+    fed = "insertion" in scene and bool(scene["insertion"])
+    ss = steady_state(run, d_p=d_p, rho_p=m["density_kg_m3"], geom=geom, series=series, fed=fed)
     window = (ss.t_start_s, ss.t_end_s) if ss.t_start_s is not None and ss.t_end_s is not None and ss.t_end_s > ss.t_start_s else None
     fc = classify(run, geom=geom, t_window=window)
     outflow = mouth_outflow(run, geom, rho_p=m["density_kg_m3"]).mean_rate(window) if window is not None else math.nan

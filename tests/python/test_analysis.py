@@ -146,3 +146,29 @@ def test_mouth_outflow_counts_a_rock_that_re_enters_the_pipe_back():
     out = an.mouth_outflow(pa.concat_tables(tables), rho_p=2650.0)
     m_p = 2650.0 * math.pi / 6 * 0.014**3
     assert out.cumulative_kg.tolist() == pytest.approx([m_p, 0.0, m_p])
+
+
+def test_the_steady_window_of_a_production_fed_run_starts_after_the_head_has_left():
+    """Synthetic production-fed run: the test section fills linearly to a head of 120 rocks at 5 s, the head
+    leaves by 5.15 s, then N fluctuates by +-10 % about 80; the mean speed is 0.75 m/s throughout. The
+    all-at-once detection puts the window around the head; the fed one from just after it to the end."""
+    rng = np.random.default_rng(3)
+    tables = []
+    for t in np.arange(0.0, 8.0001, 0.05):
+        if t < 2.5:
+            n = 0
+        elif t <= 5.0:
+            n = int(120 * (t - 2.5) / 2.5)
+        elif t < 5.15:
+            n = 100
+        else:
+            n = int(80 * (1 + rng.uniform(-0.1, 0.1)))
+        tables.append(snap(np.linspace(0.01, 1.43, n), w=np.full(n, -0.75), t=round(t, 9)))
+    s = an.time_series(pa.concat_tables(tables))
+    t0, t1 = an.detect_phases(s, fed=True)
+    assert t0 == pytest.approx(5.2, abs=0.051) and t1 == pytest.approx(8.0)
+    ss = an.steady_state(None, series=s, fed=True)
+    assert ss.n_mean == pytest.approx(80, rel=0.05)
+    # a run that ends before the plateau has no window
+    short = an.time_series(pa.concat_tables(tables[:90]))
+    assert an.detect_phases(short, fed=True)[0] is None
