@@ -42,6 +42,33 @@ def resolved_parameters(scene: Any) -> list[tuple[str, Any, str]]:
     return rows
 
 
+def collision_warnings(scene: Any) -> list[str]:
+    """DEM sub-steps per collision below the accuracy boundary of ``docs/stability.md``
+    (``ifprs.stability.min_collision_steps``) for the least elastic material."""
+    from . import stability
+
+    dem = scene["dem"]
+    n, model = int(dem["collision_resolution_steps"]), dem["contact_model"]
+    out = []
+    mats = [m for m in scene["materials"] if m.get("restitution") is not None]
+    if not mats:
+        return out
+    m = min(mats, key=lambda m: m["restitution"])
+    need = stability.min_collision_steps(m["restitution"], model)
+    if need is not None and n < need:
+        out.append(
+            f"dem.collision_resolution_steps = {n} is below {need}, the fewest sub-steps per collision that keep the restitution "
+            f"error of a {model} contact with e = {m['restitution']:g} (material '{m['name']}') below 1 % (docs/stability.md); "
+            f"set dem.collision_resolution_steps to at least {need}"
+        )
+    elif need is None and stability.boundaries():
+        out.append(
+            f"dem.collision_resolution_steps = {n}: no mapped step count kept the restitution error of a {model} contact with "
+            f"e = {m['restitution']:g} below 1 % (docs/stability.md); check the collisions of this scene"
+        )
+    return out
+
+
 def scene_info(scene: Any, threads: Optional[int] = None) -> dict:
     """Builds the scene (without running it) and reports its resolved numbers and warnings."""
     from .simulation import Simulation
@@ -63,6 +90,7 @@ def scene_info(scene: Any, threads: Optional[int] = None) -> dict:
             warnings.append(
                 f"gamma d_p / dx = {ratio:.3g} is below {thr}: the kernel covers too few cells and the settling velocity error exceeds 2%; raise coupling.gamma to at least {thr / ratio * scene['coupling']['gamma']:.3g} or refine the grid"
             )
+    warnings += collision_warnings(scene)
     info["warnings"] = warnings
     rows = resolved_parameters(scene)
     info["parameters"] = {p: v for p, v, _ in rows}

@@ -1,0 +1,129 @@
+"""Stability and accuracy maps of ``docs/stability.md`` (issue 7), one per mechanism.
+
+Mechanism ``collision``: the DEM's sub-steps per collision. A dry head-on
+collision of two 14 mm rocks (``ifprs.stability.pair_restitution``) for every
+set restitution e and ``dem.collision_resolution_steps`` N of the grid below,
+Hertz and linear contacts; the measured restitution against the set one. The
+region is *accurate* where the error is below 1 %, *inaccurate* up to 5 %,
+*poor* beyond. The boundary written to ``python/ifprs/data/stability.json``
+(and used by ``ifprs info``) is, per e, the smallest N from which on every
+mapped N stays accurate.
+
+    .venv/bin/python scripts/stability_map.py            # map, JSON, figure and docs section
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benches"))
+from docs_section import write_section  # noqa: E402
+
+from ifprs import stability  # noqa: E402
+
+RESTITUTIONS = [0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9]
+STEPS = [4, 5, 6, 7, 8, 10, 12, 14, 16, 20, 25, 30, 40]
+MODELS = ["hertz", "linear"]
+
+
+def classify(err: float) -> str:
+    a = abs(err)
+    return "accurate" if a < stability.RESTITUTION_TOLERANCE else ("inaccurate" if a < 0.05 else "poor")
+
+
+def collision_map(out_fig: Path) -> tuple[str, dict]:
+    t0 = time.perf_counter()
+    err = {m: {e: {} for e in RESTITUTIONS} for m in MODELS}
+    for m in MODELS:
+        for e in RESTITUTIONS:
+            for n in STEPS:
+                err[m][e][n] = stability.worst_pair_error(e, n, m)
+    wall = time.perf_counter() - t0
+    bounds = {}
+    for m in MODELS:
+        bounds[m] = {}
+        for e in RESTITUTIONS:
+            ok = [abs(err[m][e][n]) < stability.RESTITUTION_TOLERANCE for n in STEPS]
+            first = None
+            for i in range(len(STEPS)):
+                if all(ok[i:]):
+                    first = STEPS[i]
+                    break
+            bounds[m][f"{e:g}"] = first
+    # figure: error over N per e, one panel per contact law
+    from ifprs import plots
+
+    plt = plots._mpl()
+    fig, axes = plt.subplots(1, len(MODELS), figsize=(11, 4.2), sharey=True)
+    for ax, m in zip(axes, MODELS):
+        for e in RESTITUTIONS:
+            ax.plot(STEPS, [max(abs(err[m][e][n]), 1e-5) for n in STEPS], "o-", ms=3, label=f"e = {e:g}")
+        ax.axhspan(1e-5, 0.01, color="tab:green", alpha=0.08)
+        ax.axhspan(0.01, 0.05, color="tab:orange", alpha=0.08)
+        ax.axhspan(0.05, 1.0, color="tab:red", alpha=0.08)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_ylim(1e-5, 1.0)
+        ax.set_xlabel("DEM sub-steps per collision (collision_resolution_steps)")
+        ax.set_title(f"{m} contact")
+        ax.grid(alpha=0.3, which="both")
+    axes[0].set_ylabel("|e measured / e set - 1|")
+    axes[-1].legend(fontsize=7, ncol=2)
+    fig.suptitle("Dry head-on collision of two 14 mm rocks at 1 m/s: green < 1 %, orange < 5 %, red beyond")
+    fig.tight_layout()
+    fig.savefig(out_fig, dpi=120)
+    plt.close(fig)
+    head = "| contact | e set | " + " | ".join(f"N={n}" for n in STEPS) + " | fewest accurate N |"
+    lines = [head, "|---|---:|" + "---:|" * len(STEPS) + "---:|"]
+    for m in MODELS:
+        for e in RESTITUTIONS:
+            cells = []
+            for n in STEPS:
+                x = err[m][e][n]
+                mark = {"accurate": "", "inaccurate": " (i)", "poor": " (**p**)"}[classify(x)]
+                cells.append(f"{100 * x:+.2f} %{mark}")
+            b = bounds[m][f"{e:g}"]
+            lines.append(f"| {m} | {e:g} | " + " | ".join(cells) + f" | {b if b is not None else 'none'} |")
+    body = (
+        "Command: `.venv/bin/python scripts/stability_map.py` "
+        f"({3 * len(MODELS) * len(RESTITUTIONS) * len(STEPS)} collisions, {wall:.0f} s). "
+        "Two 14 mm rocks (2650 kg/m^3, E = 60 MPa, Poisson 0.25) meet head-on at 1 m/s without fluid or gravity; "
+        "`dem.collision_resolution_steps` = N sets the sub-step to the estimated collision time over N. Error of the measured "
+        "coefficient of restitution (relative normal speed after separation over before), the largest of three initial gaps "
+        "(1, 1.13, 1.27 mm: the contact starts at different points of a sub-step); (i) inaccurate, 1-5 %; (p) poor, "
+        "beyond 5 %. The engine refuses N < 4 (a scene error), so no run reaches the region where a collision is "
+        "missed altogether. The last column, the fewest N from which on every mapped N is accurate, is written to "
+        "`python/ifprs/data/stability.json`; `ifprs info` warns when a scene's N is below it for the smallest restitution "
+        "of its materials.\n\n" + "\n".join(lines) + f"\n\n![restitution error over DEM sub-steps per collision](figures/{out_fig.name})\n"
+    )
+    return body, bounds
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--docs", default=str(ROOT / "docs" / "stability.md"))
+    ap.add_argument("--json", default=str(stability.DATA))
+    args = ap.parse_args()
+    docs = Path(args.docs)
+    if not docs.exists():
+        docs.write_text("# Stability: where methods fail\n")
+    fig = ROOT / "docs" / "figures" / "stability_collision_steps.png"
+    body, bounds = collision_map(fig)
+    data = json.loads(Path(args.json).read_text()) if Path(args.json).exists() else {}
+    data["collision_steps"] = bounds
+    data["collision_steps_note"] = "fewest dem.collision_resolution_steps from which on the restitution error of a dry head-on collision stays below 1 % (scripts/stability_map.py)"
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(data, indent=2) + "\n")
+    write_section(docs, "DEM sub-steps per collision", body)
+    print(json.dumps(bounds, indent=1))
+    print(f"wrote {docs}, {args.json}, {fig}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
