@@ -9,7 +9,14 @@ region is *accurate* where the error is below 1 %, *inaccurate* up to 5 %,
 (and used by ``ifprs info``) is, per e, the smallest N from which on every
 mapped N stays accurate.
 
-    .venv/bin/python scripts/stability_map.py            # map, JSON, figure and docs section
+Mechanism ``drag``: the fluid-side drag reaction. A settling suspension of
+2 mm beads in a viscous liquid (``ifprs.stability.suspension_run``) run to
+0.2 s with fixed steps whose drag number ``K dt / (rho alpha)`` spans 0.1-10,
+the reaction explicit or semi-implicit; the mean particle velocity against
+the explicit run at the smallest step, and whether the run went through.
+
+    .venv/bin/python scripts/stability_map.py                    # every mechanism
+    .venv/bin/python scripts/stability_map.py --only drag        # one
 """
 
 from __future__ import annotations
@@ -104,24 +111,87 @@ def collision_map(out_fig: Path) -> tuple[str, dict]:
     return body, bounds
 
 
+DRAG_DTS = [1e-3, 3e-3, 1e-2, 2e-2, 4e-2, 8e-2]
+DRAG_MODES = ["explicit", "semi_implicit"]
+
+
+def drag_map(out_fig: Path) -> str:
+    t0 = time.perf_counter()
+    runs = {(m, dt): stability.suspension_run(dt, m) for m in DRAG_MODES for dt in DRAG_DTS}
+    wall = time.perf_counter() - t0
+    ref = runs[("explicit", DRAG_DTS[0])]["mean_w_m_s"]
+    lines = [
+        "| fluid-side drag | dt [s] | largest drag number K dt / (rho alpha) | mean particle velocity [m/s] | error against explicit at 1 ms | largest fluid speed [m/s] | outcome |",
+        "|---|---:|---:|---:|---:|---:|---|",
+    ]
+    from ifprs import plots
+
+    plt = plots._mpl()
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for m in DRAG_MODES:
+        xs, ys = [], []
+        for dt in DRAG_DTS:
+            r = runs[(m, dt)]
+            if r["error"]:
+                outcome = "stopped: " + r["error"][:120]
+                err = "-"
+            else:
+                e = r["mean_w_m_s"] / ref - 1.0
+                err = f"{100 * e:+.2f} %"
+                outcome = "accurate" if abs(e) < 0.02 else "inaccurate (> 2 %)"
+                xs.append(r["drag_number"])
+                ys.append(max(abs(e), 1e-5))
+            dn = "-" if r["error"] else f"{r['drag_number']:.3g}"
+            w = "-" if r["error"] else f"{r['mean_w_m_s']:.5f}"
+            uf = "-" if r["error"] else f"{r['max_fluid_speed_m_s']:.4f}"
+            lines.append(f"| {m} | {dt:g} | {dn} | {w} | {err} | {uf} | {outcome} |")
+        ax.plot(xs, ys, "o-", label=m)
+    ax.axvline(1.0, color="grey", ls=":", lw=1)
+    ax.axhspan(1e-5, 0.02, color="tab:green", alpha=0.08)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("largest drag number K dt / (rho alpha) of the run")
+    ax.set_ylabel("|mean particle velocity / reference - 1|")
+    ax.set_title("Settling suspension of 2 mm beads, alpha_p 0.2, nu 1e-4 m^2/s")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out_fig, dpi=120)
+    plt.close(fig)
+    return (
+        "Command: `.venv/bin/python scripts/stability_map.py --only drag` "
+        f"({len(runs)} runs, {wall:.0f} s). Beads of 2 mm (2650 kg/m^3) at alpha_p = 0.2 on a lattice settle in a closed "
+        "20 x 20 x 60 mm box of a liquid of 1000 kg/m^3 and nu = 1e-4 m^2/s (5 mm cells, trilinear kernel), 0.2 s with a "
+        "fixed step; the drag number is the engine's (`drag_number` of the step report, max over cells of K dt / (rho "
+        "alpha_c)). Reference: the explicit run at dt = 1 ms. `auto` (the default) is semi-implicit in the steps whose drag "
+        "number exceeds 1.\n\n" + "\n".join(lines) + f"\n\n![error of the settling velocity over the drag number](figures/{out_fig.name})\n"
+    )
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--docs", default=str(ROOT / "docs" / "stability.md"))
     ap.add_argument("--json", default=str(stability.DATA))
+    ap.add_argument("--only", choices=["collision", "drag"], action="append", default=[])
     args = ap.parse_args()
+    which = args.only or ["collision", "drag"]
     docs = Path(args.docs)
     if not docs.exists():
         docs.write_text("# Stability: where methods fail\n")
-    fig = ROOT / "docs" / "figures" / "stability_collision_steps.png"
-    body, bounds = collision_map(fig)
-    data = json.loads(Path(args.json).read_text()) if Path(args.json).exists() else {}
-    data["collision_steps"] = bounds
-    data["collision_steps_note"] = "fewest dem.collision_resolution_steps from which on the restitution error of a dry head-on collision stays below 1 % (scripts/stability_map.py)"
-    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.json).write_text(json.dumps(data, indent=2) + "\n")
-    write_section(docs, "DEM sub-steps per collision", body)
-    print(json.dumps(bounds, indent=1))
-    print(f"wrote {docs}, {args.json}, {fig}")
+    if "collision" in which:
+        fig = ROOT / "docs" / "figures" / "stability_collision_steps.png"
+        body, bounds = collision_map(fig)
+        data = json.loads(Path(args.json).read_text()) if Path(args.json).exists() else {}
+        data["collision_steps"] = bounds
+        data["collision_steps_note"] = "fewest dem.collision_resolution_steps from which on the restitution error of a dry head-on collision stays below 1 % (scripts/stability_map.py)"
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(data, indent=2) + "\n")
+        write_section(docs, "DEM sub-steps per collision", body)
+        print(json.dumps(bounds, indent=1))
+    if "drag" in which:
+        fig = ROOT / "docs" / "figures" / "stability_drag_number.png"
+        write_section(docs, "Fluid-side drag: explicit against semi-implicit", drag_map(fig))
+    print(f"wrote {docs}")
     return 0
 
 

@@ -13,6 +13,11 @@ Mechanisms so far:
   restitution against the set one. The boundary is the fewest steps from
   which on the error stays below 1 %, per restitution and contact law
   (:func:`min_collision_steps`). The engine refuses fewer than 4 steps.
+- **fluid-side drag, explicit against semi-implicit** (:func:`suspension_run`):
+  a settling suspension of 2 mm beads in a viscous liquid, whose drag number
+  ``K dt / (rho alpha)`` (reported every step as ``drag_number``) the step
+  length moves through 1, with the reaction of the drag on the fluid explicit
+  or semi-implicit.
 """
 
 from __future__ import annotations
@@ -65,6 +70,48 @@ def pair_restitution(e: float, steps: int, model: str = "hertz", speed_m_s: floa
         sim.close()
 
 
+def suspension_scene(dt_s: float, fluid_side_drag: str, phi: float = 0.2, d_p: float = 0.002, nu_m2_s: float = 1e-4) -> dict:
+    """Beads of ``d_p`` [m] (2650 kg/m^3) at volume fraction ``phi`` on a lattice in a closed
+    20 x 20 x 60 mm box of a liquid of 1000 kg/m^3 and ``nu_m2_s``, 5 mm cells, fixed step ``dt_s``."""
+    w, h = 0.02, 0.06
+    box = {"lower_m": [0.0, 0.0, 0.0], "upper_m": [w, w, h]}
+    return {
+        "name": f"suspension_dt{dt_s:g}_{fluid_side_drag}",
+        "seed": 2,
+        "materials": [{"name": "bead", "density_kg_m3": 2650.0, "youngs_modulus_pa": 6e7, "restitution": 0.5}],
+        "particles": [{"material": "bead", "placement": "lattice", "volume_fraction": phi, "region": {"shape": "box", **box}, "diameter": {"kind": "constant", "diameter_m": d_p}}],
+        "fluid": {"density_kg_m3": 1000.0, "kinematic_viscosity_m2_s": nu_m2_s, "grid": {**box, "spacing_m": 0.005}},
+        "dem": {"walls": [{"shape": "box", **box}]},
+        "coupling": {"kernel": "trilinear", "fluid_side_drag": fluid_side_drag},
+        "time": {"dt_s": dt_s, "adaptive": False},
+    }
+
+
+def suspension_run(dt_s: float, fluid_side_drag: str, until_s: float = 0.2) -> dict:
+    """Runs :func:`suspension_scene` to ``until_s``: the largest drag number of the run,
+    the mean particle velocity along gravity and the largest fluid speed at the end
+    [m/s], and the error that stopped it (None if it ran through)."""
+    import numpy as np
+
+    from .simulation import Simulation
+
+    sim = Simulation(suspension_scene(dt_s, fluid_side_drag))
+    out = {"dt_s": dt_s, "fluid_side_drag": fluid_side_drag, "drag_number": 0.0, "error": None}
+    try:
+        while sim.time < until_s - 1e-12:
+            sim.step()
+            out["drag_number"] = max(out["drag_number"], sim.last_report["drag_number"])
+        f = sim.fields()
+        out["mean_w_m_s"] = float(np.mean(sim.particles().column("w").to_numpy()))
+        out["max_fluid_speed_m_s"] = float(np.sqrt(sum(f.column(c).to_numpy() ** 2 for c in "uvw")).max())
+    except Exception as e:  # noqa: BLE001 - a run the engine stops is a point of the map
+        out["error"] = f"{type(e).__name__}: {e}"
+        out["mean_w_m_s"] = out["max_fluid_speed_m_s"] = float("nan")
+    finally:
+        sim.close()
+    return out
+
+
 @lru_cache(maxsize=1)
 def boundaries() -> dict:
     """The boundaries found by ``scripts/stability_map.py`` (``ifprs/data/stability.json``)."""
@@ -96,4 +143,4 @@ def min_collision_steps(e: float, model: str = "hertz") -> Optional[int]:
     return int(max(near))
 
 
-__all__ = ["pair_scene", "pair_restitution", "worst_pair_error", "boundaries", "min_collision_steps", "RESTITUTION_TOLERANCE", "GAPS_M"]
+__all__ = ["suspension_scene", "suspension_run", "pair_scene", "pair_restitution", "worst_pair_error", "boundaries", "min_collision_steps", "RESTITUTION_TOLERANCE", "GAPS_M"]

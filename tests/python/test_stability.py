@@ -35,3 +35,18 @@ def test_the_collision_steps_boundary_is_what_the_engine_does_at_e_one_half():
 def test_the_default_collision_resolution_is_accurate_for_hertz_contacts_down_to_e_005():
     for e in (0.05, 0.1, 0.5, 0.9):
         assert stability.min_collision_steps(e, "hertz") <= 20
+
+
+def test_the_viscous_number_guard_stops_the_suspension_just_past_its_limit_and_not_before():
+    """The fluid-side drag map (docs/stability.md) ends where the explicit viscous term's limit does: the
+    suspension's viscous number is 48 dt (nu = 1e-4 m^2/s, 5 mm cells), so dt = 20.5 ms runs and 21.5 ms is
+    stopped before the step with a message naming the number, the limit and the cell."""
+    from ifprs import Simulation, StabilityError
+
+    ok = Simulation(stability.suspension_scene(0.0205, "explicit"))
+    ok.step(2)
+    assert ok.last_report["drag_number"] > 1.0  # past the point where `auto` would switch to semi-implicit
+    bad = Simulation(stability.suspension_scene(0.0215, "explicit"))
+    with pytest.raises(StabilityError, match=r"viscous number 1\.03\d* in cell .* exceeds the stability limit 1"):
+        bad.step()
+    assert bad.step_count == 0

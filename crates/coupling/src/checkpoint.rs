@@ -168,6 +168,7 @@ impl Checkpoint for CoupledReport {
             max_alpha_p,
             clamped_cells,
             semi_implicit,
+            drag_number,
             time_coupling_s,
         } = self;
         w.f64(*dt);
@@ -182,6 +183,7 @@ impl Checkpoint for CoupledReport {
         w.f64(*max_alpha_p);
         w.usize(*clamped_cells);
         w.bool(*semi_implicit);
+        w.f64(*drag_number);
         w.f64(*time_coupling_s);
     }
 
@@ -205,6 +207,7 @@ impl Checkpoint for CoupledReport {
             max_alpha_p: r.f64("coupled report max alpha_p")?,
             clamped_cells: r.usize("coupled report clamped cells")?,
             semi_implicit: r.bool("coupled report semi-implicit")?,
+            drag_number: r.f64("coupled report drag number")?,
             time_coupling_s: r.f64("coupled report coupling time")?,
         };
         Ok(())

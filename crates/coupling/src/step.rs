@@ -111,6 +111,10 @@ pub struct CoupledReport {
     pub clamped_cells: usize,
     /// Whether the drag reaction was semi-implicit this step.
     pub semi_implicit: bool,
+    /// Drag number of the step, max over cells of `K dt / (rho alpha_c)` [-]: the
+    /// stiffness of the fluid-side drag reaction (`auto` goes semi-implicit above 1;
+    /// docs/stability.md).
+    pub drag_number: Real,
     /// Wall time of spreading, sampling and force assembly [s].
     pub time_coupling_s: Real,
 }
@@ -341,7 +345,7 @@ impl CoupledSystem {
     fn spread_volume_and_forces(
         &mut self,
         dt: Real,
-    ) -> Result<(Real, usize, Real, bool), CouplingError> {
+    ) -> Result<(Real, usize, Real, bool, Real), CouplingError> {
         self.align();
         let n = self.dem.particles().len();
         let p = self.dem.particles();
@@ -401,16 +405,18 @@ impl CoupledSystem {
         }
         // Drag reaction: explicit exact, or semi-implicit.
         let rho = self.props.density;
+        let drag_number = {
+            let alpha = self.fluid.alpha_c().as_slice();
+            self.cell[4]
+                .iter()
+                .zip(alpha)
+                .map(|(&k, &a)| k * dt / (rho * a.max(1e-3)))
+                .fold(0.0, Real::max)
+        };
         let semi = match self.params.fluid_side_drag {
             FluidSideDrag::Explicit => false,
             FluidSideDrag::SemiImplicit => true,
-            FluidSideDrag::Auto => {
-                let alpha = self.fluid.alpha_c().as_slice();
-                self.cell[4]
-                    .iter()
-                    .zip(alpha)
-                    .any(|(&k, &a)| k * dt / (rho * a.max(1e-3)) > 1.0)
-            }
+            FluidSideDrag::Auto => drag_number > 1.0,
         };
         let k_field = &self.cell[4];
         if semi {
@@ -438,7 +444,7 @@ impl CoupledSystem {
                 .for_each(|k| *k = 0.0);
         }
         let vol = integrate(&self.geom, &self.cell[0]);
-        Ok((vol, clamped, max_ap, semi))
+        Ok((vol, clamped, max_ap, semi, drag_number))
     }
 
     /// Persistent state of the lateral models (for checkpoints).
@@ -776,7 +782,7 @@ impl CoupledSystem {
     /// One coupled step of length `dt` [s].
     pub fn step(&mut self, dt: Real) -> Result<CoupledReport, crate::StepError> {
         let t0 = std::time::Instant::now();
-        let (vol_grid, clamped, max_ap, semi) = self.spread_volume_and_forces(dt)?;
+        let (vol_grid, clamped, max_ap, semi, drag_number) = self.spread_volume_and_forces(dt)?;
         // The reaction part of the force density (without the semi-implicit K u^n term).
         let momentum_to_fluid = Vec3::new(
             integrate(&self.geom, &self.cell[1]),
@@ -892,6 +898,7 @@ impl CoupledSystem {
             max_alpha_p: max_ap,
             clamped_cells: clamped,
             semi_implicit: semi,
+            drag_number,
             time_coupling_s: t_coupling,
         })
     }

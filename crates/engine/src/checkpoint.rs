@@ -8,7 +8,10 @@
 //! overwritten by that crate's own [`Checkpoint`] implementation (DEM in
 //! `ifprs-dem`, fluid in `ifprs-fvm`, coupled step in `ifprs-coupling`).
 //!
-//! # Format (version 1)
+//! # Format (version 2)
+//!
+//! Version 2 added the drag number to the saved step report; version 1
+//! files are refused with a message saying so.
 //!
 //! All integers little-endian, reals as IEEE-754 bits (see
 //! [`ifprs_core::bytes`]):
@@ -47,7 +50,9 @@ use crate::EngineError;
 /// First bytes of every checkpoint.
 pub const MAGIC: &[u8; 8] = b"IFPRSCKP";
 /// The format version this build writes (and the newest it reads).
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
+/// The oldest format version this build reads.
+pub const OLDEST_FORMAT_VERSION: u32 = 2;
 
 fn err(msg: impl Into<String>) -> EngineError {
     EngineError::Checkpoint(msg.into())
@@ -198,6 +203,12 @@ fn open(data: &[u8]) -> Result<&[u8], EngineError> {
     }
     if version == 0 {
         return Err(err("format version 0 is not a valid checkpoint version"));
+    }
+    if version < OLDEST_FORMAT_VERSION {
+        return Err(err(format!(
+            "format version {version} (written by ifprs {writer}) is older than this ifprs {} reads (versions {OLDEST_FORMAT_VERSION}-{FORMAT_VERSION}): rerun the saved scene with this version",
+            env!("CARGO_PKG_VERSION")
+        )));
     }
     let body_len = r.u64("body length")?;
     let start = r.position();
@@ -1067,5 +1078,14 @@ mod tests {
         assert!(e.to_string().contains("newer"), "{e}");
         assert!(e.to_string().contains("9.9.9"), "{e}");
         assert!(matches!(e, EngineError::Checkpoint(_)));
+        let mut w = ByteWriter::new();
+        w.raw(MAGIC);
+        w.u32(OLDEST_FORMAT_VERSION - 1);
+        w.str("0.0.9");
+        w.u64(0);
+        w.u64(0);
+        let e = Engine::from_checkpoint(w.as_bytes()).err().unwrap();
+        assert!(e.to_string().contains("older"), "{e}");
+        assert!(e.to_string().contains("0.0.9"), "{e}");
     }
 }

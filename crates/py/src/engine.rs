@@ -97,6 +97,7 @@ fn summary_dict<'py>(
         d.set_item("max_alpha_p", c.max_alpha_p)?;
         d.set_item("clamped_cells", c.clamped_cells)?;
         d.set_item("semi_implicit_drag", c.semi_implicit)?;
+        d.set_item("drag_number", c.drag_number)?;
         d.set_item("time_momentum_s", c.fluid.time_momentum_s)?;
         d.set_item("time_pressure_s", c.fluid.time_pressure_s)?;
         d.set_item("time_coupling_s", c.time_coupling_s)?;
