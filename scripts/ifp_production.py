@@ -66,7 +66,7 @@ def measure(row: dict, series) -> dict:
         "production": ss.production_kg_s,
         "n_test": ss.n_mean,
         "outflow_mean": float(rate[sel].mean()) if sel.any() else math.nan,
-        "n_domain": (int(series.column("n_domain").to_numpy()[t >= window[0]][0]), int(series.column("n_domain").to_numpy()[-1])) if window else None,
+        "n_pipe": (int(series.column("n_pipe").to_numpy()[t >= window[0]][0]), int(series.column("n_pipe").to_numpy()[-1])) if window else None,
         "dispersion": float(np.nanmean(series.column("dispersion_index").to_numpy()[(t >= window[0]) & (t <= window[1])])) if window else math.nan,
     }
 
@@ -84,7 +84,7 @@ def main() -> int:
     rows, series = study_record.merge(Path(args.record), run_dir, spec, study_record.case_series)
     lines = [
         "| set production [kg/s] | pipe cells [mm] | status | steady window [s] | mean speed [m/s] | N avg|u| m_p / L [kg/s] "
-        "| outflow at the mouth [kg/s] | outflow / set | rocks in test section | rocks in the domain, window start / end | dispersion index | wall s per simulated s |",
+        "| outflow at the mouth [kg/s] | outflow / set | rocks in test section | rocks in the pipe, window start / end | dispersion index | wall s per simulated s |",
         "|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     measured = []
@@ -101,7 +101,7 @@ def main() -> int:
         lines.append(
             f"| {q:g} | {dx:g} | ok, {r['simulated_s']:.1f} s | {win} | {fmt(m['mean_speed'])} | {fmt(m['production'])} "
             f"| {fmt(m['outflow_mean'])} | {fmt(m['outflow_mean'] / q, '.2f')} | {fmt(m['n_test'], '.0f')} "
-            f"| {'%d / %d' % m['n_domain'] if m['n_domain'] else '-'} "
+            f"| {'%d / %d' % m['n_pipe'] if m['n_pipe'] else '-'} "
             f"| {fmt(m['dispersion'], '.2f')} | {fmt(r['wall_s_per_simulated_s'], '.0f')} |"
         )
     f = spec["fixed"]

@@ -33,7 +33,8 @@ ROOT = Path(__file__).resolve().parents[1]
 def case_series(run_dir: Path, case: str) -> Optional[pa.Table]:
     """One row per snapshot of a pipe run: time, rocks in the test section and
     their speed bands (``analysis.time_series``), the dispersion index of the
-    axial density, the fastest rock anywhere, the rocks in the domain, and the
+    axial density, the fastest rock anywhere, the rocks in the domain and in
+    the pipe, and the
     mass that left through the mouth since the previous snapshot per second
     (``analysis.mouth_outflow``; NaN at the first). None without snapshots."""
     try:
@@ -60,9 +61,15 @@ def case_series(run_dir: Path, case: str) -> Optional[pa.Table]:
             "dispersion_index": [disp.get(key(t), math.nan) for t in s.t],
             "fastest_m_s": [float(an.speed(snaps[key(t)]).max()) if snaps[key(t)].num_rows else 0.0 for t in s.t],
             "n_domain": [snaps[key(t)].num_rows for t in s.t],
+            "n_pipe": [int(_in_pipe(snaps[key(t)], geom).sum()) for t in s.t],
             "outflow_kg_s": [rate.get(key(t), math.nan) for t in s.t],
         }
     )
+
+
+def _in_pipe(snap: pa.Table, geom: an.PipeGeometry) -> np.ndarray:
+    x, y, z = (snap.column(c).to_numpy() for c in "xyz")
+    return (z > geom.mouth_z_m) & (np.hypot(x, y) <= geom.radius_m)
 
 
 def as_series(t: pa.Table) -> an.Series:
