@@ -15,6 +15,11 @@ Mechanism ``drag``: the fluid-side drag reaction. A settling suspension of
 the reaction explicit or semi-implicit; the mean particle velocity against
 the explicit run at the smallest step, and whether the run went through.
 
+Mechanism ``overlap``: two 14 mm rocks placed at rest overlapping by a fraction
+of their diameter (``ifprs.stability.overlap_release``) for three Young's
+moduli; the speed at which they part against sqrt(e) times the Hertz energy
+release, and where ``ifprs info`` warns (``RELEASE_SPEED_LIMIT``).
+
     .venv/bin/python scripts/stability_map.py                    # every mechanism
     .venv/bin/python scripts/stability_map.py --only drag        # one
 """
@@ -168,13 +173,36 @@ def drag_map(out_fig: Path) -> str:
     )
 
 
+OVERLAPS = [1e-4, 3e-4, 1e-3, 3e-3, 1e-2]
+MODULI = [6e7, 6e8, 6e9]
+
+
+def overlap_map() -> str:
+    t0 = time.perf_counter()
+    e = 0.5
+    lines = ["| E [Pa] | overlap / d | parting speed [m/s] | sqrt(e) x Hertz release [m/s] | ratio | `ifprs info` |", "|---:|---:|---:|---:|---:|---|"]
+    for E in MODULI:
+        for f in OVERLAPS:
+            v = stability.overlap_release(f, e=e, youngs_modulus_pa=E)
+            ref = stability.release_speed(f, e, youngs_modulus_pa=E)
+            warn = "warns" if ref > stability.RELEASE_SPEED_LIMIT else "-"
+            lines.append(f"| {E:.0e} | {f:g} | {v:.4g} | {ref:.4g} | {v / ref:.4f} | {warn} |")
+    wall = time.perf_counter() - t0
+    return (
+        f"Command: `.venv/bin/python scripts/stability_map.py --only overlap` ({len(OVERLAPS) * len(MODULI)} runs, {wall:.0f} s). "
+        "Two 14 mm rocks (2650 kg/m^3, Poisson 0.25, e = 0.5) placed at rest with their centres (1 - f) d apart, no fluid or "
+        "gravity; the relative speed after they part against the undamped Hertz release sqrt(2 (8/15) E* sqrt(R*) (f d)^(5/2) "
+        "/ m*) times sqrt(e).\n\n" + "\n".join(lines) + "\n"
+    )
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--docs", default=str(ROOT / "docs" / "stability.md"))
     ap.add_argument("--json", default=str(stability.DATA))
-    ap.add_argument("--only", choices=["collision", "drag"], action="append", default=[])
+    ap.add_argument("--only", choices=["collision", "drag", "overlap"], action="append", default=[])
     args = ap.parse_args()
-    which = args.only or ["collision", "drag"]
+    which = args.only or ["collision", "drag", "overlap"]
     docs = Path(args.docs)
     if not docs.exists():
         docs.write_text("# Stability: where methods fail\n")
@@ -191,6 +219,8 @@ def main() -> int:
     if "drag" in which:
         fig = ROOT / "docs" / "figures" / "stability_drag_number.png"
         write_section(docs, "Fluid-side drag: explicit against semi-implicit", drag_map(fig))
+    if "overlap" in which:
+        write_section(docs, "Overlap at placement", overlap_map())
     print(f"wrote {docs}")
     return 0
 

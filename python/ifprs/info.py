@@ -69,6 +69,53 @@ def collision_warnings(scene: Any) -> list[str]:
     return out
 
 
+def overlap_warnings(scene: Any, max_particles: int = 5000) -> list[str]:
+    """Explicitly placed particles whose largest mutual overlap would throw them
+    apart faster than ``stability.RELEASE_SPEED_LIMIT`` when released
+    (``stability.release_speed``, docs/stability.md). Random and lattice
+    placements have no overlap; more than ``max_particles`` explicit ones are
+    not checked (said so)."""
+    import numpy as np
+
+    from . import stability
+
+    mats = {m["name"]: m for m in scene["materials"]}
+    pos, dia, mat = [], [], []
+    for g in scene["particles"]:
+        if g.get("placement") != "explicit":
+            continue
+        p = np.asarray(g["positions_m"], float).reshape(-1, 3)
+        d = np.asarray(g["diameters_m"], float)
+        d = np.full(len(p), d[0]) if d.size == 1 else d
+        pos.append(p)
+        dia.append(d)
+        mat += [g["material"]] * len(p)
+    if not pos:
+        return []
+    p, d = np.vstack(pos), np.concatenate(dia)
+    if len(p) > max_particles:
+        return [f"{len(p)} explicitly placed particles: their overlaps were not checked (more than {max_particles})"]
+    worst = (0.0, -1, -1)
+    for i in range(len(p) - 1):
+        dist = np.linalg.norm(p[i + 1 :] - p[i], axis=1)
+        ov = (0.5 * (d[i] + d[i + 1 :]) - dist) / np.minimum(d[i], d[i + 1 :])
+        j = int(np.argmax(ov))
+        if ov[j] > worst[0]:
+            worst = (float(ov[j]), i, i + 1 + j)
+    f, i, j = worst
+    if f <= 0.0:
+        return []
+    m = mats[mat[i]]
+    v = stability.release_speed(f, m["restitution"], d_p=float(min(d[i], d[j])), rho_p=m["density_kg_m3"], youngs_modulus_pa=m["youngs_modulus_pa"], poisson=m["poisson_ratio"])
+    if v <= stability.RELEASE_SPEED_LIMIT:
+        return []
+    return [
+        f"explicit particles {i} and {j} overlap by {f:.3g} of the smaller diameter: released at rest they part at {v:.3g} m/s "
+        f"(Hertz energy of the overlap, docs/stability.md), above {stability.RELEASE_SPEED_LIMIT} m/s; move them apart, "
+        "or start from a bed that rests under its weight (its overlaps are balanced)"
+    ]
+
+
 def scene_info(scene: Any, threads: Optional[int] = None) -> dict:
     """Builds the scene (without running it) and reports its resolved numbers and warnings."""
     from .simulation import Simulation
@@ -91,6 +138,7 @@ def scene_info(scene: Any, threads: Optional[int] = None) -> dict:
                 f"gamma d_p / dx = {ratio:.3g} is below {thr}: the kernel covers too few cells and the settling velocity error exceeds 2%; raise coupling.gamma to at least {thr / ratio * scene['coupling']['gamma']:.3g} or refine the grid"
             )
     warnings += collision_warnings(scene)
+    warnings += overlap_warnings(scene)
     info["warnings"] = warnings
     rows = resolved_parameters(scene)
     info["parameters"] = {p: v for p, v, _ in rows}

@@ -18,11 +18,21 @@ Mechanisms so far:
   ``K dt / (rho alpha)`` (reported every step as ``drag_number``) the step
   length moves through 1, with the reaction of the drag on the fluid explicit
   or semi-implicit.
+- **overlap at placement** (:func:`overlap_release`): two rocks placed at rest
+  overlapping by a fraction of their diameter fly apart with the elastic
+  energy of the overlap; the speed against the Hertz energy
+  ``(8/15) E* sqrt(R*) delta^(5/2)`` (:func:`hertz_release_speed`); the
+  damped contact keeps the fraction ``e`` of it, so the rocks part at
+  ``sqrt(e)`` times the undamped speed (:func:`release_speed`; measured to
+  0.5 %). The engine refuses overlaps above 1 % of the smaller diameter;
+  ``ifprs info`` warns when an explicit placement's largest overlap would
+  throw rocks apart faster than ``RELEASE_SPEED_LIMIT``.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from functools import lru_cache
 from pathlib import Path
 from typing import Optional
@@ -112,6 +122,52 @@ def suspension_run(dt_s: float, fluid_side_drag: str, until_s: float = 0.2) -> d
     return out
 
 
+def hertz_release_speed(overlap_fraction: float, d_p: float = 0.014, rho_p: float = 2650.0, youngs_modulus_pa: float = 6e7, poisson: float = 0.25) -> float:
+    """Relative speed [m/s] two equal spheres reach when an overlap ``overlap_fraction d_p``
+    is released without damping: the Hertz energy (8/15) E* sqrt(R*) delta^(5/2) turned into
+    the kinetic energy m* v^2 / 2 (E* = E / (2 (1 - nu^2)), R* = d_p / 4, m* = m_p / 2)."""
+    e_star = youngs_modulus_pa / (2.0 * (1.0 - poisson**2))
+    r_star = 0.25 * d_p
+    m_star = 0.5 * rho_p * math.pi / 6.0 * d_p**3
+    delta = overlap_fraction * d_p
+    energy = 8.0 / 15.0 * e_star * math.sqrt(r_star) * delta**2.5
+    return math.sqrt(2.0 * energy / m_star)
+
+
+RELEASE_SPEED_LIMIT = 0.05  # m/s: a tenth of the rocks' sliding speed in the IFP
+
+
+def release_speed(overlap_fraction: float, e: float, d_p: float = 0.014, rho_p: float = 2650.0, youngs_modulus_pa: float = 6e7, poisson: float = 0.25) -> float:
+    """Relative speed [m/s] at which two equal rocks placed at rest with the overlap
+    ``overlap_fraction d_p`` part: ``sqrt(e)`` times :func:`hertz_release_speed` (the
+    damped unloading half of a collision keeps the energy fraction e)."""
+    return math.sqrt(e) * hertz_release_speed(overlap_fraction, d_p, rho_p, youngs_modulus_pa, poisson)
+
+
+def overlap_release(overlap_fraction: float, e: float = 0.5, youngs_modulus_pa: float = 6e7, d_p: float = 0.014) -> float:
+    """Relative speed [m/s] of two rocks placed at rest overlapping by
+    ``overlap_fraction d_p``, after they have separated (no fluid, no gravity)."""
+    from .simulation import Simulation
+
+    c = 0.1
+    half = 0.5 * d_p * (1.0 - overlap_fraction)
+    sc = pair_scene(e, 20, "hertz", 0.0, 0.0, d_p, youngs_modulus_pa)
+    for k, z in enumerate((c - half, c + half)):
+        sc["particles"][k]["positions_m"] = [c, c, z]
+        sc["particles"][k]["velocity_m_s"] = [0.0, 0.0, 0.0]
+    sim = Simulation(sc)
+    try:
+        for _ in range(1000):
+            sim.step()
+            p = sim.particles()
+            w, z = p.column("w").to_numpy(), p.column("z").to_numpy()
+            if z[1] - z[0] > d_p * 1.001 and w[1] - w[0] > 0:
+                return float(w[1] - w[0])
+        raise RuntimeError(f"overlap {overlap_fraction}: the rocks did not separate")
+    finally:
+        sim.close()
+
+
 @lru_cache(maxsize=1)
 def boundaries() -> dict:
     """The boundaries found by ``scripts/stability_map.py`` (``ifprs/data/stability.json``)."""
@@ -143,4 +199,4 @@ def min_collision_steps(e: float, model: str = "hertz") -> Optional[int]:
     return int(max(near))
 
 
-__all__ = ["suspension_scene", "suspension_run", "pair_scene", "pair_restitution", "worst_pair_error", "boundaries", "min_collision_steps", "RESTITUTION_TOLERANCE", "GAPS_M"]
+__all__ = ["RELEASE_SPEED_LIMIT", "release_speed", "hertz_release_speed", "overlap_release", "suspension_scene", "suspension_run", "pair_scene", "pair_restitution", "worst_pair_error", "boundaries", "min_collision_steps", "RESTITUTION_TOLERANCE", "GAPS_M"]

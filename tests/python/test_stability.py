@@ -50,3 +50,32 @@ def test_the_viscous_number_guard_stops_the_suspension_just_past_its_limit_and_n
     with pytest.raises(StabilityError, match=r"viscous number 1\.03\d* in cell .* exceeds the stability limit 1"):
         bad.step()
     assert bad.step_count == 0
+
+
+@pytest.mark.parametrize("f,e,E", [(1e-3, 0.5, 6e7), (3e-3, 0.9, 6e7), (1e-3, 0.3, 6e9)])
+def test_rocks_placed_overlapping_part_at_sqrt_e_times_the_hertz_release_speed(f, e, E):
+    """Independent reference: the Hertz energy (8/15) E* sqrt(R*) delta^(5/2) as kinetic energy of the reduced
+    mass; the damped unloading keeps the fraction e of it (measured within 0.5 % over 1e-4 to 1e-2 of d)."""
+    v = stability.overlap_release(f, e=e, youngs_modulus_pa=E)
+    assert v == pytest.approx(stability.release_speed(f, e, youngs_modulus_pa=E), rel=0.01)
+
+
+def _overlap_warnings(f: float, E: float = 6e7) -> list[str]:
+    sc = stability.pair_scene(0.5, 20, "hertz", 0.0, 0.0, 0.014, E)
+    half = 0.5 * 0.014 * (1.0 - f)
+    for k, z in enumerate((0.1 - half, 0.1 + half)):
+        sc["particles"][k]["positions_m"] = [0.1, 0.1, z]
+    return [w for w in scene_info(Scene(sc))["warnings"] if "overlap" in w]
+
+
+def test_info_warns_about_an_explicit_overlap_just_past_the_release_speed_limit_and_not_before():
+    # the overlap at which two 14 mm rocks (E 60 MPa, e 0.5) would part at exactly the limit
+    lo, hi = 1e-5, 1e-2
+    for _ in range(60):
+        mid = (lo * hi) ** 0.5
+        lo, hi = (mid, hi) if stability.release_speed(mid, 0.5) < stability.RELEASE_SPEED_LIMIT else (lo, mid)
+    assert _overlap_warnings(0.98 * lo) == []
+    w = _overlap_warnings(1.02 * hi)
+    assert len(w) == 1 and "particles 0 and 1" in w[0] and "m/s" in w[0]
+    # a stiffer rock throws the same overlap apart ten times faster: the warning comes sooner
+    assert len(_overlap_warnings(0.98 * lo, E=6e9)) == 1
