@@ -15,6 +15,11 @@ Mechanism ``drag``: the fluid-side drag reaction. A settling suspension of
 the reaction explicit or semi-implicit; the mean particle velocity against
 the explicit run at the smallest step, and whether the run went through.
 
+Mechanism ``courant``: the production-fed sliding layer of the continuity case
+(``ifprs.stability.sliding_layer_run``) with fixed fluid steps whose largest
+Courant number spans 0.1 to past the engine's limit of 1; the particle speed
+averaged over 0.5-1 s against the smallest step.
+
 Mechanism ``overlap``: two 14 mm rocks placed at rest overlapping by a fraction
 of their diameter (``ifprs.stability.overlap_release``) for three Young's
 moduli; the speed at which they part against sqrt(e) times the Hertz energy
@@ -173,6 +178,49 @@ def drag_map(out_fig: Path) -> str:
     )
 
 
+COURANT_DTS = [1e-3, 2e-3, 4e-3, 6e-3, 8e-3, 1e-2, 1.2e-2]
+
+
+def courant_map(out_fig: Path) -> str:
+    t0 = time.perf_counter()
+    runs = [stability.sliding_layer_run(dt) for dt in COURANT_DTS]
+    wall = time.perf_counter() - t0
+    ref = runs[0]["mean_speed_m_s"]
+    lines = ["| dt [s] | largest Courant number | mean particle speed 0.5-1 s [m/s] | error against dt = 1 ms | rocks at 1 s | outcome |", "|---:|---:|---:|---:|---:|---|"]
+    xs, ys = [], []
+    for r in runs:
+        if r["error"]:
+            lines.append(f"| {r['dt_s']:g} | {r['courant']:.3g} (before the stop) | - | - | - | stopped: {r['error'][:160]} |")
+            continue
+        e = r["mean_speed_m_s"] / ref - 1.0
+        xs.append(r["courant"])
+        ys.append(max(abs(e), 1e-5))
+        lines.append(f"| {r['dt_s']:g} | {r['courant']:.3g} | {r['mean_speed_m_s']:.4f} | {100 * e:+.2f} % | {r['particles']} | {'accurate' if abs(e) < 0.02 else 'inaccurate (> 2 %)'} |")
+    from ifprs import plots
+
+    plt = plots._mpl()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(xs, ys, "o-")
+    ax.axhspan(1e-5, 0.02, color="tab:green", alpha=0.08)
+    ax.axvline(1.0, color="tab:red", ls=":", lw=1, label="engine limit (run stops)")
+    ax.axvline(0.5, color="grey", ls="--", lw=1, label="fluid.courant_max default (adaptive)")
+    ax.set_yscale("log")
+    ax.set_xlabel("largest fluid Courant number of the run")
+    ax.set_ylabel("|mean particle speed / reference - 1|")
+    ax.set_title("Production-fed sliding layer, 0.6 m pipe at 60 degrees")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_fig, dpi=120)
+    plt.close(fig)
+    return (
+        f"Command: `.venv/bin/python scripts/stability_map.py --only courant` ({len(runs)} runs, {wall:.0f} s). "
+        "The sliding layer of the continuity case (0.6 m pipe at 60 degrees fed with 14 mm rocks at 0.32 kg/s, closed tank) "
+        "with fixed fluid steps (`time.adaptive = false`) to 1 s; the particle speed averaged over the rocks and the steps "
+        "from 0.5 s, against the run at dt = 1 ms.\n\n" + "\n".join(lines) + f"\n\n![error over the Courant number](figures/{out_fig.name})\n"
+    )
+
+
 OVERLAPS = [1e-4, 3e-4, 1e-3, 3e-3, 1e-2]
 MODULI = [6e7, 6e8, 6e9]
 
@@ -200,9 +248,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--docs", default=str(ROOT / "docs" / "stability.md"))
     ap.add_argument("--json", default=str(stability.DATA))
-    ap.add_argument("--only", choices=["collision", "drag", "overlap"], action="append", default=[])
+    ap.add_argument("--only", choices=["collision", "drag", "courant", "overlap"], action="append", default=[])
     args = ap.parse_args()
-    which = args.only or ["collision", "drag", "overlap"]
+    which = args.only or ["collision", "drag", "courant", "overlap"]
     docs = Path(args.docs)
     if not docs.exists():
         docs.write_text("# Stability: where methods fail\n")
@@ -219,6 +267,9 @@ def main() -> int:
     if "drag" in which:
         fig = ROOT / "docs" / "figures" / "stability_drag_number.png"
         write_section(docs, "Fluid-side drag: explicit against semi-implicit", drag_map(fig))
+    if "courant" in which:
+        fig = ROOT / "docs" / "figures" / "stability_courant.png"
+        write_section(docs, "Fluid Courant number", courant_map(fig))
     if "overlap" in which:
         write_section(docs, "Overlap at placement", overlap_map())
     print(f"wrote {docs}")

@@ -18,6 +18,10 @@ Mechanisms so far:
   ``K dt / (rho alpha)`` (reported every step as ``drag_number``) the step
   length moves through 1, with the reaction of the drag on the fluid explicit
   or semi-implicit.
+- **fluid Courant number** (:func:`sliding_layer_run`): the production-fed
+  sliding layer of the continuity case (a 0.6 m pipe at 60 degrees, 0.32 kg/s)
+  with fixed steps whose largest Courant number spans 0.1 to past the engine's
+  limit of 1; the time-averaged particle speed against the smallest step.
 - **overlap at placement** (:func:`overlap_release`): two rocks placed at rest
   overlapping by a fraction of their diameter fly apart with the elastic
   energy of the overlap; the speed against the Hertz energy
@@ -122,6 +126,39 @@ def suspension_run(dt_s: float, fluid_side_drag: str, until_s: float = 0.2) -> d
     return out
 
 
+def sliding_layer_run(dt_s: float, until_s: float = 1.0, average_from_s: float = 0.5) -> dict:
+    """The sliding layer of ``verify.cases.sliding_layer_scene`` with a fixed step
+    ``dt_s``: the largest Courant number of the run, the particle speed averaged over
+    the particles and the steps from ``average_from_s``, the particle count at the
+    end, and the error that stopped it (None if it ran through)."""
+    import numpy as np
+
+    from .simulation import Simulation
+    from .verify import cases
+
+    sc = cases.sliding_layer_scene()
+    sc["time"]["dt_s"] = dt_s
+    sc["time"]["adaptive"] = False
+    sim = Simulation(sc)
+    out = {"dt_s": dt_s, "courant": 0.0, "error": None, "mean_speed_m_s": float("nan"), "particles": 0}
+    speeds = []
+    try:
+        while sim.time < until_s - 1e-12:
+            sim.step()
+            out["courant"] = max(out["courant"], sim.last_report["courant"])
+            if sim.time >= average_from_s:
+                p = sim.particles()
+                if p.num_rows:
+                    speeds.append(float(np.mean(np.sqrt(sum(p.column(k).to_numpy() ** 2 for k in "uvw")))))
+        out["mean_speed_m_s"] = float(np.mean(speeds)) if speeds else float("nan")
+        out["particles"] = sim.particles().num_rows
+    except Exception as e:  # noqa: BLE001 - a run the engine stops is a point of the map
+        out["error"] = f"{type(e).__name__}: {e}"
+    finally:
+        sim.close()
+    return out
+
+
 def hertz_release_speed(overlap_fraction: float, d_p: float = 0.014, rho_p: float = 2650.0, youngs_modulus_pa: float = 6e7, poisson: float = 0.25) -> float:
     """Relative speed [m/s] two equal spheres reach when an overlap ``overlap_fraction d_p``
     is released without damping: the Hertz energy (8/15) E* sqrt(R*) delta^(5/2) turned into
@@ -199,4 +236,4 @@ def min_collision_steps(e: float, model: str = "hertz") -> Optional[int]:
     return int(max(near))
 
 
-__all__ = ["RELEASE_SPEED_LIMIT", "release_speed", "hertz_release_speed", "overlap_release", "suspension_scene", "suspension_run", "pair_scene", "pair_restitution", "worst_pair_error", "boundaries", "min_collision_steps", "RESTITUTION_TOLERANCE", "GAPS_M"]
+__all__ = ["sliding_layer_run", "RELEASE_SPEED_LIMIT", "release_speed", "hertz_release_speed", "overlap_release", "suspension_scene", "suspension_run", "pair_scene", "pair_restitution", "worst_pair_error", "boundaries", "min_collision_steps", "RESTITUTION_TOLERANCE", "GAPS_M"]

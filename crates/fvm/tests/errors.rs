@@ -51,6 +51,21 @@ fn fixed_dt_above_the_courant_limit_names_cell_number_and_limit() {
 }
 
 #[test]
+fn the_courant_guard_accepts_a_step_just_inside_its_limit_and_refuses_one_just_outside() {
+    // docs/stability.md, "Fluid Courant number": results stay accurate up to the limit,
+    // so the guard sits at the limit itself (2 m/s in 0.01 m cells: C = 200 dt)
+    let fast = |x: Vec3| Vec3::new(0.0, 0.0, if x.x > 0.05 && x.z > 0.05 { 2.0 } else { 0.1 });
+    let mut s = small();
+    s.set_velocity(fast).unwrap();
+    let r = s.step(0.99 * COURANT_LIMIT / 200.0).unwrap();
+    assert!(r.courant <= COURANT_LIMIT && r.courant > 0.98 * COURANT_LIMIT, "courant {}", r.courant);
+    let mut s = small();
+    s.set_velocity(fast).unwrap();
+    let e = s.step(1.01 * COURANT_LIMIT / 200.0).unwrap_err();
+    assert!(matches!(e, FvmError::CourantAboveLimit { .. }), "{e}");
+}
+
+#[test]
 fn fixed_dt_above_the_viscous_limit_is_an_error() {
     let grid = Grid::uniform([8, 6, 10], Vec3::zeros(), Vec3::new(0.08, 0.06, 0.1)).unwrap();
     let mut p = FluidParams::default();
