@@ -22,6 +22,8 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
+
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benches"))
@@ -49,13 +51,32 @@ def main() -> int:
     ap.add_argument("--record", default=str(ROOT / "studies" / "results" / "ifp-tank"), help="the study's committed record (summary rows)")
     args = ap.parse_args()
     spec = load_sweep(args.sweep)
-    rows, _ = study_record.merge(Path(args.record), Path(args.run_dir), spec)
+    rows, series = study_record.merge(Path(args.record), Path(args.run_dir), spec, study_record.case_series)
     base = next((rows.get(case_name(p)) for p in cases(spec) if tank_of(p) == BASE), None)
-    ok = lambda r: r is not None and r["status"] == "ok" and not math.isnan(r.get("mean_speed_m_s", math.nan))  # noqa: E731
+    ok = lambda r: r is not None and r["status"] == "ok" and r["case"] in series  # noqa: E731
+    # every tank is measured over the preset tank's steady window: the detected windows of
+    # single runs differ by more than the effect sought
+    window = (base["t_steady_start_s"], base["t_steady_end_s"]) if ok(base) else None
+    m_p = 2650.0 * math.pi / 6 * 0.014**3
+
+    def measure(r: dict) -> dict:
+        t = series[r["case"]]
+        ts, n, v = (t.column(c).to_numpy() for c in ("t_s", "n_test", "mean_speed_m_s"))
+        out = t.column("outflow_kg_s").to_numpy()
+        sel = (ts >= window[0]) & (ts <= window[1])
+        late = (ts >= 0.5) & (ts <= spec["until_s"])
+        return {
+            "speed": float(np.nanmean(v[sel])),
+            "production": float(np.nanmean(n[sel] * v[sel]) * m_p / 1.44),
+            "outflow": float(np.nanmean(out[sel & ~np.isnan(out)])),
+            "v_t": dict(zip(np.round(ts[late], 6), v[late])),
+        }
+
+    ref = measure(base) if window else None
     lines = [
-        "| width [m] | below the mouth [m] | above the mouth [m] | fluid cells | status | steady window [s] | mean speed [m/s] "
-        "| change | production [kg/s] | change | outflow at the mouth [kg/s] | classes | wall s per simulated s |",
-        "|---:|---:|---:|---:|---|---|---:|---:|---:|---:|---:|---|---:|",
+        "| width [m] | below the mouth [m] | above the mouth [m] | fluid cells | status | mean speed [m/s] | change "
+        "| production [kg/s] | change | outflow at the mouth [kg/s] | largest change of the mean speed, 0.5 s to the end | wall s per simulated s |",
+        "|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for p in cases(spec):
         t = tank_of(p)
@@ -64,27 +85,28 @@ def main() -> int:
         sim.close()
         r = rows.get(case_name(p))
         head = f"| {t['tank_width_m']:g} | {t['tank_below_m']:g} | {t['tank_above_m']:g} | {cells} "
-        if not ok(r):
-            lines.append(head + f"| {'not run' if r is None else r['status'] + ' ' + r.get('error', '')[:60]} | | | | | | | | |")
+        if not ok(r) or ref is None:
+            lines.append(head + f"| {'not run' if r is None else r['status'] + ' ' + r.get('error', '')[:60]} | | | | | | | |")
             continue
-
-        def change(key: str) -> str:
-            if not ok(base) or r is base:
-                return "(preset)" if r is base else "-"
-            return f"{100 * (r[key] / base[key] - 1):+.1f} %"
-
+        m = measure(r)
+        common = sorted(set(m["v_t"]) & set(ref["v_t"]))
+        dv = max(abs(m["v_t"][k] / ref["v_t"][k] - 1.0) for k in common) if common else math.nan
+        preset = r is base
+        ch = (lambda a, b: "(preset)" if preset else f"{100 * (a / b - 1):+.1f} %")  # noqa: E731
         lines.append(
-            head + f"| ok | {r['t_steady_start_s']:.2f}-{r['t_steady_end_s']:.2f} | {fmt(r['mean_speed_m_s'], '.3f')} | {change('mean_speed_m_s')} "
-            f"| {fmt(r['production_kg_s'], '.3f')} | {change('production_kg_s')} | {fmt(r.get('outflow_kg_s'), '.3f')} | {r.get('flow_class', '-')} "
-            f"| {fmt(r['wall_s_per_simulated_s'], '.0f')} |"
+            head + f"| ok | {m['speed']:.3f} | {ch(m['speed'], ref['speed'])} | {m['production']:.3f} | {ch(m['production'], ref['production'])} "
+            f"| {m['outflow']:.3f} | {'-' if preset else f'{100 * dv:.1f} %'} | {fmt(r['wall_s_per_simulated_s'], '.0f')} |"
         )
+    win = f"{window[0]:.2f}-{window[1]:.2f} s" if window else "(the preset tank has not run)"
     f = spec["fixed"]
     body = (
         f"Command: `ifprs sweep studies/ifp_tank.toml --resume` (then `.venv/bin/python scripts/ifp_tank.py {args.run_dir}`). "
         f"{f['angle_deg']:g} degrees, {f['n_particles']} rocks placed at random (seed {f['seed']}), Cd factor {f['cd_factor']:g}, "
         f"pipe cells {1e3 * f['dx_pipe']:g} mm, tank cells 30 mm, {spec['until_s']:g} s simulated; one tank dimension changed at a time "
-        f"from the preset's. A dimension is large enough when enlarging it changes the mean speed and production by less than "
-        f"{100 * TOLERANCE:g} %.\n\n" + "\n".join(lines) + "\n"
+        f"from the preset's. Every tank measured over the preset tank's steady window ({win}): mean speed and production N avg|u| m_p / L "
+        "of the test section, and the outflow at the mouth; and the largest relative change of the test section's mean speed "
+        "from 0.5 s to the end, snapshot by snapshot. A dimension is large enough when enlarging it changes the mean speed and "
+        f"production by less than {100 * TOLERANCE:g} %.\n\n" + "\n".join(lines) + "\n"
     )
     write_section(Path(args.docs), "Tank size", body)
     print("\n".join(lines))
