@@ -52,7 +52,7 @@ def main() -> int:
     args = ap.parse_args()
     spec = load_sweep(args.sweep)
     rows, series = study_record.merge(Path(args.record), Path(args.run_dir), spec, study_record.case_series)
-    base = next((rows.get(case_name(p)) for p in cases(spec) if tank_of(p) == BASE), None)
+    base = next((rows.get(case_name(p)) for p in cases(spec) if tank_of(p) == BASE and p["seed"] == spec["fixed"]["seed"]), None)
     ok = lambda r: r is not None and r["status"] == "ok" and r["case"] in series  # noqa: E731
     # every tank is measured over the preset tank's steady window: the detected windows of
     # single runs differ by more than the effect sought
@@ -74,9 +74,9 @@ def main() -> int:
 
     ref = measure(base) if window else None
     lines = [
-        "| width [m] | below the mouth [m] | above the mouth [m] | fluid cells | status | mean speed [m/s] | change "
+        "| width [m] | below the mouth [m] | above the mouth [m] | seed | fluid cells | status | mean speed [m/s] | change "
         "| production [kg/s] | change | outflow at the mouth [kg/s] | largest change of the mean speed, 0.5 s to the end | wall s per simulated s |",
-        "|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|",
+        "|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for p in cases(spec):
         t = tank_of(p)
@@ -84,7 +84,7 @@ def main() -> int:
         cells = sim.info()["fluid_cells"]
         sim.close()
         r = rows.get(case_name(p))
-        head = f"| {t['tank_width_m']:g} | {t['tank_below_m']:g} | {t['tank_above_m']:g} | {cells} "
+        head = f"| {t['tank_width_m']:g} | {t['tank_below_m']:g} | {t['tank_above_m']:g} | {p['seed']} | {cells} "
         if not ok(r) or ref is None:
             lines.append(head + f"| {'not run' if r is None else r['status'] + ' ' + r.get('error', '')[:60]} | | | | | | | |")
             continue
@@ -103,7 +103,7 @@ def main() -> int:
         f"Command: `ifprs sweep studies/ifp_tank.toml --resume` (then `.venv/bin/python scripts/ifp_tank.py {args.run_dir}`). "
         f"{f['angle_deg']:g} degrees, {f['n_particles']} rocks placed at random (seed {f['seed']}), Cd factor {f['cd_factor']:g}, "
         f"pipe cells {1e3 * f['dx_pipe']:g} mm, tank cells 30 mm, {spec['until_s']:g} s simulated; one tank dimension changed at a time "
-        f"from the preset's. Every tank measured over the preset tank's steady window ({win}): mean speed and production N avg|u| m_p / L "
+        f"from the preset's; the preset tank once more with another seed gives the change by chance alone. Every tank measured over the preset tank's steady window ({win}): mean speed and production N avg|u| m_p / L "
         "of the test section, and the outflow at the mouth; and the largest relative change of the test section's mean speed "
         "from 0.5 s to the end, snapshot by snapshot. A dimension is large enough when enlarging it changes the mean speed and "
         f"production by less than {100 * TOLERANCE:g} %.\n\n" + "\n".join(lines) + "\n"
