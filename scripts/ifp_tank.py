@@ -32,6 +32,7 @@ from docs_section import write_section  # noqa: E402
 from ifp_results import fmt  # noqa: E402
 import study_record  # noqa: E402
 
+from ifprs import analysis as an  # noqa: E402
 from ifprs.simulation import Simulation  # noqa: E402
 from ifprs.sweep import build_scene, case_name, cases, load_sweep  # noqa: E402
 
@@ -67,7 +68,7 @@ def main() -> int:
         late = (ts >= 0.5) & (ts <= spec["until_s"])
         return {
             "speed": float(np.nanmean(v[sel])),
-            "production": float(np.nanmean(n[sel] * v[sel]) * m_p / 1.44),
+            "production": float(np.nanmean(n[sel] * v[sel]) * m_p / an.TEST_SECTION_M),
             "outflow": float(np.nanmean(out[sel & ~np.isnan(out)])),
             "v_t": dict(zip(np.round(ts[late], 6), v[late])),
         }

@@ -61,15 +61,10 @@ def case_series(run_dir: Path, case: str) -> Optional[pa.Table]:
             "dispersion_index": [disp.get(key(t), math.nan) for t in s.t],
             "fastest_m_s": [float(an.speed(snaps[key(t)]).max()) if snaps[key(t)].num_rows else 0.0 for t in s.t],
             "n_domain": [snaps[key(t)].num_rows for t in s.t],
-            "n_pipe": [int(_in_pipe(snaps[key(t)], geom).sum()) for t in s.t],
+            "n_pipe": [int(an.in_pipe(snaps[key(t)], geom).sum()) for t in s.t],
             "outflow_kg_s": [rate.get(key(t), math.nan) for t in s.t],
         }
     )
-
-
-def _in_pipe(snap: pa.Table, geom: an.PipeGeometry) -> np.ndarray:
-    x, y, z = (snap.column(c).to_numpy() for c in "xyz")
-    return (z > geom.mouth_z_m) & (np.hypot(x, y) <= geom.radius_m)
 
 
 def as_series(t: pa.Table) -> an.Series:

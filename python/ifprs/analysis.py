@@ -71,6 +71,12 @@ def in_test_section(snap: pa.Table, geom: PipeGeometry = PipeGeometry()) -> np.n
     return (z >= geom.mouth_z_m) & (z <= geom.mouth_z_m + geom.test_length_m) & (r <= geom.radius_m)
 
 
+def in_pipe(snap: pa.Table, geom: PipeGeometry = PipeGeometry()) -> np.ndarray:
+    """Mask of particles inside the pipe: above the mouth and within the radius."""
+    x, y, z = (snap.column(c).to_numpy() for c in "xyz")
+    return (z > geom.mouth_z_m) & (np.hypot(x, y) <= geom.radius_m)
+
+
 def speed(snap: pa.Table) -> np.ndarray:
     """Velocity magnitude |u_p| of every particle [m/s]."""
     u, v, w = (snap.column(c).to_numpy() for c in "uvw")
@@ -325,8 +331,7 @@ def mouth_outflow(run, geom: PipeGeometry = PipeGeometry(), rho_p: float = 2650.
     snaps = sorted(_snapshots(run), key=lambda ts: ts[0])
 
     def inside(snap: pa.Table) -> dict:
-        x, y, z = (snap.column(c).to_numpy() for c in "xyz")
-        m = (z > geom.mouth_z_m) & (np.hypot(x, y) <= geom.radius_m)
+        m = in_pipe(snap, geom)
         ids = snap.column("id").to_numpy()[m]
         d = snap.column("diameter").to_numpy()[m]
         return dict(zip(ids.tolist(), (rho_p * math.pi / 6 * d**3).tolist()))
@@ -480,6 +485,7 @@ __all__ = [
     "pipe_geometry_of",
     "pipe_summary",
     "in_test_section",
+    "in_pipe",
     "speed",
     "time_series",
     "detect_phases",
