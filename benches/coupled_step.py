@@ -34,8 +34,10 @@ HEADING = "Coupled step on the thesis scene"
 PHASES = ("time_momentum_s", "time_pressure_s", "time_coupling_s")
 
 
-def measure(threads: int, steps: int, warmup: int, angle: float, n: int) -> dict:
-    sim = ifprs.Simulation(scenes.inclined_fall_pipe(angle_deg=angle, n_particles=n), threads=threads)
+def measure(threads: int, steps: int, warmup: int, scene) -> dict:
+    """Median per step of the engine's phase timers, the wall time, the pressure cycles,
+    DEM sub-steps and dt over ``steps`` steps after ``warmup`` steps of ``scene``."""
+    sim = ifprs.Simulation(scene, threads=threads)
     info = sim.info()
     sim.step(warmup)
     rows = []
@@ -89,7 +91,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     before = load()
     bw = triad_gb_s()
-    res = {t: measure(t, a.steps, a.warmup, a.angle, a.particles) for t in a.threads}
+    res = {t: measure(t, a.steps, a.warmup, scenes.inclined_fall_pipe(angle_deg=a.angle, n_particles=a.particles)) for t in a.threads}
     after = load()
     info = res[a.threads[0]]["info"]
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()

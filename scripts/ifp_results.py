@@ -69,9 +69,16 @@ def fmt(x, spec: str = ".2f") -> str:
     return format(x, spec)
 
 
+def is_variation(p: dict) -> bool:
+    """A case of the thesis's variations or of the lattice placement (not the main grid)."""
+    return any(k in p for k in VARIATIONS) or p.get("placement", "random") != "random"
+
+
 def case_label(p: dict) -> str:
-    extra = ", ".join(f"{k} {p[k]:g}" for k in VARIATIONS if k in p)
-    return f"{p['angle_deg']:g} | {p['n_particles']} | {p['cd_factor']:g} | {extra or 'thesis'}"
+    extra = [f"{k} {p[k]:g}" for k in VARIATIONS if k in p]
+    if p.get("placement", "random") != "random":
+        extra.append(f"{p['placement']} placement")
+    return f"{p['angle_deg']:g} | {p['n_particles']} | {p['cd_factor']:g} | {', '.join(extra) or 'thesis'}"
 
 
 # A rock faster than this [m/s] marks a snapshot taken just after a pressure pulse
@@ -156,6 +163,31 @@ def gamma_section(spec: dict, rows: dict, series: dict) -> str | None:
     return "\n".join(lines) + "\n\nDispersion index over time (every fourth snapshot):\n\n" + "\n".join(t_rows) + "\n"
 
 
+def placement_section(spec: dict, rows: dict) -> str | None:
+    """Random against lattice placement (thesis 5.13-5.14, 7.1.1): the cluster statistics
+    of the 550-rock Cd-3 cases placed both ways, per angle."""
+    lines = [
+        "| angle [deg] | placement | mean speed [m/s] | production [kg/s] | clusters >= 3 | rocks per cluster | cluster length [m] | dispersion index | classes |",
+        "|---:|---|---:|---:|---:|---:|---:|---:|---|",
+    ]
+    pairs = 0
+    for a in spec["grid"]["angle_deg"]:
+        got = []
+        for placement in ("random", "lattice"):
+            r = rows.get(case_name({**spec["fixed"], "angle_deg": a, "n_particles": 550, "cd_factor": 3.0, "placement": placement}))
+            if r is not None and r["status"] == "ok":
+                got.append((placement, r))
+        if len(got) < 2:
+            continue
+        pairs += 1
+        for placement, r in got:
+            lines.append(
+                f"| {a:g} | {placement} | {fmt(r.get('mean_speed_m_s'), '.3f')} | {fmt(r.get('production_kg_s'), '.3f')} | {fmt(r.get('clusters'), '.1f')} "
+                f"| {fmt(r.get('cluster_size'), '.1f')} | {fmt(r.get('cluster_length_m'), '.3f')} | {fmt(r.get('dispersion_index'))} | {r.get('flow_class', '-')} |"
+            )
+    return "\n".join(lines) + "\n" if pairs else None
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run_dir", nargs="?", default="runs/ifp-study")
@@ -185,13 +217,13 @@ def main() -> int:
         from ifprs import plots
 
         fig.mkdir(parents=True, exist_ok=True)
-        base = pa.Table.from_pylist([r for r in rows.values() if not any(k in json.loads(r["params"]) for k in VARIATIONS)])
+        base = pa.Table.from_pylist([r for r in rows.values() if not is_variation(json.loads(r["params"]))])
         if base.num_rows:
             print(plots.velocity_over_angle(base, fig / "ifp_velocity_over_angle.png"))
         for r in rows.values():
             prm = json.loads(r["params"])
             key = FIGURE_CASES.get((prm.get("angle_deg"), prm.get("n_particles"), prm.get("cd_factor"), prm.get("gamma", 1.0)))
-            if r["status"] == "ok" and key and not any(k in prm for k in ("dt_s", "dx_pipe")) and (run_dir / r["case"] / "particles").is_dir():
+            if r["status"] == "ok" and key and not any(k in prm for k in ("dt_s", "dx_pipe")) and prm.get("placement") == "random" and (run_dir / r["case"] / "particles").is_dir():
                 pictures[key] = plots.plot_run(run_dir / r["case"], out=fig / key, times=(1.5,))
                 for q in pictures[key]:
                     print(q)
@@ -210,6 +242,14 @@ def main() -> int:
                 if q.name == "speed_bands.png" or q.name.endswith("_id.png"):
                     g += f"\n\n![{what}: {q.stem.replace('_', ' ')}](figures/{key}/{q.name})"
         write_section(docs, "Distance factor gamma = 3 at 75 degrees (thesis 6.3.3)", "75 degrees, 550 rocks, Cd factor 3; the same seed and placement.\n\n" + g)
+    pl = placement_section(spec, rows)
+    if pl is not None:
+        write_section(
+            docs,
+            "Random against lattice placement (thesis 5.13-5.14)",
+            "550 rocks, Cd factor 3, seed 1: placed at random over the whole pipe or on an even lattice at t = 0; "
+            "cluster statistics averaged over the steady window as in the study table.\n\n" + pl,
+        )
     print(f"wrote {docs}")
     return 0
 

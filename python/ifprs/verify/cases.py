@@ -138,6 +138,30 @@ def hindered_scene(phi: float, width: float = 0.2, height: float = 1.2, seed: in
     }
 
 
+def hindered_core_speed(sim: Simulation, until: float, from_s: float = 0.3, every: float = 0.02) -> float:
+    """Runs a batch-settling scene to ``until`` [s] and returns its mean settling speed
+    [m/s] in the homogeneous core from ``from_s`` on: the middle third between the top
+    of the sediment (particles at rest) and the suspension's top interface."""
+    speeds = []
+
+    def rec(s):
+        if s.time < from_s:
+            return
+        t = s.particles()
+        z = t.column("z").to_numpy()
+        w = t.column("w").to_numpy()
+        resting = np.abs(w) < 0.05
+        z_bed = float(np.quantile(z[resting], 0.9)) if resting.sum() > 10 else 0.0
+        z_top = float(np.quantile(z, 0.99))
+        lo, hi = z_bed + (z_top - z_bed) / 3, z_top - (z_top - z_bed) / 3
+        sel = (z > lo) & (z < hi) & ~resting
+        if hi - lo > 0.1 and sel.sum() > 20:
+            speeds.append(-float(np.mean(w[sel])))
+
+    sim.run(until=until, progress=False, callbacks=[rec], every=every)
+    return float(np.mean(speeds)) if speeds else float("nan")
+
+
 @case("hindered_settling")
 def hindered_settling(quick: bool = False) -> CaseResult:
     """Batch settling of 10 mm rocks at alpha_p = 0.027-0.31 (thesis table 5.5) against Di Felice (same drag law and exponent)."""
@@ -148,33 +172,12 @@ def hindered_settling(quick: bool = False) -> CaseResult:
     ok = True
     for phi in phis:
         sim = Simulation(hindered_scene(phi, width=0.1 if quick else 0.2, height=0.8 if quick else 1.2))
-        h = 0.8 if quick else 1.2
-        speeds = []
-
-        def rec(s):
-            if s.time < 0.3:
-                return
-            t = s.particles()
-            z = t.column("z").to_numpy()
-            w = t.column("w").to_numpy()
-            # The homogeneous core: the middle third between the top of the sediment
-            # (particles at rest) and the suspension's top interface.
-            resting = np.abs(w) < 0.05
-            z_bed = float(np.quantile(z[resting], 0.9)) if resting.sum() > 10 else 0.0
-            z_top = float(np.quantile(z, 0.99))
-            lo, hi = z_bed + (z_top - z_bed) / 3, z_top - (z_top - z_bed) / 3
-            sel = (z > lo) & (z < hi) & ~resting
-            if hi - lo > 0.1 and sel.sum() > 20:
-                speeds.append(-float(np.mean(w[sel])))
-
-        sim.run(until=0.6 if quick else 0.7, progress=False, callbacks=[rec], every=0.02)
-        u = float(np.mean(speeds))
+        u = hindered_core_speed(sim, until=0.6 if quick else 0.7)
         ref = HINDERED_V1[phi]
         err = (u - ref) / ref
         passed = abs(err) < 0.05
         ok &= passed
         rows.append([phi, u, ref, 100 * err, rz_rowe.get(round(phi, 3), float("nan")), passed])
-        del h
     return CaseResult(
         "hindered_settling",
         "Hindered settling of 10 mm rocks (thesis table 5.5)",
