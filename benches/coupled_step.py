@@ -41,6 +41,7 @@ def measure(threads: int, steps: int, warmup: int, scene) -> dict:
     info = sim.info()
     sim.step(warmup)
     rows = []
+    before = sim.phase_times()
     for _ in range(steps):
         t0 = time.perf_counter()
         sim.step(1)
@@ -53,9 +54,33 @@ def measure(threads: int, steps: int, warmup: int, scene) -> dict:
         row["substeps"] = r["dem_substeps"]
         row["dt"] = r["dt_s"]
         rows.append(row)
+    mean_wall = statistics.fmean(r["wall"] for r in rows)
     med = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
     med["info"] = info
+    med["mean_wall"] = mean_wall
+    after = sim.phase_times()
+    # mean per step of every timed phase (the engine's timers are cumulative)
+    med["phases"] = {k: (after[k] - before[k]) / steps for k in after}
     return med
+
+
+def phase_table(res: dict) -> str:
+    """Mean per step of each timed phase of the engine, per thread count, and its share of the step."""
+    threads = list(res)
+    names = list(res[threads[0]]["phases"])
+    lines = [
+        "| phase | " + " | ".join(f"{t} thread(s) [ms] | share" for t in threads) + " |",
+        "|---|" + "---:|---:|" * len(threads),
+    ]
+    for n in names:
+        cells = []
+        for t in threads:
+            ms = 1e3 * res[t]["phases"][n]
+            cells.append(f"{ms:.1f} | {100 * res[t]['phases'][n] / res[t]['mean_wall']:.0f} %")
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    untimed = [1e3 * (res[t]["mean_wall"] - sum(res[t]["phases"].values())) for t in threads]
+    lines.append("| not timed (Python call, bookkeeping) | " + " | ".join(f"{u:.1f} | {100 * u / (1e3 * res[t]['mean_wall']):.0f} %" for u, t in zip(untimed, threads)) + " |")
+    return "\n".join(lines)
 
 
 def triad_gb_s(n: int = 20_000_000, reps: int = 5) -> float:
@@ -111,6 +136,14 @@ def main(argv=None) -> int:
     if len(res) >= 2:
         t1, t2 = a.threads[0], a.threads[1]
         lines += ["", f"Speed-up {t1} -> {t2} threads: {res[t1]['wall'] / res[t2]['wall']:.2f}x (same run)."]
+    lines += [
+        "",
+        "Breakdown of the same steps by the engine's phase timers (mean per step; `Simulation.phase_times()`): the fluid's "
+        "phases (the predictor and explicit operator are the momentum equation, setup + hierarchy + solve + correction the pressure), the "
+        "two coupling transfers and the DEM's sub-cycles.",
+        "",
+        phase_table(res),
+    ]
     body = "\n".join(lines)
     print(body)
     if not a.no_docs:

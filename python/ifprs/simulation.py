@@ -177,6 +177,14 @@ class Simulation:
         """Resolved parameters, counts, predicted cost and warnings."""
         return self._engine.info()
 
+    def phase_times(self) -> dict[str, float]:
+        """Wall time [s] since the engine was built in each timed phase of a step:
+        ``fluid.<phase>`` (predictor, poisson solve, ...), ``coupling.spread``,
+        ``coupling.sample + forces`` and ``dem.<phase>`` (integrate, neighbour
+        lists, pair contacts, walls + gather). Differences over a stretch of
+        steps give that stretch's breakdown (``benches/coupled_step.py``)."""
+        return dict(self._engine.phase_times())
+
     # -- hooks ----------------------------------------------------------
     def add_callback(self, fn: Callable[["Simulation"], Any], every: Union[Schedule, float, int, None] = None, name: Optional[str] = None) -> None:
         """Runs ``fn(sim)`` on a schedule (default: every step). Exceptions raised

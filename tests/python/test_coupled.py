@@ -130,3 +130,37 @@ def test_inserting_and_removing_rocks_in_a_closed_box_does_not_stir_the_water():
 def test_continuity_term_stays_stable_over_ten_thousand_steps():
     r = cases.continuity_stability(quick=False)
     assert r.passed, r.rows
+
+
+def test_the_coupled_ifp_run_does_not_depend_on_the_thread_count():
+    """Issue 7: threads are a pure speed choice. Every reduction of the engine is a
+    per-slab partial combined in slab order, so one and two threads give the same
+    rocks and the same water, bit for bit, on a reduced pipe with contacts."""
+    from ifprs import scenes
+
+    # 67k fluid cells: every fluid loop splits into rayon tasks (more than 16k points)
+    sc = scenes.inclined_fall_pipe(angle_deg=60.0, concentration=0.025, pipe_length_m=0.72, dx_pipe=0.0075, seed=4)
+    runs = []
+    for threads in (1, 2):
+        sim = Simulation(sc, threads=threads)
+        sim.step(40)
+        runs.append((sim.particles(), sim.fields(), sim.last_report))
+    (p1, f1, r1), (p2, f2, r2) = runs
+    assert r1["contacts"] > 0
+    for c in ("x", "y", "z", "u", "v", "w", "omega_x", "omega_y", "omega_z"):
+        assert np.array_equal(p1.column(c).to_numpy(), p2.column(c).to_numpy()), c
+    for c in f1.schema.names:
+        assert np.array_equal(f1.column(c).to_numpy(zero_copy_only=False), f2.column(c).to_numpy(zero_copy_only=False)), c
+
+
+def test_phase_timers_cover_fluid_coupling_and_dem_and_grow_with_the_steps():
+    from ifprs import scenes
+
+    sim = Simulation(scenes.settling_sphere(dx=0.03, end_s=0.1))
+    sim.step(2)
+    a = sim.phase_times()
+    sim.step(3)
+    b = sim.phase_times()
+    assert {"fluid.poisson solve", "coupling.spread", "coupling.sample + forces", "dem.pair contacts"} <= set(b)
+    assert all(b[k] >= a[k] for k in a) and b["fluid.poisson solve"] > a["fluid.poisson solve"]
+    assert "fluid.total" not in b

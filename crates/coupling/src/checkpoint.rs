@@ -96,6 +96,8 @@ impl Checkpoint for CoupledSystem {
             lateral_state,
             // Rebuilt every step.
             lat: _,
+            // Diagnostics of this process only.
+            phase_s: _,
         } = self;
         w.tag(TAG);
         dem.save(w);

@@ -170,7 +170,14 @@ pub struct CoupledSystem {
     lateral_state: LateralState,
     /// Scratch of the lateral models (rebuilt every step).
     lat: LateralScratch,
+    /// Wall time since construction in the two coupling transfers [s]
+    /// (diagnostics, not checkpointed): spreading volume and forces onto the
+    /// grid, and sampling the fluid plus assembling the particle forces.
+    phase_s: [Real; 2],
 }
+
+/// Names of the coupling phases timed by [`CoupledSystem::phase_times`].
+pub const COUPLING_PHASES: [&str; 2] = ["spread", "sample + forces"];
 
 /// Scratch of the lateral models: cell vorticity, and per particle the
 /// sampled vorticity and sub-grid k and the explicit lateral force.
@@ -225,6 +232,7 @@ impl CoupledSystem {
             last_momentum_from_particles: Vec3::zeros(),
             lateral_state: LateralState::default(),
             lat: LateralScratch::default(),
+            phase_s: [0.0; 2],
         };
         let cells = s.geom.cells();
         for c in &mut s.cell {
@@ -779,6 +787,16 @@ impl CoupledSystem {
         Ok(())
     }
 
+    /// Wall time spent in each coupling transfer since construction [s], named
+    /// by [`COUPLING_PHASES`] (diagnostics; the fluid's phases are in
+    /// [`FluidSolver::phase_times`], the DEM's in [`DemSystem::phase_times`]).
+    pub fn phase_times(&self) -> impl Iterator<Item = (&'static str, Real)> + '_ {
+        COUPLING_PHASES
+            .iter()
+            .copied()
+            .zip(self.phase_s.iter().copied())
+    }
+
     /// One coupled step of length `dt` [s].
     pub fn step(&mut self, dt: Real) -> Result<CoupledReport, crate::StepError> {
         let t0 = std::time::Instant::now();
@@ -789,11 +807,14 @@ impl CoupledSystem {
             integrate(&self.geom, &self.cell[2]),
             integrate(&self.geom, &self.cell[3]),
         ) * dt;
-        let mut t_coupling = t0.elapsed().as_secs_f64();
+        let t_spread = t0.elapsed().as_secs_f64();
         let fluid_report = self.fluid.step(dt)?;
         let t1 = std::time::Instant::now();
         self.sample_and_assemble(dt)?;
-        t_coupling += t1.elapsed().as_secs_f64();
+        let t_sample = t1.elapsed().as_secs_f64();
+        self.phase_s[0] += t_spread;
+        self.phase_s[1] += t_sample;
+        let t_coupling = t_spread + t_sample;
         // Remember the state needed to recover the interaction impulse.
         let n = self.dem.particles().len();
         let (u_before, ids_before, spread_at) = {

@@ -264,6 +264,28 @@ impl PyEngine {
         })
     }
 
+    /// Wall time since construction in each timed phase of a step [s]: the
+    /// fluid's (`fluid.<phase>`, without its total), the coupling transfers
+    /// (`coupling.<phase>`) and the DEM's (`dem.<phase>`). Diagnostics for the
+    /// benchmarks: differences over a stretch of steps give its breakdown.
+    fn phase_times<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        if let Some(c) = self.engine.coupled() {
+            for (name, t) in c.fluid.phase_times().filter(|(n, _)| *n != "total") {
+                d.set_item(format!("fluid.{name}"), t)?;
+            }
+            for (name, t) in c.phase_times() {
+                d.set_item(format!("coupling.{name}"), t)?;
+            }
+        }
+        let pt = self.engine.dem().phase_times();
+        d.set_item("dem.integrate", pt.integrate_s)?;
+        d.set_item("dem.neighbour lists", pt.neighbor_s)?;
+        d.set_item("dem.pair contacts", pt.pair_forces_s)?;
+        d.set_item("dem.walls + gather", pt.wall_gather_s)?;
+        Ok(d)
+    }
+
     /// Resolved counts, predicted cost and warnings.
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
