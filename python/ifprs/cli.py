@@ -105,7 +105,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     from .info import scene_info, format_info
 
     scene = _load(args.scene)
-    info = scene_info(scene, threads=args.threads)
+    info = scene_info(scene, threads=args.threads, probe_s=args.probe_s)
     if args.json:
         print(json.dumps(info, indent=2, default=float))
     else:
@@ -171,6 +171,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     i.add_argument("scene", nargs="?", help="scene TOML file (default: the built-in default scene)")
     i.add_argument("--threads", type=int, default=None)
     i.add_argument("--json", action="store_true", help="machine-readable output")
+    i.add_argument("--probe-s", type=float, default=0.0, help="also run the scene this many simulated seconds and report its force budget")
     i.set_defaults(fn=cmd_info)
     v = sub.add_parser("verify", help="run verification cases and print their tables")
     v.add_argument("cases", nargs="*", help="case names (default: all); see `ifprs verify --list`")

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import re
+from pathlib import Path
 from typing import Any, Iterator, Optional
 
 
@@ -116,8 +118,62 @@ def overlap_warnings(scene: Any, max_particles: int = 5000) -> list[str]:
     ]
 
 
-def scene_info(scene: Any, threads: Optional[int] = None) -> dict:
-    """Builds the scene (without running it) and reports its resolved numbers and warnings."""
+PARETO = Path(__file__).resolve().parent / "data" / "pareto.json"
+
+# Where each transferable setting of scripts/speed_accuracy.py lives in a scene:
+# (description, values in the scene).
+_SETTINGS = {
+    "kernel": ("coupling.kernel", lambda s: [s["coupling"]["kernel"]] if s.get("coupling") else []),
+    "youngs_modulus_pa": ("materials[].youngs_modulus_pa", lambda s: [m["youngs_modulus_pa"] for m in s["materials"] if m.get("youngs_modulus_pa") is not None]),
+    "collision_steps": ("dem.collision_resolution_steps", lambda s: [s["dem"]["collision_resolution_steps"]]),
+    "pressure_tolerance": ("fluid.pressure_tolerance", lambda s: [s["fluid"]["pressure_tolerance"]] if s.get("fluid") else []),
+}
+
+
+def pareto_rules() -> dict:
+    """The settings ``scripts/speed_accuracy.py`` found dominated (``ifprs/data/pareto.json``)."""
+    return json.loads(PARETO.read_text()) if PARETO.exists() else {"dominated": [], "measured": []}
+
+
+def _matches(value: Any, dominated: Any, suggested: Any) -> bool:
+    """Whether a scene's ``value`` sits where a dominated setting did: the same choice,
+    or a number at least as far from the suggested one."""
+    if isinstance(dominated, str) or isinstance(value, str):
+        return value == dominated
+    return value >= dominated if dominated > suggested else value <= dominated
+
+
+def front_warnings(scene: Any, rules: Optional[dict] = None) -> list[str]:
+    """Settings of the scene that the speed-against-accuracy study found dominated (a
+    cheaper setting gave the same accuracy, docs/speed-vs-accuracy.md) in every family
+    that measured the pair. Each warning names the cheaper setting and the measurement."""
+    rules = pareto_rules() if rules is None else rules
+    out = []
+    for key, (where, values) in _SETTINGS.items():
+        for v in sorted(set(values(scene)), key=str):
+            hits = [d for d in rules.get("dominated", []) if d["setting"] == key and _matches(v, d["value"], d["suggested"])]
+            for sug in sorted({str(d["suggested"]) for d in hits}):
+                hs = [d for d in hits if str(d["suggested"]) == sug]
+                pair = sorted(map(str, (hs[0]["value"], hs[0]["suggested"])))
+                measured = {m["family"] for m in rules.get("measured", []) if m["setting"] == key and sorted(map(str, m["values"])) == pair}
+                if not {d["family"] for d in hs} >= measured:
+                    continue  # the pair was measured somewhere without the saving: no advice
+                what = "; ".join(f"{d['family']}: {d['cost_ratio']:.2g}x the cost of {d['suggested']!r}, error {d['error_pct']:+.2f} % against {d['suggested_error_pct']:+.2f} %" for d in hs)
+                out.append(f"{where} = {v!r} sits off the speed-accuracy front ({what}; docs/speed-vs-accuracy.md): {where} = {hs[0]['suggested']!r} gave the same accuracy for less")
+                break
+    return out
+
+
+def scene_info(scene: Any, threads: Optional[int] = None, probe_s: float = 0.0) -> dict:
+    """Builds the scene (without running it) and reports its resolved numbers and warnings;
+    with ``probe_s`` > 0 it also runs the scene that long and reports its force budget
+    (:func:`probe_budget`) and the forces it could switch off."""
+    import math
+
+    from .errors import SceneError
+
+    if not (isinstance(probe_s, (int, float)) and math.isfinite(probe_s) and probe_s >= 0.0):
+        raise SceneError(f"probe_s = {probe_s!r}: the probe run must be a finite time >= 0 s (0: no probe)")
     from .simulation import Simulation
 
     sim = Simulation(scene, threads=threads)
@@ -139,21 +195,112 @@ def scene_info(scene: Any, threads: Optional[int] = None) -> dict:
             )
     warnings += collision_warnings(scene)
     warnings += overlap_warnings(scene)
+    warnings += front_warnings(scene)
     info["warnings"] = warnings
     rows = resolved_parameters(scene)
     info["parameters"] = {p: v for p, v, _ in rows}
     info["parameter_units"] = {p: u for p, _, u in rows}
+    if probe_s > 0 and f is not None:
+        info["force_budget"] = probe_budget(scene, probe_s, threads=threads)
+        info["notes"] = budget_notes(info["force_budget"], scene, probe_s)
     return info
+
+
+# A fluid-force term is negligible for a scene when, on 99 % of the particle
+# snapshots of a probe run, it is below this fraction of the particle's largest
+# fluid-force term (docs/speed-vs-accuracy.md, "Model no more than a scene needs").
+BUDGET_FRACTION = 0.01
+FORCE_TERMS = ("buoyancy", "pressure_viscous", "added_mass", "drag", "lateral")
+# the scene switch of each term (forces.<key>)
+_TERM_SWITCH = {
+    "buoyancy": "forces.buoyancy = false",
+    "pressure_viscous": 'forces.fluid_stress = "off"',
+    "added_mass": "forces.added_mass = false",
+    "drag": "forces.drag = false",
+    "lateral": "the lateral and shape models of forces (magnus, saffman, turbulent_dispersion, vortex_shedding, shape)",
+}
+
+
+def force_budget(snapshots: Any) -> dict:
+    """The force budget of particle snapshots taken with ``forces=True``
+    (``force_<term>`` columns, ``ifprs_coupling::step::CoupledSystem::force_terms``):
+    per term, the share of each particle's largest fluid-force term, as its median,
+    99th percentile and maximum over every particle of every snapshot, and whether it
+    is negligible (99th percentile below ``BUDGET_FRACTION``)."""
+    import numpy as np
+
+    tables = [snapshots] if hasattr(snapshots, "column") else list(snapshots)
+    cols = {t: [] for t in FORCE_TERMS}
+    for tab in tables:
+        if tab.num_rows == 0:
+            continue
+        for t in FORCE_TERMS:
+            cols[t].append(tab.column(f"force_{t}").to_numpy())
+    if not cols["drag"]:
+        return {}
+    mags = {t: np.concatenate(cols[t]) for t in FORCE_TERMS}
+    largest = np.max(np.vstack([mags[t] for t in FORCE_TERMS]), axis=0)
+    ok = largest > 0
+    out = {}
+    for t in FORCE_TERMS:
+        share = mags[t][ok] / largest[ok]
+        p99 = float(np.quantile(share, 0.99)) if share.size else 0.0
+        out[t] = {
+            "median_share": float(np.median(share)) if share.size else 0.0,
+            "p99_share": p99,
+            "max_share": float(share.max()) if share.size else 0.0,
+            "negligible": p99 < BUDGET_FRACTION,
+            "samples": int(share.size),
+        }
+    return out
+
+
+def probe_budget(scene: Any, probe_s: float, every_steps: int = 5, threads: Optional[int] = None) -> dict:
+    """Runs the scene for ``probe_s`` simulated seconds and returns its force budget
+    (:func:`force_budget`) over snapshots every ``every_steps`` steps. The probe sees only
+    the start of the run: a force negligible there may matter later (say so)."""
+    from .simulation import Simulation
+
+    sim = Simulation(scene, threads=threads)
+    snaps = []
+    sim.run(until=sim.time + probe_s, progress=False, callbacks=[lambda s: snaps.append(s.particles(forces=True))], every=every_steps)
+    return force_budget(snaps)
+
+
+def budget_notes(budget: dict, scene: Any, probe_s: float) -> list[str]:
+    """What the budget says a scene could switch off: the terms switched on in the
+    scene but negligible over the probe."""
+    out = []
+    for t, b in budget.items():
+        if not b["negligible"] or b["max_share"] == 0.0:
+            continue
+        out.append(
+            f"the {t.replace('_', ' ')} force stayed below {BUDGET_FRACTION:.0%} of each particle's largest fluid force on 99 % of "
+            f"the particle snapshots of the first {probe_s:g} s (at most {b['max_share']:.2%}); {_TERM_SWITCH[t]} would model no more "
+            "than this scene needs (check over the whole run: the probe sees only its start)"
+        )
+    return out
+
+
+def format_budget(budget: dict) -> str:
+    lines = ["force budget (share of each particle's largest fluid-force term over the probe)", f"  {'term':18s} {'median':>8s} {'99 %':>8s} {'max':>8s}"]
+    for t, b in budget.items():
+        lines.append(f"  {t:18s} {b['median_share']:8.2%} {b['p99_share']:8.2%} {b['max_share']:8.2%}{'  negligible' if b['negligible'] and b['max_share'] > 0 else ''}")
+    return "\n".join(lines)
 
 
 def format_info(info: dict) -> str:
     lines = [f"scene {info['scene']} ({info['scene_hash'][:12]})"]
     for k, v in info.items():
-        if k in ("scene", "scene_hash", "warnings", "parameters", "parameter_units"):
+        if k in ("scene", "scene_hash", "warnings", "parameters", "parameter_units", "force_budget", "notes"):
             continue
         lines.append(f"  {k:28s} {v}")
     for w in info["warnings"]:
         lines.append(f"  WARNING: {w}")
+    if info.get("force_budget"):
+        lines.append(format_budget(info["force_budget"]))
+    for n in info.get("notes", []):
+        lines.append(f"  NOTE: {n}")
     params = info.get("parameters", {})
     if params:
         units = info.get("parameter_units", {})

@@ -164,3 +164,33 @@ def test_phase_timers_cover_fluid_coupling_and_dem_and_grow_with_the_steps():
     assert {"fluid.poisson solve", "coupling.spread", "coupling.sample + forces", "dem.pair contacts"} <= set(b)
     assert all(b[k] >= a[k] for k in a) and b["fluid.poisson solve"] > a["fluid.poisson solve"]
     assert "fluid.total" not in b
+
+
+def test_the_force_budget_of_a_rock_at_terminal_velocity_is_drag_against_submerged_weight():
+    """At terminal velocity the drag carries the submerged weight: buoyancy over drag is
+    rho_f / (rho_p - rho_f) (0.604 for 2650 kg/m^3 rock in water), the added mass has
+    died away, and a term switched off is exactly zero."""
+    from ifprs import scenes
+    from ifprs.info import force_budget
+
+    sc = scenes.settling_sphere(dx=0.03, end_s=0.6).to_dict()
+    sc["forces"]["fluid_stress"] = "off"
+    sim = Simulation(sc)
+    sim.run(until=0.6, progress=False)
+    b = force_budget(sim.particles(forces=True))
+    assert b["drag"]["max_share"] == 1.0
+    assert b["buoyancy"]["max_share"] == pytest.approx(998.2 / (2650.0 - 998.2), rel=0.02)
+    assert b["added_mass"]["negligible"] and b["lateral"]["max_share"] == 0.0
+    assert b["pressure_viscous"]["max_share"] == 0.0
+
+
+def test_info_probe_names_a_negligible_force_and_refuses_a_negative_probe(tmp_path):
+    from ifprs import scenes
+    from ifprs.info import budget_notes, scene_info
+
+    sc = scenes.settling_sphere(dx=0.03, end_s=0.6)
+    budget = {"added_mass": {"median_share": 0.001, "p99_share": 0.002, "max_share": 0.003, "negligible": True, "samples": 10}}
+    notes = budget_notes(budget, sc, 0.5)
+    assert len(notes) == 1 and "forces.added_mass = false" in notes[0] and "0.30%" in notes[0]
+    with pytest.raises(SceneError, match="probe_s"):
+        scene_info(sc, probe_s=-1.0)

@@ -29,7 +29,7 @@ use ifprs_core::{Real, Vec3};
 use ifprs_dem::system::{DemSystem, StepReport};
 use ifprs_fvm::{FluidSolver, FluidStepReport};
 
-use crate::forces::{assemble, FluidProps, ForceModels, SampledFluid};
+use crate::forces::{assemble, FluidProps, ForceModels, SampledFluid, StressForm};
 use crate::geometry::CellGeometry;
 use crate::kernel::KernelParams;
 use crate::lateral::{LateralState, ParticleInput};
@@ -938,7 +938,64 @@ impl CoupledSystem {
     pub fn interaction_force(&self, axis: usize) -> &[Real] {
         &self.pp.f_int[axis]
     }
+
+    /// Magnitude [N] of each fluid-force term (named by [`FORCE_TERMS`]) on each
+    /// particle, from the fluid sampled at the last step (the force budget of
+    /// `ifprs.analysis.force_budget`; a term switched off is 0):
+    ///
+    /// * buoyancy `rho_f V_p |g|`;
+    /// * pressure-gradient and viscous force `|V_p (div tau - grad p_dyn)|`
+    ///   (eq. 3.7; `V_p rho_f |Du_f/Dt|` in the material-derivative form);
+    /// * added mass `C_AM rho_f V_p (Du_f/Dt - du_p/dt)` (eq. 3.6), taken as the
+    ///   step's interaction force less the drag at its end;
+    /// * drag `beta |u_f - u_p|` (eq. 3.3, 5.4) with the current particle velocity;
+    /// * the lateral and shape models' explicit force (issue 8).
+    pub fn force_terms(&self) -> [Vec<Real>; 5] {
+        let p = self.dem.particles();
+        let n = p.len();
+        let m = n.min(self.pp.alpha.len()).min(self.pp.beta.len());
+        let g = self.dem.params().gravity;
+        let rho = self.props.density;
+        let models = &self.params.forces;
+        let pp = &self.pp;
+        let lateral = models.lateral.any() && self.lat.force[0].len() >= m;
+        let mut out: [Vec<Real>; 5] = Default::default();
+        for o in out.iter_mut() {
+            o.resize(n, 0.0);
+        }
+        for i in 0..m {
+            let v_p = ifprs_core::math::sphere_volume(p.diameter[i]);
+            let at = |a: &[Vec<Real>; 3]| Vec3::new(a[0][i], a[1][i], a[2][i]);
+            if models.buoyancy {
+                out[0][i] = rho * v_p * g.norm();
+            }
+            let grad_p_dyn = at(&pp.grad_p) - rho * g;
+            out[1][i] = match models.fluid_stress {
+                Some(StressForm::PressureAndViscous) => (v_p * (at(&pp.visc) - grad_p_dyn)).norm(),
+                Some(StressForm::MaterialDerivative) => v_p * rho * at(&pp.dudt).norm(),
+                None => 0.0,
+            };
+            let drag = pp.beta[i] * (at(&pp.u) - Vec3::new(p.u[i], p.v[i], p.w[i]));
+            if models.added_mass.is_some() {
+                out[2][i] = (at(&pp.f_int) - drag).norm();
+            }
+            out[3][i] = drag.norm();
+            if lateral {
+                out[4][i] = at(&self.lat.force).norm();
+            }
+        }
+        out
+    }
 }
+
+/// Names of the fluid-force terms of [`CoupledSystem::force_terms`].
+pub const FORCE_TERMS: [&str; 5] = [
+    "buoyancy",
+    "pressure_viscous",
+    "added_mass",
+    "drag",
+    "lateral",
+];
 
 /// Drag impulse each particle received during the last DEM advance [N s]:
 /// the DEM's exact accumulation over every kick, aligned with its particles.

@@ -296,6 +296,13 @@ impl Engine {
                     "N",
                     v(c.interaction_force(2)),
                 ));
+                // the force budget: magnitude of each fluid-force term
+                for (name, col) in ifprs_coupling::step::FORCE_TERMS
+                    .iter()
+                    .zip(c.force_terms())
+                {
+                    fields.push(Field::f64(&format!("force_{name}"), "N", Arc::new(col)));
+                }
             }
         }
         Batch {
