@@ -112,19 +112,28 @@ def main(argv=None) -> int:
     ap.add_argument("--angle", type=float, default=60.0)
     ap.add_argument("--particles", type=int, default=550)
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--dt-s", type=float, default=2e-3, help="largest fluid step (the preset's Courant cap applies)")
+    ap.add_argument("--pressure-tolerance", type=float, default=None, help="fluid.pressure_tolerance (default: the preset's)")
+    ap.add_argument("--tank-above-m", type=float, default=None, help="tank height above the mouth (default: the preset's)")
+    ap.add_argument("--heading", default=HEADING, help="docs/benchmarks.md section to write")
     ap.add_argument("--no-docs", action="store_true")
     a = ap.parse_args(argv)
     before = load()
     bw = triad_gb_s()
-    res = {t: measure(t, a.steps, a.warmup, scenes.inclined_fall_pipe(angle_deg=a.angle, n_particles=a.particles)) for t in a.threads}
+    kw = {"tank_above_m": a.tank_above_m} if a.tank_above_m is not None else {}
+    scene = scenes.inclined_fall_pipe(angle_deg=a.angle, n_particles=a.particles, dt_s=a.dt_s, **kw).to_dict()
+    if a.pressure_tolerance is not None:
+        scene["fluid"]["pressure_tolerance"] = a.pressure_tolerance
+    res = {t: measure(t, a.steps, a.warmup, scene) for t in a.threads}
+    changes = ", ".join(f"{k} = {v}" for k, v in (("dt_s", a.dt_s), ("pressure_tolerance", a.pressure_tolerance), ("tank_above_m", a.tank_above_m)) if v is not None and not (k == "dt_s" and v == 2e-3))
     after = load()
     info = res[a.threads[0]]["info"]
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
     lines = [
-        f"One coupled step of the inclined-fall-pipe preset (`ifprs.scenes.inclined_fall_pipe(angle_deg={a.angle:g}, n_particles={a.particles})`): "
+        f"One coupled step of the inclined-fall-pipe preset (`ifprs.scenes.inclined_fall_pipe(angle_deg={a.angle:g}, n_particles={a.particles})`{', with ' + changes if changes else ''}): "
         f"grid {info['grid_shape'][0]}x{info['grid_shape'][1]}x{info['grid_shape'][2]} = {info['cells']} cells, {info['fluid_cells']} fluid, "
         f"dt = {res[a.threads[0]]['dt']:.0e} s, {res[a.threads[0]]['substeps']:.0f} DEM sub-steps per step; median of {a.steps} steps after {a.warmup} start-up steps, "
-        f"commit {commit}, load average before/after {before} / {after}, memory bandwidth at the start {bw:.1f} GB/s (numpy triad; it varies several-fold on this shared host, so compare rows of one run only). `{' '.join(['.venv/bin/python', 'benches/coupled_step.py'])}` (`benches/coupled_step.py`).",
+        f"commit {commit}, load average before/after {before} / {after}, memory bandwidth at the start {bw:.1f} GB/s (numpy triad; it varies several-fold on this shared host, so compare rows of one run only). `{' '.join(['.venv/bin/python', 'benches/coupled_step.py'] + (argv or sys.argv[1:]))}` (`benches/coupled_step.py`).",
         "",
         "| threads | momentum [ms] | pressure [ms] | MG-PCG cycles | coupling transfers [ms] | DEM + rest [ms] | step [ms] | wall s per simulated s |",
         "|---:|---:|---:|---:|---:|---:|---:|---:|",
@@ -147,7 +156,7 @@ def main(argv=None) -> int:
     body = "\n".join(lines)
     print(body)
     if not a.no_docs:
-        write_section(ROOT / "docs" / "benchmarks.md", HEADING, body)
+        write_section(ROOT / "docs" / "benchmarks.md", a.heading, body)
     return 0
 
 
