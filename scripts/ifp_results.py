@@ -246,7 +246,7 @@ def main() -> int:
     if pl is not None:
         write_section(
             docs,
-            "Random against lattice placement (thesis 5.13-5.14)",
+            "Random against lattice placement in the full study (thesis scene)",
             "550 rocks, Cd factor 3, seed 1: placed at random over the whole pipe or on an even lattice at t = 0; "
             "cluster statistics averaged over the steady window as in the study table.\n\n" + pl,
         )
