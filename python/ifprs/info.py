@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import re
 from pathlib import Path
 from typing import Any, Iterator, Optional
@@ -143,19 +144,49 @@ def _matches(value: Any, dominated: Any, suggested: Any) -> bool:
     return value >= dominated if dominated > suggested else value <= dominated
 
 
-def front_warnings(scene: Any, rules: Optional[dict] = None) -> list[str]:
+# a family's findings apply to scenes whose d_p / dx is within this factor of its own
+DP_OVER_DX_FACTOR = 1.5
+
+
+def _near(rule: dict, dp_over_dx: Optional[float]) -> bool:
+    if dp_over_dx is None or "dp_over_dx" not in rule:
+        return True
+    return abs(math.log(dp_over_dx / rule["dp_over_dx"])) <= math.log(DP_OVER_DX_FACTOR)
+
+
+def _stable_suggestion(scene: Any, key: str, suggested: Any) -> bool:
+    """A suggestion must not cross a stability boundary of docs/stability.md (fewer
+    sub-steps per collision than the restitution needs)."""
+    if key != "collision_steps":
+        return True
+    from . import stability
+
+    for m in scene["materials"]:
+        if m.get("restitution") is None:
+            continue
+        need = stability.min_collision_steps(m["restitution"], scene["dem"]["contact_model"])
+        if need is None or suggested < need:
+            return False
+    return True
+
+
+def front_warnings(scene: Any, rules: Optional[dict] = None, dp_over_dx: Optional[float] = None) -> list[str]:
     """Settings of the scene that the speed-against-accuracy study found dominated (a
     cheaper setting gave the same accuracy, docs/speed-vs-accuracy.md) in every family
-    that measured the pair. Each warning names the cheaper setting and the measurement."""
+    of a similar ``dp_over_dx`` (within ``DP_OVER_DX_FACTOR``; any family when None)
+    that measured the pair, and whose cheaper setting crosses no stability boundary.
+    Each warning names the cheaper setting and the measurement."""
     rules = pareto_rules() if rules is None else rules
+    dominated = [d for d in rules.get("dominated", []) if _near(d, dp_over_dx) and _stable_suggestion(scene, d["setting"], d["suggested"])]
+    measured_all = [m for m in rules.get("measured", []) if _near(m, dp_over_dx)]
     out = []
     for key, (where, values) in _SETTINGS.items():
         for v in sorted(set(values(scene)), key=str):
-            hits = [d for d in rules.get("dominated", []) if d["setting"] == key and _matches(v, d["value"], d["suggested"])]
+            hits = [d for d in dominated if d["setting"] == key and _matches(v, d["value"], d["suggested"])]
             for sug in sorted({str(d["suggested"]) for d in hits}):
                 hs = [d for d in hits if str(d["suggested"]) == sug]
                 pair = sorted(map(str, (hs[0]["value"], hs[0]["suggested"])))
-                measured = {m["family"] for m in rules.get("measured", []) if m["setting"] == key and sorted(map(str, m["values"])) == pair}
+                measured = {m["family"] for m in measured_all if m["setting"] == key and sorted(map(str, m["values"])) == pair}
                 if not {d["family"] for d in hs} >= measured:
                     continue  # the pair was measured somewhere without the saving: no advice
                 what = "; ".join(f"{d['family']}: {d['cost_ratio']:.2g}x the cost of {d['suggested']!r}, error {d['error_pct']:+.2f} % against {d['suggested_error_pct']:+.2f} %" for d in hs)
@@ -176,6 +207,9 @@ def scene_info(scene: Any, threads: Optional[int] = None, probe_s: float = 0.0) 
         raise SceneError(f"probe_s = {probe_s!r}: the probe run must be a finite time >= 0 s (0: no probe)")
     from .simulation import Simulation
 
+    from .scene import Scene
+
+    scene = scene if isinstance(scene, Scene) else Scene(scene)
     sim = Simulation(scene, threads=threads)
     info = dict(sim.info())
     info["scene"] = scene["name"]
@@ -195,7 +229,9 @@ def scene_info(scene: Any, threads: Optional[int] = None, probe_s: float = 0.0) 
             )
     warnings += collision_warnings(scene)
     warnings += overlap_warnings(scene)
-    warnings += front_warnings(scene)
+    ratio = info.get("gamma_dp_over_dx_min")
+    gamma = (scene.get("coupling") or {}).get("gamma")
+    warnings += front_warnings(scene, dp_over_dx=ratio / gamma if ratio and gamma else None)
     info["warnings"] = warnings
     rows = resolved_parameters(scene)
     info["parameters"] = {p: v for p, v, _ in rows}
