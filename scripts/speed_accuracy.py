@@ -514,13 +514,18 @@ def figure(fam: Family, rows: dict) -> None:
     cost = {n: rows[n]["cpu_s"] for n in err}
     excl = (fam.reference_variant,) if fam.reference_variant else ()
     front = pareto(err, cost, exclude=excl)
-    floor = 1e-3
+    floor = 1e-3  # errors below this are drawn at it (log axis)
     fig, ax = plt.subplots(figsize=(7.5, 5))
     for n in err:
+        if n in excl:
+            ax.axvline(cost[n], color="k", ls="--", lw=0.8, label=f"reference: {n}")
+            continue
         y = max(abs(err[n]), floor)
-        c = "C3" if n in front else ("k" if n in excl else "C0")
-        ax.scatter(cost[n], y, color=c, s=30, zorder=3)
+        ax.scatter(cost[n], y, color="C3" if n in front else "C0", s=30, zorder=3)
         ax.annotate(n, (cost[n], y), textcoords="offset points", xytext=(4, 3), fontsize=7)
+    failed = [n for n, r in rows.items() if r.get("status") != "ok"]
+    if failed:
+        ax.text(0.01, 0.01, "failed: " + ", ".join(failed), transform=ax.transAxes, fontsize=7, color="C3", va="bottom")
     fx = [cost[n] for n in front]
     fy = [max(abs(err[n]), floor) for n in front]
     if fx:
