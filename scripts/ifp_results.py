@@ -204,7 +204,7 @@ def main() -> int:
     body = (
         f"Command: `ifprs sweep studies/ifp_study.toml --resume` (then `.venv/bin/python scripts/ifp_results.py {run_dir}`); "
         f"{n_ok} of {len(cases(spec))} cases run. Every case: the thesis scene (table 5.6: 120 mm x 2.88 m pipe, 14 mm rocks of "
-        f"2650 kg/m^3, 7.5 mm pipe cells, tank 0.36 m), rocks placed at random over the whole pipe at t = 0 (seed 1), "
+        f"2650 kg/m^3, 7.5 mm pipe cells, tank 0.36 m), rocks placed at random over the whole pipe at t = 0 (seed 1; the lattice cases on an even lattice), "
         f"{spec['until_s']:g} s simulated, snapshots every {spec['snapshot_every_s']:g} s, one engine thread per case. "
         "Steady window, mean speed and production as in thesis 5.5.2 (`ifprs.analysis.steady_state`); classes after thesis "
         "table 6.1 (`analysis.classify`); clusters of 3 or more rocks linked by axial gaps below 1.5 d (`analysis.cluster_stats`), "

@@ -104,12 +104,19 @@ def test_spreading_is_invariant_under_translation_of_grid_and_particles(shift, d
 
     Cells exactly at the support radius can enter or leave under rounding; the
     polynomial kernel gives them zero weight, so compare weights per cell with
-    missing cells counted as zero."""
+    missing cells counted as zero. The undisturbed sampling weights (r^2 V) are
+    largest at the support radius, so a cell centre within round-off of it
+    changes the normalisation: those measure-zero positions (e.g. a particle on
+    a cell centre with the support radius a whole number of cells) are left out."""
     n = 10
     base = [list(np.linspace(0, 0.1, n + 1))] * 3
     moved = [list(np.array(f) + s) for f, s in zip(base, shift)]
     kappa = [1.0] * n**3
     pos = [data.draw(st.floats(0.01, 0.09)) for _ in range(3)]
+    centres = np.linspace(0.005, 0.095, n)
+    gx, gy, gz = np.meshgrid(centres - pos[0], centres - pos[1], centres - pos[2], indexing="ij")
+    radius = 3.0 * 1.0 * 0.01  # the support of gamma = 1, d_p = 0.01 m (3 gamma d_p)
+    assume(np.min(np.abs(np.sqrt(gx**2 + gy**2 + gz**2) - radius)) > 1e-9)
     c0, w0, sc0, s0 = _core.kernel_weights(tuple(base), kappa, pos, 0.01, "gaussian_polynomial", 1.0)
     c1, w1, sc1, s1 = _core.kernel_weights(tuple(moved), kappa, [p + s for p, s in zip(pos, shift)], 0.01, "gaussian_polynomial", 1.0)
     for (ca, wa), (cb, wb) in (((c0, w0), (c1, w1)), ((sc0, s0), (sc1, s1))):
