@@ -941,7 +941,7 @@ impl CoupledSystem {
 
     /// Magnitude [N] of each fluid-force term (named by [`FORCE_TERMS`]) on each
     /// particle, from the fluid sampled at the last step (the force budget of
-    /// `ifprs.analysis.force_budget`; a term switched off is 0):
+    /// `ifprs.info.force_budget`; a term switched off is 0):
     ///
     /// * buoyancy `rho_f V_p |g|`;
     /// * pressure-gradient and viscous force `|V_p (div tau - grad p_dyn)|`
