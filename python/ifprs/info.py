@@ -270,6 +270,11 @@ def force_budget(snapshots: Any) -> dict:
     for tab in tables:
         if tab.num_rows == 0:
             continue
+        missing = [f"force_{t}" for t in FORCE_TERMS if f"force_{t}" not in tab.schema.names]
+        if missing:
+            from .errors import SceneError
+
+            raise SceneError(f"force_budget: the snapshot has no column {missing[0]}; take the snapshots with particles(forces=True) of a scene with a fluid")
         for t in FORCE_TERMS:
             cols[t].append(tab.column(f"force_{t}").to_numpy())
     if not cols["drag"]:

@@ -194,3 +194,13 @@ def test_info_probe_names_a_negligible_force_and_refuses_a_negative_probe(tmp_pa
     assert len(notes) == 1 and "forces.added_mass = false" in notes[0] and "0.30%" in notes[0]
     with pytest.raises(SceneError, match="probe_s"):
         scene_info(sc, probe_s=-1.0)
+
+
+def test_the_force_budget_of_snapshots_without_force_columns_is_a_clear_error():
+    from ifprs import scenes
+    from ifprs.info import force_budget
+
+    sim = Simulation(scenes.settling_sphere(dx=0.03, end_s=0.1))
+    sim.step(1)
+    with pytest.raises(SceneError, match="forces=True"):
+        force_budget(sim.particles())
