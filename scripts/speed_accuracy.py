@@ -406,8 +406,6 @@ def pareto(err: dict, cost: dict, exclude=()) -> list:
     return front
 
 
-def changed(fam: Family, name: str) -> dict:
-    return {k: v for k, v in fam.variants[name].items()}
 
 
 def dominated(fam: Family, rows: dict, err: dict) -> list:
@@ -448,10 +446,6 @@ def dominated(fam: Family, rows: dict, err: dict) -> list:
     return out
 
 
-def fmt(x, nd=3):
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "-"
-    return f"{x:.{nd}g}" if isinstance(x, float) else str(x)
 
 
 def family_section(fam: Family, rows: dict) -> tuple[str, list]:
