@@ -34,6 +34,7 @@ Each case costs a few minutes on one core (7.5 mm pipe cells).
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import time
@@ -69,6 +70,19 @@ DEFAULT_CASES = [
     "marble75:sphere", "marble75:cd3", "marble75:wall",
     "rock90:sphere", "rock90:cd2", "rock90:cd3", "rock90:shape",
 ]
+
+
+RECORD = ROOT / "studies" / "results" / "single-stone" / "record.json"
+
+
+def load_record() -> dict:
+    """Rows of the cases run so far, by case (``STONE:MODEL``)."""
+    return json.loads(RECORD.read_text()) if RECORD.exists() else {}
+
+
+def save_record(record: dict) -> None:
+    RECORD.parent.mkdir(parents=True, exist_ok=True)
+    RECORD.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
 
 
 def scene_for(stone: str, model: str, end_s: float, seed: int) -> dict:
@@ -114,31 +128,42 @@ def main() -> int:
     ap.add_argument("--end-s", type=float, default=4.0)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--docs", default=str(ROOT / "docs" / "results.md"))
+    ap.add_argument("--docs-only", action="store_true", help="rewrite the table from the record without running")
     args = ap.parse_args()
+    if args.docs_only:
+        args.cases = []
     for c in args.cases:
         stone, _, model = c.partition(":")
         if stone not in STONES or model not in MODELS:
             ap.error(f"case {c!r}: STONE one of {', '.join(STONES)}, MODEL one of {', '.join(MODELS)}")
-    rows = []
+    record = load_record()
     for c in args.cases:
         r = run_case(c, args.end_s, args.seed)
-        rows.append(r)
+        r.update(end_s=args.end_s, seed=args.seed, date=time.strftime("%Y-%m-%d"))
+        record[c] = r
+        save_record(record)  # after every case: a stopped run keeps what it finished
         print(r, flush=True)
+    order = [c for c in DEFAULT_CASES if c in record] + sorted(c for c in record if c not in DEFAULT_CASES)
+    rows = [record[c] for c in order]
     lines = [
-        "| stone | drag model | speed from 0.5 s [m/s] | lab [m/s] | error | measured until [s] | wall time [s] |",
-        "|---|---|---:|---:|---:|---:|---:|",
+        "| stone | drag model | speed from 0.5 s [m/s] | lab [m/s] | error | measured until [s] | wall time [s] | run |",
+        "|---|---|---:|---:|---:|---:|---:|---|",
     ]
     for r in rows:
         err = f"{100 * (r['speed'] / r['lab'] - 1):+.0f} %" if not math.isnan(r["speed"]) else "-"
         speed = "-" if math.isnan(r["speed"]) else f"{r['speed']:.3f}"
-        lines.append(f"| {r['stone']} | {r['model']} | {speed} | {r['lab']:.2f} | {err} | {r['t_end']:.2f} | {r['wall_s']:.0f} |")
+        lines.append(f"| {r['stone']} | {r['model']} | {speed} | {r['lab']:.2f} | {err} | {r['t_end']:.2f} | {r['wall_s']:.0f} | {r.get('date', '')} |")
+    missing = [c for c in DEFAULT_CASES if c not in record]
     body = (
-        f"Command: `.venv/bin/python scripts/single_stone.py` (end {args.end_s:g} s, seed {args.seed}). "
+        "Command: `.venv/bin/python scripts/single_stone.py [--cases STONE:MODEL ...]` (end 4 s, seed 1); each case's row "
+        f"is kept in `{RECORD.relative_to(ROOT)}` and this table is written from it (`--docs-only` rewrites it without running). "
         f"A {PIPE_M:g} m pipe at the thesis's 7.5 mm cells with the preset's tank; one 14 mm stone starting at rest on the lower wall "
         "0.1 m below the top (on the axis in the vertical pipe); the speed along the pipe averaged from 0.5 s until the stone is "
         "0.1 m above the mouth. Models: `sphere` = single-sphere drag (Cd factor 1), `cd2`/`cd3` = the thesis's fitted factors, "
-        "`wall` = Chhabra et al. (2000) wall factor, `shape` = Wu & Wang (2006) with Corey factor 0.7 +- 0.1 (documented defaults).\n\n"
+        "`wall` = Chhabra et al. (2000) wall factor, `shape` = Wu & Wang (2006) with Corey factor 0.7 +- 0.1 (documented defaults). "
+        "Wall times are of a shared host (other runs beside them) and only indicative.\n\n"
         + "\n".join(lines) + "\n"
+        + (f"\nNot run yet: {', '.join(missing)}.\n" if missing else "")
     )
     write_section(Path(args.docs), "Single stones against the lab (issue 8)", body)
     print(f"wrote {args.docs}")

@@ -143,8 +143,16 @@ def build_scene(spec: dict, params: dict):
     from .scene import Scene
 
     if "preset" in spec:
-        return getattr(scenes, spec["preset"])(**params)
-    scene = Scene.load(spec["scene"]).to_dict()
+        # plain keys are the preset's arguments; dotted keys ("fluid.pressure_tolerance")
+        # then set a value of the scene it built, as for a scene file
+        args = {k: v for k, v in params.items() if "." not in k}
+        built = getattr(scenes, spec["preset"])(**args)
+        params = {k: v for k, v in params.items() if "." in k}
+        if not params:
+            return built
+        scene = built.to_dict()
+    else:
+        scene = Scene.load(spec["scene"]).to_dict()
     for k, v in params.items():  # dotted keys address nested tables: "coupling.gamma"
         d = scene
         *head, last = k.split(".")

@@ -95,3 +95,19 @@ def test_only_filters_select_by_value_and_exclude_with_not_equal():
         select_cases(todo, ["dx=1"])
     with pytest.raises(SceneError, match="KEY=VALUE"):
         select_cases(todo, ["angle_deg"])
+
+
+def test_preset_sweep_dotted_keys_set_scene_values_and_plain_keys_stay_preset_arguments():
+    from ifprs import scenes
+    from ifprs.sweep import build_scene
+
+    spec = check_sweep({"preset": "inclined_fall_pipe", "fixed": {"n_particles": 10}})
+    plain = build_scene(spec, {"n_particles": 10})
+    assert plain.hash() == scenes.inclined_fall_pipe(n_particles=10).hash()  # no dotted key: the preset's scene as is
+    tuned = build_scene(spec, {"n_particles": 10, "fluid.pressure_tolerance": 1e-4})
+    assert tuned["fluid"]["pressure_tolerance"] == 1e-4
+    d = plain.to_dict()
+    d["fluid"]["pressure_tolerance"] = 1e-4
+    assert tuned.to_dict() == d  # only that value changed
+    with pytest.raises(SceneError, match="pressure_tolerance"):
+        build_scene(spec, {"n_particles": 10, "fluid.pressure_tolerance": -1.0})

@@ -1,0 +1,149 @@
+"""Issue 7's cost target on the thesis scene, over whole runs: the table of
+``docs/benchmarks.md`` ("Cost target: whole runs") from the sweep
+``studies/cost_target.toml``.
+
+Each case is a whole 3 s run of the inclined-fall-pipe preset at 60 degrees
+with 550 rocks (the study's scene) on two engine threads: the thesis's
+numerics, the speed-accuracy front's settings, and the front's settings with
+dt and dx halved (the accuracy reference). The script reads the sweep's
+summary (wall time, steps, and the steady-window mean speed and production of
+``ifprs.analysis``), builds each scene once for its cell counts, and writes the
+table with each result's deviation from the halved run, the cost per
+simulated second against the 60 s target, and the cost per fluid cell-step.
+The summary is kept as the record (``studies/results/cost-target``), so the
+table regenerates without the runs.
+
+    ifprs sweep studies/cost_target.toml --workers 1
+    .venv/bin/python scripts/cost_target.py runs/cost-target     # record + docs
+    .venv/bin/python scripts/cost_target.py                      # docs from the record
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benches"))
+from docs_section import write_section  # noqa: E402
+
+RECORD = ROOT / "studies" / "results" / "cost-target"
+SWEEP = ROOT / "studies" / "cost_target.toml"
+HEADING = "Cost target: whole runs"
+TARGET_S = 60.0  # wall s per simulated s (issue 7)
+TOLERANCE = 0.02  # against the run with dt and dx halved (issue 7)
+KEEP = ("case", "params", "status", "error", "scene_hash", "simulated_s", "steps", "wall_s", "wall_s_per_simulated_s",
+        "mean_speed_m_s", "production_kg_s", "t_steady_start_s", "t_steady_end_s", "n_test_section", "clusters")
+
+
+def label(params: dict) -> str:
+    """Which of the three settings a case is."""
+    if params.get("dx_pipe", 0.0075) < 0.0075:
+        return "front, dt and dx halved"
+    if params.get("dt_s", 2e-3) > 2e-3:
+        return "front"
+    return "thesis"
+
+
+def settings(params: dict) -> str:
+    tol = params.get("fluid.pressure_tolerance", 1e-6)
+    return (f"dt {params.get('dt_s', 2e-3):g} s, dx {1e3 * params.get('dx_pipe', 0.0075):g} / "
+            f"{1e3 * params.get('dx_tank', 0.03):g} mm (pipe / tank), tolerance {tol:g}, "
+            f"tank above the mouth {params.get('tank_above_m', 0.12):g} m")
+
+
+def record(run_dir: Path) -> pa.Table:
+    """The run's summary rows (the columns the table needs) written as the record."""
+    t = pq.read_table(run_dir / "summary.parquet")
+    t = t.select([c for c in KEEP if c in t.column_names])
+    RECORD.mkdir(parents=True, exist_ok=True)
+    pq.write_table(t, RECORD / "summary.parquet")
+    return t
+
+
+def cells(params: dict) -> tuple[int, int]:
+    """(cells, fluid cells) of a case's scene."""
+    from ifprs.simulation import Simulation
+    from ifprs.sweep import build_scene, load_sweep
+
+    info = Simulation(build_scene(load_sweep(SWEEP), params), threads=1).info()
+    return int(info["cells"]), int(info["fluid_cells"])
+
+
+def pct(x: float, ref: float) -> str:
+    return f"{100 * (x / ref - 1):+.2f} %" if ref and math.isfinite(x) and math.isfinite(ref) else ""
+
+
+def section(rows: list[dict]) -> str:
+    by = {label(json.loads(r["params"])): r for r in rows if r.get("status") == "ok"}
+    ref = by.get("front, dt and dx halved")
+    out = [
+        "Whole 3 s runs of the study's scene (`inclined_fall_pipe(angle_deg=60, n_particles=550)`, rocks released at",
+        "t = 0, the steady window found by `ifprs.analysis`), each on two engine threads, one case at a time, written by",
+        "`ifprs sweep studies/cost_target.toml --workers 1` then `.venv/bin/python scripts/cost_target.py runs/cost-target`",
+        "(record `studies/results/cost-target`; `scripts/cost_target.py` alone regenerates this table from it).",
+        "Wall time includes building the scene and writing a snapshot every 0.05 s.",
+        "",
+        "| setting | fluid cells | steps | wall s per simulated s | us per fluid cell-step | mean speed [m/s] | production [kg/s] | speed vs halved | production vs halved |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    order = ["thesis", "front", "front, dt and dx halved"]
+    for name in order:
+        r = by.get(name)
+        if r is None:
+            continue
+        p = json.loads(r["params"])
+        _, fluid = cells(p)
+        per_cell = 1e6 * r["wall_s"] / (r["steps"] * fluid)
+        out.append(
+            f"| {name}: {settings(p)} | {fluid} | {r['steps']} | {r['wall_s_per_simulated_s']:.1f} | {per_cell:.2f} | "
+            f"{r['mean_speed_m_s']:.4f} | {r['production_kg_s']:.4f} | "
+            f"{pct(r['mean_speed_m_s'], ref['mean_speed_m_s']) if ref and r is not ref else ''} | "
+            f"{pct(r['production_kg_s'], ref['production_kg_s']) if ref and r is not ref else ''} |"
+        )
+    failed = [r for r in rows if r.get("status") != "ok"]
+    for r in failed:
+        out.append(f"\nFailed: `{r['case']}`: {r['error']}")
+    out.append("")
+    fast, thesis = by.get("front"), by.get("thesis")
+    if fast is not None:
+        cost = fast["wall_s_per_simulated_s"]
+        met = cost <= TARGET_S
+        line = f"- Cost: the front's settings take {cost:.1f} s per simulated second, {'within' if met else 'above'} the target of {TARGET_S:g} s"
+        if thesis is not None:
+            line += f"; the thesis's numerics {thesis['wall_s_per_simulated_s']:.1f} s ({thesis['wall_s_per_simulated_s'] / cost:.2f}x the front's)"
+        out.append(line + ".")
+    if ref is not None:
+        for name in ("front", "thesis"):
+            r = by.get(name)
+            if r is None:
+                continue
+            dv = abs(r["mean_speed_m_s"] / ref["mean_speed_m_s"] - 1)
+            dq = abs(r["production_kg_s"] / ref["production_kg_s"] - 1)
+            ok = dv <= TOLERANCE and dq <= TOLERANCE
+            out.append(
+                f"- Accuracy ({name}): mean speed {100 * dv:.2f} % and production {100 * dq:.2f} % from the run with dt and dx halved: "
+                f"{'within' if ok else 'outside'} the {100 * TOLERANCE:g} % of the target."
+            )
+    return "\n".join(out)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run_dir", nargs="?", type=Path, help="the sweep's output (runs/cost-target); default: the record")
+    ap.add_argument("--docs", type=Path, default=ROOT / "docs" / "benchmarks.md")
+    a = ap.parse_args()
+    t = record(a.run_dir) if a.run_dir else pq.read_table(RECORD / "summary.parquet")
+    body = section(t.to_pylist())
+    write_section(a.docs, HEADING, body)
+    print(body)
+
+
+if __name__ == "__main__":
+    main()
