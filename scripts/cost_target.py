@@ -46,6 +46,8 @@ def label(params: dict) -> str:
     """Which of the three settings a case is."""
     if params.get("dx_pipe", 0.0075) < 0.0075:
         return "front, dt and dx halved"
+    if params.get("fluid.courant_max", 0.5) > 0.5:
+        return f"front, Courant {params['fluid.courant_max']:g}"
     if params.get("dt_s", 2e-3) > 2e-3:
         return "front"
     return "thesis"
@@ -55,7 +57,7 @@ def settings(params: dict) -> str:
     tol = params.get("fluid.pressure_tolerance", 1e-6)
     return (f"dt {params.get('dt_s', 2e-3):g} s, dx {1e3 * params.get('dx_pipe', 0.0075):g} / "
             f"{1e3 * params.get('dx_tank', 0.03):g} mm (pipe / tank), tolerance {tol:g}, "
-            f"tank above the mouth {params.get('tank_above_m', 0.12):g} m")
+            f"tank above the mouth {params.get('tank_above_m', 0.12):g} m, Courant target {params.get('fluid.courant_max', 0.5):g}")
 
 
 def record(run_dir: Path) -> pa.Table:
@@ -93,11 +95,8 @@ def section(rows: list[dict]) -> str:
         "| setting | fluid cells | steps | wall s per simulated s | us per fluid cell-step | mean speed [m/s] | production [kg/s] | speed vs halved | production vs halved |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    order = ["thesis", "front", "front, dt and dx halved"]
-    for name in order:
-        r = by.get(name)
-        if r is None:
-            continue
+    for name in sorted(by, key=lambda n: (n != "thesis", "halved" in n, n)):
+        r = by[name]
         p = json.loads(r["params"])
         _, fluid = cells(p)
         per_cell = 1e6 * r["wall_s"] / (r["steps"] * fluid)
@@ -111,26 +110,22 @@ def section(rows: list[dict]) -> str:
     for r in failed:
         out.append(f"\nFailed: `{r['case']}`: {r['error']}")
     out.append("")
-    fast, thesis = by.get("front"), by.get("thesis")
-    if fast is not None:
-        cost = fast["wall_s_per_simulated_s"]
-        met = cost <= TARGET_S
-        line = f"- Cost: the front's settings take {cost:.1f} s per simulated second, {'within' if met else 'above'} the target of {TARGET_S:g} s"
-        if thesis is not None:
-            line += f"; the thesis's numerics {thesis['wall_s_per_simulated_s']:.1f} s ({thesis['wall_s_per_simulated_s'] / cost:.2f}x the front's)"
-        out.append(line + ".")
-    if ref is not None:
-        for name in ("front", "thesis"):
-            r = by.get(name)
-            if r is None:
-                continue
+    thesis = by.get("thesis")
+    for name, r in by.items():
+        if r is ref:
+            continue
+        cost = r["wall_s_per_simulated_s"]
+        line = f"- {name}: {cost:.1f} s per simulated second ({'within' if cost <= TARGET_S else 'above'} the target of {TARGET_S:g} s"
+        if thesis is not None and r is not thesis:
+            line += f", {thesis['wall_s_per_simulated_s'] / cost:.2f}x faster than the thesis's numerics"
+        line += ")"
+        if ref is not None:
             dv = abs(r["mean_speed_m_s"] / ref["mean_speed_m_s"] - 1)
             dq = abs(r["production_kg_s"] / ref["production_kg_s"] - 1)
             ok = dv <= TOLERANCE and dq <= TOLERANCE
-            out.append(
-                f"- Accuracy ({name}): mean speed {100 * dv:.2f} % and production {100 * dq:.2f} % from the run with dt and dx halved: "
-                f"{'within' if ok else 'outside'} the {100 * TOLERANCE:g} % of the target."
-            )
+            line += (f"; mean speed {100 * dv:.2f} % and production {100 * dq:.2f} % from the run with dt and dx halved, "
+                     f"{'within' if ok else 'outside'} the {100 * TOLERANCE:g} % of the target")
+        out.append(line + ".")
     return "\n".join(out)
 
 

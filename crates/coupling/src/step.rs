@@ -33,8 +33,9 @@ use crate::forces::{assemble, FluidProps, ForceModels, SampledFluid, StressForm}
 use crate::geometry::CellGeometry;
 use crate::kernel::KernelParams;
 use crate::lateral::{LateralState, ParticleInput};
-use crate::transfer::{check_particles, integrate, sample, spread, ParticleView};
+use crate::transfer::{check_particles, sample, spread, ParticleView};
 use crate::CouplingError;
+use rayon::prelude::*;
 
 #[path = "checkpoint.rs"]
 mod checkpoint;
@@ -174,6 +175,32 @@ pub struct CoupledSystem {
     /// (diagnostics, not checkpointed): spreading volume and forces onto the
     /// grid, and sampling the fluid plus assembling the particle forces.
     phase_s: [Real; 2],
+}
+
+/// What step 1 (spreading) reports.
+struct Spread {
+    /// Particle volume on the grid, sum of alpha_p kappa V [m^3].
+    volume_on_grid: Real,
+    /// Fluid cells where alpha_c was clamped to alpha_min.
+    clamped: usize,
+    /// Largest alpha_p of any cell [-].
+    max_ap: Real,
+    /// Whether the drag reaction is semi-implicit this step.
+    semi: bool,
+    /// max K dt / (rho alpha_c) [-].
+    drag_number: Real,
+    /// Reaction momentum given to the fluid over the step, sum f kappa V dt [kg m/s].
+    momentum_to_fluid: Vec3,
+}
+
+/// Per k-slab partial results of the spreading pass (combined in slab order).
+#[derive(Default)]
+struct SlabSums {
+    max_ap: Real,
+    clamped: usize,
+    drag_number: Real,
+    /// sum of alpha_p kappa V and of f_a kappa V over the slab
+    integral: [Real; 4],
 }
 
 /// Names of the coupling phases timed by [`CoupledSystem::phase_times`].
@@ -350,10 +377,7 @@ impl CoupledSystem {
     }
 
     /// Step 1: alpha_c and the force density (and K) from the particles.
-    fn spread_volume_and_forces(
-        &mut self,
-        dt: Real,
-    ) -> Result<(Real, usize, Real, bool, Real), CouplingError> {
+    fn spread_volume_and_forces(&mut self, dt: Real) -> Result<Spread, CouplingError> {
         self.align();
         let n = self.dem.particles().len();
         let p = self.dem.particles();
@@ -370,7 +394,7 @@ impl CoupledSystem {
             diameter: p.diameter.as_slice(),
         };
         for c in &mut self.cell {
-            c.iter_mut().for_each(|v| *v = 0.0);
+            c.par_iter_mut().for_each(|v| *v = 0.0);
         }
         {
             let [c0, c1, c2, c3, c4] = &mut self.cell;
@@ -388,71 +412,94 @@ impl CoupledSystem {
                 &mut [c0, c1, c2, c3, c4],
             )?;
         }
-        // alpha_c = 1 - alpha_p, bounded below by the fluid's alpha_min.
+        // One parallel pass over the k-slabs: alpha_c = 1 - alpha_p (bounded below by
+        // the fluid's alpha_min), the clamped cells, the largest alpha_p, the drag
+        // number, and the slab sums of the particle volume and the force density on
+        // the grid (the order of `transfer::integrate`: the same bits).
         let alpha_min = self.fluid.params().alpha_min;
-        let mut clamped = 0usize;
-        let mut max_ap: Real = 0.0;
-        {
-            let ap = &self.cell[0];
-            let kappa = &self.geom.fluid_fraction;
-            let alpha = self.fluid.alpha_c_mut();
-            for c in 0..ap.len() {
-                max_ap = max_ap.max(ap[c]);
-                if kappa[c] <= crate::geometry::MIN_FLUID_FRACTION {
-                    alpha[c] = 1.0;
-                    continue;
-                }
-                let a = 1.0 - ap[c];
-                if a < alpha_min {
-                    clamped += 1;
-                    alpha[c] = alpha_min;
-                } else {
-                    alpha[c] = a;
-                }
-            }
-        }
-        // Drag reaction: explicit exact, or semi-implicit.
         let rho = self.props.density;
-        let drag_number = {
-            let alpha = self.fluid.alpha_c().as_slice();
-            self.cell[4]
-                .iter()
-                .zip(alpha)
-                .map(|(&k, &a)| k * dt / (rho * a.max(1e-3)))
-                .fold(0.0, Real::max)
-        };
+        let geom = &self.geom;
+        let [nx, ny, _] = geom.n;
+        let slab = nx * ny;
+        let cell = &self.cell;
+        let inputs = self.fluid.coupling_inputs_mut();
+        let per_slab: Vec<SlabSums> = inputs
+            .alpha_c
+            .par_chunks_mut(slab)
+            .enumerate()
+            .map(|(k, alpha)| {
+                let mut s = SlabSums::default();
+                for j in 0..ny {
+                    for i in 0..nx {
+                        let l = i + nx * j;
+                        let c = geom.index(i, j, k);
+                        let ap = cell[0][c];
+                        s.max_ap = s.max_ap.max(ap);
+                        let kappa = geom.fluid_fraction[c];
+                        let a = if kappa <= crate::geometry::MIN_FLUID_FRACTION {
+                            1.0
+                        } else if 1.0 - ap < alpha_min {
+                            s.clamped += 1;
+                            alpha_min
+                        } else {
+                            1.0 - ap
+                        };
+                        alpha[l] = a;
+                        s.drag_number = s.drag_number.max(cell[4][c] * dt / (rho * a.max(1e-3)));
+                        let v = geom.volume(i, j, k);
+                        for q in 0..4 {
+                            s.integral[q] += cell[q][c] * kappa * v;
+                        }
+                    }
+                }
+                s
+            })
+            .collect();
+        let mut max_ap: Real = 0.0;
+        let mut clamped = 0usize;
+        let mut drag_number: Real = 0.0;
+        for s in &per_slab {
+            max_ap = max_ap.max(s.max_ap);
+            clamped += s.clamped;
+            drag_number = drag_number.max(s.drag_number);
+        }
+        let integral = |q: usize| -> Real { per_slab.iter().map(|s| s.integral[q]).sum() };
+        let vol = integral(0);
+        // the reaction part of the force density (without the semi-implicit K u^n term)
+        let momentum_to_fluid = Vec3::new(integral(1), integral(2), integral(3)) * dt;
+        // Drag reaction: explicit exact, or semi-implicit (the force density gains K u^n).
         let semi = match self.params.fluid_side_drag {
             FluidSideDrag::Explicit => false,
             FluidSideDrag::SemiImplicit => true,
             FluidSideDrag::Auto => drag_number > 1.0,
         };
-        let k_field = &self.cell[4];
-        if semi {
-            let u = [
-                self.fluid.u().as_slice().to_vec(),
-                self.fluid.v().as_slice().to_vec(),
-                self.fluid.w().as_slice().to_vec(),
-            ];
-            for a in 0..3 {
-                let f = &self.cell[1 + a];
-                let out = self.fluid.force_density_mut(a);
-                for c in 0..out.len() {
-                    out[c] = f[c] + k_field[c] * u[a][c];
+        let k_field = &cell[4];
+        let [fx, fy, fz] = inputs.force_density;
+        let vel = inputs.velocity;
+        let outs: [&mut [Real]; 4] = [fx, fy, fz, inputs.drag_coeff];
+        outs.into_par_iter().enumerate().for_each(|(a, out)| {
+            if a == 3 {
+                if semi {
+                    out.copy_from_slice(k_field);
+                } else {
+                    out.iter_mut().for_each(|k| *k = 0.0);
                 }
+            } else if semi {
+                for (c, o) in out.iter_mut().enumerate() {
+                    *o = cell[1 + a][c] + k_field[c] * vel[a][c];
+                }
+            } else {
+                out.copy_from_slice(&cell[1 + a]);
             }
-            self.fluid.drag_coeff_mut().copy_from_slice(k_field);
-        } else {
-            for a in 0..3 {
-                let f = self.cell[1 + a].clone();
-                self.fluid.force_density_mut(a).copy_from_slice(&f);
-            }
-            self.fluid
-                .drag_coeff_mut()
-                .iter_mut()
-                .for_each(|k| *k = 0.0);
-        }
-        let vol = integrate(&self.geom, &self.cell[0]);
-        Ok((vol, clamped, max_ap, semi, drag_number))
+        });
+        Ok(Spread {
+            volume_on_grid: vol,
+            clamped,
+            max_ap,
+            semi,
+            drag_number,
+            momentum_to_fluid,
+        })
     }
 
     /// Persistent state of the lateral models (for checkpoints).
@@ -800,13 +847,14 @@ impl CoupledSystem {
     /// One coupled step of length `dt` [s].
     pub fn step(&mut self, dt: Real) -> Result<CoupledReport, crate::StepError> {
         let t0 = std::time::Instant::now();
-        let (vol_grid, clamped, max_ap, semi, drag_number) = self.spread_volume_and_forces(dt)?;
-        // The reaction part of the force density (without the semi-implicit K u^n term).
-        let momentum_to_fluid = Vec3::new(
-            integrate(&self.geom, &self.cell[1]),
-            integrate(&self.geom, &self.cell[2]),
-            integrate(&self.geom, &self.cell[3]),
-        ) * dt;
+        let Spread {
+            volume_on_grid: vol_grid,
+            clamped,
+            max_ap,
+            semi,
+            drag_number,
+            momentum_to_fluid,
+        } = self.spread_volume_and_forces(dt)?;
         let t_spread = t0.elapsed().as_secs_f64();
         let fluid_report = self.fluid.step(dt)?;
         let t1 = std::time::Instant::now();

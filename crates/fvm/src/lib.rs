@@ -70,7 +70,7 @@ pub use params::{
     AdvectionScheme, Boundaries, BoundaryCondition, EmbeddedWall, FluidParams, MultigridMode, MultigridParams, Side,
     Turbulence,
 };
-pub use solver::{FluidSolver, FluidStepReport, PHASES};
+pub use solver::{CouplingInputs, FluidSolver, FluidStepReport, PHASES};
 
 /// Advective stability limit of the scheme (AB2 with central / limited
 /// interpolation): the largest accepted `dt * sum_a |u_a| / dx_a` for a fixed

@@ -198,6 +198,18 @@ pub struct FluidSolver {
     pub(crate) phases: [Real; PHASES.len()],
 }
 
+/// The coupling inputs of a step, borrowed together ([`FluidSolver::coupling_inputs_mut`]).
+pub struct CouplingInputs<'a> {
+    /// alpha_c at t^{n+1} per cell [-].
+    pub alpha_c: &'a mut [Real],
+    /// Explicit force density per axis [N/m^3].
+    pub force_density: [&'a mut [Real]; 3],
+    /// Drag coefficient K of the semi-implicit drag [kg/(m^3 s)].
+    pub drag_coeff: &'a mut [Real],
+    /// Cell-centred fluid velocity per axis [m/s] (read only).
+    pub velocity: [&'a [Real]; 3],
+}
+
 /// Names of the phases of a step timed by [`FluidSolver::phase_times`].
 pub const PHASES: [&str; 11] = [
     "stability check",
@@ -521,6 +533,21 @@ impl FluidSolver {
     /// Write access to K [kg/(m^3 s)].
     pub fn drag_coeff_mut(&mut self) -> &mut [Real] {
         self.drag.as_mut_slice()
+    }
+
+    /// Write access to all coupling inputs at once - alpha_c (t^{n+1}), the three
+    /// force densities [N/m^3] and the drag coefficient K [kg/(m^3 s)] - with read
+    /// access to the cell-centred velocity [m/s], for a coupling that fills them in
+    /// one pass over the cells (the same rules as the single accessors apply).
+    pub fn coupling_inputs_mut(&mut self) -> CouplingInputs<'_> {
+        let [f0, f1, f2] = &mut self.force;
+        let [v0, v1, v2] = &self.vel;
+        CouplingInputs {
+            alpha_c: self.alpha_c.as_mut_slice(),
+            force_density: [f0.as_mut_slice(), f1.as_mut_slice(), f2.as_mut_slice()],
+            drag_coeff: self.drag.as_mut_slice(),
+            velocity: [v0.as_slice(), v1.as_slice(), v2.as_slice()],
+        }
     }
 
     /// Cell-centred velocity x-component [m/s] (mean of the two face values).
