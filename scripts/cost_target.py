@@ -25,6 +25,7 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import Optional
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -60,10 +61,62 @@ def settings(params: dict) -> str:
             f"tank above the mouth {params.get('tank_above_m', 0.12):g} m, Courant target {params.get('fluid.courant_max', 0.5):g}")
 
 
+def stopped_row(case_dir: Path, margin_s: float = 0.15) -> Optional[dict]:
+    """The row of a case stopped before its end (no summary row): the measurements of
+    ``ifprs.analysis.pipe_summary`` over the snapshots it wrote, kept only when the
+    steady window ended at least ``margin_s`` before the last snapshot - the end phase
+    is then detected, and the window is the one the whole run would give (checked on
+    the other cases: cut at 2.25 s of 3, the same window, speed and production). Wall
+    time from the scene file to the last snapshot, steps those of the last snapshot."""
+    from ifprs import analysis as an
+    from ifprs.scene import Scene
+    from ifprs.sweep import case_name  # noqa: F401  (the directory is named by it)
+    from ifprs.writers import read_series
+
+    scene = Scene.load(case_dir / "scene.toml")
+    parts = sorted((case_dir / "particles").glob("*.parquet"))
+    if not parts:
+        return None
+    run = read_series(case_dir)
+    t_last = float(run.column("time_s").to_numpy().max())
+    steps = int(run.column("step").to_numpy().max())
+    summary = an.pipe_summary(scene, case_dir)
+    if not (summary["t_steady_end_s"] + margin_s <= t_last):
+        return None
+    wall = parts[-1].stat().st_mtime - (case_dir / "scene.toml").stat().st_mtime
+    params = None
+    for f in (case_dir.parent / "sweep.json",):
+        if f.exists():
+            from ifprs.sweep import cases
+
+            spec = json.loads(f.read_text())
+            params = next((q for q in cases(spec) if case_name(q) == case_dir.name), None)
+    return {
+        "case": case_dir.name,
+        "params": json.dumps(params, sort_keys=True),
+        "status": f"stopped at {t_last:g} s",
+        "error": "",
+        "scene_hash": scene.hash(),
+        "simulated_s": t_last,
+        "steps": steps,
+        "wall_s": wall,
+        "wall_s_per_simulated_s": wall / t_last,
+        **{k: summary[k] for k in ("mean_speed_m_s", "production_kg_s", "t_steady_start_s", "t_steady_end_s", "n_test_section", "clusters")},
+    }
+
+
 def record(run_dir: Path) -> pa.Table:
-    """The run's summary rows (the columns the table needs) written as the record."""
+    """The run's summary rows (the columns the table needs), plus the rows of cases
+    stopped after their steady window (:func:`stopped_row`), written as the record."""
     t = pq.read_table(run_dir / "summary.parquet")
-    t = t.select([c for c in KEEP if c in t.column_names])
+    rows = t.to_pylist()
+    done = {r["case"] for r in rows}
+    for d in sorted(p for p in run_dir.iterdir() if p.is_dir() and p.name not in done):
+        r = stopped_row(d)
+        if r is not None:
+            rows.append(r)
+    cols = [c for c in KEEP if c in t.column_names]
+    t = pa.table({c: [r.get(c) for r in rows] for c in cols})
     RECORD.mkdir(parents=True, exist_ok=True)
     pq.write_table(t, RECORD / "summary.parquet")
     return t
@@ -83,7 +136,7 @@ def pct(x: float, ref: float) -> str:
 
 
 def section(rows: list[dict]) -> str:
-    by = {label(json.loads(r["params"])): r for r in rows if r.get("status") == "ok"}
+    by = {label(json.loads(r["params"])): r for r in rows if r.get("status") == "ok" or r.get("status", "").startswith("stopped")}
     ref = by.get("front, dt and dx halved")
     out = [
         "Whole 3 s runs of the study's scene (`inclined_fall_pipe(angle_deg=60, n_particles=550)`, rocks released at",
@@ -100,13 +153,14 @@ def section(rows: list[dict]) -> str:
         p = json.loads(r["params"])
         _, fluid = cells(p)
         per_cell = 1e6 * r["wall_s"] / (r["steps"] * fluid)
+        steps = r["steps"] if r["status"] == "ok" else f"{r['steps']} ({r['status']})"
         out.append(
-            f"| {name}: {settings(p)} | {fluid} | {r['steps']} | {r['wall_s_per_simulated_s']:.1f} | {per_cell:.2f} | "
+            f"| {name}: {settings(p)} | {fluid} | {steps} | {r['wall_s_per_simulated_s']:.1f} | {per_cell:.2f} | "
             f"{r['mean_speed_m_s']:.4f} | {r['production_kg_s']:.4f} | "
             f"{pct(r['mean_speed_m_s'], ref['mean_speed_m_s']) if ref and r is not ref else ''} | "
             f"{pct(r['production_kg_s'], ref['production_kg_s']) if ref and r is not ref else ''} |"
         )
-    failed = [r for r in rows if r.get("status") != "ok"]
+    failed = [r for r in rows if r.get("status") != "ok" and not r.get("status", "").startswith("stopped")]
     for r in failed:
         out.append(f"\nFailed: `{r['case']}`: {r['error']}")
     out.append("")
