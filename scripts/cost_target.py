@@ -39,6 +39,10 @@ SWEEP = ROOT / "studies" / "cost_target.toml"
 HEADING = "Cost target: whole runs"
 TARGET_S = 60.0  # wall s per simulated s (issue 7)
 TOLERANCE = 0.02  # against the run with dt and dx halved (issue 7)
+# how the recorded runs shared the host (2026-12-20): part of the record, stated with the table
+CONDITIONS = ("The thesis and front cases ran one after the other with nothing else on the host's two cores; the halved run "
+              "shared them with two cases of the IFP study (one thread each), so its cost is indicative only, and it was stopped "
+              "at 2.4 s, after its steady window (0.75-2.15 s) had ended.")
 KEEP = ("case", "params", "status", "error", "scene_hash", "simulated_s", "steps", "wall_s", "wall_s_per_simulated_s",
         "mean_speed_m_s", "production_kg_s", "t_steady_start_s", "t_steady_end_s", "n_test_section", "clusters")
 
@@ -143,7 +147,7 @@ def section(rows: list[dict]) -> str:
         "t = 0, the steady window found by `ifprs.analysis`), each on two engine threads, one case at a time, written by",
         "`ifprs sweep studies/cost_target.toml --workers 1` then `.venv/bin/python scripts/cost_target.py runs/cost-target`",
         "(record `studies/results/cost-target`; `scripts/cost_target.py` alone regenerates this table from it).",
-        "Wall time includes building the scene and writing a snapshot every 0.05 s.",
+        "Wall time includes building the scene and writing a snapshot every 0.05 s. " + CONDITIONS,
         "",
         "| setting | fluid cells | steps | wall s per simulated s | us per fluid cell-step | mean speed [m/s] | production [kg/s] | speed vs halved | production vs halved |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
