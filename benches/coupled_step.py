@@ -101,7 +101,9 @@ TRAFFIC = {
     "fluid.commit": (4, 2, 83, 0, 0),  # pressure update, alpha_prev copy (whole box), pressure ghosts
     "fluid.explicit operator (ghosts, LES, fluxes, N, V)": (52, 1, 999, 0, 0),  # fluxes, advection, viscous terms; face ghost fills, cut nodes
     "fluid.outputs": (40, 0, 89, 0, 0),  # the sampled cell fields
-    "coupling.spread": (0, 31, 0, 0, 26.5e3),  # zeroing, alpha, drag number, copies, integrals (whole box); support cells
+    # zeroing 5 fields, one slab pass (reads 5 fields + kappa, writes alpha), the force densities and K
+    # copied (whole box; 31 passes before commit e33a820 fused them); the support cells
+    "coupling.spread": (0, 19, 0, 0, 26.5e3),
     "coupling.sample + forces": (0, 0, 0, 0, 16.4e3),  # gathers 13 fields over the supports (floor: each support cell once)
 }
 
