@@ -74,7 +74,7 @@ def stopped_row(case_dir: Path, margin_s: float = 0.15) -> Optional[dict]:
     time from the scene file to the last snapshot, steps those of the last snapshot."""
     from ifprs import analysis as an
     from ifprs.scene import Scene
-    from ifprs.sweep import case_name  # noqa: F401  (the directory is named by it)
+    from ifprs.sweep import case_name, cases
     from ifprs.writers import read_series
 
     scene = Scene.load(case_dir / "scene.toml")
@@ -88,13 +88,10 @@ def stopped_row(case_dir: Path, margin_s: float = 0.15) -> Optional[dict]:
     if not (summary["t_steady_end_s"] + margin_s <= t_last):
         return None
     wall = parts[-1].stat().st_mtime - (case_dir / "scene.toml").stat().st_mtime
-    params = None
-    for f in (case_dir.parent / "sweep.json",):
-        if f.exists():
-            from ifprs.sweep import cases
-
-            spec = json.loads(f.read_text())
-            params = next((q for q in cases(spec) if case_name(q) == case_dir.name), None)
+    # the case's parameters from the sweep the directory belongs to (named by case_name)
+    sweep_file = case_dir.parent / "sweep.json"
+    spec = json.loads(sweep_file.read_text()) if sweep_file.exists() else {"fixed": {}, "grid": {}, "extra": []}
+    params = next((q for q in cases(spec) if case_name(q) == case_dir.name), None)
     return {
         "case": case_dir.name,
         "params": json.dumps(params, sort_keys=True),
