@@ -145,12 +145,8 @@ def build_scene(spec: dict, params: dict):
     if "preset" in spec:
         # plain keys are the preset's arguments; dotted keys ("fluid.pressure_tolerance")
         # then set a value of the scene it built, as for a scene file
-        args = {k: v for k, v in params.items() if "." not in k}
-        built = getattr(scenes, spec["preset"])(**args)
+        scene = getattr(scenes, spec["preset"])(**{k: v for k, v in params.items() if "." not in k}).to_dict()
         params = {k: v for k, v in params.items() if "." in k}
-        if not params:
-            return built
-        scene = built.to_dict()
     else:
         scene = Scene.load(spec["scene"]).to_dict()
     for k, v in params.items():  # dotted keys address nested tables: "coupling.gamma"
