@@ -43,26 +43,43 @@ TOLERANCE = 0.02  # against the run with dt and dx halved (issue 7)
 CONDITIONS = ("The thesis and front cases ran one after the other with nothing else on the host's two cores; the halved run "
               "shared them with two cases of the IFP study (one thread each), so its cost is indicative only, and it was stopped "
               "at 2.4 s, after its steady window (0.75-2.15 s) had ended.")
-KEEP = ("case", "params", "status", "error", "scene_hash", "simulated_s", "steps", "wall_s", "wall_s_per_simulated_s",
+KEEP = ("case", "params", "fluid_cells", "status", "error", "scene_hash", "simulated_s", "steps", "wall_s", "wall_s_per_simulated_s",
         "mean_speed_m_s", "production_kg_s", "t_steady_start_s", "t_steady_end_s", "n_test_section", "clusters")
 
 
+def resolved(params: dict) -> dict:
+    """A case's numerics as the preset and the scene resolve them (the preset's own
+    defaults, not copies of them): dt, the pipe / tank cells, the tank above the mouth
+    (preset arguments), the pressure tolerance and the Courant target (scene values)."""
+    import inspect
+
+    from ifprs import scenes
+    from ifprs.sweep import build_scene, load_sweep
+
+    spec = load_sweep(SWEEP)
+    defaults = {k: p.default for k, p in inspect.signature(getattr(scenes, spec["preset"])).parameters.items()}
+    args = {**defaults, **spec["fixed"], **{k: v for k, v in params.items() if "." not in k}}
+    fluid = build_scene(spec, params)["fluid"]
+    return {"dt_s": args["dt_s"], "dx_pipe": args["dx_pipe"], "dx_tank": args["dx_tank"], "tank_above_m": args["tank_above_m"],
+            "tolerance": fluid["pressure_tolerance"], "courant_max": fluid["courant_max"]}
+
+
 def label(params: dict) -> str:
-    """Which of the three settings a case is."""
-    if params.get("dx_pipe", 0.0075) < 0.0075:
+    """Which of the settings a case is, against the thesis's numerics (the fixed parameters alone)."""
+    s, base = resolved(params), resolved({})
+    if s["dx_pipe"] < base["dx_pipe"]:
         return "front, dt and dx halved"
-    if params.get("fluid.courant_max", 0.5) > 0.5:
-        return f"front, Courant {params['fluid.courant_max']:g}"
-    if params.get("dt_s", 2e-3) > 2e-3:
+    if s["courant_max"] > base["courant_max"]:
+        return f"front, Courant {s['courant_max']:g}"
+    if s["dt_s"] > base["dt_s"]:
         return "front"
     return "thesis"
 
 
 def settings(params: dict) -> str:
-    tol = params.get("fluid.pressure_tolerance", 1e-6)
-    return (f"dt {params.get('dt_s', 2e-3):g} s, dx {1e3 * params.get('dx_pipe', 0.0075):g} / "
-            f"{1e3 * params.get('dx_tank', 0.03):g} mm (pipe / tank), tolerance {tol:g}, "
-            f"tank above the mouth {params.get('tank_above_m', 0.12):g} m, Courant target {params.get('fluid.courant_max', 0.5):g}")
+    s = resolved(params)
+    return (f"dt {s['dt_s']:g} s, dx {1e3 * s['dx_pipe']:g} / {1e3 * s['dx_tank']:g} mm (pipe / tank), tolerance {s['tolerance']:g}, "
+            f"tank above the mouth {s['tank_above_m']:g} m, Courant target {s['courant_max']:g}")
 
 
 def stopped_row(case_dir: Path, margin_s: float = 0.15) -> Optional[dict]:
@@ -116,20 +133,21 @@ def record(run_dir: Path) -> pa.Table:
         r = stopped_row(d)
         if r is not None:
             rows.append(r)
-    cols = [c for c in KEEP if c in t.column_names]
-    t = pa.table({c: [r.get(c) for r in rows] for c in cols})
+    old = {r["case"]: r for r in pq.read_table(RECORD / "summary.parquet").to_pylist()} if (RECORD / "summary.parquet").exists() else {}
+    for r in rows:  # the grid's fluid cells, built once per case (the halved grid takes a while)
+        r["fluid_cells"] = old.get(r["case"], {}).get("fluid_cells") or fluid_cells(json.loads(r["params"]))
+    t = pa.table({c: [r.get(c) for r in rows] for c in KEEP})
     RECORD.mkdir(parents=True, exist_ok=True)
     pq.write_table(t, RECORD / "summary.parquet")
     return t
 
 
-def cells(params: dict) -> tuple[int, int]:
-    """(cells, fluid cells) of a case's scene."""
+def fluid_cells(params: dict) -> int:
+    """Fluid cells of a case's grid."""
     from ifprs.simulation import Simulation
     from ifprs.sweep import build_scene, load_sweep
 
-    info = Simulation(build_scene(load_sweep(SWEEP), params), threads=1).info()
-    return int(info["cells"]), int(info["fluid_cells"])
+    return int(Simulation(build_scene(load_sweep(SWEEP), params), threads=1).info()["fluid_cells"])
 
 
 def pct(x: float, ref: float) -> str:
@@ -152,7 +170,7 @@ def section(rows: list[dict]) -> str:
     for name in sorted(by, key=lambda n: (n != "thesis", "halved" in n, n)):
         r = by[name]
         p = json.loads(r["params"])
-        _, fluid = cells(p)
+        fluid = r["fluid_cells"]
         per_cell = 1e6 * r["wall_s"] / (r["steps"] * fluid)
         steps = r["steps"] if r["status"] == "ok" else f"{r['steps']} ({r['status']})"
         out.append(
