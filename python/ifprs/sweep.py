@@ -34,6 +34,10 @@ every finished case; ``--resume`` skips the cases that already have an ``ok``
 row there, so a long study can be stopped and continued. A failing case
 does not stop the others: its row carries ``status = "failed"`` and the
 error, and the command reports it with its scene.
+
+A case may set ``label = "..."``: the label is then the case's name (its
+output directory and summary row) in place of the list of its parameters,
+and it never reaches the scene. Two cases with the same name are refused.
 """
 
 from __future__ import annotations
@@ -101,6 +105,12 @@ def cases(spec: dict) -> list[dict]:
     out = [{**spec["fixed"], **c} for c in combos] + [{**spec["fixed"], **e} for e in spec["extra"]]
     if not out:
         out = [dict(spec["fixed"])]
+    seen: dict[str, dict] = {}
+    for p in out:
+        name = case_name(p)
+        if name in seen:  # both would write the same output directory
+            raise SceneError(f"sweep: two cases have the name {name!r} ({seen[name]} and {p}); give each a distinct 'label'")
+        seen[name] = p
     return out
 
 
@@ -131,6 +141,12 @@ def select_cases(todo: list[dict], only: Sequence[str]) -> list[dict]:
 
 
 def case_name(params: dict) -> str:
+    """The case's ``label`` if it has one, else its parameters as ``key=value`` in key order."""
+    if "label" in params:
+        label = str(params["label"]).strip().replace("/", "_")
+        if not label or label in (".", ".."):
+            raise SceneError(f"sweep: label {params['label']!r} cannot name a case; use letters, digits, '-' or '_'")
+        return label
     parts = []
     for k, v in sorted(params.items()):
         parts.append(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}")
@@ -142,6 +158,7 @@ def build_scene(spec: dict, params: dict):
     from . import scenes
     from .scene import Scene
 
+    params = {k: v for k, v in params.items() if k != "label"}  # a name, not a parameter
     if "preset" in spec:
         # plain keys are the preset's arguments; dotted keys ("fluid.pressure_tolerance")
         # then set a value of the scene it built, as for a scene file
@@ -267,4 +284,4 @@ def run_sweep(
     return _write_summary(rows, out / "summary.parquet")
 
 
-__all__ = ["load_sweep", "check_sweep", "cases", "run_case", "run_sweep", "build_scene", "finished_cases", "select_cases"]
+__all__ = ["load_sweep", "check_sweep", "cases", "case_name", "run_case", "run_sweep", "build_scene", "finished_cases", "select_cases"]

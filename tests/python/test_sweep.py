@@ -111,3 +111,23 @@ def test_preset_sweep_dotted_keys_set_scene_values_and_plain_keys_stay_preset_ar
     assert tuned.to_dict() == d  # only that value changed
     with pytest.raises(SceneError, match="pressure_tolerance"):
         build_scene(spec, {"n_particles": 10, "fluid.pressure_tolerance": -1.0})
+
+
+def test_a_label_names_the_case_never_reaches_the_scene_and_duplicate_names_are_refused():
+    from ifprs import scenes
+    from ifprs.sweep import build_scene, case_name
+
+    spec = check_sweep({"preset": "inclined_fall_pipe", "fixed": {"n_particles": 10}, "extra": [{"label": "75-magnus", "angle_deg": 75.0, "forces.magnus": True}, {"angle_deg": 90.0}]})
+    a, b = cases(spec)
+    assert case_name(a) == "75-magnus" and case_name(b) == "angle_deg=90,n_particles=10"
+    scene = build_scene(spec, a)
+    d = scenes.inclined_fall_pipe(n_particles=10, angle_deg=75.0).to_dict()
+    d["forces"]["magnus"] = True
+    assert scene.to_dict() == d  # the label set nothing in the scene
+    assert select_cases(cases(spec), ["label=75-magnus"]) == [a]
+    with pytest.raises(SceneError, match="two cases have the name 'same'"):
+        cases(check_sweep({"preset": "pipe_pour", "extra": [{"label": "same", "angle_deg": 30}, {"label": "same", "angle_deg": 60}]}))
+    with pytest.raises(SceneError, match="two cases have the name"):
+        cases(check_sweep({"preset": "pipe_pour", "grid": {"angle_deg": [30, 30]}}))
+    with pytest.raises(SceneError, match="cannot name a case"):
+        case_name({"label": " "})
