@@ -96,6 +96,39 @@ pub enum CouplingError {
         /// Smallest gamma passing the threshold.
         gamma_min: Real,
     },
+    /// The spread particle fraction of a fluid cell would leave alpha_c below the
+    /// fluid's alpha_min (docs/stability.md, "alpha_c approaching packing": in every
+    /// mapped run a clamped cell blew the run up within a few hundred steps). Raised
+    /// before the step changes any state.
+    #[error(
+        "alpha_c approaching packing: the spread particle fraction alpha_p = {alpha_p:.3} in the cell at ({x:.4}, {y:.4}, {z:.4}) m ({cells} cells above the limit) would leave alpha_c below the engine's floor alpha_min = {alpha_min} (limit alpha_p <= {limit:.6}; no bed of spheres is denser than 0.74): the {kernel} kernel (gamma = {gamma}) puts particles of up to d_p = {d_max} m into cells of dx = {dx:.4} m there (d_p / dx = {ratio:.3}); use a Gaussian kernel (coupling.kernel = \"gaussian_polynomial\"), a larger coupling.gamma, or coarser cells (docs/stability.md, \"alpha_c approaching packing\")"
+    )]
+    PackingExceeded {
+        /// Largest spread alpha_p of a fluid cell [-].
+        alpha_p: Real,
+        /// Centre of that cell [m].
+        x: Real,
+        /// Centre of that cell [m].
+        y: Real,
+        /// Centre of that cell [m].
+        z: Real,
+        /// Fluid cells above the limit.
+        cells: usize,
+        /// The fluid's alpha_min [-].
+        alpha_min: Real,
+        /// 1 - alpha_min [-].
+        limit: Real,
+        /// Kernel name.
+        kernel: &'static str,
+        /// Distance factor [-].
+        gamma: Real,
+        /// Largest particle diameter [m].
+        d_max: Real,
+        /// Cell size at that cell [m].
+        dx: Real,
+        /// d_max / dx [-].
+        ratio: Real,
+    },
     /// A checkpoint could not be restored (truncated or inconsistent data, or
     /// saved from a different scene).
     #[error("checkpoint: {0}")]

@@ -377,6 +377,54 @@ impl CoupledSystem {
     }
 
     /// Step 1: alpha_c and the force density (and K) from the particles.
+    /// Stops the step (before it changes any state) where the spread particle
+    /// fraction of a fluid cell (in `self.cell[0]`) would leave alpha_c below
+    /// `alpha_min`. One parallel read of the spread field; the details of the error
+    /// are gathered only when it fails.
+    fn packing_guard(&self, alpha_min: Real) -> Result<(), CouplingError> {
+        let ff = &self.geom.fluid_fraction;
+        let over = |c: usize, ap: Real| {
+            ff[c] > crate::geometry::MIN_FLUID_FRACTION && 1.0 - ap < alpha_min
+        };
+        let ap = &self.cell[0];
+        if !ap.par_iter().enumerate().any(|(c, &a)| over(c, a)) {
+            return Ok(());
+        }
+        let (cells, worst) = ap
+            .iter()
+            .enumerate()
+            .filter(|&(c, &a)| over(c, a))
+            .fold((0usize, 0usize), |(n, w), (c, &a)| {
+                (n + 1, if n == 0 || a > ap[w] { c } else { w })
+            });
+        let [nx, ny, _] = self.geom.n;
+        let (i, j, k) = (worst % nx, (worst / nx) % ny, worst / (nx * ny));
+        let centre = |a: usize, q: usize| 0.5 * (self.geom.faces[a][q] + self.geom.faces[a][q + 1]);
+        let (x, y, z) = (centre(0, i), centre(1, j), centre(2, k));
+        let dx = self.local_spacing([x, y, z]);
+        let d_max = self
+            .dem
+            .particles()
+            .diameter
+            .as_slice()
+            .iter()
+            .fold(0.0, |m: Real, &d| m.max(d));
+        Err(CouplingError::PackingExceeded {
+            alpha_p: ap[worst],
+            x,
+            y,
+            z,
+            cells,
+            alpha_min,
+            limit: 1.0 - alpha_min,
+            kernel: self.params.kernel.kind.name(),
+            gamma: self.params.kernel.gamma,
+            d_max,
+            dx,
+            ratio: d_max / dx,
+        })
+    }
+
     fn spread_volume_and_forces(&mut self, dt: Real) -> Result<Spread, CouplingError> {
         self.align();
         let n = self.dem.particles().len();
@@ -412,11 +460,12 @@ impl CoupledSystem {
                 &mut [c0, c1, c2, c3, c4],
             )?;
         }
+        let alpha_min = self.fluid.params().alpha_min;
+        self.packing_guard(alpha_min)?;
         // One parallel pass over the k-slabs: alpha_c = 1 - alpha_p (bounded below by
         // the fluid's alpha_min), the clamped cells, the largest alpha_p, the drag
         // number, and the slab sums of the particle volume and the force density on
         // the grid (the order of `transfer::integrate`: the same bits).
-        let alpha_min = self.fluid.params().alpha_min;
         let rho = self.props.density;
         let geom = &self.geom;
         let [nx, ny, _] = geom.n;

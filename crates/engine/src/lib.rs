@@ -93,7 +93,10 @@ impl EngineError {
                 FvmError::SolverNotConverged { .. } => ErrorKind::Solver,
                 _ => ErrorKind::Scene,
             },
-            EngineError::Coupling(_) => ErrorKind::Scene,
+            EngineError::Coupling(e) => match e {
+                CouplingError::PackingExceeded { .. } => ErrorKind::Stability,
+                _ => ErrorKind::Scene,
+            },
         }
     }
 }
