@@ -170,6 +170,46 @@ def _stable_suggestion(scene: Any, key: str, suggested: Any) -> bool:
     return True
 
 
+def _largest_dp_over_dx(sim: Any, info: dict) -> Optional[float]:
+    """Largest particle diameter over the smallest cell width (None without a fluid);
+    from the placed particles, or from the kernel ratio when none is placed yet."""
+    dx = info.get("min_spacing_m")
+    if not dx:
+        return None
+    d = sim.particles().column("diameter").to_numpy()
+    if d.size:
+        return float(d.max()) / dx
+    ratio, gamma = info.get("gamma_dp_over_dx_min"), (sim.scene.get("coupling") or {}).get("gamma")
+    return ratio / gamma if ratio and gamma else None
+
+
+def packing_warnings(scene: Any, dp_over_dx: Optional[float]) -> list[str]:
+    """A warning when the scene's kernel spreads particles of ``dp_over_dx`` (largest
+    diameter over smallest cell) past the largest ratio at which it kept a packed bed
+    below the densest sphere packing without clamped cells (``stability.max_bed_ratio``,
+    docs/stability.md "alpha_c approaching packing")."""
+    from . import stability
+
+    coupling = scene.get("coupling") or {}
+    kernel = coupling.get("kernel", "gaussian_polynomial")
+    table = stability.boundaries().get("packing_max_d_over_dx", {})
+    if dp_over_dx is None or kernel not in table or float(coupling.get("gamma", 1.0)) != 1.0 and kernel.startswith("gaussian"):
+        return []
+    bound = stability.max_bed_ratio(kernel)
+    if bound is not None and dp_over_dx <= bound * (1.0 + 1e-9):
+        return []
+    where = f"only up to d_p / dx = {bound:g}" if bound is not None else "at no mapped d_p / dx"
+    best = max(((k, v) for k, v in table.items() if v is not None), key=lambda kv: kv[1], default=None)
+    remedy = f"use coupling.kernel = {best[0]!r} (stable there up to d_p / dx = {best[1]:g})" if best and best[0] != kernel else "use a Gaussian kernel"
+    if bound is not None:
+        remedy += f", or cells of at least d_p / {bound:g}"
+    return [
+        f"coupling.kernel = {kernel!r} at d_p / dx = {dp_over_dx:.3g}: in the packed-bed map it kept every cell below the densest "
+        f"sphere packing ({stability.DENSEST_PACKING:.3f}) without clamped cells {where} (docs/stability.md, 'alpha_c approaching packing'); "
+        f"where rocks pile up (a bed, a sliding layer) cells get denser than any packing, and a cell that needs clamping stops the run: {remedy}"
+    ]
+
+
 def front_warnings(scene: Any, rules: Optional[dict] = None, dp_over_dx: Optional[float] = None) -> list[str]:
     """Settings of the scene that the speed-against-accuracy study found dominated (a
     cheaper setting gave the same accuracy, docs/speed-vs-accuracy.md) in every family
@@ -229,6 +269,7 @@ def scene_info(scene: Any, threads: Optional[int] = None, probe_s: float = 0.0) 
             )
     warnings += collision_warnings(scene)
     warnings += overlap_warnings(scene)
+    warnings += packing_warnings(scene, _largest_dp_over_dx(sim, info))
     ratio = info.get("gamma_dp_over_dx_min")
     gamma = (scene.get("coupling") or {}).get("gamma")
     warnings += front_warnings(scene, dp_over_dx=ratio / gamma if ratio and gamma else None)
@@ -318,9 +359,64 @@ def budget_notes(budget: dict, scene: Any, probe_s: float) -> list[str]:
         out.append(
             f"the {t.replace('_', ' ')} force stayed below {BUDGET_FRACTION:.0%} of each particle's largest fluid force on 99 % of "
             f"the particle snapshots of the first {probe_s:g} s (at most {b['max_share']:.2%}); {_TERM_SWITCH[t]} would model no more "
-            "than this scene needs (check over the whole run: the probe sees only its start)"
+            f"than this scene needs (check over the whole run: the probe sees only its start){'' if t == 'drag' else f'; `ifprs run --auto-off {probe_s:g}` switches it off'}"
         )
     return out
+
+
+# What switching a negligible term off sets in the scene (``prune_scene``). Drag is
+# the coupling itself and is never switched off. The lateral term is the explicit
+# lateral force: the lifts (Magnus, Saffman, the shape lift) and vortex shedding;
+# the models that act through the drag (shape and wall drag factors, the dispersion
+# of the seen velocity) and the rotational drag torque are not part of it and stay.
+_PRUNE = {
+    "buoyancy": {"buoyancy": False},
+    "pressure_viscous": {"fluid_stress": "off"},
+    "added_mass": {"added_mass": False},
+    "lateral": {"magnus": False, "saffman": False, "vortex_shedding": False},
+}
+
+
+def prune_scene(scene: Any, probe_s: float, threads: Optional[int] = None) -> tuple[Any, list[str]]:
+    """Model no more than a scene needs: runs :func:`probe_budget` for ``probe_s``
+    simulated seconds from the scene's initial state and returns the scene with every
+    fluid-force term switched off whose share stayed below ``BUDGET_FRACTION`` of each
+    particle's largest fluid force on 99 % of the probe's particle snapshots, with one
+    note per term switched off (what, why, and the switch). Drag is never switched off;
+    the lateral term switches off the lifts and shedding (``_PRUNE``; with the shape
+    model on, its lift coefficient goes to 0 and its drag factor stays). The probe sees
+    only the start of the run: a term negligible there may matter later, so choose a
+    probe that covers the run's regimes (docs/speed-vs-accuracy.md, "Model no more than
+    a scene needs")."""
+    import math
+
+    from .errors import SceneError
+    from .scene import Scene
+
+    if not (isinstance(probe_s, (int, float)) and math.isfinite(probe_s) and probe_s > 0.0):
+        raise SceneError(f"auto_off = {probe_s!r}: the probe must be a finite time > 0 s")
+    scene = scene if isinstance(scene, Scene) else Scene(scene)
+    if scene["fluid"] is None:
+        return scene, []
+    budget = probe_budget(scene, probe_s, threads=threads)
+    d = scene.to_dict()
+    notes = []
+    for term, sets in _PRUNE.items():
+        b = budget.get(term)
+        if b is None or not b["negligible"] or b["max_share"] == 0.0:
+            continue  # measured as needed, or already off
+        changes = dict(sets)
+        if term == "lateral" and d["forces"].get("shape"):
+            changes["shape_lift_max"] = 0.0
+        changes = {k: v for k, v in changes.items() if d["forces"].get(k) != v}
+        d["forces"].update(changes)
+        what = ", ".join(f"forces.{k} = {v!r}".replace("False", "false") for k, v in changes.items())
+        notes.append(
+            f"switched off the {term.replace('_', ' ')} force ({what}): below {BUDGET_FRACTION:.0%} of each particle's largest fluid "
+            f"force on 99 % of {b['samples']} particle snapshots over a {probe_s:g} s probe (99th percentile {b['p99_share']:.2%}, "
+            f"largest {b['max_share']:.2%})"
+        )
+    return Scene(d), notes
 
 
 def format_budget(budget: dict) -> str:

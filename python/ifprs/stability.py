@@ -31,12 +31,21 @@ Mechanisms so far:
   0.5 %). The engine refuses overlaps above 1 % of the smaller diameter;
   ``ifprs info`` warns when an explicit placement's largest overlap would
   throw rocks apart faster than ``RELEASE_SPEED_LIMIT``.
+- **alpha_c approaching packing** (:func:`bed_run`): 5 mm rocks settle from a
+  suspension into a packed bed in a closed box of water, for a range of
+  particle-to-cell size ratios d_p / dx and each kernel; the largest cell
+  particle fraction alpha_p of the spread field against the densest packing
+  of spheres (``DENSEST_PACKING``), the cells where alpha_c had to be
+  clamped, whether the bed comes to rest, and whether the run went through.
+  The boundary is, per kernel, the largest mapped d_p / dx whose run stayed
+  below the densest packing (:func:`max_bed_ratio`).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import re
 from functools import lru_cache
 from pathlib import Path
 from typing import Optional
@@ -205,6 +214,92 @@ def overlap_release(overlap_fraction: float, e: float = 0.5, youngs_modulus_pa: 
         sim.close()
 
 
+# A cell's particle fraction above that of the densest packing of equal spheres
+# (pi / (3 sqrt 2), Kepler / Hales) is an artefact of spreading: no bed is that dense.
+DENSEST_PACKING = math.pi / (3.0 * math.sqrt(2.0))
+BED_D_P = 0.005  # m
+
+
+def bed_scene(d_over_dx: float, kernel: str, gamma: float = 1.0, phi: float = 0.25, d_p: float = BED_D_P, seed: int = 3) -> dict:
+    """Rocks of ``d_p`` [m] (2650 kg/m^3) placed at random at volume fraction ``phi`` in the
+    lower 120 mm of a closed 60 x 60 x 150 mm box of water, cells of ``d_p / d_over_dx``;
+    they settle into a bed of about 50 mm (random packing near 0.6) within 0.3 s."""
+    w, h, fill = 0.06, 0.15, 0.12
+    box = {"lower_m": [0.0, 0.0, 0.0], "upper_m": [w, w, h]}
+    return {
+        "name": f"bed_{kernel}_d{d_over_dx:g}dx",
+        "seed": seed,
+        "materials": [{"name": "rock", "density_kg_m3": 2650.0, "youngs_modulus_pa": 6e7, "restitution": 0.5, "sliding_friction": 0.3}],
+        "particles": [{"material": "rock", "placement": "random", "volume_fraction": phi, "region": {"shape": "box", "lower_m": [0.0, 0.0, 0.0], "upper_m": [w, w, fill]}, "diameter": {"kind": "constant", "diameter_m": d_p}}],
+        "fluid": {"density_kg_m3": 998.2, "kinematic_viscosity_m2_s": 1.0034e-6, "grid": {**box, "spacing_m": d_p / d_over_dx}},
+        "dem": {"collision_resolution_steps": 20, "walls": [{"shape": "box", **box}]},
+        "coupling": {"gamma": gamma, "kernel": kernel},
+        "time": {"dt_s": 2e-3, "adaptive": True},
+    }
+
+
+def bed_run(d_over_dx: float, kernel: str, gamma: float = 1.0, until_s: float = 0.6, rest_from_s: float = 0.4) -> dict:
+    """Runs :func:`bed_scene` to ``until_s``: over the run, the largest cell particle
+    fraction ``max_alpha_p`` and the most cells clamped in one step; the rms rock speed
+    [m/s] averaged over the steps from ``rest_from_s`` (a bed at rest: near 0); the
+    largest fluid speed at the end [m/s]; the wall time; and the error that stopped
+    it (None if it ran through)."""
+    import time
+
+    import numpy as np
+
+    from .simulation import Simulation
+
+    out = {"d_over_dx": d_over_dx, "kernel": kernel, "gamma": gamma, "max_alpha_p": 0.0, "clamped_cells": 0, "steps": 0, "error": None,
+           "bed_rms_speed_m_s": float("nan"), "max_fluid_speed_m_s": float("nan"), "fluid_cells": 0}
+    rms = []
+    t0 = time.perf_counter()
+    sim = None
+    try:
+        sim = Simulation(bed_scene(d_over_dx, kernel, gamma))  # spreads the placed rocks: may stop already
+        out["fluid_cells"] = int(sim.info().get("fluid_cells", 0))
+        while sim.time < until_s - 1e-12:
+            sim.step()
+            r = sim.last_report
+            out["max_alpha_p"] = max(out["max_alpha_p"], r["max_alpha_p"])
+            out["clamped_cells"] = max(out["clamped_cells"], r["clamped_cells"])
+            out["steps"] = sim.step_count
+            if sim.time >= rest_from_s:
+                p = sim.particles()
+                rms.append(float(np.sqrt(np.mean(sum(p.column(c).to_numpy() ** 2 for c in "uvw")))))
+        f = sim.fields()
+        out["bed_rms_speed_m_s"] = float(np.mean(rms)) if rms else float("nan")
+        out["max_fluid_speed_m_s"] = float(np.sqrt(sum(f.column(c).to_numpy() ** 2 for c in "uvw")).max())
+    except Exception as e:  # noqa: BLE001 - a run the engine stops is a point of the map
+        out["error"] = f"{type(e).__name__}: {e}"
+        m = re.search(r"alpha_p = ([0-9.]+) in the cell", str(e))  # the packing guard names the cell's alpha_p
+        if m:
+            out["max_alpha_p"] = max(out["max_alpha_p"], float(m.group(1)))
+    finally:
+        out["wall_s"] = time.perf_counter() - t0
+        if sim is not None:
+            sim.close()
+    return out
+
+
+def bed_outcome(r: dict) -> str:
+    """``unstable`` (the run stopped), ``inaccurate`` (a cell denser than the densest
+    packing, or clamped cells) or ``stable``."""
+    if r["error"]:
+        return "unstable"
+    if r["max_alpha_p"] > DENSEST_PACKING or r["clamped_cells"] > 0:
+        return "inaccurate"
+    return "stable"
+
+
+def max_bed_ratio(kernel: str) -> Optional[float]:
+    """The largest d_p / dx of the packing map whose bed stayed stable for ``kernel``
+    (and every smaller mapped ratio did too); None if not mapped."""
+    table = boundaries().get("packing_max_d_over_dx", {})
+    v = table.get(kernel)
+    return None if v is None else float(v)
+
+
 @lru_cache(maxsize=1)
 def boundaries() -> dict:
     """The boundaries found by ``scripts/stability_map.py`` (``ifprs/data/stability.json``)."""
@@ -236,4 +331,4 @@ def min_collision_steps(e: float, model: str = "hertz") -> Optional[int]:
     return int(max(near))
 
 
-__all__ = ["sliding_layer_run", "RELEASE_SPEED_LIMIT", "release_speed", "hertz_release_speed", "overlap_release", "suspension_scene", "suspension_run", "pair_scene", "pair_restitution", "worst_pair_error", "boundaries", "min_collision_steps", "RESTITUTION_TOLERANCE", "GAPS_M"]
+__all__ = ["DENSEST_PACKING", "bed_scene", "bed_run", "bed_outcome", "max_bed_ratio", "sliding_layer_run", "RELEASE_SPEED_LIMIT", "release_speed", "hertz_release_speed", "overlap_release", "suspension_scene", "suspension_run", "pair_scene", "pair_restitution", "worst_pair_error", "boundaries", "min_collision_steps", "RESTITUTION_TOLERANCE", "GAPS_M"]

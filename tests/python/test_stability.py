@@ -3,6 +3,8 @@ and the boundaries still describe the engine (the map must be rerun when the DEM
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from ifprs import stability
@@ -79,3 +81,69 @@ def test_info_warns_about_an_explicit_overlap_just_past_the_release_speed_limit_
     assert len(w) == 1 and "particles 0 and 1" in w[0] and "m/s" in w[0]
     # a stiffer rock throws the same overlap apart ten times faster: the warning comes sooner
     assert len(_overlap_warnings(0.98 * lo, E=6e9)) == 1
+
+
+def _one_rock_in_one_cell(alpha_p: float, kernel: str = "centroid") -> dict:
+    """One rock at the centre of the middle 10 mm cell of a 50 mm box of water, its
+    volume ``alpha_p`` times the cell's: with the centroid kernel that is the cell's
+    spread particle fraction exactly."""
+    dx = 0.01
+    d = dx * (6.0 * alpha_p / math.pi) ** (1.0 / 3.0)
+    box = {"lower_m": [0.0, 0.0, 0.0], "upper_m": [0.05, 0.05, 0.05]}
+    return {
+        "name": f"one_rock_alpha{alpha_p:g}",
+        "materials": [{"name": "rock", "density_kg_m3": 2650.0, "youngs_modulus_pa": 6e7, "restitution": 0.5}],
+        "particles": [{"material": "rock", "placement": "explicit", "positions_m": [0.025, 0.025, 0.025], "diameters_m": [d]}],
+        "fluid": {"density_kg_m3": 998.2, "kinematic_viscosity_m2_s": 1.0034e-6, "grid": {**box, "spacing_m": dx}},
+        "dem": {"walls": [{"shape": "box", **box}]},
+        "coupling": {"kernel": kernel},
+        "time": {"dt_s": 1e-3},
+    }
+
+
+def test_the_packing_guard_stops_before_a_cell_needs_clamping_and_not_just_below():
+    from ifprs import Simulation
+    from ifprs.errors import StabilityError
+
+    limit = 1.0 - 1e-3  # 1 - alpha_min, the engine's floor of alpha_c (crates/fvm FluidParams)
+    inside = Simulation(_one_rock_in_one_cell(limit - 1e-4))
+    inside.step(2)
+    assert inside.last_report["max_alpha_p"] == pytest.approx(limit - 1e-4, rel=1e-9)
+    assert inside.last_report["clamped_cells"] == 0
+    with pytest.raises(StabilityError, match=r"alpha_c approaching packing: the spread particle fraction alpha_p = 0\.999") as e:
+        Simulation(_one_rock_in_one_cell(limit + 1e-4))  # the first spreading, before the run
+    msg = str(e.value)
+    assert "alpha_min = 0.001" in msg and "centroid kernel" in msg and "gaussian_polynomial" in msg  # limit, value, remedy
+    assert "(0.0250, 0.0250, 0.0250) m" in msg  # the cell
+
+
+def test_the_packing_guard_stops_a_settling_bed_mid_run_and_keeps_the_last_good_step():
+    from ifprs import Simulation
+    from ifprs.errors import StabilityError
+
+    # the packing map's bed with the centroid kernel at d_p / dx = 0.75: a cell clamps as the rocks crowd
+    sim = Simulation(stability.bed_scene(0.75, "centroid"))
+    with pytest.raises(StabilityError, match="alpha_c approaching packing") as e:
+        for _ in range(400):
+            before = (sim.step_count, sim.time, sim.particles())
+            sim.step()
+    assert 0 < before[0] == sim.step_count and sim.time == before[1]
+    assert sim.particles().equals(before[2])  # the failing step changed nothing
+    assert "d_p / dx = 0.750" in str(e.value)
+
+
+def test_info_warns_where_the_packing_map_found_the_kernel_unstable_and_not_inside_its_boundary():
+    bounds = stability.boundaries().get("packing_max_d_over_dx")
+    assert bounds, "run scripts/stability_map.py --only packing"
+    for kernel, bound in bounds.items():
+        if bound is None:
+            continue
+        # the rock at d_p / dx just below and just above the boundary (one rock: no overlap warnings)
+        for ratio, warns in ((0.99 * bound, False), (1.01 * bound, True)):
+            sc = _one_rock_in_one_cell(math.pi / 6.0 * ratio**3, kernel)
+            sc["fluid"]["grid"]["upper_m"] = sc["dem"]["walls"][0]["upper_m"] = [0.12, 0.12, 0.12]
+            sc["particles"][0]["positions_m"] = [0.06, 0.06, 0.06]
+            w = [x for x in scene_info(sc)["warnings"] if "packed-bed map" in x]
+            assert bool(w) == warns, (kernel, ratio, w)
+            if warns:
+                assert f"d_p / dx = {1.01 * bound:.3g}" in w[0] and "docs/stability.md" in w[0]
