@@ -37,8 +37,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     scene = _load(args.scene)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    sim = Simulation(scene, threads=args.threads, auto_off_s=args.auto_off)
+    for note in sim.switched_off:
+        print(f"auto-off: {note}")
+    scene = sim.scene  # the scene that runs (pruned by --auto-off)
     scene.save(out / "scene.toml")
-    sim = Simulation(scene, threads=args.threads)
     o = scene["output"]
     writers = []
     if "parquet" in o["formats"]:
@@ -56,6 +59,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     summary = {
         "scene": scene["name"],
         "scene_hash": scene.hash(),
+        "switched_off": sim.switched_off,
         "simulated_s": sim.time,
         "steps": sim.step_count,
         "wall_s": wall,
@@ -166,6 +170,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     r.add_argument("--until", type=float, default=None, help="simulated end time [s] (default: time.end_s of the scene)")
     r.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--auto-off", type=float, default=0.0, metavar="PROBE_S",
+                   help="first probe the scene this many simulated seconds and switch off the fluid-force terms below 1%% of each particle's largest (ifprs.info.prune_scene)")
     r.set_defaults(fn=cmd_run)
     i = sub.add_parser("info", help="resolved parameters, counts, cost and warnings of a scene")
     i.add_argument("scene", nargs="?", help="scene TOML file (default: the built-in default scene)")

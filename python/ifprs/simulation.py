@@ -142,14 +142,24 @@ class Simulation:
     ``scene`` is a :class:`~ifprs.scene.Scene`, a dict with the same
     structure, or a path to a TOML file. ``threads`` sets the number of
     worker threads (default: all cores); results do not depend on it beyond
-    floating-point reduction order.
+    floating-point reduction order. With ``auto_off_s`` > 0 a probe of that
+    many simulated seconds first measures the force budget, and the fluid-force
+    terms it finds negligible are switched off for the run
+    (:func:`ifprs.info.prune_scene`): ``scene`` is then the pruned scene and
+    ``switched_off`` says what was switched off and why.
     """
 
-    def __init__(self, scene: SceneLike, *, threads: Optional[int] = None, _engine: Any = None):
+    def __init__(self, scene: SceneLike, *, threads: Optional[int] = None, auto_off_s: float = 0.0, _engine: Any = None):
         if isinstance(scene, (str, Path)):
             scene = Scene.load(scene)
         elif not isinstance(scene, Scene):
             scene = Scene(scene)
+        #: What ``auto_off_s`` switched off (one note per fluid-force term; empty without it).
+        self.switched_off: list[str] = []
+        if auto_off_s:
+            from .info import prune_scene
+
+            scene, self.switched_off = prune_scene(scene, auto_off_s, threads=threads)
         self.scene: Scene = scene
         self._engine = _engine if _engine is not None else _core.Engine(scene.to_dict(), scene.hash(), threads)
         self._callbacks: list[_Hook] = []

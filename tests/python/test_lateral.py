@@ -142,3 +142,39 @@ def test_momentum_stays_balanced_with_every_model_on():
     for _ in range(12):
         sim.step()
         assert sim.last_report["momentum_imbalance"] < 1e-12
+
+
+def test_auto_off_switches_off_only_the_negligible_lift_and_runs_exactly_the_pruned_scene():
+    from ifprs.info import BUDGET_FRACTION, probe_budget, prune_scene
+
+    # Saffman lift plus a shape lift of coefficient at most 0.005 on rocks in a laminar pipe:
+    # the lateral force stays below 1 % of the largest (99th percentile 0.25 % when written)
+    sc = _scene({"saffman": True, "shape": True, "shape_lift_max": 0.005}, turbulence="laminar")
+    budget = probe_budget(sc, 0.03)
+    assert budget["lateral"]["p99_share"] < BUDGET_FRACTION
+    assert not any(budget[t]["negligible"] for t in ("buoyancy", "pressure_viscous", "added_mass", "drag"))
+    pruned, notes = prune_scene(sc, 0.03)
+    f, given = pruned.to_dict()["forces"], Scene(sc).to_dict()["forces"]
+    assert f["saffman"] is False and f["shape_lift_max"] == 0.0 and f["shape"] is True  # the shape drag factor stays
+    assert {k: v for k, v in f.items() if k not in ("saffman", "shape_lift_max")} == {k: v for k, v in given.items() if k not in ("saffman", "shape_lift_max")}
+    assert len(notes) == 1 and "forces.saffman = false" in notes[0] and "forces.shape_lift_max = 0.0" in notes[0]
+    sim = Simulation(sc, auto_off_s=0.03)
+    assert sim.scene.hash() == pruned.hash() and sim.switched_off == notes
+    assert _bitwise_equal(_run(sim.scene), _run(pruned))
+
+
+def test_auto_off_of_a_scene_whose_lift_matters_switches_nothing_off():
+    from ifprs.info import prune_scene
+
+    # a shape lift of coefficient up to 0.3 (the default) is 15 % of the largest force here
+    sc = _scene({"shape": True, "shape_lift_max": 0.3}, turbulence="laminar")
+    pruned, notes = prune_scene(sc, 0.03)
+    assert notes == [] and pruned.hash() == Scene(sc).hash()
+
+
+def test_auto_off_refuses_a_probe_that_is_not_a_positive_time():
+    from ifprs.info import prune_scene
+
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(SceneError, match="auto_off"):
+            prune_scene(_scene(), bad)
