@@ -20,6 +20,7 @@ or costs in the results is the lateral study's (docs/results.md).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
@@ -63,7 +64,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-docs", action="store_true")
     a = ap.parse_args(argv)
     spec = check_sweep(load_sweep(SWEEP))
-    chosen = [p for p in cases(spec) if float(p["angle_deg"]) == a.angle]
+    # the models' cases (not the other-seed baselines)
+    chosen = [p for p in cases(spec) if float(p["angle_deg"]) == a.angle and p.get("seed") == spec["fixed"].get("seed")]
     if not chosen:
         raise SystemExit(f"no case of {SWEEP.name} at {a.angle:g} degrees")
     sims = {}
@@ -112,6 +114,10 @@ def main(argv=None) -> int:
     print(body)
     if not a.no_docs:
         write_section(ROOT / "docs" / "benchmarks.md", HEADING, body)
+        (ROOT / "studies" / "results" / "model-cost.json").write_text(json.dumps({
+            "command": "benches/model_cost.py", "commit": commit, "angle_deg": a.angle, "threads": a.threads,
+            "ms_per_step": {n: 1e3 * statistics.median(w) for n, w in walls.items()},
+        }, indent=1) + "\n")
     for s in sims.values():
         s.close()
     return 0

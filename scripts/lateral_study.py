@@ -12,6 +12,7 @@ and reading inputs of ``docs/results.md`` from it:
     ifprs sweep studies/lateral_study.toml --workers 2
     .venv/bin/python scripts/lateral_study.py runs/lateral-study   # record + docs
     .venv/bin/python scripts/lateral_study.py                      # docs from the record
+    .venv/bin/python scripts/lateral_study.py --auto-off 0.3       # also probe each 75-degree case (auto-off)
 
 Per case: the steady window and, averaged over it, the fraction of rocks in
 the test section more than one diameter off the wall, the standard deviation
@@ -27,6 +28,7 @@ import argparse
 import json
 import math
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +49,10 @@ SWEEP = ROOT / "studies" / "lateral_study.toml"
 RECORD = ROOT / "studies" / "results" / "lateral-study"
 FIGURE = ROOT / "docs" / "figures" / "lateral_study.png"
 HEADING = "Lateral study: each missing force at 75 and 90 degrees (issue 8)"
-MODELS = ["baseline", "magnus", "saffman", "dispersion", "shedding", "shape", "wall_drag", "all"]
+AUTO_OFF_HEADING = "Model no more than a scene needs: auto-off on the IFP scene"
+AUTO_OFF_RECORD = RECORD / "auto_off.json"
+MODEL_COST_RECORD = ROOT / "studies" / "results" / "model-cost.json"
+
 # the lab's classes of thesis table 6.1 (12-16 mm rocks, 0.16-0.64 kg/s)
 LAB_CLASSES = {75.0: "C,D", 90.0: "E"}
 
@@ -120,7 +125,7 @@ def figure(ms: list[dict]) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
     for ax, angle in zip(axes, (75.0, 90.0)):
         sel = [m for m in ms if m["angle_deg"] == angle and m["status"] == "ok"]
-        ax.bar([m["model"] for m in sel], [m["off_wall_fraction"] for m in sel], color=["grey" if m["model"] == "baseline" else "tab:blue" for m in sel])
+        ax.bar([m["model"] for m in sel], [m["off_wall_fraction"] for m in sel], color=["grey" if m["model"].startswith("baseline") else "tab:blue" for m in sel])
         ax.axhline(0.15, color="tab:red", ls="--", lw=1, label="'some chaos' (class D) above 0.15")
         ax.axhline(0.5, color="tab:purple", ls=":", lw=1, label="'total chaos' (class E) above 0.5")
         ax.set_title(f"{angle:g} degrees (lab: {LAB_CLASSES[angle]})")
@@ -171,10 +176,83 @@ def section(ms: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def auto_off_probes(probe_s: float, angle: float = 75.0) -> dict:
+    """``ifprs.info.prune_scene`` on every case of the sweep at ``angle``: what the
+    probe measured for the lateral term, what it switched off, whether the pruned
+    scene is another case's scene (then its run is that case's, bit for bit), and
+    the probe's wall time. Kept in ``AUTO_OFF_RECORD``."""
+    from ifprs.info import probe_budget, prune_scene
+    from ifprs.sweep import build_scene
+
+    spec = check_sweep(load_sweep(SWEEP))
+    mine = [p for p in cases(spec) if float(p["angle_deg"]) == angle and p.get("seed") == spec["fixed"].get("seed")]
+    hashes = {build_scene(spec, p).hash(): case_name(p) for p in mine}
+    out = {"probe_s": probe_s, "angle_deg": angle, "cases": {}}
+    for p in mine:
+        scene = build_scene(spec, p)
+        t0 = time.perf_counter()
+        budget = probe_budget(scene, probe_s, threads=1)
+        pruned, notes = prune_scene(scene, probe_s, budget=budget)
+        out["cases"][case_name(p)] = {
+            "lateral_p99_share": budget["lateral"]["p99_share"],
+            "lateral_max_share": budget["lateral"]["max_share"],
+            "notes": notes,
+            "pruned_is": hashes.get(pruned.hash()),
+            "probe_wall_s": time.perf_counter() - t0,
+        }
+        print(case_name(p), json.dumps(out["cases"][case_name(p)]), flush=True)
+    AUTO_OFF_RECORD.write_text(json.dumps(out, indent=1) + "\n")
+    return out
+
+
+def auto_off_section(probes: dict, ms: list[dict]) -> str:
+    cost = json.loads(MODEL_COST_RECORD.read_text()) if MODEL_COST_RECORD.exists() else None
+    by = {m["case"]: m for m in ms if m["status"] == "ok"}
+    lines = [
+        f"Command: `.venv/bin/python scripts/lateral_study.py --auto-off {probes['probe_s']:g}` (record "
+        "`studies/results/lateral-study/auto_off.json`). `Simulation(scene, auto_off_s=...)` / `ifprs run --auto-off PROBE_S` "
+        "(`ifprs.info.prune_scene`) first runs the scene for the probe from its initial state, takes the force budget of the "
+        "particle snapshots (every 5 steps), and switches off each fluid-force term whose share stays below "
+        "1 % of each particle's largest fluid force on 99 % of them; drag is never switched off, and the lateral term stands "
+        "for the explicit lifts and shedding (Magnus, Saffman, the shape lift, vortex shedding). Here each case of the lateral "
+        f"study at {probes['angle_deg']:g} degrees was probed for {probes['probe_s']:g} s; where the pruned scene is another "
+        "case's scene, its run is that case's run bit for bit, so the saving and its cost in accuracy are that pair's: the "
+        "cost per step from `benches/model_cost.py` (record `studies/results/model-cost.json`), the results from the "
+        "lateral study above (docs/results.md).",
+        "",
+        "| case | lateral force: 99th percentile / largest share | switched off | runs as | step cost saved | mean speed change | production change | off-wall fraction change |",
+        "|---|---:|---|---|---:|---:|---:|---:|",
+    ]
+    for case, r in probes["cases"].items():
+        off = "; ".join(n.split(" (")[1].split(")")[0] for n in r["notes"]) or "nothing"
+        runs_as = r["pruned_is"] or ("itself" if not r["notes"] else "a new scene")
+        saved = speed = prod = off_wall = "-"
+        if r["notes"] and r["pruned_is"] and r["pruned_is"] != case:
+            a, b = by.get(case), by.get(r["pruned_is"])
+            if cost is not None:
+                ca, cb = cost["ms_per_step"].get(case.split("-", 1)[1]), cost["ms_per_step"].get(r["pruned_is"].split("-", 1)[1])
+                if ca and cb:
+                    saved = f"{100 * (1 - cb / ca):.0f} % ({ca:.0f} -> {cb:.0f} ms)"
+            if a and b:
+                speed = pct(b["mean_speed_m_s"], a["mean_speed_m_s"])
+                prod = pct(b["production_kg_s"], a["production_kg_s"])
+                off_wall = f"{b['off_wall_fraction'] - a['off_wall_fraction']:+.3f}"
+        lines.append(f"| {case} | {r['lateral_p99_share']:.2%} / {r['lateral_max_share']:.2%} | {off} | {runs_as} | {saved} | {speed} | {prod} | {off_wall} |")
+    lines += [
+        "",
+        "The other savings the issue names stay advice, measured but not automatic: the fluid region no particle reaches and "
+        "the tank sized to the flow (the tank block above the mouth and 0.12 m of tank width, reduced-pipe table above and "
+        "docs/benchmarks.md \"Cost target: whole runs\"), and the 2D grid where a scene is planar (terminal-settling family: "
+        "0.05x the cost at -0.25 %); the IFP scene is not planar.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run_dir", nargs="?", type=Path, help="the sweep's output (runs/lateral-study); default: the record")
     ap.add_argument("--docs", type=Path, default=ROOT / "docs" / "results.md")
+    ap.add_argument("--auto-off", type=float, default=None, metavar="PROBE_S", help="probe each 75-degree case that long and record what auto-off switches off")
     a = ap.parse_args()
     spec = check_sweep(load_sweep(SWEEP))
     if a.run_dir:
@@ -188,6 +266,11 @@ def main() -> None:
     write_section(a.docs, HEADING, body)
     (RECORD / "measures.json").write_text(json.dumps(ms, indent=1, default=str) + "\n")
     print(body)
+    probes = auto_off_probes(a.auto_off) if a.auto_off else (json.loads(AUTO_OFF_RECORD.read_text()) if AUTO_OFF_RECORD.exists() else None)
+    if probes is not None:
+        text = auto_off_section(probes, ms)
+        write_section(ROOT / "docs" / "speed-vs-accuracy.md", AUTO_OFF_HEADING, text)
+        print(text)
 
 
 if __name__ == "__main__":

@@ -257,6 +257,7 @@ def overlap_map() -> str:
 PACKING_RATIOS = [round(1 / 3, 4), 0.5, 0.75, 1.0, 1.5, 2.0, 2.5]
 PACKING_KERNELS = [("centroid", 1.0), ("trilinear", 1.0), ("gaussian_polynomial", 0.5), ("gaussian_polynomial", 1.0), ("gaussian_exact", 1.0)]
 PACKING_RECORD = ROOT / "studies" / "results" / "stability-packing.json"
+PACKING_BEFORE_GUARD = ROOT / "studies" / "results" / "stability-packing-before-guard.jsonl"
 
 
 def packing_runs(from_record: bool) -> list[dict]:
@@ -326,6 +327,21 @@ def packing_map(out_fig: Path, from_record: bool) -> tuple[str, dict]:
     fig.savefig(out_fig, dpi=120)
     plt.close(fig)
     bounds = packing_bounds(runs)
+    before = ""
+    if PACKING_BEFORE_GUARD.exists():
+        old = [json.loads(x) for x in PACKING_BEFORE_GUARD.read_text().splitlines() if x.strip()]
+        clamped = [r for r in old if r["clamped_cells"] > 0]
+        if clamped:
+            stopped = [r for r in clamped if r["error"]]
+            before = (
+                f"\n\nBefore the guard (engine of commit 653bb6b, `{PACKING_BEFORE_GUARD.relative_to(ROOT)}`: the first "
+                f"{len(old)} runs of this map, alpha_c clamped to alpha_min and the run going on), {len(stopped)} of the "
+                f"{len(clamped)} runs with clamped cells stopped later, after {min(r['steps'] for r in stopped)}-"
+                f"{max(r['steps'] for r in stopped)} steps in all, every one with the adaptive step's "
+                "'fell below time.dt_min_s' error, which names neither the cause nor the cell. The engine now stops at the "
+                "first step whose spread field would need clamping, before that step changes any state, and says why "
+                "(`CouplingError::PackingExceeded`)."
+            )
     body = (
         f"Command: `.venv/bin/python scripts/stability_map.py --only packing` ({len(runs)} runs, {wall:.0f} s of wall time; "
         "the runs are kept in `studies/results/stability-packing.json`, and `--from-record` redraws this section from them). "
@@ -338,7 +354,7 @@ def packing_map(out_fig: Path, from_record: bool) -> tuple[str, dict]:
         "round-off in every run (the kernels conserve it; clamping loses it only in alpha_c).\n\n"
         + "\n".join(lines)
         + f"\n\n![packing stability map](figures/{out_fig.name})\n\nBoundary per kernel at gamma 1 (largest mapped d_p / dx up to which every run was stable; "
-        "`ifprs info` warns above it): " + ", ".join(f"{k} {v if v is not None else 'none'}" for k, v in bounds.items()) + ".\n"
+        "`ifprs info` warns above it): " + ", ".join(f"{k} {v if v is not None else 'none'}" for k, v in bounds.items()) + "." + before + "\n"
     )
     return body, bounds
 

@@ -377,7 +377,7 @@ _PRUNE = {
 }
 
 
-def prune_scene(scene: Any, probe_s: float, threads: Optional[int] = None) -> tuple[Any, list[str]]:
+def prune_scene(scene: Any, probe_s: float, threads: Optional[int] = None, budget: Optional[dict] = None) -> tuple[Any, list[str]]:
     """Model no more than a scene needs: runs :func:`probe_budget` for ``probe_s``
     simulated seconds from the scene's initial state and returns the scene with every
     fluid-force term switched off whose share stayed below ``BUDGET_FRACTION`` of each
@@ -387,7 +387,8 @@ def prune_scene(scene: Any, probe_s: float, threads: Optional[int] = None) -> tu
     model on, its lift coefficient goes to 0 and its drag factor stays). The probe sees
     only the start of the run: a term negligible there may matter later, so choose a
     probe that covers the run's regimes (docs/speed-vs-accuracy.md, "Model no more than
-    a scene needs")."""
+    a scene needs"). ``budget``: the probe's budget when it was already taken
+    (:func:`probe_budget` of the same scene and ``probe_s``)."""
     import math
 
     from .errors import SceneError
@@ -398,7 +399,7 @@ def prune_scene(scene: Any, probe_s: float, threads: Optional[int] = None) -> tu
     scene = scene if isinstance(scene, Scene) else Scene(scene)
     if scene["fluid"] is None:
         return scene, []
-    budget = probe_budget(scene, probe_s, threads=threads)
+    budget = probe_budget(scene, probe_s, threads=threads) if budget is None else budget
     d = scene.to_dict()
     notes = []
     for term, sets in _PRUNE.items():

@@ -178,3 +178,17 @@ def test_auto_off_refuses_a_probe_that_is_not_a_positive_time():
     for bad in (-1.0, float("nan"), float("inf")):
         with pytest.raises(SceneError, match="auto_off"):
             prune_scene(_scene(), bad)
+
+
+def test_cli_run_auto_off_saves_the_pruned_scene_and_says_what_it_switched_off(tmp_path, capsys):
+    import json
+
+    from ifprs.cli import main as cli_main
+
+    f = tmp_path / "s.toml"
+    Scene(_scene({"saffman": True}, turbulence="laminar")).save(f)
+    assert cli_main(["run", str(f), "--out", str(tmp_path / "o"), "--quiet", "--threads", "1", "--until", "0.01", "--auto-off", "0.03"]) == 0
+    assert "auto-off: switched off the lateral force (forces.saffman = false)" in capsys.readouterr().out
+    assert Scene.load(tmp_path / "o" / "scene.toml")["forces"]["saffman"] is False
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert len(summary["switched_off"]) == 1 and summary["scene_hash"] == Scene.load(tmp_path / "o" / "scene.toml").hash()
