@@ -288,14 +288,26 @@ def scene_info(scene: Any, threads: Optional[int] = None, probe_s: float = 0.0) 
 # fluid-force term (docs/speed-vs-accuracy.md, "Model no more than a scene needs").
 BUDGET_FRACTION = 0.01
 FORCE_TERMS = ("buoyancy", "pressure_viscous", "added_mass", "drag", "lateral")
-# the scene switch of each term (forces.<key>)
-_TERM_SWITCH = {
-    "buoyancy": "forces.buoyancy = false",
-    "pressure_viscous": 'forces.fluid_stress = "off"',
-    "added_mass": "forces.added_mass = false",
-    "drag": "forces.drag = false",
-    "lateral": "the lateral and shape models of forces (magnus, saffman, turbulent_dispersion, vortex_shedding, shape)",
+# What switching a negligible term off sets in the scene (``prune_scene``). Drag is
+# the coupling itself and is never switched off. The lateral term is the explicit
+# lateral force: the lifts (Magnus, Saffman, the shape lift) and vortex shedding;
+# the models that act through the drag (shape and wall drag factors, the dispersion
+# of the seen velocity) and the rotational drag torque are not part of it and stay.
+_PRUNE = {
+    "buoyancy": {"buoyancy": False},
+    "pressure_viscous": {"fluid_stress": "off"},
+    "added_mass": {"added_mass": False},
+    "lateral": {"magnus": False, "saffman": False, "vortex_shedding": False},
 }
+
+
+def _switch_text(sets: dict) -> str:
+    return ", ".join(f"forces.{k} = {v!r}".replace("False", "false").replace("'", '"') for k, v in sets.items())
+
+
+# the scene switch of each term (forces.<key>), as advice
+_TERM_SWITCH = {t: _switch_text(sets) for t, sets in _PRUNE.items()} | {"drag": "forces.drag = false"}
+_TERM_SWITCH["lateral"] += " (and forces.shape_lift_max = 0 with the shape model)"
 
 
 def force_budget(snapshots: Any) -> dict:
@@ -364,19 +376,6 @@ def budget_notes(budget: dict, scene: Any, probe_s: float) -> list[str]:
     return out
 
 
-# What switching a negligible term off sets in the scene (``prune_scene``). Drag is
-# the coupling itself and is never switched off. The lateral term is the explicit
-# lateral force: the lifts (Magnus, Saffman, the shape lift) and vortex shedding;
-# the models that act through the drag (shape and wall drag factors, the dispersion
-# of the seen velocity) and the rotational drag torque are not part of it and stay.
-_PRUNE = {
-    "buoyancy": {"buoyancy": False},
-    "pressure_viscous": {"fluid_stress": "off"},
-    "added_mass": {"added_mass": False},
-    "lateral": {"magnus": False, "saffman": False, "vortex_shedding": False},
-}
-
-
 def prune_scene(scene: Any, probe_s: float, threads: Optional[int] = None, budget: Optional[dict] = None) -> tuple[Any, list[str]]:
     """Model no more than a scene needs: runs :func:`probe_budget` for ``probe_s``
     simulated seconds from the scene's initial state and returns the scene with every
@@ -411,7 +410,7 @@ def prune_scene(scene: Any, probe_s: float, threads: Optional[int] = None, budge
             changes["shape_lift_max"] = 0.0
         changes = {k: v for k, v in changes.items() if d["forces"].get(k) != v}
         d["forces"].update(changes)
-        what = ", ".join(f"forces.{k} = {v!r}".replace("False", "false") for k, v in changes.items())
+        what = _switch_text(changes)
         notes.append(
             f"switched off the {term.replace('_', ' ')} force ({what}): below {BUDGET_FRACTION:.0%} of each particle's largest fluid "
             f"force on 99 % of {b['samples']} particle snapshots over a {probe_s:g} s probe (99th percentile {b['p99_share']:.2%}, "
