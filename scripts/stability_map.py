@@ -294,14 +294,14 @@ def packing_map(out_fig: Path, from_record: bool) -> tuple[str, dict]:
     runs = packing_runs(from_record)
     wall = sum(r["wall_s"] for r in runs)
     lines = [
-        "| kernel | gamma | d_p / dx | fluid cells | largest cell alpha_p | most clamped cells in a step | bed rms speed 0.4-0.6 s [m/s] | largest fluid speed at 0.6 s [m/s] | steps | outcome |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|",
+        "| kernel | gamma | d_p / dx | fluid cells | largest cell alpha_p | bed rms speed 0.4-0.6 s [m/s] | largest fluid speed at 0.6 s [m/s] | steps | outcome |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
     colour = {"stable": "tab:green", "inaccurate": "tab:orange", "unstable": "tab:red"}
     from ifprs import plots
 
     plt = plots._mpl()
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    fig, ax = plt.subplots(figsize=(8, 3.9))
     labels = []
     for row, (kernel, gamma) in enumerate(PACKING_KERNELS):
         labels.append(f"{kernel}, gamma {gamma:g}")
@@ -310,7 +310,7 @@ def packing_map(out_fig: Path, from_record: bool) -> tuple[str, dict]:
             text = o if not r["error"] else "unstable: " + r["error"][:110]
             f = (lambda k, fmt: "-" if r["error"] or r[k] != r[k] else format(r[k], fmt))  # noqa: E731
             lines.append(
-                f"| {kernel} | {gamma:g} | {r['d_over_dx']:g} | {r['fluid_cells']} | {r['max_alpha_p']:.3f} | {r['clamped_cells']} | "
+                f"| {kernel} | {gamma:g} | {r['d_over_dx']:g} | {r['fluid_cells'] or '-'} | {r['max_alpha_p']:.3f} | "
                 f"{f('bed_rms_speed_m_s', '.4f')} | {f('max_fluid_speed_m_s', '.3f')} | {r['steps']} | {text} |"
             )
             ax.scatter(r["d_over_dx"], row, s=160, color=colour[o], edgecolor="k", zorder=3)
@@ -320,9 +320,10 @@ def packing_map(out_fig: Path, from_record: bool) -> tuple[str, dict]:
     ax.set_yticks(range(len(labels)), labels, fontsize=8)
     ax.set_ylim(-0.6, len(labels) - 0.3)
     ax.set_xlabel("particle diameter / cell size d_p / dx")
-    ax.set_title(f"Settling into a packed bed: 5 mm rocks (label: largest cell alpha_p; densest packing {stability.DENSEST_PACKING:.3f})", fontsize=9)
+    ax.set_title(f"Settling into a packed bed, 5 mm rocks\n(label: largest cell alpha_p; densest packing {stability.DENSEST_PACKING:.3f})", fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.set_xlim(0.2, 2.7)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     fig.savefig(out_fig, dpi=120)
     plt.close(fig)
@@ -333,11 +334,12 @@ def packing_map(out_fig: Path, from_record: bool) -> tuple[str, dict]:
         clamped = [r for r in old if r["clamped_cells"] > 0]
         if clamped:
             stopped = [r for r in clamped if r["error"]]
+            dt_min = sum("dt_min_s" in r["error"] for r in stopped)
             before = (
                 f"\n\nBefore the guard (engine of commit 653bb6b, `{PACKING_BEFORE_GUARD.relative_to(ROOT)}`: the first "
                 f"{len(old)} runs of this map, alpha_c clamped to alpha_min and the run going on), {len(stopped)} of the "
                 f"{len(clamped)} runs with clamped cells stopped later, after {min(r['steps'] for r in stopped)}-"
-                f"{max(r['steps'] for r in stopped)} steps in all, every one with the adaptive step's "
+                f"{max(r['steps'] for r in stopped)} steps in all, {dt_min} of them with the adaptive step's "
                 "'fell below time.dt_min_s' error, which names neither the cause nor the cell. The engine now stops at the "
                 "first step whose spread field would need clamping, before that step changes any state, and says why "
                 "(`CouplingError::PackingExceeded`)."
@@ -350,8 +352,9 @@ def packing_map(out_fig: Path, from_record: bool) -> tuple[str, dict]:
         "Exact answers: no cell of a bed is denser than the densest packing of spheres "
         f"(pi / (3 sqrt 2) = {stability.DENSEST_PACKING:.3f}), no cell needs clamping, and the bed comes to rest. "
         "*Stable*: ran through with every cell below the densest packing and none clamped; *inaccurate*: ran through, but "
-        "some cell was denser or clamped; *unstable*: the run stopped. The spread particle volume matched the particles' to "
-        "round-off in every run (the kernels conserve it; clamping loses it only in alpha_c).\n\n"
+        "some cell was denser or clamped; *unstable*: the run stopped (with the packing guard: at the first step, or at the "
+        "building of the scene, whose spread field would need clamping; its alpha_p is the one the guard named). The "
+        "largest fluid speed at the end is the settling's leftover circulation, not an instability (it decays).\n\n"
         + "\n".join(lines)
         + f"\n\n![packing stability map](figures/{out_fig.name})\n\nBoundary per kernel at gamma 1 (largest mapped d_p / dx up to which every run was stable; "
         "`ifprs info` warns above it): " + ", ".join(f"{k} {v if v is not None else 'none'}" for k, v in bounds.items()) + "." + before + "\n"
@@ -393,6 +396,7 @@ def main() -> int:
         body, bounds = packing_map(fig, args.from_record)
         data = json.loads(Path(args.json).read_text()) if Path(args.json).exists() else {}
         data["packing_max_d_over_dx"] = bounds
+        data["packing_mapped_max_d_over_dx"] = max(PACKING_RATIOS)
         data["packing_note"] = "per kernel at gamma 1, the largest d_p / dx of the packed-bed map up to which every run stayed below the densest sphere packing without clamped cells (scripts/stability_map.py --only packing)"
         Path(args.json).write_text(json.dumps(data, indent=2) + "\n")
         write_section(docs, "alpha_c approaching packing", body)

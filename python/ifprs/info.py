@@ -198,6 +198,9 @@ def packing_warnings(scene: Any, dp_over_dx: Optional[float]) -> list[str]:
     bound = stability.max_bed_ratio(kernel)
     if bound is not None and dp_over_dx <= bound * (1.0 + 1e-9):
         return []
+    mapped = stability.boundaries().get("packing_mapped_max_d_over_dx")
+    if bound is not None and mapped is not None and bound >= mapped:
+        return []  # stable at every mapped ratio: nothing measured against it beyond
     where = f"only up to d_p / dx = {bound:g}" if bound is not None else "at no mapped d_p / dx"
     best = max(((k, v) for k, v in table.items() if v is not None), key=lambda kv: kv[1], default=None)
     remedy = f"use coupling.kernel = {best[0]!r} (stable there up to d_p / dx = {best[1]:g})" if best and best[0] != kernel else "use a Gaussian kernel"

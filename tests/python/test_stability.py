@@ -135,9 +135,11 @@ def test_the_packing_guard_stops_a_settling_bed_mid_run_and_keeps_the_last_good_
 def test_info_warns_where_the_packing_map_found_the_kernel_unstable_and_not_inside_its_boundary():
     bounds = stability.boundaries().get("packing_max_d_over_dx")
     assert bounds, "run scripts/stability_map.py --only packing"
+    mapped = stability.boundaries()["packing_mapped_max_d_over_dx"]
+    assert any(b is not None and b < mapped for b in bounds.values())  # some kernel has a boundary to pin
     for kernel, bound in bounds.items():
-        if bound is None:
-            continue
+        if bound is None or bound >= mapped:
+            continue  # no stable ratio to be inside of, or stable at every mapped ratio
         # the rock at d_p / dx just below and just above the boundary (one rock: no overlap warnings)
         for ratio, warns in ((0.99 * bound, False), (1.01 * bound, True)):
             sc = _one_rock_in_one_cell(math.pi / 6.0 * ratio**3, kernel)
