@@ -53,6 +53,9 @@ AUTO_OFF_HEADING = "Model no more than a scene needs: auto-off on the IFP scene"
 AUTO_OFF_RECORD = RECORD / "auto_off.json"
 MODEL_COST_RECORD = ROOT / "studies" / "results" / "model-cost.json"
 
+# every case's mean speed is also averaged over this window (the same for all), since a
+# steady window is not found in every case
+FIXED_WINDOW = (1.0, 2.0)
 # the lab's classes of thesis table 6.1 (12-16 mm rocks, 0.16-0.64 kg/s)
 LAB_CLASSES = {75.0: "C,D", 90.0: "E"}
 
@@ -97,10 +100,13 @@ def measures(rows: dict, series: dict) -> list[dict]:
         m = {"case": name, "angle_deg": angle, "model": model, "status": r["status"], "error": r.get("error") or ""}
         if r["status"] == "ok":
             w = (r["t_steady_start_s"], r["t_steady_end_s"])
-            w = w if all(math.isfinite(x) for x in w) and w[1] > w[0] else None
+            steady = all(math.isfinite(x) for x in w) and w[1] > w[0]
+            w = w if steady else FIXED_WINDOW  # no steady window: the spread over the fixed window
             s = series.get(name)
             m.update(
                 window=w,
+                steady=steady,
+                speed_fixed_m_s=window_mean(s, "mean_speed_m_s", FIXED_WINDOW) if s is not None else math.nan,
                 mean_speed_m_s=r["mean_speed_m_s"],
                 production_kg_s=r["production_kg_s"],
                 flow_class=r["flow_class"],
@@ -152,24 +158,27 @@ def section(ms: list[dict]) -> str:
         "speed-accuracy front's (docs/benchmarks.md \"Cost target: whole runs\"). `magnus` includes the rotational "
         "drag torque; `dispersion` runs the Smagorinsky LES for its sub-grid k (no background k); `shape`, `wall_drag` "
         "and `all` replace the Cd factor 3 by their models (Cd factor 1). Spread measures are averages over the steady "
-        "window of the rocks in the test section; 'off wall' = more than one diameter between rock and wall. The cost "
+        "window of the rocks in the test section (over 1-2 s where no steady window was found); 'off wall' = more than one "
+        "diameter between rock and wall; the classes are `analysis.classify` over the steady window (all snapshots where none "
+        "was found); 'speed 1-2 s' is the test section's mean speed averaged over the same 1-2 s in every case. The cost "
         "per step is the case's wall time over its steps, two cases sharing the host's two cores (one thread each), so "
         "ratios within 10 % are noise.",
         "",
-        "| angle | model | steady window [s] | off wall | radial std [mm] | across std [mm] | classes (lab) | mean speed [m/s] | vs baseline | production [kg/s] | vs baseline | steps | ms per step | vs baseline |",
-        "|---:|---|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| angle | model | steady window [s] | off wall | radial std [mm] | across std [mm] | classes (lab) | mean speed [m/s] | vs baseline | production [kg/s] | vs baseline | speed 1-2 s [m/s] | vs baseline | steps | ms per step | vs baseline |",
+        "|---:|---|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for m in ms:
         if m["status"] != "ok":
-            lines.append(f"| {m['angle_deg']:g} | {m['model']} | {m['status']}: {m['error'][:120]} |" + " |" * 11)
+            lines.append(f"| {m['angle_deg']:g} | {m['model']} | {m['status']}: {m['error'][:120]} |" + " |" * 13)
             continue
         b = next((x for x in ms if x["angle_deg"] == m["angle_deg"] and x["model"] == "baseline" and x["status"] == "ok"), None)
-        w = f"{m['window'][0]:.2f}-{m['window'][1]:.2f}" if m["window"] else "none"
+        w = f"{m['window'][0]:.2f}-{m['window'][1]:.2f}" if m["steady"] else f"none (spread over {FIXED_WINDOW[0]:g}-{FIXED_WINDOW[1]:g})"
         rel = (lambda k: pct(m[k], b[k]) if b is not None and b is not m else "")  # noqa: E731
         lines.append(
             f"| {m['angle_deg']:g} | {m['model']} | {w} | {m['off_wall_fraction']:.3f} | {m['radial_std_mm']:.1f} | {m['across_std_mm']:.1f} | "
             f"{m['flow_class']} ({LAB_CLASSES[m['angle_deg']]}) | {m['mean_speed_m_s']:.3f} | {rel('mean_speed_m_s')} | "
-            f"{m['production_kg_s']:.3f} | {rel('production_kg_s')} | {m['steps']} | {m['ms_per_step']:.0f} | {rel('ms_per_step')} |"
+            f"{m['production_kg_s']:.3f} | {rel('production_kg_s')} | {m['speed_fixed_m_s']:.3f} | {rel('speed_fixed_m_s')} | "
+            f"{m['steps']} | {m['ms_per_step']:.0f} | {rel('ms_per_step')} |"
         )
     if FIGURE.exists():
         lines += ["", f"![off-wall fraction per model](figures/{FIGURE.name})"]
