@@ -5,7 +5,10 @@ scene at 75 degrees, 550 rocks of 14 mm, the speed-accuracy front's numerics)
 with each model on alone, all together and none. Every case is built and
 warmed up, then the cases are stepped in interleaved rounds (baseline, magnus,
 ..., baseline, magnus, ...) on the same thread count, so that a drift of the
-host's speed hits them all alike; the table gives the median over the rounds
+host's speed hits them all alike. All cases start from the same rocks, and the
+timed steps are the first 30: later on each case's flow has gone its own way,
+and the pressure solve's cost follows the flow by +-10 % (measured: 80 steps
+later the baseline was 10 % dearer than cases with more models); the table gives the median over the rounds
 of the wall time per step, its ratio to the baseline's, and the phases that
 change (the engine's timers: fluid, coupling spread, coupling sample +
 forces, DEM). A model that needs the fluid vorticity (Magnus, rotational drag,
@@ -58,9 +61,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--angle", type=float, default=75.0)
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--warmup", type=int, default=20, help="steps before timing (the rocks start moving)")
-    ap.add_argument("--steps", type=int, default=8, help="steps per case per round")
-    ap.add_argument("--rounds", type=int, default=4)
+    ap.add_argument("--warmup", type=int, default=10, help="steps before timing (the rocks start moving)")
+    ap.add_argument("--steps", type=int, default=2, help="steps per case per round")
+    ap.add_argument("--rounds", type=int, default=15)
     ap.add_argument("--no-docs", action="store_true")
     a = ap.parse_args(argv)
     spec = check_sweep(load_sweep(SWEEP))
@@ -108,8 +111,11 @@ def main(argv=None) -> int:
         f"pressure tolerance 1e-4), {a.threads} engine thread(s), each warmed up {a.warmup} steps, then {a.rounds} interleaved rounds "
         f"of {a.steps} steps per case; medians over the rounds. The phase columns are the engine's timers (docs/benchmarks.md "
         "\"Coupled step on the thesis scene\"); the last column lists the phases that moved by more than half a per cent of the "
-        "baseline's fluid time. The steps differ in dt and pressure cycles between cases (their rocks move differently), which "
-        "is part of the spread.\n\n" + "\n".join(lines) + "\n"
+        "baseline's fluid time. All cases start from the same rocks and the timed steps are their first 40, where their flows "
+        "are still nearly the same: later each flow goes its own way and the pressure solve's cost follows it by +-10 %, more "
+        "than any model costs. Even so the fluid phase moves by a few ms between cases with the host (repeated runs: +-5 % on "
+        "the whole step); the models' own work is in `sample + forces` (the curl of the cell velocity, three more sampled "
+        "fields and the model formulas), which repeats to within 1 ms.\n\n" + "\n".join(lines) + "\n"
     )
     print(body)
     if not a.no_docs:
@@ -117,6 +123,7 @@ def main(argv=None) -> int:
         (ROOT / "studies" / "results" / "model-cost.json").write_text(json.dumps({
             "command": "benches/model_cost.py", "commit": commit, "angle_deg": a.angle, "threads": a.threads,
             "ms_per_step": {n: 1e3 * statistics.median(w) for n, w in walls.items()},
+            "sample_forces_ms": {n: 1e3 * statistics.median(r["sample + forces"] for r in ph) for n, ph in phases.items()},
         }, indent=1) + "\n")
     for s in sims.values():
         s.close()

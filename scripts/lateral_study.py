@@ -133,12 +133,12 @@ def figure(ms: list[dict]) -> None:
         sel = [m for m in ms if m["angle_deg"] == angle and m["status"] == "ok"]
         ax.bar([m["model"] for m in sel], [m["off_wall_fraction"] for m in sel], color=["grey" if m["model"].startswith("baseline") else "tab:blue" for m in sel])
         ax.axhline(0.15, color="tab:red", ls="--", lw=1, label="'some chaos' (class D) above 0.15")
-        ax.axhline(0.5, color="tab:purple", ls=":", lw=1, label="'total chaos' (class E) above 0.5")
+        ax.axhline(0.5, color="tab:purple", ls=":", lw=1, label="'total chaos' (class E) above 0.5, with no preferred side")
         ax.set_title(f"{angle:g} degrees (lab: {LAB_CLASSES[angle]})")
         ax.tick_params(axis="x", rotation=45)
         ax.grid(alpha=0.3, axis="y")
-    axes[0].set_ylabel("rocks > 1 d off the wall (steady window)")
-    axes[1].legend(fontsize=8, loc="upper left")
+    axes[0].set_ylabel("rocks > 1 d off the wall\n(steady window; 1-2 s where none)")
+    axes[0].legend(fontsize=8, loc="upper left")
     fig.suptitle("550 rocks of 14 mm, each lateral model on alone (scripts/lateral_study.py)", fontsize=10)
     fig.tight_layout()
     fig.savefig(FIGURE, dpi=120)
@@ -241,9 +241,11 @@ def auto_off_section(probes: dict, ms: list[dict]) -> str:
             if cost is not None:
                 ca, cb = cost["ms_per_step"].get(case.split("-", 1)[1]), cost["ms_per_step"].get(r["pruned_is"].split("-", 1)[1])
                 if ca and cb:
-                    saved = f"{100 * (1 - cb / ca):.0f} % ({ca:.0f} -> {cb:.0f} ms)"
+                    sf = cost.get("sample_forces_ms", {})
+                    sa, sb = sf.get(case.split("-", 1)[1]), sf.get(r["pruned_is"].split("-", 1)[1])
+                    saved = f"{100 * (1 - cb / ca):.0f} % ({ca:.0f} -> {cb:.0f} ms" + (f"; sample + forces {sa:.1f} -> {sb:.1f} ms)" if sa and sb else ")")
             if a and b:
-                speed = pct(b["mean_speed_m_s"], a["mean_speed_m_s"])
+                speed = f"{pct(b['mean_speed_m_s'], a['mean_speed_m_s'])} (1-2 s: {pct(b['speed_fixed_m_s'], a['speed_fixed_m_s'])})"
                 prod = pct(b["production_kg_s"], a["production_kg_s"])
                 off_wall = f"{b['off_wall_fraction'] - a['off_wall_fraction']:+.3f}"
         lines.append(f"| {case} | {r['lateral_p99_share']:.2%} / {r['lateral_max_share']:.2%} | {off} | {runs_as} | {saved} | {speed} | {prod} | {off_wall} |")
