@@ -108,7 +108,9 @@ pub struct CoupledReport {
     pub volume_of_particles: Real,
     /// Largest alpha_p in a cell [-].
     pub max_alpha_p: Real,
-    /// Cells where alpha_c was clamped to the fluid's alpha_min.
+    /// Cells where alpha_c was clamped to the fluid's alpha_min: always 0 in a step
+    /// that completes, since the packing guard stops a step before any fluid cell
+    /// would be clamped (kept in the report, and counted by the spreading pass).
     pub clamped_cells: usize,
     /// Whether the drag reaction was semi-implicit this step.
     pub semi_implicit: bool,
@@ -376,7 +378,6 @@ impl CoupledSystem {
         self.ids = ids.to_vec();
     }
 
-    /// Step 1: alpha_c and the force density (and K) from the particles.
     /// Stops the step (before it changes any state) where the spread particle
     /// fraction of a fluid cell (in `self.cell[0]`) would leave alpha_c below
     /// `alpha_min`. One parallel read of the spread field; the details of the error
@@ -425,6 +426,7 @@ impl CoupledSystem {
         })
     }
 
+    /// Step 1: alpha_c and the force density (and K) from the particles.
     fn spread_volume_and_forces(&mut self, dt: Real) -> Result<Spread, CouplingError> {
         self.align();
         let n = self.dem.particles().len();
