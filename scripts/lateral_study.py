@@ -96,8 +96,9 @@ def measures(rows: dict, series: dict) -> list[dict]:
         r = rows.get(name)
         if r is None:
             continue
-        angle, model = float(p["angle_deg"]), name.split("-", 1)[1]
-        m = {"case": name, "angle_deg": angle, "model": model, "status": r["status"], "error": r.get("error") or ""}
+        angle, seed = float(p["angle_deg"]), int(p.get("seed", 1))
+        model = name.split("-", 1)[1].removesuffix(f"_seed{seed}")
+        m = {"case": name, "angle_deg": angle, "model": model, "seed": seed, "status": r["status"], "error": r.get("error") or ""}
         if r["status"] == "ok":
             w = (r["t_steady_start_s"], r["t_steady_end_s"])
             steady = all(math.isfinite(x) for x in w) and w[1] > w[0]
@@ -120,6 +121,55 @@ def measures(rows: dict, series: dict) -> list[dict]:
     return out
 
 
+def label(m: dict) -> str:
+    return m["model"] if m["seed"] == 1 else f"{m['model']}, seed {m['seed']}"
+
+
+def baseline_of(ms: list[dict], m: dict) -> dict | None:
+    """The baseline of the same angle and seed (None for a baseline of another
+    seed than 1: it is compared with seed 1's)."""
+    seed = m["seed"] if m["model"] != "baseline" else 1
+    return next((x for x in ms if x["angle_deg"] == m["angle_deg"] and x["model"] == "baseline" and x["seed"] == seed and x["status"] == "ok"), None)
+
+
+def paired_section(ms: list[dict]) -> str:
+    """Each model's effect as same-seed differences from the baseline, per seed and
+    their mean, against the baselines' own seed-to-seed differences."""
+    ok = [m for m in ms if m["status"] == "ok"]
+    keys = [("off_wall_fraction", "off wall", "{:+.3f}", False), ("speed_fixed_m_s", "speed 1-2 s", "{:+.1f} %", True)]
+
+    def diff(a: dict, b: dict, k: str, rel: bool) -> float:
+        return 100 * (a[k] / b[k] - 1) if rel else a[k] - b[k]
+
+    lines = [
+        "Each model's effect as the difference from the baseline of the same seed (seed 1, and seed 2 where it was run), "
+        "and the mean of the pair; the first rows of each angle are the baselines' own differences from seed 1 (the flow's "
+        "chaos, the yardstick).",
+        "",
+        "| angle | model | " + " | ".join(f"{n}: per seed | {n}: mean" for _, n, _, _ in keys) + " |",
+        "|---:|---|" + "---:|---:|" * len(keys),
+    ]
+    for angle in sorted({m["angle_deg"] for m in ok}):
+        here = [m for m in ok if m["angle_deg"] == angle]
+        b1 = next((m for m in here if m["model"] == "baseline" and m["seed"] == 1), None)
+        if b1 is None:
+            continue
+        for b in (m for m in here if m["model"] == "baseline" and m["seed"] != 1):
+            cells = [f"{fmt.format(diff(b, b1, k, rel))} | " for k, _, fmt, rel in keys]
+            lines.append(f"| {angle:g} | baseline, seed {b['seed']} - seed 1 | " + " | ".join(c.rstrip(' | ') + " | -" for c in cells) + " |")
+        for model in dict.fromkeys(m["model"] for m in here if m["model"] != "baseline"):
+            pairs = [(m, baseline_of(ok, m)) for m in here if m["model"] == model]
+            pairs = [(a, b) for a, b in pairs if b is not None and all(math.isfinite(a[k]) and math.isfinite(b[k]) for k, _, _, _ in keys)]
+            if not pairs:
+                continue
+            cells = []
+            for k, _, fmt, rel in keys:
+                d = [diff(a, b, k, rel) for a, b in pairs]
+                cells.append(", ".join(fmt.format(x) for x in d) + " | " + fmt.format(sum(d) / len(d)))
+            lines.append(f"| {angle:g} | {model} ({len(pairs)} seed{'s' if len(pairs) > 1 else ''}) | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def pct(x: float, ref: float) -> str:
     return f"{100 * (x / ref - 1):+.1f} %" if ref and math.isfinite(x) and math.isfinite(ref) else "-"
 
@@ -131,7 +181,12 @@ def figure(ms: list[dict]) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
     for ax, angle in zip(axes, (75.0, 90.0)):
         sel = [m for m in ms if m["angle_deg"] == angle and m["status"] == "ok"]
-        ax.bar([m["model"] for m in sel], [m["off_wall_fraction"] for m in sel], color=["grey" if m["model"].startswith("baseline") else "tab:blue" for m in sel])
+        models = list(dict.fromkeys(m["model"] for m in sel))
+        first = {m["model"]: m for m in sel if m["seed"] == 1}
+        ax.bar(models, [first[x]["off_wall_fraction"] if x in first else 0.0 for x in models], color=["grey" if x == "baseline" else "tab:blue" for x in models], label="seed 1")
+        others = [(models.index(m["model"]), m["off_wall_fraction"]) for m in sel if m["seed"] != 1]
+        if others:
+            ax.plot(*zip(*others), "kD", ms=5, label="other seeds")
         ax.axhline(0.15, color="tab:red", ls="--", lw=1, label="'some chaos' (class D) above 0.15")
         ax.axhline(0.5, color="tab:purple", ls=":", lw=1, label="'total chaos' (class E) above 0.5, with no preferred side")
         ax.set_title(f"{angle:g} degrees (lab: {LAB_CLASSES[angle]})")
@@ -169,17 +224,18 @@ def section(ms: list[dict]) -> str:
     ]
     for m in ms:
         if m["status"] != "ok":
-            lines.append(f"| {m['angle_deg']:g} | {m['model']} | {m['status']}: {m['error'][:120]} |" + " |" * 13)
+            lines.append(f"| {m['angle_deg']:g} | {label(m)} | {m['status']}: {m['error'][:120]} |" + " |" * 13)
             continue
-        b = next((x for x in ms if x["angle_deg"] == m["angle_deg"] and x["model"] == "baseline" and x["status"] == "ok"), None)
+        b = baseline_of(ms, m)
         w = f"{m['window'][0]:.2f}-{m['window'][1]:.2f}" if m["steady"] else f"none (spread over {FIXED_WINDOW[0]:g}-{FIXED_WINDOW[1]:g})"
         rel = (lambda k: pct(m[k], b[k]) if b is not None and b is not m else "")  # noqa: E731
         lines.append(
-            f"| {m['angle_deg']:g} | {m['model']} | {w} | {m['off_wall_fraction']:.3f} | {m['radial_std_mm']:.1f} | {m['across_std_mm']:.1f} | "
+            f"| {m['angle_deg']:g} | {label(m)} | {w} | {m['off_wall_fraction']:.3f} | {m['radial_std_mm']:.1f} | {m['across_std_mm']:.1f} | "
             f"{m['flow_class']} ({LAB_CLASSES[m['angle_deg']]}) | {m['mean_speed_m_s']:.3f} | {rel('mean_speed_m_s')} | "
             f"{m['production_kg_s']:.3f} | {rel('production_kg_s')} | {m['speed_fixed_m_s']:.3f} | {rel('speed_fixed_m_s')} | "
             f"{m['steps']} | {m['ms_per_step']:.0f} | {rel('ms_per_step')} |"
         )
+    lines += ["", paired_section(ms)]
     if FIGURE.exists():
         lines += ["", f"![off-wall fraction per model](figures/{FIGURE.name})"]
     return "\n".join(lines) + "\n"
