@@ -35,6 +35,10 @@ class Schedule:
         """Next simulated time at which this schedule must fire (inf if not time-based)."""
         return math.inf
 
+    def steps_to_next(self, sim: "Simulation") -> Optional[int]:
+        """Steps until this schedule must fire (None if not step-based)."""
+        return None
+
     def due(self, sim: "Simulation") -> bool:  # pragma: no cover - interface
         raise NotImplementedError
 
@@ -80,6 +84,9 @@ class IterationInterval(Schedule):
     def __post_init__(self):
         if self.n < 1:
             raise SceneError(f"IterationInterval.n = {self.n} must be >= 1")
+
+    def steps_to_next(self, sim):
+        return self.n - sim.step_count % self.n
 
     def due(self, sim):
         return sim.step_count % self.n == 0
@@ -146,7 +153,7 @@ class Simulation:
     many simulated seconds first measures the force budget, and the fluid-force
     terms it finds negligible are switched off for the run
     (:func:`ifprs.info.prune_scene`): ``scene`` is then the pruned scene and
-    ``switched_off`` says what was switched off and why.
+    ``auto_off_notes`` says what was switched off (or kept) and why.
     """
 
     def __init__(self, scene: SceneLike, *, threads: Optional[int] = None, auto_off_s: float = 0.0, _engine: Any = None):
@@ -154,12 +161,13 @@ class Simulation:
             scene = Scene.load(scene)
         elif not isinstance(scene, Scene):
             scene = Scene(scene)
-        #: What ``auto_off_s`` switched off (one note per fluid-force term; empty without it).
-        self.switched_off: list[str] = []
+        #: What ``auto_off_s`` switched off, or kept although negligible, and why (one note
+        #: per fluid-force term; empty without it).
+        self.auto_off_notes: list[str] = []
         if auto_off_s:
             from .info import prune_scene
 
-            scene, self.switched_off = prune_scene(scene, auto_off_s, threads=threads)
+            scene, self.auto_off_notes = prune_scene(scene, auto_off_s, threads=threads)
         self.scene: Scene = scene
         self._engine = _engine if _engine is not None else _core.Engine(scene.to_dict(), scene.hash(), threads)
         self._callbacks: list[_Hook] = []
@@ -242,10 +250,14 @@ class Simulation:
         try:
             self._run_hooks(force=False, initial=True)
             while self.time < t_end - 1e-12 * max(1.0, abs(t_end)):
-                target = min([t_end] + [h.schedule.next_time(self) for h in self._callbacks + self._writers])
+                hooks = self._callbacks + self._writers
+                target = min([t_end] + [h.schedule.next_time(self) for h in hooks])
+                # a step-based hook stops the slice on its step (else it would fire only
+                # when a slice happened to end on it)
+                steps = min([2**62] + [n for n in (h.schedule.steps_to_next(self) for h in hooks) if n is not None])
                 # Compute in slices of ~0.25 s wall time with the GIL released; between
                 # slices Python handles signals (Ctrl-C) at a step boundary.
-                rep = self._engine.advance(2**62, target, 0.25)
+                rep = self._engine.advance(steps, target, 0.25)
                 self._last_report = rep
                 self._run_hooks(force=False)
                 if bar is not None:

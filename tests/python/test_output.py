@@ -35,6 +35,18 @@ def test_parquet_series_has_one_snapshot_per_interval_with_time_and_step(tmp_pat
     assert t.schema.field("time_s").metadata[b"unit"] == b"s"
 
 
+def test_a_step_based_callback_fires_on_every_nth_step_however_fast_the_steps_are():
+    # a cheap DEM-only scene runs many steps per wall-time slice of `run`: the callback
+    # must still see steps 5, 10, 15, ... (and nothing in between)
+    sc = _small_scene()
+    sc["fluid"] = None
+    sim = Simulation(sc)
+    seen = []
+    sim.run(until=0.1, progress=False, callbacks=[lambda s: seen.append(s.step_count)], every=5)
+    assert sim.step_count >= 50
+    assert seen == list(range(5, sim.step_count + 1, 5))
+
+
 def test_a_run_killed_with_sigkill_leaves_every_completed_snapshot_readable(tmp_path):
     out = tmp_path / "killed"
     script = textwrap.dedent(
