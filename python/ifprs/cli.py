@@ -38,7 +38,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     sim = Simulation(scene, threads=args.threads, auto_off_s=args.auto_off)
-    for note in sim.switched_off:
+    for note in sim.auto_off_notes:
         print(f"auto-off: {note}")
     scene = sim.scene  # the scene that runs (pruned by --auto-off)
     scene.save(out / "scene.toml")
@@ -59,7 +59,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     summary = {
         "scene": scene["name"],
         "scene_hash": scene.hash(),
-        "switched_off": sim.switched_off,
+        "auto_off": sim.auto_off_notes,
         "simulated_s": sim.time,
         "steps": sim.step_count,
         "wall_s": wall,

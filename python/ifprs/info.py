@@ -295,13 +295,24 @@ FORCE_TERMS = ("buoyancy", "pressure_viscous", "added_mass", "drag", "lateral")
 # the coupling itself and is never switched off. The lateral term is the explicit
 # lateral force: the lifts (Magnus, Saffman, the shape lift) and vortex shedding;
 # the models that act through the drag (shape and wall drag factors, the dispersion
-# of the seen velocity) and the rotational drag torque are not part of it and stay.
+# of the seen velocity) and the rotational drag torque are not part of it. Auto-off
+# keeps the lateral term even when it is negligible by this measure (``_LATERAL_KEPT``).
 _PRUNE = {
     "buoyancy": {"buoyancy": False},
     "pressure_viscous": {"fluid_stress": "off"},
     "added_mass": {"added_mass": False},
-    "lateral": {"magnus": False, "saffman": False, "vortex_shedding": False},
 }
+_LATERAL_OFF = {"magnus": False, "saffman": False, "vortex_shedding": False}
+# Why: a lateral force acts across the flow, where little else acts, so a small one
+# still moves the rocks across the pipe. Measured in the lateral study (docs/results.md,
+# "Lateral study: reading"): the Saffman lift, 0.7 % of the largest force on the 99th
+# percentile, moved the vertical pipe's off-wall fraction by -0.17 and -0.26 (seeds 1
+# and 2) against +0.03 between two seeds of the baseline.
+_LATERAL_KEPT = (
+    "a lateral force acts across the flow, where little else acts: in the lateral study the Saffman lift, at 0.7 % of the "
+    "largest force, moved the vertical pipe's off-wall fraction by -0.17 and -0.26 in two seeds (docs/results.md, 'Lateral "
+    "study: reading'); switch it off by hand where the spread across the pipe does not matter"
+)
 
 
 def _switch_text(sets: dict) -> str:
@@ -309,8 +320,10 @@ def _switch_text(sets: dict) -> str:
 
 
 # the scene switch of each term (forces.<key>), as advice
-_TERM_SWITCH = {t: _switch_text(sets) for t, sets in _PRUNE.items()} | {"drag": "forces.drag = false"}
-_TERM_SWITCH["lateral"] += " (and forces.shape_lift_max = 0 with the shape model)"
+_TERM_SWITCH = {t: _switch_text(sets) for t, sets in _PRUNE.items()} | {
+    "drag": "forces.drag = false",
+    "lateral": _switch_text(_LATERAL_OFF) + " (and forces.shape_lift_max = 0 with the shape model)",
+}
 
 
 def force_budget(snapshots: Any) -> dict:
@@ -364,6 +377,9 @@ def probe_budget(scene: Any, probe_s: float, every_steps: int = 5, threads: Opti
     return force_budget(snaps)
 
 
+_AUTO_OFF_SAYS = {"drag": "", "lateral": "; `ifprs run --auto-off` keeps it: " + _LATERAL_KEPT}
+
+
 def budget_notes(budget: dict, scene: Any, probe_s: float) -> list[str]:
     """What the budget says a scene could switch off: the terms switched on in the
     scene but negligible over the probe."""
@@ -374,7 +390,7 @@ def budget_notes(budget: dict, scene: Any, probe_s: float) -> list[str]:
         out.append(
             f"the {t.replace('_', ' ')} force stayed below {BUDGET_FRACTION:.0%} of each particle's largest fluid force on 99 % of "
             f"the particle snapshots of the first {probe_s:g} s (at most {b['max_share']:.2%}); {_TERM_SWITCH[t]} would model no more "
-            f"than this scene needs (check over the whole run: the probe sees only its start){'' if t == 'drag' else f'; `ifprs run --auto-off {probe_s:g}` switches it off'}"
+            f"than this scene needs (check over the whole run: the probe sees only its start){_AUTO_OFF_SAYS.get(t, f'; `ifprs run --auto-off {probe_s:g}` switches it off')}"
         )
     return out
 
@@ -384,9 +400,9 @@ def prune_scene(scene: Any, probe_s: float, threads: Optional[int] = None, budge
     simulated seconds from the scene's initial state and returns the scene with every
     fluid-force term switched off whose share stayed below ``BUDGET_FRACTION`` of each
     particle's largest fluid force on 99 % of the probe's particle snapshots, with one
-    note per term switched off (what, why, and the switch). Drag is never switched off;
-    the lateral term switches off the lifts and shedding (``_PRUNE``; with the shape
-    model on, its lift coefficient goes to 0 and its drag factor stays). The probe sees
+    note per term switched off (what, why, and the switch). Drag is never switched off,
+    and neither is the lateral force (the lifts and shedding), which gets a note saying
+    why when it is negligible by this measure (``_LATERAL_KEPT``). The probe sees
     only the start of the run: a term negligible there may matter later, so choose a
     probe that covers the run's regimes (docs/speed-vs-accuracy.md, "Model no more than
     a scene needs"). ``budget``: the probe's budget when it was already taken
@@ -406,12 +422,11 @@ def prune_scene(scene: Any, probe_s: float, threads: Optional[int] = None, budge
     notes = []
     for term, sets in _PRUNE.items():
         b = budget.get(term)
-        if b is None or not b["negligible"] or b["max_share"] == 0.0:
-            continue  # measured as needed, or already off
-        changes = dict(sets)
-        if term == "lateral" and d["forces"].get("shape"):
-            changes["shape_lift_max"] = 0.0
-        changes = {k: v for k, v in changes.items() if d["forces"].get(k) != v}
+        if b is None or not b["negligible"]:
+            continue  # measured as needed
+        changes = {k: v for k, v in sets.items() if d["forces"].get(k) != v}
+        if not changes:
+            continue  # already off
         d["forces"].update(changes)
         what = _switch_text(changes)
         notes.append(
@@ -419,6 +434,10 @@ def prune_scene(scene: Any, probe_s: float, threads: Optional[int] = None, budge
             f"force on 99 % of {b['samples']} particle snapshots over a {probe_s:g} s probe (99th percentile {b['p99_share']:.2%}, "
             f"largest {b['max_share']:.2%})"
         )
+    b = budget.get("lateral")
+    lifts = [k for k in _LATERAL_OFF if d["forces"].get(k)] + (["shape lift"] if d["forces"].get("shape") and d["forces"].get("shape_lift_max", 0) > 0 else [])
+    if b is not None and b["negligible"] and lifts:
+        notes.append(f"kept the lateral force ({', '.join(lifts)}) although it stayed below {BUDGET_FRACTION:.0%} (99th percentile {b['p99_share']:.2%}): " + _LATERAL_KEPT)
     return Scene(d), notes
 
 

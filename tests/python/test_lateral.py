@@ -144,23 +144,52 @@ def test_momentum_stays_balanced_with_every_model_on():
         assert sim.last_report["momentum_imbalance"] < 1e-12
 
 
-def test_auto_off_switches_off_only_the_negligible_lift_and_runs_exactly_the_pruned_scene():
+def _resting(n=4, d=0.01):
+    """Rocks lying at rest on the floor of a box of still water, Saffman lift on: the
+    pressure-gradient/viscous force and the added mass vanish, so does the lift."""
+    box = {"lower_m": [0, 0, 0], "upper_m": [0.1, 0.1, 0.1]}
+    pos = [c for i in range(n) for c in (0.02 + 0.02 * i, 0.05, 0.5 * d)]
+    return {
+        "name": "resting",
+        "materials": [{"name": "rock"}],
+        "particles": [{"material": "rock", "placement": "explicit", "positions_m": pos, "diameters_m": [d] * n}],
+        "fluid": {"grid": {**box, "cells": [10, 10, 10]}},
+        "dem": {"walls": [{"shape": "box", **box}]},
+        "forces": {"saffman": True},
+        "time": {"dt_s": 2e-3},
+    }
+
+
+def test_auto_off_switches_off_the_negligible_terms_keeps_drag_and_the_lift_and_runs_the_pruned_scene():
     from ifprs.info import BUDGET_FRACTION, probe_budget, prune_scene
 
-    # Saffman lift plus a shape lift of coefficient at most 0.005 on rocks in a laminar pipe:
-    # the lateral force stays below 1 % of the largest (99th percentile 0.25 % when written)
-    sc = _scene({"saffman": True, "shape": True, "shape_lift_max": 0.005}, turbulence="laminar")
-    budget = probe_budget(sc, 0.03)
-    assert budget["lateral"]["p99_share"] < BUDGET_FRACTION
-    assert not any(budget[t]["negligible"] for t in ("buoyancy", "pressure_viscous", "added_mass", "drag"))
-    pruned, notes = prune_scene(sc, 0.03)
+    sc = _resting()
+    budget = probe_budget(sc, 0.05)
+    assert all(budget[t]["p99_share"] < BUDGET_FRACTION for t in ("pressure_viscous", "added_mass", "drag", "lateral"))
+    assert not budget["buoyancy"]["negligible"]
+    pruned, notes = prune_scene(sc, 0.05, budget=budget)
     f, given = pruned.to_dict()["forces"], Scene(sc).to_dict()["forces"]
-    assert f["saffman"] is False and f["shape_lift_max"] == 0.0 and f["shape"] is True  # the shape drag factor stays
-    assert {k: v for k, v in f.items() if k not in ("saffman", "shape_lift_max")} == {k: v for k, v in given.items() if k not in ("saffman", "shape_lift_max")}
-    assert len(notes) == 1 and "forces.saffman = false" in notes[0] and "forces.shape_lift_max = 0.0" in notes[0]
-    sim = Simulation(sc, auto_off_s=0.03)
-    assert sim.scene.hash() == pruned.hash() and sim.switched_off == notes
-    assert _bitwise_equal(_run(sim.scene), _run(pruned))
+    assert f["fluid_stress"] == "off" and f["added_mass"] is False
+    assert f["buoyancy"] is True and f["drag"] == given["drag"] and f["saffman"] is True  # drag and the lift stay
+    assert {k: v for k, v in f.items() if k not in ("fluid_stress", "added_mass")} == {k: v for k, v in given.items() if k not in ("fluid_stress", "added_mass")}
+    assert [n.split(" (")[0] for n in notes] == ["switched off the pressure viscous force", "switched off the added mass force", "kept the lateral force"]
+    assert "forces.saffman" not in notes[2] and "saffman" in notes[2] and "-0.17 and -0.26" in notes[2]  # says why
+    sim = Simulation(sc, auto_off_s=0.05)
+    assert sim.scene.hash() == pruned.hash() and sim.auto_off_notes == notes
+    a, b = Simulation(pruned), sim
+    for s in (a, b):
+        s.step(10)
+    assert all(np.asarray(a.particles().column(c)).tobytes() == np.asarray(b.particles().column(c)).tobytes() for c in "xyzuvw")
+
+
+def test_auto_off_keeps_a_negligible_saffman_lift_in_the_pipe_and_says_why():
+    from ifprs.info import prune_scene
+
+    # Saffman lift on rocks in a laminar pipe: 99th percentile 0.06 % of the largest force when written
+    sc = _scene({"saffman": True}, turbulence="laminar")
+    pruned, notes = prune_scene(sc, 0.03)
+    assert pruned.to_dict()["forces"]["saffman"] is True
+    assert len(notes) == 1 and notes[0].startswith("kept the lateral force (saffman)")
 
 
 def test_auto_off_of_a_scene_whose_lift_matters_switches_nothing_off():
@@ -186,9 +215,9 @@ def test_cli_run_auto_off_saves_the_pruned_scene_and_says_what_it_switched_off(t
     from ifprs.cli import main as cli_main
 
     f = tmp_path / "s.toml"
-    Scene(_scene({"saffman": True}, turbulence="laminar")).save(f)
-    assert cli_main(["run", str(f), "--out", str(tmp_path / "o"), "--quiet", "--threads", "1", "--until", "0.01", "--auto-off", "0.03"]) == 0
-    assert "auto-off: switched off the lateral force (forces.saffman = false)" in capsys.readouterr().out
-    assert Scene.load(tmp_path / "o" / "scene.toml")["forces"]["saffman"] is False
+    Scene(_resting()).save(f)
+    assert cli_main(["run", str(f), "--out", str(tmp_path / "o"), "--quiet", "--threads", "1", "--until", "0.01", "--auto-off", "0.05"]) == 0
+    assert "auto-off: switched off the added mass force (forces.added_mass = false)" in capsys.readouterr().out
+    assert Scene.load(tmp_path / "o" / "scene.toml")["forces"]["added_mass"] is False
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
-    assert len(summary["switched_off"]) == 1 and summary["scene_hash"] == Scene.load(tmp_path / "o" / "scene.toml").hash()
+    assert len(summary["auto_off"]) == 3 and summary["scene_hash"] == Scene.load(tmp_path / "o" / "scene.toml").hash()
