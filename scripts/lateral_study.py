@@ -12,7 +12,7 @@ and reading inputs of ``docs/results.md`` from it:
     ifprs sweep studies/lateral_study.toml --workers 2
     .venv/bin/python scripts/lateral_study.py runs/lateral-study   # record + docs
     .venv/bin/python scripts/lateral_study.py                      # docs from the record
-    .venv/bin/python scripts/lateral_study.py --auto-off 0.3       # also probe each 75-degree case (auto-off)
+    .venv/bin/python scripts/lateral_study.py --auto-off 0.3       # also probe each case (auto-off)
 
 Per case: the steady window and, averaged over it, the fraction of rocks in
 the test section more than one diameter off the wall, the standard deviation
@@ -241,76 +241,79 @@ def section(ms: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def auto_off_probes(probe_s: float, angle: float = 75.0) -> dict:
-    """``ifprs.info.prune_scene`` on every case of the sweep at ``angle``: what the
-    probe measured for the lateral term, what it switched off, whether the pruned
-    scene is another case's scene (then its run is that case's, bit for bit), and
-    the probe's wall time. Kept in ``AUTO_OFF_RECORD``."""
+def auto_off_probes(probe_s: float, angles: tuple[float, ...] = (75.0, 90.0)) -> dict:
+    """``ifprs.info.prune_scene`` on every seed-1 case of the sweep at ``angles``: the
+    probe's lateral share, the notes (what it switched off or kept, and why), whether
+    the pruned scene is another case's scene, and the probe's wall time. Kept in
+    ``AUTO_OFF_RECORD``."""
     from ifprs.info import probe_budget, prune_scene
     from ifprs.sweep import build_scene
 
     spec = check_sweep(load_sweep(SWEEP))
-    mine = [p for p in cases(spec) if float(p["angle_deg"]) == angle and p.get("seed") == spec["fixed"].get("seed")]
+    mine = [p for p in cases(spec) if float(p["angle_deg"]) in angles and p.get("seed") == spec["fixed"].get("seed")]
     hashes = {build_scene(spec, p).hash(): case_name(p) for p in mine}
-    out = {"probe_s": probe_s, "angle_deg": angle, "cases": {}}
+    out = {"probe_s": probe_s, "angles_deg": list(angles), "cases": {}}
     for p in mine:
         scene = build_scene(spec, p)
         t0 = time.perf_counter()
-        budget = probe_budget(scene, probe_s, threads=1)
+        budget = probe_budget(scene, probe_s, threads=2)
         pruned, notes = prune_scene(scene, probe_s, budget=budget)
         out["cases"][case_name(p)] = {
             "lateral_p99_share": budget["lateral"]["p99_share"],
             "lateral_max_share": budget["lateral"]["max_share"],
+            "budget": budget,
             "notes": notes,
             "pruned_is": hashes.get(pruned.hash()),
             "probe_wall_s": time.perf_counter() - t0,
         }
-        print(case_name(p), json.dumps(out["cases"][case_name(p)]), flush=True)
+        print(case_name(p), json.dumps({k: v for k, v in out["cases"][case_name(p)].items() if k != "budget"}), flush=True)
     AUTO_OFF_RECORD.write_text(json.dumps(out, indent=1) + "\n")
     return out
 
 
 def auto_off_section(probes: dict, ms: list[dict]) -> str:
-    cost = json.loads(MODEL_COST_RECORD.read_text()) if MODEL_COST_RECORD.exists() else None
-    by = {m["case"]: m for m in ms if m["status"] == "ok"}
+    cost = json.loads(MODEL_COST_RECORD.read_text()) if MODEL_COST_RECORD.exists() else {}
+    ok = [m for m in ms if m["status"] == "ok"]
     lines = [
         f"Command: `.venv/bin/python scripts/lateral_study.py --auto-off {probes['probe_s']:g}` (record "
         "`studies/results/lateral-study/auto_off.json`). `Simulation(scene, auto_off_s=...)` / `ifprs run --auto-off PROBE_S` "
         "(`ifprs.info.prune_scene`) first runs the scene for the probe from its initial state, takes the force budget of the "
-        "particle snapshots (every 5 steps), and switches off each fluid-force term whose share stays below "
-        "1 % of each particle's largest fluid force on 99 % of them; drag is never switched off, and the lateral term stands "
-        "for the explicit lifts and shedding (Magnus, Saffman, the shape lift, vortex shedding). Here each case of the lateral "
-        f"study at {probes['angle_deg']:g} degrees was probed for {probes['probe_s']:g} s; where the pruned scene is another "
-        "case's scene, its run is that case's run bit for bit, so the saving and its cost in accuracy are that pair's: the "
-        "cost per step from `benches/model_cost.py` (record `studies/results/model-cost.json`), the results from the "
-        "lateral study above (docs/results.md).",
+        "particle snapshots (every 5 steps), and switches off the buoyancy, the pressure-gradient and viscous force and the "
+        "added mass where their share stays below 1 % of each particle's largest fluid force on 99 % of them. Drag is never "
+        "switched off. Nor is the lateral force (the lifts and shedding): where it is negligible by that measure the run "
+        "keeps it and says why, because of what this table shows. Each seed-1 case of the lateral study was probed for "
+        f"{probes['probe_s']:g} s. Where the lateral force is negligible, the last columns give what switching the lifts "
+        "off by hand would save and what it would change: the model's per-step work from `benches/model_cost.py` (75 "
+        "degrees, record `studies/results/model-cost.json`) and the model's effect in the lateral study, as differences from "
+        "the baseline of the same seed (seed 1, seed 2), against the baselines' own seed-to-seed difference.",
         "",
-        "| case | lateral force: 99th percentile / largest share | switched off | runs as | step cost saved | mean speed change | production change | off-wall fraction change |",
-        "|---|---:|---|---|---:|---:|---:|---:|",
+        "| case | lateral force: 99th percentile / largest share | auto-off | lifts off by hand saves (sample + forces per step) | their effect on the off-wall fraction | on the speed 1-2 s | baselines, seed 2 - seed 1: off wall / speed |",
+        "|---|---:|---|---:|---:|---:|---:|",
     ]
+    sf = cost.get("sample_forces_ms", {})
     for case, r in probes["cases"].items():
-        off = "; ".join(n.split(" (")[1].split(")")[0] for n in r["notes"]) or "nothing"
-        runs_as = r["pruned_is"] or ("itself" if not r["notes"] else "a new scene")
-        saved = speed = prod = off_wall = "-"
-        if r["notes"] and r["pruned_is"] and r["pruned_is"] != case:
-            a, b = by.get(case), by.get(r["pruned_is"])
-            if cost is not None:
-                ca, cb = cost["ms_per_step"].get(case.split("-", 1)[1]), cost["ms_per_step"].get(r["pruned_is"].split("-", 1)[1])
-                if ca and cb:
-                    sf = cost.get("sample_forces_ms", {})
-                    sa, sb = sf.get(case.split("-", 1)[1]), sf.get(r["pruned_is"].split("-", 1)[1])
-                    saved = f"{100 * (1 - cb / ca):.0f} % ({ca:.0f} -> {cb:.0f} ms" + (f"; sample + forces {sa:.1f} -> {sb:.1f} ms)" if sa and sb else ")")
-            if a and b:
-                speed = f"{pct(b['mean_speed_m_s'], a['mean_speed_m_s'])} (1-2 s: {pct(b['speed_fixed_m_s'], a['speed_fixed_m_s'])})"
-                prod = pct(b["production_kg_s"], a["production_kg_s"])
-                off_wall = f"{b['off_wall_fraction'] - a['off_wall_fraction']:+.3f}"
-        lines.append(f"| {case} | {r['lateral_p99_share']:.2%} / {r['lateral_max_share']:.2%} | {off} | {runs_as} | {saved} | {speed} | {prod} | {off_wall} |")
+        angle, model = float(case.split("-", 1)[0]), case.split("-", 1)[1]
+        did = "; ".join(n.split(":")[0] for n in r["notes"]) or "nothing"
+        saved = effect_w = effect_v = yard = "-"
+        if any(n.startswith("kept the lateral force") for n in r["notes"]):
+            if angle == cost.get("angle_deg") and model in sf and "baseline" in sf:
+                saved = f"{sf[model]:.1f} -> {sf['baseline']:.1f} ms"
+            pairs = [(m, baseline_of(ok, m)) for m in ok if m["angle_deg"] == angle and m["model"] == model]
+            pairs = [(a, b) for a, b in pairs if b is not None]
+            effect_w = ", ".join(f"{a['off_wall_fraction'] - b['off_wall_fraction']:+.3f}" for a, b in pairs)
+            effect_v = ", ".join(pct(a["speed_fixed_m_s"], b["speed_fixed_m_s"]) for a, b in pairs)
+            b1 = next((m for m in ok if m["angle_deg"] == angle and m["model"] == "baseline" and m["seed"] == 1), None)
+            b2 = next((m for m in ok if m["angle_deg"] == angle and m["model"] == "baseline" and m["seed"] == 2), None)
+            if b1 and b2:
+                yard = f"{b2['off_wall_fraction'] - b1['off_wall_fraction']:+.3f} / {pct(b2['speed_fixed_m_s'], b1['speed_fixed_m_s'])}"
+        lines.append(f"| {case} | {r['lateral_p99_share']:.2%} / {r['lateral_max_share']:.2%} | {did} | {saved} | {effect_w} | {effect_v} | {yard} |")
     lines += [
         "",
         "The other savings the issue names stay advice, measured but not automatic: the fluid region no particle reaches and "
         "the tank sized to the flow (the tank block above the mouth and 0.12 m of tank width, reduced-pipe table above and "
         "docs/benchmarks.md \"Cost target: whole runs\"), and the 2D grid where a scene is planar (terminal-settling family: "
-        "0.05x the cost at -0.25 %); the IFP scene is not planar.",
+        "0.05x the cost at -0.25 %); the IFP scene is not planar. A probe sees only the start of a run, and the pipe's rocks "
+        "reach the tank only after it, so a domain cut from a probe would be wrong there.",
     ]
     return "\n".join(lines) + "\n"
 
@@ -319,7 +322,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run_dir", nargs="?", type=Path, help="the sweep's output (runs/lateral-study); default: the record")
     ap.add_argument("--docs", type=Path, default=ROOT / "docs" / "results.md")
-    ap.add_argument("--auto-off", type=float, default=None, metavar="PROBE_S", help="probe each 75-degree case that long and record what auto-off switches off")
+    ap.add_argument("--auto-off", type=float, default=None, metavar="PROBE_S", help="probe each seed-1 case at 75 and 90 degrees that long and record what auto-off switches off or keeps")
     a = ap.parse_args()
     spec = check_sweep(load_sweep(SWEEP))
     if a.run_dir:
