@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import re
+import subprocess
 from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def replace_section(text: str, heading: str, section: str) -> str:
@@ -31,3 +34,11 @@ def write_section(path: Path, heading: str, body: str) -> None:
     """Writes ``## heading`` + ``body`` into the Markdown file ``path`` (created if absent)."""
     text = path.read_text() if path.exists() else "# Benchmarks\n"
     path.write_text(replace_section(text, heading, f"## {heading}\n\n{body.rstrip()}\n"))
+
+
+def git_commit() -> str:
+    """The short hash of the checked-out commit, for the provenance line of a section ("?" outside git)."""
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip() or "?"
+    except OSError:
+        return "?"

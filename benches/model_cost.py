@@ -26,7 +26,6 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -35,7 +34,7 @@ import ifprs
 from ifprs.sweep import build_scene, case_name, cases, check_sweep, load_sweep
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from docs_section import write_section  # noqa: E402
+from docs_section import git_commit, write_section  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ROOT / "studies" / "lateral_study.toml"
@@ -99,10 +98,7 @@ def main(argv=None) -> int:
         lines.append(
             f"| {n} | {ms:.1f} | {ms / (1e3 * base):.3f} | {ph['fluid']:.1f} | {ph['spread']:.1f} | {ph['sample + forces']:.1f} | {ph['dem']:.1f} | {delta} |"
         )
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-    except OSError:
-        commit = "n/a"
+    commit = git_commit()
     info = sims["baseline"].info()
     body = (
         f"Command: `.venv/bin/python benches/model_cost.py` (commit {commit}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "

@@ -23,7 +23,6 @@ more sub-steps), as cost = c N^p on log axes. Writes the table and the exponents
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
 from pathlib import Path
 
@@ -33,7 +32,7 @@ from ifprs import scenes
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from coupled_step import load, measure  # noqa: E402  (benches/coupled_step.py)
-from docs_section import write_section  # noqa: E402
+from docs_section import git_commit, write_section  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 HEADING = "Scaling with particles and cells"
@@ -102,7 +101,7 @@ def figure(rows: list[dict], path: Path) -> None:
 
 
 def section(rows: list[dict], steps: int, warmup: int, threads: int, before: str, after: str) -> str:
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    commit = git_commit()
     lines = [
         f"The thesis scene at 60 degrees (full pipe and tank), {threads} engine thread(s), median of {steps} steps after {warmup}; commit {commit}, "
         f"load average before/after {before} / {after}. `.venv/bin/python benches/scaling.py` (`benches/scaling.py`).",

@@ -36,7 +36,6 @@ import argparse
 import json
 import math
 import os
-import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
@@ -48,6 +47,9 @@ import numpy as np
 from ifprs.info import BUDGET_FRACTION
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benches"))
+from docs_section import git_commit  # noqa: E402
+
 RECORD = ROOT / "studies" / "results" / "speed-accuracy" / "record.json"
 DOC = ROOT / "docs" / "speed-vs-accuracy.md"
 FIG = ROOT / "docs" / "figures"
@@ -337,13 +339,6 @@ def save_record(rec: dict) -> None:
     RECORD.write_text(json.dumps(rec, indent=1, sort_keys=True) + "\n")
 
 
-def commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-    except OSError:
-        return "?"
-
-
 def run_family(fam: Family, rec: dict, rerun: bool, only_variants: list) -> None:
     done = rec.setdefault(fam.name, {})
     for name, over in fam.variants.items():
@@ -359,7 +354,7 @@ def run_family(fam: Family, rec: dict, rerun: bool, only_variants: list) -> None
             out["status"] = "ok"
         except Exception as e:  # a setting where the method fails is a result too
             out = {"status": "failed", "error": f"{type(e).__name__}: {e}"}
-        out.update(settings=settings, commit=commit(), date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), load_before=load)
+        out.update(settings=settings, commit=git_commit(), date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), load_before=load)
         done[name] = out
         print(f"    -> {out.get('value', out.get('error'))}  {out.get('cpu_s', 0):.1f} s CPU", flush=True)
         save_record(rec)
