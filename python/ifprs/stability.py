@@ -54,6 +54,13 @@ DATA = Path(__file__).resolve().parent / "data" / "stability.json"
 RESTITUTION_TOLERANCE = 0.01
 
 
+def _max_fluid_speed(sim) -> float:
+    """Largest fluid speed |u_f| of any cell of ``sim`` [m/s]."""
+    from .analysis import speed
+
+    return float(speed(sim.fields()).max())
+
+
 def pair_scene(e: float, steps: int, model: str = "hertz", speed_m_s: float = 1.0, gap_m: float = 1e-3, d_p: float = 0.014, youngs_modulus_pa: float = 6e7) -> dict:
     """Two rocks of ``d_p`` [m], ``2 gap_m`` apart, approaching head-on at ``speed_m_s`` [m/s] without fluid or gravity."""
     gap = gap_m
@@ -124,9 +131,8 @@ def suspension_run(dt_s: float, fluid_side_drag: str, until_s: float = 0.2) -> d
         while sim.time < until_s - 1e-12:
             sim.step()
             out["drag_number"] = max(out["drag_number"], sim.last_report["drag_number"])
-        f = sim.fields()
         out["mean_w_m_s"] = float(np.mean(sim.particles().column("w").to_numpy()))
-        out["max_fluid_speed_m_s"] = float(np.sqrt(sum(f.column(c).to_numpy() ** 2 for c in "uvw")).max())
+        out["max_fluid_speed_m_s"] = _max_fluid_speed(sim)
     except Exception as e:  # noqa: BLE001 - a run the engine stops is a point of the map
         out["error"] = f"{type(e).__name__}: {e}"
         out["mean_w_m_s"] = out["max_fluid_speed_m_s"] = float("nan")
@@ -142,6 +148,7 @@ def sliding_layer_run(dt_s: float, until_s: float = 1.0, average_from_s: float =
     end, and the error that stopped it (None if it ran through)."""
     import numpy as np
 
+    from .analysis import speed
     from .simulation import Simulation
     from .verify import cases
 
@@ -158,7 +165,7 @@ def sliding_layer_run(dt_s: float, until_s: float = 1.0, average_from_s: float =
             if sim.time >= average_from_s:
                 p = sim.particles()
                 if p.num_rows:
-                    speeds.append(float(np.mean(np.sqrt(sum(p.column(k).to_numpy() ** 2 for k in "uvw")))))
+                    speeds.append(float(np.mean(speed(p))))
         out["mean_speed_m_s"] = float(np.mean(speeds)) if speeds else float("nan")
         out["particles"] = sim.particles().num_rows
     except Exception as e:  # noqa: BLE001 - a run the engine stops is a point of the map
@@ -248,6 +255,7 @@ def bed_run(d_over_dx: float, kernel: str, gamma: float = 1.0, until_s: float = 
 
     import numpy as np
 
+    from .analysis import speed
     from .simulation import Simulation
 
     out = {"d_over_dx": d_over_dx, "kernel": kernel, "gamma": gamma, "max_alpha_p": 0.0, "clamped_cells": 0, "steps": 0, "error": None,
@@ -265,11 +273,9 @@ def bed_run(d_over_dx: float, kernel: str, gamma: float = 1.0, until_s: float = 
             out["clamped_cells"] = max(out["clamped_cells"], r["clamped_cells"])
             out["steps"] = sim.step_count
             if sim.time >= rest_from_s:
-                p = sim.particles()
-                rms.append(float(np.sqrt(np.mean(sum(p.column(c).to_numpy() ** 2 for c in "uvw")))))
-        f = sim.fields()
+                rms.append(float(np.sqrt(np.mean(speed(sim.particles()) ** 2))))
         out["bed_rms_speed_m_s"] = float(np.mean(rms)) if rms else float("nan")
-        out["max_fluid_speed_m_s"] = float(np.sqrt(sum(f.column(c).to_numpy() ** 2 for c in "uvw")).max())
+        out["max_fluid_speed_m_s"] = _max_fluid_speed(sim)
     except Exception as e:  # noqa: BLE001 - a run the engine stops is a point of the map
         out["error"] = f"{type(e).__name__}: {e}"
         m = re.search(r"alpha_p = ([0-9.]+) in the cell", str(e))  # the packing guard names the cell's alpha_p
