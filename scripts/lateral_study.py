@@ -252,14 +252,14 @@ def auto_off_probes(probe_s: float, angles: tuple[float, ...] = (75.0, 90.0)) ->
 
     spec = check_sweep(load_sweep(SWEEP))
     mine = [p for p in cases(spec) if float(p["angle_deg"]) in angles and p.get("seed") == spec["fixed"].get("seed")]
-    hashes = {build_scene(spec, p).hash(): case_name(p) for p in mine}
+    scenes = {case_name(p): build_scene(spec, p) for p in mine}
+    hashes = {scene.hash(): name for name, scene in scenes.items()}
     out = {"probe_s": probe_s, "angles_deg": list(angles), "cases": {}}
-    for p in mine:
-        scene = build_scene(spec, p)
+    for name, scene in scenes.items():
         t0 = time.perf_counter()
         budget = probe_budget(scene, probe_s, threads=2)
         pruned, notes = prune_scene(scene, probe_s, budget=budget)
-        out["cases"][case_name(p)] = {
+        out["cases"][name] = {
             "lateral_p99_share": budget["lateral"]["p99_share"],
             "lateral_max_share": budget["lateral"]["max_share"],
             "budget": budget,
@@ -267,7 +267,7 @@ def auto_off_probes(probe_s: float, angles: tuple[float, ...] = (75.0, 90.0)) ->
             "pruned_is": hashes.get(pruned.hash()),
             "probe_wall_s": time.perf_counter() - t0,
         }
-        print(case_name(p), json.dumps({k: v for k, v in out["cases"][case_name(p)].items() if k != "budget"}), flush=True)
+        print(name, json.dumps({k: v for k, v in out["cases"][name].items() if k != "budget"}), flush=True)
     AUTO_OFF_RECORD.write_text(json.dumps(out, indent=1) + "\n")
     return out
 

@@ -192,13 +192,15 @@ def packing_warnings(scene: Any, dp_over_dx: Optional[float]) -> list[str]:
 
     coupling = scene.get("coupling") or {}
     kernel = coupling.get("kernel", "gaussian_polynomial")
-    table = stability.boundaries().get("packing_max_d_over_dx", {})
-    if dp_over_dx is None or kernel not in table or float(coupling.get("gamma", 1.0)) != 1.0 and kernel.startswith("gaussian"):
+    data = stability.boundaries()
+    table = data.get("packing_max_d_over_dx", {})
+    mapped_at_gamma_1 = float(coupling.get("gamma", 1.0)) == 1.0 or not kernel.startswith("gaussian")
+    if dp_over_dx is None or kernel not in table or not mapped_at_gamma_1:
         return []
     bound = stability.max_bed_ratio(kernel)
     if bound is not None and dp_over_dx <= bound * (1.0 + 1e-9):
         return []
-    mapped = stability.boundaries().get("packing_mapped_max_d_over_dx")
+    mapped = data.get("packing_mapped_max_d_over_dx")
     if bound is not None and mapped is not None and bound >= mapped:
         return []  # stable at every mapped ratio: nothing measured against it beyond
     where = f"only up to d_p / dx = {bound:g}" if bound is not None else "at no mapped d_p / dx"
