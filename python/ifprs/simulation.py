@@ -215,6 +215,19 @@ class Simulation:
         self._writer_objects = getattr(self, "_writer_objects", []) + [writer]
 
     # -- stepping -------------------------------------------------------
+    def pressure_system(self) -> bytes:
+        """Takes one step and returns that step's pressure-Poisson system (operator,
+        right-hand side and tolerance) in the binary format of the Rust
+        ``ifprs_fvm::PressureSystem`` (read by ``benches/pressure_solve.rs`` and the
+        HYPRE driver ``benches/peers/hypre``). The step itself is an ordinary step."""
+        self._engine.capture_pressure_system()
+        for _ in range(100):
+            self.step(1)
+            data = self._engine.captured_pressure_system()
+            if data is not None:
+                return data
+        raise SceneError("pressure_system(): no step with a non-zero velocity scale in 100 steps (the fluid is at rest)")
+
     def step(self, n: int = 1) -> StepReport:
         """Advances ``n`` fluid steps (each with its DEM sub-cycles)."""
         if n < 1:

@@ -128,6 +128,14 @@ impl Engine {
         }
     }
 
+    /// The coupled system, mutable (diagnostics such as a pressure-system capture).
+    pub fn coupled_mut(&mut self) -> Option<&mut CoupledSystem> {
+        match &mut self.physics {
+            Physics::Dem(_) => None,
+            Physics::Coupled(c) => Some(c),
+        }
+    }
+
     /// The step the engine would take now [s].
     fn next_dt(&mut self) -> Result<Real, EngineError> {
         let t = &self.spec.time;

@@ -161,6 +161,9 @@ fn solver_state_mut(
         part_arg: _,
         part_sm: _,
         phases: _,
+        // Diagnostics (a captured pressure system), not state.
+        capture_next: _,
+        captured: _,
     } = s;
     let [f0, f1, f2] = fpad;
     let [fo0, fo1, fo2] = force;

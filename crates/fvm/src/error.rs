@@ -135,6 +135,14 @@ pub enum FvmError {
     /// saved from a different grid).
     #[error("checkpoint: {0}")]
     Checkpoint(String),
+    /// A data file (e.g. a captured [`crate::PressureSystem`]) could not be read.
+    #[error("{what}: {why}")]
+    InvalidData {
+        /// What was being read.
+        what: &'static str,
+        /// Why it was refused.
+        why: String,
+    },
 }
 
 impl From<ifprs_core::BytesError> for FvmError {

@@ -14,6 +14,7 @@
 //! - [`params`]: [`FluidParams`], boundary conditions, closures, solver settings;
 //! - [`solver`]: [`FluidSolver`], the projection step and its outputs;
 //! - [`multigrid`]: the pressure solver ([`Multigrid`]), usable on its own;
+//! - [`pressure_system`]: a captured pressure solve ([`PressureSystem`]) for benchmarks;
 //! - [`cases`]: the thesis pipe scene for verification and benchmarks;
 //! - [`error`]: the error type, [`FvmError`];
 //! - `checkpoint`: save/restore of the solver's dynamic state
@@ -58,6 +59,7 @@ pub(crate) mod momentum;
 pub mod multigrid;
 pub(crate) mod par;
 pub mod params;
+pub mod pressure_system;
 pub mod sdf;
 pub mod solver;
 
@@ -70,6 +72,7 @@ pub use params::{
     AdvectionScheme, Boundaries, BoundaryCondition, EmbeddedWall, FluidParams, MultigridMode, MultigridParams, Side,
     Turbulence,
 };
+pub use pressure_system::PressureSystem;
 pub use solver::{CouplingInputs, FluidSolver, FluidStepReport, PHASES};
 
 /// Advective stability limit of the scheme (AB2 with central / limited

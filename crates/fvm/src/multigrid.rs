@@ -44,6 +44,7 @@ use crate::geometry::{face_index, Geometry};
 use crate::grid::{Grid, Layout};
 use crate::par::{Spans, SyncPtr};
 use crate::params::{Boundaries, MultigridMode, MultigridParams};
+use crate::pressure_system::PressureSystem;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt;
 use faer::{Mat, Par};
@@ -342,6 +343,8 @@ impl Level {
 /// equation (see the module documentation for the operator).
 pub struct Multigrid {
     levels: Vec<Level>,
+    /// Fine-grid face coordinates per axis [m].
+    faces: [Vec<Real>; 3],
     params: MultigridParams,
     // coarsest-level direct solve
     dense_map: Vec<usize>,
@@ -474,6 +477,7 @@ impl Multigrid {
         let z = || vec![0.0; len0];
         Ok(Multigrid {
             levels,
+            faces: [grid.faces(0).to_vec(), grid.faces(1).to_vec(), grid.faces(2).to_vec()],
             params,
             dense_map,
             dense_index,
@@ -1116,10 +1120,67 @@ impl Multigrid {
     /// Solves `L phi = b` with `b` and `phi` as flat cell arrays
     /// (`i + nx (j + ny k)`), to `max_c |r_c| / S_c <= tolerance * max_c |b_c| / S_c`.
     pub fn solve(&mut self, b: &[Real], phi: &mut [Real]) -> Result<MgReport, FvmError> {
-        rayon::scope(|_| self.solve_flat(b, phi))
+        rayon::scope(|_| self.solve_flat(b, phi, None))
     }
 
-    fn solve_flat(&mut self, b: &[Real], phi: &mut [Real]) -> Result<MgReport, FvmError> {
+    /// As [`Multigrid::solve`], to the absolute tolerance `max_c |r_c| / S_c <= tol_abs`
+    /// (`scale` only scales the numbers of a [`FvmError::SolverNotConverged`]).
+    pub fn solve_to(&mut self, b: &[Real], phi: &mut [Real], tol_abs: Real, scale: Real) -> Result<MgReport, FvmError> {
+        rayon::scope(|_| self.solve_flat(b, phi, Some((tol_abs, scale))))
+    }
+
+    /// The fine operator with right-hand side `self.r` (as the fluid step leaves it
+    /// just before [`Multigrid::solve_padded`]) as a [`PressureSystem`].
+    pub(crate) fn capture_system(&self, tol_abs: Real, scale: Real) -> PressureSystem {
+        let lv = &self.levels[0];
+        let (n, lay) = (lv.n, lv.lay);
+        let faces = self.faces.clone();
+        let cells = lv.cells();
+        let flat = |v: &[Real]| -> Vec<Real> {
+            let mut out = vec![0.0; cells];
+            for k in 0..n[2] {
+                for j in 0..n[1] {
+                    for i in 0..n[0] {
+                        out[i + n[0] * (j + n[1] * k)] = v[lay.at(i, j, k)];
+                    }
+                }
+            }
+            out
+        };
+        let t = [0, 1, 2].map(|a| {
+            let mut m = n;
+            m[a] += 1;
+            let mut out = vec![0.0; m[0] * m[1] * m[2]];
+            for k in 0..m[2] {
+                for j in 0..m[1] {
+                    for i in 0..m[0] {
+                        out[i + m[0] * (j + m[1] * k)] = lv.t[a][lay.at(i, j, k)];
+                    }
+                }
+            }
+            out
+        });
+        let mut active = vec![false; cells];
+        for k in 0..n[2] {
+            for j in 0..n[1] {
+                for i in 0..n[0] {
+                    active[i + n[0] * (j + n[1] * k)] = lv.active[lay.at(i, j, k)];
+                }
+            }
+        }
+        PressureSystem {
+            faces,
+            periodic: lv.periodic,
+            active,
+            t,
+            tdir: [flat(&lv.tdir[0]), flat(&lv.tdir[1]), flat(&lv.tdir[2])],
+            rhs: flat(&self.r),
+            tol_abs,
+            scale,
+        }
+    }
+
+    fn solve_flat(&mut self, b: &[Real], phi: &mut [Real], tol: Option<(Real, Real)>) -> Result<MgReport, FvmError> {
         let lv = &self.levels[0];
         let n = lv.n;
         let cells = lv.cells();
@@ -1146,7 +1207,8 @@ impl Multigrid {
                 }
             }
         }
-        let rep = self.solve_padded(self.params.tolerance * scale, scale)?;
+        let (tol_abs, scale) = tol.unwrap_or((self.params.tolerance * scale, scale));
+        let rep = self.solve_padded(tol_abs, scale)?;
         for k in 0..n[2] {
             for j in 0..n[1] {
                 for i in 0..n[0] {

@@ -33,6 +33,7 @@ use crate::momentum::{fill_cell_ghosts, CellGhost, CutNode};
 use crate::multigrid::{MgReport, Multigrid};
 use crate::par::{argmax_slabs, Spans, SyncPtr};
 use crate::params::{BoundaryCondition, FluidParams};
+use crate::pressure_system::PressureSystem;
 use crate::{COURANT_LIMIT, VISCOUS_LIMIT};
 use ifprs_core::{Column, Real, Vec3};
 use rayon::prelude::*;
@@ -196,6 +197,9 @@ pub struct FluidSolver {
     pub(crate) part_sm: Vec<(Real, Real)>,
     /// Accumulated wall time per phase [s] (see [`FluidSolver::phase_times`]).
     pub(crate) phases: [Real; PHASES.len()],
+    /// Record the next step's pressure system ([`FluidSolver::capture_pressure_system`]).
+    pub(crate) capture_next: bool,
+    pub(crate) captured: Option<PressureSystem>,
 }
 
 /// The coupling inputs of a step, borrowed together ([`FluidSolver::coupling_inputs_mut`]).
@@ -442,6 +446,8 @@ impl FluidSolver {
             part_arg: Vec::with_capacity(nz),
             part_sm: Vec::with_capacity(nz),
             phases: [0.0; PHASES.len()],
+            capture_next: false,
+            captured: None,
         };
         s.build_cut_nodes();
         s.set_pd_ghosts();
@@ -482,6 +488,18 @@ impl FluidSolver {
     /// scale of a step; between the fluid-cell count and the box size).
     pub fn swept_cells(&self) -> usize {
         self.cell_spans.points
+    }
+
+    /// Records the pressure system (operator, right-hand side, tolerance) of the next
+    /// step with a non-zero velocity scale, for [`FluidSolver::captured_pressure_system`]
+    /// (benchmarks and solver comparisons; the step itself is unchanged).
+    pub fn capture_pressure_system(&mut self) {
+        self.capture_next = true;
+    }
+
+    /// The system recorded after [`FluidSolver::capture_pressure_system`], if a step has run since.
+    pub fn captured_pressure_system(&self) -> Option<&PressureSystem> {
+        self.captured.as_ref()
     }
 
     /// The pressure solver (levels, history of the last solve).
@@ -854,6 +872,10 @@ impl FluidSolver {
         clock.lap(&mut self.phases[4]);
         let (uref, defect) = self.poisson_rhs(dt);
         let tol = self.params.pressure.tolerance;
+        if self.capture_next && uref > 0.0 {
+            self.captured = Some(self.mg.capture_system(tol * uref, uref));
+            self.capture_next = false;
+        }
         let pressure = if uref > 0.0 {
             self.mg.solve_padded(tol * uref, uref)?
         } else {

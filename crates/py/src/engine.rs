@@ -242,6 +242,25 @@ impl PyEngine {
         ))
     }
 
+    /// Records the pressure system of the next fluid step (benchmarks: the same
+    /// operator and right-hand side for every solver compared).
+    fn capture_pressure_system(&mut self) -> PyResult<()> {
+        let c = self
+            .engine
+            .coupled_mut()
+            .ok_or_else(|| error(Kind::Scene, "this scene has no fluid grid"))?;
+        c.fluid.capture_pressure_system();
+        Ok(())
+    }
+
+    /// The pressure system recorded after `capture_pressure_system()` and a step, as
+    /// bytes in the format of `ifprs_fvm::PressureSystem::to_bytes` (None before that).
+    fn captured_pressure_system<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyBytes>> {
+        let c = self.engine.coupled()?;
+        let sys = c.fluid.captured_pressure_system()?;
+        Some(PyBytes::new(py, &sys.to_bytes()))
+    }
+
     /// Address of the engine's buffer of particle column `name` (for zero-copy tests).
     fn particle_column_address(&self, name: &str) -> PyResult<usize> {
         let p = self.engine.dem().particles();
