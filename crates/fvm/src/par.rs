@@ -85,7 +85,44 @@ pub(crate) struct Spans {
     rows: Vec<(u32, u32)>,
     /// Number of points inside the ranges.
     pub points: usize,
+    /// Prefix sums of the work per slab (points plus [`ROW_COST`] per non-empty row):
+    /// `work[k]` = work of the slabs before `k` (for work-balanced loops).
+    work: Vec<u64>,
 }
+
+/// Work of a non-empty row beyond its points (loop set-up), in points.
+const ROW_COST: u64 = 8;
+/// Most slab ranges a work-balanced loop is split into.
+pub(crate) const MAX_RANGES: usize = 64;
+
+/// Contiguous, non-empty slab ranges `[k0, k1)` of about equal work ([`Spans::ranges`]).
+#[derive(Clone, Copy)]
+pub(crate) struct Ranges {
+    r: [(u32, u32); MAX_RANGES],
+    len: usize,
+}
+
+impl Ranges {
+    /// Number of ranges.
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.len
+    }
+    /// Range `q` as `k0..k1`.
+    #[inline]
+    pub fn get(&self, q: usize) -> std::ops::Range<usize> {
+        let (a, b) = self.r[q];
+        a as usize..b as usize
+    }
+}
+
+/// A raw pointer to the elements of a slice of `T` that rayon tasks may share
+/// (each task writes a disjoint set of elements; nobody reads them meanwhile).
+#[derive(Clone, Copy)]
+pub(crate) struct SendPtr<T>(pub *mut T);
+// SAFETY: only dereferenced under the disjointness contract above.
+unsafe impl<T> Send for SendPtr<T> {}
+unsafe impl<T> Sync for SendPtr<T> {}
 
 impl Spans {
     /// Ranges covering every point where `active(i, j, k)`.
@@ -110,7 +147,104 @@ impl Spans {
                 rows.push((lo as u32, hi as u32));
             }
         }
-        Spans { m, rows, points }
+        let mut work = Vec::with_capacity(m[2] + 1);
+        let mut acc = 0u64;
+        work.push(0);
+        for k in 0..m[2] {
+            for j in 0..m[1] {
+                let (lo, hi) = rows[j + m[1] * k];
+                if hi > lo {
+                    acc += (hi - lo) as u64 + ROW_COST;
+                }
+            }
+            work.push(acc);
+        }
+        Spans { m, rows, points, work }
+    }
+
+    /// At most `parts` contiguous non-empty slab ranges covering every slab, of about
+    /// equal work (points plus a per-row overhead), so that a loop's tasks finish
+    /// together even where slabs hold very different numbers of points.
+    pub fn ranges(&self, parts: usize) -> Ranges {
+        let n = self.m[2];
+        let parts = parts.clamp(1, MAX_RANGES).min(n.max(1));
+        let total = *self.work.last().unwrap_or(&0);
+        let mut out = Ranges { r: [(0, 0); MAX_RANGES], len: 0 };
+        let mut start = 0usize;
+        for q in 1..=parts {
+            let end = if q == parts {
+                n
+            } else {
+                let target = total * q as u64 / parts as u64;
+                // first slab boundary whose prefix work reaches the target
+                self.work.partition_point(|&w| w < target).min(n)
+            };
+            if end > start {
+                out.r[out.len] = (start as u32, end as u32);
+                out.len += 1;
+                start = end;
+            }
+        }
+        out
+    }
+
+    /// Calls `f(k)` for every slab, in parallel over work-balanced slab ranges
+    /// (about four per thread; sequentially when small).
+    pub fn par_balanced<F: Fn(usize) + Sync + Send>(&self, f: F) {
+        if self.small() {
+            (0..self.m[2]).for_each(f);
+            return;
+        }
+        let r = self.ranges(4 * rayon::current_num_threads().max(1));
+        (0..r.len()).into_par_iter().for_each(|q| r.get(q).for_each(&f));
+    }
+
+    /// In parallel over work-balanced slab ranges run in two phases (even ranges,
+    /// then odd ones), so that tasks running at the same time never own neighbouring
+    /// slabs: a task may read the slabs next to its range (they belong to ranges of the
+    /// other phase) while the other tasks of its phase write their own. Sequential when
+    /// small. Which task runs a slab never changes a result computed from the slab and
+    /// its neighbours only.
+    pub fn par_balanced_two_phase<F: Fn(usize) + Sync + Send>(&self, f: F) {
+        if self.small() || self.m[2] < 4 {
+            (0..self.m[2]).for_each(f);
+            return;
+        }
+        let r = self.ranges(8 * rayon::current_num_threads().max(1));
+        for phase in 0..2 {
+            (0..r.len().div_ceil(2)).into_par_iter().for_each(|h| {
+                let q = 2 * h + phase;
+                if q < r.len() {
+                    r.get(q).for_each(&f);
+                }
+            });
+        }
+    }
+
+    /// `partials[k] = f(k)` for every slab, in parallel over work-balanced ranges; the
+    /// caller combines the partials in slab order, so results do not depend on the
+    /// thread count.
+    pub fn partials_balanced<T: Copy + Send + Sync + Default, F: Fn(usize) -> T + Sync + Send>(
+        &self,
+        partials: &mut Vec<T>,
+        f: F,
+    ) {
+        let n = self.m[2];
+        partials.clear();
+        partials.resize(n, T::default());
+        if self.small() {
+            partials.iter_mut().enumerate().for_each(|(k, p)| *p = f(k));
+            return;
+        }
+        let r = self.ranges(4 * rayon::current_num_threads().max(1));
+        let pp = SendPtr(partials.as_mut_ptr());
+        (0..r.len()).into_par_iter().for_each(|q| {
+            let pp = pp;
+            for k in r.get(q) {
+                // SAFETY: slab k belongs to range q only; k < n.
+                unsafe { *pp.0.add(k) = f(k) };
+            }
+        });
     }
     /// Every interior point.
     pub fn full(m: [usize; 3]) -> Spans {
@@ -139,44 +273,6 @@ impl Spans {
         } else {
             (0..self.m[2]).into_par_iter().with_min_len(self.min_slabs()).for_each(f);
         }
-    }
-    /// Calls `f(k)` for every interior z-slab, in parallel over blocks of
-    /// consecutive slabs run in two phases (even blocks, then odd blocks), so
-    /// that tasks running at the same time never own neighbouring slabs: a
-    /// task may read the slabs next to its block (they belong to blocks of the
-    /// other phase) while the other tasks of its phase write their own.
-    /// Sequential when small. Which task runs a slab never changes a result
-    /// computed from the slab and its neighbours only.
-    pub fn par_blocks<F: Fn(usize) + Sync + Send>(&self, f: F) {
-        let nz = self.m[2];
-        if self.small() || nz < 4 {
-            (0..nz).for_each(f);
-            return;
-        }
-        // about 4 blocks per thread and phase, at least min_slabs slabs each
-        let threads = rayon::current_num_threads().max(1);
-        let bl = (nz / (8 * threads)).max(self.min_slabs()).max(1);
-        let nb = nz.div_ceil(bl);
-        for phase in 0..2 {
-            (0..nb.div_ceil(2)).into_par_iter().for_each(|h| {
-                let b = 2 * h + phase;
-                for k in b * bl..((b + 1) * bl).min(nz) {
-                    f(k);
-                }
-            });
-        }
-    }
-    /// Sum over slabs of `f(k)`, deterministic (per-slab partials added in order).
-    pub fn sum_k<F: Fn(usize) -> Real + Sync + Send>(&self, partials: &mut Vec<Real>, f: F) -> Real {
-        let n = self.m[2];
-        partials.resize(n, 0.0);
-        if self.small() {
-            partials[..n].iter_mut().enumerate().for_each(|(k, p)| *p = f(k));
-        } else {
-            let ms = self.min_slabs();
-            partials[..n].par_iter_mut().with_min_len(ms).enumerate().for_each(|(k, p)| *p = f(k));
-        }
-        partials[..n].iter().sum()
     }
     /// (sum, max) over slabs of `f(k)`, deterministic.
     pub fn sum_max_k<F: Fn(usize) -> (Real, Real) + Sync + Send>(

@@ -30,7 +30,7 @@ use crate::error::{ensure, FvmError};
 use crate::geometry::{face_index, Geometry};
 use crate::grid::{Grid, Layout, Spacing};
 use crate::momentum::{fill_cell_ghosts, CellGhost, CutNode};
-use crate::multigrid::{MgReport, Multigrid};
+use crate::multigrid::{FineMap, MgReport, Multigrid};
 use crate::par::{argmax_slabs, Spans, SyncPtr};
 use crate::params::{BoundaryCondition, FluidParams};
 use crate::pressure_system::PressureSystem;
@@ -450,6 +450,20 @@ impl FluidSolver {
             captured: None,
         };
         s.build_cut_nodes();
+        {
+            // the multigrid's hierarchy follows the geometry's conductances, never the state
+            let map = s.mg.fine_map();
+            let len = map.lay.len();
+            let mut st = [vec![0.0; len], vec![0.0; len], vec![0.0; len]];
+            let mut sd = [vec![0.0; len], vec![0.0; len], vec![0.0; len]];
+            {
+                let [t0, t1, t2] = &mut st;
+                let [d0, d1, d2] = &mut sd;
+                let (t, d) = ([t0.as_mut_slice(), t1, t2], [d0.as_mut_slice(), d1, d2]);
+                write_conductances(&s.grid, &s.sp, &s.comps, s.per, s.params.boundaries, map, true, t, d);
+            }
+            s.mg.set_strength([&st[0], &st[1], &st[2]], [&sd[0], &sd[1], &sd[2]]);
+        }
         s.set_pd_ghosts();
         s.load_inputs()?;
         s.refresh(0.0);
@@ -897,6 +911,7 @@ impl FluidSolver {
         }
         {
             let phi = self.mg.solution();
+            let map = self.mg.fine_map();
             let (th, lc) = (&self.th, self.lay_c);
             let pp = SyncPtr(self.pd.as_mut_ptr());
             let cs = &self.cell_spans;
@@ -907,7 +922,7 @@ impl FluidSolver {
                         let c = lc.at(i, j, k);
                         if th[c] > 0.0 {
                             // SAFETY: slab k is written by this task only.
-                            unsafe { pp.write(c, pp.read(c) + phi[c]) };
+                            unsafe { pp.write(c, pp.read(c) + phi[map.at(i, j, k)]) };
                         }
                     }
                 }
@@ -1188,59 +1203,9 @@ impl FluidSolver {
 
     /// Fine-level conductances T_f = A S alpha c / d and Dirichlet terms.
     fn poisson_coefficients(&mut self) {
-        let n = self.n;
-        let lc = self.lay_c;
-        let per = self.per;
-        let bcs = self.params.boundaries;
-        let sp = &self.sp;
-        let grid = &self.grid;
-        let comps = &self.comps;
+        let map = self.mg.fine_map();
         let (t, tdir) = self.mg.fine_coefficients_mut();
-        for a in 0..3 {
-            let comp = &comps[a];
-            if !comp.solved {
-                continue;
-            }
-            let lay = comp.lay;
-            let (b, c) = ((a + 1) % 3, (a + 2) % 3);
-            let tp = SyncPtr(t[a].as_mut_ptr());
-            let _ = lay;
-            for_nodes(&comp.lay, &comp.spans, comp.full_range(), |p, i, j, k| {
-                let q = [i, j, k];
-                let fa = q[a];
-                let v = if (fa == 0 || fa == n[a]) && (!per[a] || n[a] == 1) {
-                    0.0
-                } else {
-                    let s = grid.widths(b)[q[b]] * grid.widths(c)[q[c]];
-                    comp.ap[p] * s * comp.af[p] * comp.cf[p] / sp.dc(a, fa as isize)
-                };
-                // SAFETY: each face is visited by one task.
-                unsafe { tp.write(lc.at(i, j, k), v) };
-            });
-            if per[a] {
-                continue;
-            }
-            for side in 0..2 {
-                if !bcs.get(a, side).is_open() {
-                    continue;
-                }
-                for jc in 0..n[c] {
-                    for jb in 0..n[b] {
-                        let mut q = [0usize; 3];
-                        q[b] = jb;
-                        q[c] = jc;
-                        q[a] = if side == 0 { 0 } else { n[a] };
-                        let pidx = comp.lay.at(q[0], q[1], q[2]);
-                        let s = grid.widths(b)[jb] * grid.widths(c)[jc];
-                        let tv = comp.ap[pidx] * s * comp.af[pidx] * comp.cf[pidx] / sp.dc(a, q[a] as isize);
-                        if side == 1 {
-                            q[a] -= 1;
-                        }
-                        tdir[a][lc.at(q[0], q[1], q[2])] = tv;
-                    }
-                }
-            }
-        }
+        write_conductances(&self.grid, &self.sp, &self.comps, self.per, self.params.boundaries, map, false, t, tdir);
     }
 
     /// theta V dalpha/dt + sum_f A S alpha u of fluid cell (i, j, k) [m^3/s] with face velocities `which(comp)`.
@@ -1301,6 +1266,7 @@ impl FluidSolver {
         let bp = SyncPtr(b.as_mut_ptr());
         let (sum, smax) = {
             let invd = self.mg.fine_inv_diag();
+            let map = self.mg.fine_map();
             let (inv_area, th) = (&self.inv_area, &self.th);
             let cs = &self.cell_spans;
             let this = &*self;
@@ -1314,13 +1280,13 @@ impl FluidSolver {
                         if th[cc] > 0.0 {
                             let (div, src) = this.cell_divergence(i, j, k, dt, true);
                             smax = smax.max(src.abs() * inv_area[cc]);
-                            if invd[cc] != 0.0 {
+                            if invd[map.at(i, j, k)] != 0.0 {
                                 val = -div;
                             }
                         }
                         sum += val;
-                        // SAFETY: slab k of the cell array is written by this task only.
-                        unsafe { bp.write(cc, val) };
+                        // SAFETY: cell (i, j, k) is written by the task of slab k only.
+                        unsafe { bp.write(map.at(i, j, k), val) };
                     }
                 }
                 (sum, smax)
@@ -1335,7 +1301,7 @@ impl FluidSolver {
 
     /// u = u* - c grad phi on every flux-carrying face; checks for non-finite values.
     fn correct(&mut self) -> Result<(), FvmError> {
-        let lc = self.lay_c;
+        let map = self.mg.fine_map();
         let phi = self.mg.solution();
         let sp = &self.sp;
         for a in 0..3 {
@@ -1347,7 +1313,7 @@ impl FluidSolver {
             // one periodic cell along a: the face couples the cell to itself, grad phi = 0
             let flat_axis = self.per[a] && self.n[a] == 1;
             let up = SyncPtr(comp.us.as_mut_ptr());
-            let dm = lc.s[a];
+            let dm = map.stride(a);
             let sp_ = &comp.spans;
             let lay = comp.lay;
             let range = comp.full_range();
@@ -1363,7 +1329,7 @@ impl FluidSolver {
                             // SAFETY: slab k is written by this task only.
                             unsafe {
                                 if c > 0.0 && !flat_axis {
-                                    let cp = lc.at(i, j, k);
+                                    let cp = map.at(i, j, k);
                                     let cm = cp - dm;
                                     let fa = [i, j, k][a] as isize;
                                     up.write(p, up.read(p) - c * (phi[cp] - phi[cm]) / sp.dc(a, fa));
@@ -1540,6 +1506,69 @@ impl FluidSolver {
                 }
             }
         });
+    }
+}
+
+/// Writes the pressure conductances `T_f = A_f S_f alpha_f c_f / d_f` of every
+/// flux-carrying face into `t` (per physical axis, multigrid layout `map`) and the
+/// Dirichlet ones of open boundary faces into `tdir`; `geometric`: with
+/// `alpha_f c_f = 1` (the geometry's conductances, the multigrid's strength).
+#[allow(clippy::too_many_arguments)]
+fn write_conductances(
+    grid: &Grid,
+    sp: &Spacing,
+    comps: &[Comp; 3],
+    per: [bool; 3],
+    bcs: crate::params::Boundaries,
+    map: FineMap,
+    geometric: bool,
+    t: [&mut [Real]; 3],
+    tdir: [&mut [Real]; 3],
+) {
+    let n = grid.n();
+    for a in 0..3 {
+        let comp = &comps[a];
+        if !comp.solved {
+            continue;
+        }
+        let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+        let tp = SyncPtr(t[a].as_mut_ptr());
+        let coef = |p: usize| if geometric { 1.0 } else { comp.af[p] * comp.cf[p] };
+        for_nodes(&comp.lay, &comp.spans, comp.full_range(), |p, i, j, k| {
+            let q = [i, j, k];
+            let fa = q[a];
+            let v = if (fa == 0 || fa == n[a]) && (!per[a] || n[a] == 1) {
+                0.0
+            } else {
+                let s = grid.widths(b)[q[b]] * grid.widths(c)[q[c]];
+                comp.ap[p] * s * coef(p) / sp.dc(a, fa as isize)
+            };
+            // SAFETY: each face is visited by one task.
+            unsafe { tp.write(map.at(i, j, k), v) };
+        });
+        if per[a] {
+            continue;
+        }
+        for side in 0..2 {
+            if !bcs.get(a, side).is_open() {
+                continue;
+            }
+            for jc in 0..n[c] {
+                for jb in 0..n[b] {
+                    let mut q = [0usize; 3];
+                    q[b] = jb;
+                    q[c] = jc;
+                    q[a] = if side == 0 { 0 } else { n[a] };
+                    let pidx = comp.lay.at(q[0], q[1], q[2]);
+                    let s = grid.widths(b)[jb] * grid.widths(c)[jc];
+                    let tv = comp.ap[pidx] * s * coef(pidx) / sp.dc(a, q[a] as isize);
+                    if side == 1 {
+                        q[a] -= 1;
+                    }
+                    tdir[a][map.at(q[0], q[1], q[2])] = tv;
+                }
+            }
+        }
     }
 }
 

@@ -1,0 +1,56 @@
+"""One engine of an interleaved A/B benchmark (driven by ``benches/coupled_ab.py``).
+
+Runs in the Python environment of the engine being timed (this checkout's ``.venv``
+or a cached build of another commit, ``benches/against.py``), so it uses only API
+that every compared commit has. Reads one JSON request per line on stdin and writes
+one JSON reply per line on stdout:
+
+- ``{"cmd": "build", "scene": {...}, "threads": 2}`` -> ``{"info": {...}}``
+- ``{"cmd": "step", "n": 5}`` -> ``{"steps": [{"wall": s, "dt": s, "cycles": n, "phases": {name: s}}, ...]}``
+- ``{"cmd": "quit"}``
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+
+def main() -> None:
+    import ifprs
+
+    sim = None
+    out = sys.stdout
+    for line in sys.stdin:
+        req = json.loads(line)
+        if req["cmd"] == "build":
+            sim = ifprs.Simulation(ifprs.Scene(req["scene"]), threads=req["threads"])
+            info = {k: v for k, v in sim.info().items() if isinstance(v, (int, float, str, list))}
+            reply = {"info": info, "version": getattr(ifprs, "__version__", "?")}
+        elif req["cmd"] == "step":
+            steps = []
+            for _ in range(req["n"]):
+                before = sim.phase_times()
+                t0 = time.perf_counter()
+                sim.step(1)
+                wall = time.perf_counter() - t0
+                after = sim.phase_times()
+                r = sim.last_report
+                steps.append(
+                    {
+                        "wall": wall,
+                        "dt": r["dt_s"],
+                        "cycles": r["pressure_cycles"],
+                        "phases": {k: after[k] - before[k] for k in after},
+                    }
+                )
+            reply = {"steps": steps}
+        else:
+            break
+        out.write(json.dumps(reply) + "\n")
+        out.flush()
+
+
+if __name__ == "__main__":
+    main()

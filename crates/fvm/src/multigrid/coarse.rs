@@ -1,0 +1,209 @@
+//! The coarse levels of the multigrid: unstructured aggregates stored as sparse
+//! rows.
+//!
+//! Owns [`Coarse`]: one level below the fine grid, whose unknowns are the
+//! aggregates built by [`super::aggregate`], with its symmetric operator in
+//! compressed rows, the recipe that recomputes the operator from the level below
+//! each time the fine conductances change, a multi-colour Gauss-Seidel smoother,
+//! the residual, and the transfers to and from the level below (restriction sums
+//! the children's residuals, prolongation adds the aggregate's correction to
+//! each child: piecewise constant, transposes of each other).
+//!
+//! Every loop is parallel over rows whose results depend only on values of
+//! other rows (colours) or of the level below, in an order fixed by the
+//! hierarchy, so results do not depend on the thread count. It must not know
+//! about the grid, velocities or the Krylov iteration.
+
+use crate::par::{SendPtr, SyncPtr};
+use ifprs_core::Real;
+use rayon::prelude::*;
+
+/// Rows per rayon task in the coarse loops (smaller loops run on the calling thread).
+const MIN_ROWS: usize = 2048;
+
+/// Lists of `(source, weight)` per item, in compressed form.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Sums {
+    pub ptr: Vec<u32>,
+    pub src: Vec<u32>,
+    pub w: Vec<Real>,
+}
+
+impl Sums {
+    #[inline(always)]
+    pub fn eval(&self, q: usize, from: &[Real]) -> Real {
+        let (a, b) = (self.ptr[q] as usize, self.ptr[q + 1] as usize);
+        let mut s = 0.0;
+        for e in a..b {
+            s += from[self.src[e] as usize] * self.w[e];
+        }
+        s
+    }
+    pub fn len(&self) -> usize {
+        self.ptr.len().saturating_sub(1)
+    }
+}
+
+/// One coarse level (see the module documentation).
+#[derive(Debug, Default)]
+pub(crate) struct Coarse {
+    /// Unknowns.
+    pub n: usize,
+    /// Compressed rows of the off-diagonal conductances `T_ij > 0` (`A_ij = -T_ij`).
+    pub row: Vec<u32>,
+    pub col: Vec<u32>,
+    pub val: Vec<Real>,
+    pub diag: Vec<Real>,
+    pub inv_diag: Vec<Real>,
+    /// Dirichlet conductance of each unknown (all axes).
+    pub tdir: Vec<Real>,
+    /// Undirected edges: their conductance from the level below (`edge_sums`),
+    /// and their two positions in `val`.
+    pub edge_sums: Sums,
+    pub edge_pos: Vec<(u32, u32)>,
+    pub edge_val: Vec<Real>,
+    /// Dirichlet entries: unknown, value from the level below.
+    pub dir_unknown: Vec<u32>,
+    pub dir_sums: Sums,
+    pub dir_val: Vec<Real>,
+    /// Children (unknowns of the level below, padded fine indices on level 1), per unknown.
+    pub child_ptr: Vec<u32>,
+    pub child: Vec<u32>,
+    /// Aggregate on the next level of each unknown (empty on the last level).
+    pub agg: Vec<u32>,
+    /// Rows grouped by colour (no two rows of a colour are coupled).
+    pub colour_ptr: Vec<u32>,
+    pub colour_rows: Vec<u32>,
+    pub phi: Vec<Real>,
+    pub rhs: Vec<Real>,
+    pub res: Vec<Real>,
+}
+
+#[inline]
+fn par_rows<F: Fn(usize) + Sync + Send>(rows: &[u32], f: F) {
+    if rows.len() <= MIN_ROWS {
+        rows.iter().for_each(|&r| f(r as usize));
+    } else {
+        rows.par_iter().with_min_len(MIN_ROWS).for_each(|&r| f(r as usize));
+    }
+}
+
+#[inline]
+fn par_range<F: Fn(usize) + Sync + Send>(n: usize, f: F) {
+    if n <= MIN_ROWS {
+        (0..n).for_each(f);
+    } else {
+        (0..n).into_par_iter().with_min_len(MIN_ROWS).for_each(f);
+    }
+}
+
+impl Coarse {
+    /// Recomputes the operator from the level below: `edge_from` holds the lower
+    /// level's edge conductances (the fine face arrays, concatenated by axis, on
+    /// level 1), `dir_from` its Dirichlet values.
+    pub fn update(&mut self, edge_from: &[Real], dir_from: &[Real]) {
+        {
+            let ev = SendPtr(self.edge_val.as_mut_ptr());
+            let vp = SendPtr(self.val.as_mut_ptr());
+            let (sums, pos) = (&self.edge_sums, &self.edge_pos);
+            par_range(sums.len(), |e| {
+                let (ev, vp) = (ev, vp);
+                let v = sums.eval(e, edge_from);
+                let (p, q) = pos[e];
+                // SAFETY: edge e and its two row positions are written by this task only.
+                unsafe {
+                    *ev.0.add(e) = v;
+                    *vp.0.add(p as usize) = v;
+                    *vp.0.add(q as usize) = v;
+                }
+            });
+        }
+        self.tdir.iter_mut().for_each(|t| *t = 0.0);
+        for d in 0..self.dir_sums.len() {
+            let v = self.dir_sums.eval(d, dir_from);
+            self.dir_val[d] = v;
+            self.tdir[self.dir_unknown[d] as usize] += v;
+        }
+        let (row, val, tdir) = (&self.row, &self.val, &self.tdir);
+        let (dp, ip) = (SyncPtr(self.diag.as_mut_ptr()), SyncPtr(self.inv_diag.as_mut_ptr()));
+        par_range(self.n, |r| {
+            let (a, b) = (row[r] as usize, row[r + 1] as usize);
+            let mut d = 0.0;
+            for e in a..b {
+                d += val[e];
+            }
+            d += tdir[r];
+            // SAFETY: row r is written by this task only.
+            unsafe {
+                dp.write(r, d);
+                ip.write(r, if d > 0.0 { 1.0 / d } else { 0.0 });
+            }
+        });
+    }
+
+    /// `phi = 0`, then `sweeps` symmetric-order multi-colour Gauss-Seidel sweeps
+    /// (colours ascending when `forward`, descending otherwise).
+    pub fn smooth(&mut self, sweeps: usize, forward: bool, zero_start: bool) {
+        if zero_start {
+            self.phi.iter_mut().for_each(|p| *p = 0.0);
+        }
+        let nc = self.colour_ptr.len() - 1;
+        for _ in 0..sweeps {
+            for q in 0..nc {
+                let c = if forward { q } else { nc - 1 - q };
+                let rows = &self.colour_rows[self.colour_ptr[c] as usize..self.colour_ptr[c + 1] as usize];
+                let (row, col, val, rhs, invd) = (&self.row, &self.col, &self.val, &self.rhs, &self.inv_diag);
+                let pp = SyncPtr(self.phi.as_mut_ptr());
+                par_rows(rows, |r| {
+                    let (a, b) = (row[r] as usize, row[r + 1] as usize);
+                    let mut s = rhs[r];
+                    for e in a..b {
+                        // SAFETY: rows of other colours are not written during this colour.
+                        s += val[e] * unsafe { pp.read(col[e] as usize) };
+                    }
+                    // SAFETY: row r is written by this task only and read by no other task now.
+                    unsafe { pp.write(r, s * invd[r]) };
+                });
+            }
+        }
+    }
+
+    /// `res = rhs - A phi`.
+    pub fn residual(&mut self) {
+        let (row, col, val, rhs, diag, phi) = (&self.row, &self.col, &self.val, &self.rhs, &self.diag, &self.phi);
+        let rp = SyncPtr(self.res.as_mut_ptr());
+        par_range(self.n, |r| {
+            let (a, b) = (row[r] as usize, row[r + 1] as usize);
+            let mut s = diag[r] * phi[r];
+            for e in a..b {
+                s -= val[e] * phi[col[e] as usize];
+            }
+            // SAFETY: row r is written by this task only.
+            unsafe { rp.write(r, rhs[r] - s) };
+        });
+    }
+
+    /// `rhs = sum of the children's residuals` (`from`: the level below's residual).
+    pub fn restrict_from(&mut self, from: &[Real]) {
+        let (cp, ch) = (&self.child_ptr, &self.child);
+        let rp = SyncPtr(self.rhs.as_mut_ptr());
+        par_range(self.n, |r| {
+            let mut s = 0.0;
+            for e in cp[r] as usize..cp[r + 1] as usize {
+                s += from[ch[e] as usize];
+            }
+            // SAFETY: row r is written by this task only.
+            unsafe { rp.write(r, s) };
+        });
+    }
+
+    /// `phi += next.phi[agg]`: the next level's correction, piecewise constant.
+    pub fn prolong_from(&mut self, next_phi: &[Real]) {
+        let agg = &self.agg;
+        let pp = SyncPtr(self.phi.as_mut_ptr());
+        par_range(self.n, |r| {
+            // SAFETY: row r is written by this task only.
+            unsafe { pp.write(r, pp.read(r) + next_phi[agg[r] as usize]) };
+        });
+    }
+}

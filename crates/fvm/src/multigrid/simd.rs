@@ -1,0 +1,172 @@
+//! Row kernels of the structured fine level, with 256-bit vectors where the
+//! CPU has them.
+//!
+//! Owns the two inner loops the pressure solve spends most of its time in: the
+//! 7-point operator applied along one row of the unit-stride axis ([`lx_row`]) and the
+//! red-black Gauss-Seidel update of one colour of a row ([`gs_row`]). Each has a
+//! baseline version and an AVX2 one, picked at run time by [`wide_simd`]
+//! (feature detection, so the wheel stays portable). Both versions perform the
+//! same IEEE operations in the same order (no fused multiply-add), so the choice
+//! never changes a result. It must not know about levels, hierarchies or Krylov.
+
+use crate::par::SyncPtr;
+use ifprs_core::Real;
+
+/// True when the row kernels may use 256-bit vectors (AVX2, detected at run time).
+#[inline]
+pub(crate) fn wide_simd() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The coefficient arrays of one structured level (padded layout; `t[a][c]` is
+/// the conductance of the minus face of cell `c` along axis `a`).
+#[derive(Clone, Copy)]
+pub(crate) struct Stencil<'a> {
+    pub t: [&'a [Real]; 3],
+    pub diag: &'a [Real],
+    pub inv_diag: &'a [Real],
+    pub rhs: &'a [Real],
+    /// Strides of axes 1 and 2 (axis 0 has stride 1).
+    pub s1: usize,
+    pub s2: usize,
+}
+
+/// `out[i] = (L x)_c` for the cells `c = c0 + i` of one row (0 where the cell
+/// carries no unknown); `RES`: `rhs_c - (L x)_c` instead. `A2`: axis 2 couples
+/// (false on the flat axis of 2D mode).
+#[inline(always)]
+fn lx_row<const RES: bool, const A2: bool>(st: &Stencil, x: &[Real], c0: usize, out: &mut [Real]) {
+    let n = out.len();
+    let (s1, s2) = (st.s1, st.s2);
+    let c = c0;
+    let (d, iv, rh) = (&st.diag[c..c + n], &st.inv_diag[c..c + n], &st.rhs[c..c + n]);
+    let (ax, bx) = (&st.t[0][c..c + n], &st.t[0][c + 1..c + 1 + n]);
+    let (ay, by) = (&st.t[1][c..c + n], &st.t[1][c + s1..c + s1 + n]);
+    let (x0, xm, xp) = (&x[c..c + n], &x[c - 1..c - 1 + n], &x[c + 1..c + 1 + n]);
+    let (ym, yp) = (&x[c - s1..c - s1 + n], &x[c + s1..c + s1 + n]);
+    if A2 {
+        let (az, bz) = (&st.t[2][c..c + n], &st.t[2][c + s2..c + s2 + n]);
+        let (zm, zp) = (&x[c - s2..c - s2 + n], &x[c + s2..c + s2 + n]);
+        for i in 0..n {
+            let v = d[i] * x0[i] - ax[i] * xm[i] - bx[i] * xp[i] - ay[i] * ym[i] - by[i] * yp[i] - az[i] * zm[i]
+                - bz[i] * zp[i];
+            let v = if RES { rh[i] - v } else { v };
+            out[i] = if iv[i] != 0.0 { v } else { 0.0 };
+        }
+    } else {
+        for i in 0..n {
+            let v = d[i] * x0[i] - ax[i] * xm[i] - bx[i] * xp[i] - ay[i] * ym[i] - by[i] * yp[i];
+            let v = if RES { rh[i] - v } else { v };
+            out[i] = if iv[i] != 0.0 { v } else { 0.0 };
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn lx_row_avx2<const RES: bool, const A2: bool>(st: &Stencil, x: &[Real], c0: usize, out: &mut [Real]) {
+    lx_row::<RES, A2>(st, x, c0, out)
+}
+
+/// [`lx_row`] with 256-bit vectors where `wide` (from [`wide_simd`]).
+#[inline(always)]
+pub(crate) fn lx_row_dispatch<const RES: bool, const A2: bool>(
+    wide: bool,
+    st: &Stencil,
+    x: &[Real],
+    c0: usize,
+    out: &mut [Real],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if wide {
+        // SAFETY: AVX2 is available (checked by `wide_simd`).
+        return unsafe { lx_row_avx2::<RES, A2>(st, x, c0, out) };
+    }
+    let _ = wide;
+    lx_row::<RES, A2>(st, x, c0, out)
+}
+
+/// Red-black Gauss-Seidel update of the cells of one colour in the row
+/// `[c0, c0 + len)`: `phi_c = (rhs_c + sum_nb T phi_nb) / diag_c`, where the
+/// first cell has the colour iff `skip == 0`. The update is computed for the
+/// whole row into a small buffer (contiguous loads, so it vectorises) and
+/// stored on the cells of the colour only.
+///
+/// # Safety
+/// Indices `c0 - s2 .. c0 + len + s2` are inside the arrays; no other task
+/// writes cells this row reads, and no other task reads the row's cells of
+/// this colour (see [`crate::par::Spans::par_balanced_two_phase`]).
+#[inline(always)]
+unsafe fn gs_row<const A2: bool>(phi: SyncPtr, st: &Stencil, c0: usize, len: usize, skip: usize) {
+    const W: usize = 64;
+    let (s1, s2) = (st.s1, st.s2);
+    let mut tmp = [0.0 as Real; W];
+    let mut off = 0;
+    while off < len {
+        let n = W.min(len - off);
+        let c = c0 + off;
+        {
+            let ph = phi.0 as *const Real;
+            let rd = |o: usize| std::slice::from_raw_parts(ph.add(o), n);
+            let (pxm, pxp, pym, pyp) = (rd(c - 1), rd(c + 1), rd(c - s1), rd(c + s1));
+            let (ax, bx) = (&st.t[0][c..c + n], &st.t[0][c + 1..c + 1 + n]);
+            let (ay, by) = (&st.t[1][c..c + n], &st.t[1][c + s1..c + s1 + n]);
+            let (rh, iv) = (&st.rhs[c..c + n], &st.inv_diag[c..c + n]);
+            let tm = &mut tmp[..n];
+            if A2 {
+                let (pzm, pzp) = (rd(c - s2), rd(c + s2));
+                let (az, bz) = (&st.t[2][c..c + n], &st.t[2][c + s2..c + s2 + n]);
+                for i in 0..n {
+                    let mut s = rh[i] + ax[i] * pxm[i] + bx[i] * pxp[i] + ay[i] * pym[i] + by[i] * pyp[i];
+                    s += az[i] * pzm[i] + bz[i] * pzp[i];
+                    tm[i] = s * iv[i];
+                }
+            } else {
+                for i in 0..n {
+                    let s = rh[i] + ax[i] * pxm[i] + bx[i] * pxp[i] + ay[i] * pym[i] + by[i] * pyp[i];
+                    tm[i] = s * iv[i];
+                }
+            }
+        }
+        let mut i = (skip + off) % 2;
+        while i < n {
+            phi.write(c + i, tmp[i]);
+            i += 2;
+        }
+        off += n;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn gs_row_avx2<const A2: bool>(phi: SyncPtr, st: &Stencil, c0: usize, len: usize, skip: usize) {
+    gs_row::<A2>(phi, st, c0, len, skip)
+}
+
+/// [`gs_row`] with 256-bit vectors where `wide`.
+///
+/// # Safety
+/// As [`gs_row`].
+#[inline(always)]
+pub(crate) unsafe fn gs_row_dispatch<const A2: bool>(
+    wide: bool,
+    phi: SyncPtr,
+    st: &Stencil,
+    c0: usize,
+    len: usize,
+    skip: usize,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if wide {
+        return gs_row_avx2::<A2>(phi, st, c0, len, skip);
+    }
+    let _ = wide;
+    gs_row::<A2>(phi, st, c0, len, skip)
+}
