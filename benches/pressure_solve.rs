@@ -43,11 +43,20 @@ fn main() {
         vp.max_cycles = 9;
         let mut mgv = sys.multigrid(vp).expect("hierarchy");
         let mut phi = vec![0.0; sys.rhs.len()];
-        let _ = mgv.solve_to(&sys.rhs, &mut phi, 0.0, 1.0);
+        // IFPRS_BENCH_SOLVE_ONLY: skip the V-cycle measurement (instruction counts of the solve alone)
+        if std::env::var("IFPRS_BENCH_SOLVE_ONLY").is_err() {
+            let _ = mgv.solve_to(&sys.rhs, &mut phi, 0.0, 1.0);
+        }
         let h = mgv.history();
         if std::env::var("IFPRS_BENCH_HISTORY").is_ok() {
             let fs: Vec<String> = h.windows(2).map(|w| format!("{:.3}", w[1] / w[0])).collect();
-            eprintln!("{f}: V-cycle factors {}; levels {:?}", fs.join(" "), mg.level_sizes());
+            eprintln!(
+                "{f}: V-cycle factors {}; levels {:?}, non-zeros {:?}, colours {:?}",
+                fs.join(" "),
+                mg.level_sizes(),
+                mg.level_nonzeros(),
+                mg.level_colours()
+            );
         }
         let vfac = if h.len() > 2 { (h[h.len() - 1] / h[1]).powf(1.0 / (h.len() - 2) as f64) } else { f64::NAN };
         let active = sys.active.iter().filter(|&&a| a).count();

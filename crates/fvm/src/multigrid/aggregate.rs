@@ -242,7 +242,9 @@ fn axis_distance(x: Real, y: Real, period: Real) -> Real {
 }
 
 /// The coarse graph of `agg` and the level's static structure.
-fn coarsen(g: &Graph, agg: &[u32], nc: usize, length: [Real; 3], periodic: [bool; 3]) -> (Graph, Coarse) {
+/// The coarse unknowns are numbered colour by colour: the third result maps the
+/// aggregate numbers of `agg` to the level's unknowns.
+fn coarsen(g: &Graph, agg: &[u32], nc: usize, length: [Real; 3], periodic: [bool; 3]) -> (Graph, Coarse, Vec<u32>) {
     let mut vol = vec![0.0; nc];
     let mut cen = vec![[0.0; 3]; nc];
     let mut block = vec![[0u32; 3]; nc];
@@ -352,51 +354,17 @@ fn coarsen(g: &Graph, agg: &[u32], nc: usize, length: [Real; 3], periodic: [bool
         cg.dh.push(h_c);
         cg.dsrc.push(d_new);
     }
-    // children
-    let mut child_ptr = vec![0u32; nc + 1];
-    for u in 0..g.n {
-        child_ptr[agg[u] as usize + 1] += 1;
-    }
-    for i in 0..nc {
-        child_ptr[i + 1] += child_ptr[i];
-    }
-    let mut fill = child_ptr.clone();
-    let mut child = vec![0u32; g.n];
-    for u in 0..g.n {
-        let i = agg[u] as usize;
-        child[fill[i] as usize] = g.ids[u];
-        fill[i] += 1;
-    }
-    // compressed rows of the coarse operator
+    // colour the coarse graph (greedy, in index order), then number the unknowns
+    // colour by colour so that each colour of the smoother is a contiguous range
     let ne = cg.eu.len();
-    let mut row = vec![0u32; nc + 1];
-    for e in 0..ne {
-        row[cg.eu[e] as usize + 1] += 1;
-        row[cg.ev[e] as usize + 1] += 1;
-    }
-    for i in 0..nc {
-        row[i + 1] += row[i];
-    }
-    let mut fill = row.clone();
-    let mut col = vec![0u32; row[nc] as usize];
-    let mut edge_pos = Vec::with_capacity(ne);
-    for e in 0..ne {
-        let (i, j) = (cg.eu[e] as usize, cg.ev[e] as usize);
-        let (pi, pj) = (fill[i], fill[j]);
-        col[pi as usize] = j as u32;
-        col[pj as usize] = i as u32;
-        fill[i] += 1;
-        fill[j] += 1;
-        edge_pos.push((pi, pj));
-    }
-    // greedy colouring in index order
+    let (row0, col0, _) = compressed_rows(nc, &cg.eu, &cg.ev);
     let mut colour = vec![u32::MAX; nc];
     let mut used: Vec<bool> = Vec::new();
     let mut ncol = 0u32;
     for i in 0..nc {
         used.iter_mut().for_each(|u| *u = false);
-        for e in row[i] as usize..row[i + 1] as usize {
-            let c = colour[col[e] as usize];
+        for e in row0[i] as usize..row0[i + 1] as usize {
+            let c = colour[col0[e] as usize];
             if c != u32::MAX {
                 if used.len() <= c as usize {
                     used.resize(c as usize + 1, false);
@@ -415,13 +383,54 @@ fn coarsen(g: &Graph, agg: &[u32], nc: usize, length: [Real; 3], periodic: [bool
     for c in 0..ncol as usize {
         colour_ptr[c + 1] += colour_ptr[c];
     }
-    let mut fill = colour_ptr.clone();
-    let mut colour_rows = vec![0u32; nc];
-    for i in 0..nc {
-        let c = colour[i] as usize;
-        colour_rows[fill[c] as usize] = i as u32;
-        fill[c] += 1;
+    let mut newof = vec![0u32; nc];
+    {
+        let mut fill = colour_ptr.clone();
+        for i in 0..nc {
+            let c = colour[i] as usize;
+            newof[i] = fill[c];
+            fill[c] += 1;
+        }
     }
+    let relabel = |v: &mut Vec<u32>| v.iter_mut().for_each(|x| *x = newof[*x as usize]);
+    let permute = |v: &[[Real; 3]]| -> Vec<[Real; 3]> {
+        let mut out = vec![[0.0; 3]; v.len()];
+        for i in 0..v.len() {
+            out[newof[i] as usize] = v[i];
+        }
+        out
+    };
+    cg.cen = permute(&cg.cen);
+    {
+        let mut vol = vec![0.0; nc];
+        let mut block = vec![[0u32; 3]; nc];
+        for i in 0..nc {
+            vol[newof[i] as usize] = cg.vol[i];
+            block[newof[i] as usize] = cg.block[i];
+        }
+        cg.vol = vol;
+        cg.block = block;
+    }
+    relabel(&mut cg.eu);
+    relabel(&mut cg.ev);
+    relabel(&mut cg.du);
+    relabel(&mut dir_unknown);
+    // children, by new index, in increasing order of the child
+    let mut child_ptr = vec![0u32; nc + 1];
+    for u in 0..g.n {
+        child_ptr[newof[agg[u] as usize] as usize + 1] += 1;
+    }
+    for i in 0..nc {
+        child_ptr[i + 1] += child_ptr[i];
+    }
+    let mut fill = child_ptr.clone();
+    let mut child = vec![0u32; g.n];
+    for u in 0..g.n {
+        let i = newof[agg[u] as usize] as usize;
+        child[fill[i] as usize] = g.ids[u];
+        fill[i] += 1;
+    }
+    let (row, col, edge_pos) = compressed_rows(nc, &cg.eu, &cg.ev);
     let nnz = col.len();
     let nd = dir_unknown.len();
     let level = Coarse {
@@ -442,12 +451,38 @@ fn coarsen(g: &Graph, agg: &[u32], nc: usize, length: [Real; 3], periodic: [bool
         child,
         agg: Vec::new(),
         colour_ptr,
-        colour_rows,
         phi: vec![0.0; nc],
         rhs: vec![0.0; nc],
         res: vec![0.0; nc],
     };
-    (cg, level)
+    (cg, level, newof)
+}
+
+/// Compressed rows of the symmetric graph with undirected edges `(eu[e], ev[e])`:
+/// row pointers, columns, and each edge's two positions.
+fn compressed_rows(n: usize, eu: &[u32], ev: &[u32]) -> (Vec<u32>, Vec<u32>, Vec<(u32, u32)>) {
+    let ne = eu.len();
+    let mut row = vec![0u32; n + 1];
+    for e in 0..ne {
+        row[eu[e] as usize + 1] += 1;
+        row[ev[e] as usize + 1] += 1;
+    }
+    for i in 0..n {
+        row[i + 1] += row[i];
+    }
+    let mut fill = row.clone();
+    let mut col = vec![0u32; row[n] as usize];
+    let mut pos = Vec::with_capacity(ne);
+    for e in 0..ne {
+        let (i, j) = (eu[e] as usize, ev[e] as usize);
+        let (pi, pj) = (fill[i], fill[j]);
+        col[pi as usize] = j as u32;
+        col[pj as usize] = i as u32;
+        fill[i] += 1;
+        fill[j] += 1;
+        pos.push((pi, pj));
+    }
+    (row, col, pos)
 }
 
 /// The coarse levels below the fine level `f` (at least one: its coarsest is
@@ -479,7 +514,8 @@ pub(crate) fn build(f: &FineGraph, max_coarse: usize) -> (Vec<Coarse>, Vec<u32>)
         if !first && nc >= g.n {
             break;
         }
-        let (cg, level) = coarsen(&g, &agg, nc, f.length, f.periodic);
+        let (cg, level, newof) = coarsen(&g, &agg, nc, f.length, f.periodic);
+        let agg: Vec<u32> = agg.iter().map(|&a| newof[a as usize]).collect();
         if first {
             for u in 0..g.n {
                 fine_agg[g.ids[u] as usize] = agg[u];

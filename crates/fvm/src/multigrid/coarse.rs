@@ -71,30 +71,30 @@ pub(crate) struct Coarse {
     pub child: Vec<u32>,
     /// Aggregate on the next level of each unknown (empty on the last level).
     pub agg: Vec<u32>,
-    /// Rows grouped by colour (no two rows of a colour are coupled).
+    /// Unknowns are numbered colour by colour: colour `c` is the rows
+    /// `colour_ptr[c]..colour_ptr[c + 1]` (no two rows of a colour are coupled).
     pub colour_ptr: Vec<u32>,
-    pub colour_rows: Vec<u32>,
     pub phi: Vec<Real>,
     pub rhs: Vec<Real>,
     pub res: Vec<Real>,
 }
 
+/// Calls `f(r0, r1)` for chunks `r0..r1` covering the rows `lo..hi`, in parallel.
 #[inline]
-fn par_rows<F: Fn(usize) + Sync + Send>(rows: &[u32], f: F) {
-    if rows.len() <= MIN_ROWS {
-        rows.iter().for_each(|&r| f(r as usize));
+fn par_chunks<F: Fn(usize, usize) + Sync + Send>(lo: usize, hi: usize, f: F) {
+    let n = hi - lo;
+    if n <= MIN_ROWS {
+        f(lo, hi);
     } else {
-        rows.par_iter().with_min_len(MIN_ROWS).for_each(|&r| f(r as usize));
+        let chunks = n.div_ceil(MIN_ROWS);
+        (0..chunks).into_par_iter().for_each(|q| f(lo + q * MIN_ROWS, (lo + (q + 1) * MIN_ROWS).min(hi)));
     }
 }
 
+/// Calls `f(r)` for every row of `0..n`, in parallel over chunks of rows.
 #[inline]
 fn par_range<F: Fn(usize) + Sync + Send>(n: usize, f: F) {
-    if n <= MIN_ROWS {
-        (0..n).for_each(f);
-    } else {
-        (0..n).into_par_iter().with_min_len(MIN_ROWS).for_each(f);
-    }
+    par_chunks(0, n, |r0, r1| (r0..r1).for_each(&f))
 }
 
 impl Coarse {
@@ -151,18 +151,22 @@ impl Coarse {
         for _ in 0..sweeps {
             for q in 0..nc {
                 let c = if forward { q } else { nc - 1 - q };
-                let rows = &self.colour_rows[self.colour_ptr[c] as usize..self.colour_ptr[c + 1] as usize];
+                let (lo, hi) = (self.colour_ptr[c] as usize, self.colour_ptr[c + 1] as usize);
                 let (row, col, val, rhs, invd) = (&self.row, &self.col, &self.val, &self.rhs, &self.inv_diag);
                 let pp = SyncPtr(self.phi.as_mut_ptr());
-                par_rows(rows, |r| {
-                    let (a, b) = (row[r] as usize, row[r + 1] as usize);
-                    let mut s = rhs[r];
-                    for e in a..b {
-                        // SAFETY: rows of other colours are not written during this colour.
-                        s += val[e] * unsafe { pp.read(col[e] as usize) };
+                par_chunks(lo, hi, |r0, r1| {
+                    let (rows, rh, iv) = (&row[r0..=r1], &rhs[r0..r1], &invd[r0..r1]);
+                    for q in 0..r1 - r0 {
+                        let (a, b) = (rows[q] as usize, rows[q + 1] as usize);
+                        let mut s = rh[q];
+                        for (&v, &c) in val[a..b].iter().zip(&col[a..b]) {
+                            // SAFETY: rows of other colours are not written during this colour;
+                            // every column is < n (built so).
+                            s += v * unsafe { pp.read(c as usize) };
+                        }
+                        // SAFETY: row r0 + q is written by this task only and read by no other task now.
+                        unsafe { pp.write(r0 + q, s * iv[q]) };
                     }
-                    // SAFETY: row r is written by this task only and read by no other task now.
-                    unsafe { pp.write(r, s * invd[r]) };
                 });
             }
         }
@@ -172,14 +176,18 @@ impl Coarse {
     pub fn residual(&mut self) {
         let (row, col, val, rhs, diag, phi) = (&self.row, &self.col, &self.val, &self.rhs, &self.diag, &self.phi);
         let rp = SyncPtr(self.res.as_mut_ptr());
-        par_range(self.n, |r| {
-            let (a, b) = (row[r] as usize, row[r + 1] as usize);
-            let mut s = diag[r] * phi[r];
-            for e in a..b {
-                s -= val[e] * phi[col[e] as usize];
+        par_chunks(0, self.n, |r0, r1| {
+            // SAFETY: rows r0..r1 are written by this task only.
+            let out = unsafe { rp.slice(r0, r1 - r0) };
+            let (rows, rh, dg, ph) = (&row[r0..=r1], &rhs[r0..r1], &diag[r0..r1], &phi[r0..r1]);
+            for q in 0..r1 - r0 {
+                let (a, b) = (rows[q] as usize, rows[q + 1] as usize);
+                let mut s = dg[q] * ph[q];
+                for (&v, &c) in val[a..b].iter().zip(&col[a..b]) {
+                    s -= v * phi[c as usize];
+                }
+                out[q] = rh[q] - s;
             }
-            // SAFETY: row r is written by this task only.
-            unsafe { rp.write(r, rhs[r] - s) };
         });
     }
 
@@ -187,13 +195,17 @@ impl Coarse {
     pub fn restrict_from(&mut self, from: &[Real]) {
         let (cp, ch) = (&self.child_ptr, &self.child);
         let rp = SyncPtr(self.rhs.as_mut_ptr());
-        par_range(self.n, |r| {
-            let mut s = 0.0;
-            for e in cp[r] as usize..cp[r + 1] as usize {
-                s += from[ch[e] as usize];
+        par_chunks(0, self.n, |r0, r1| {
+            // SAFETY: rows r0..r1 are written by this task only.
+            let out = unsafe { rp.slice(r0, r1 - r0) };
+            let ptr = &cp[r0..=r1];
+            for q in 0..r1 - r0 {
+                let mut s = 0.0;
+                for &c in &ch[ptr[q] as usize..ptr[q + 1] as usize] {
+                    s += from[c as usize];
+                }
+                out[q] = s;
             }
-            // SAFETY: row r is written by this task only.
-            unsafe { rp.write(r, s) };
         });
     }
 
@@ -201,9 +213,12 @@ impl Coarse {
     pub fn prolong_from(&mut self, next_phi: &[Real]) {
         let agg = &self.agg;
         let pp = SyncPtr(self.phi.as_mut_ptr());
-        par_range(self.n, |r| {
-            // SAFETY: row r is written by this task only.
-            unsafe { pp.write(r, pp.read(r) + next_phi[agg[r] as usize]) };
+        par_chunks(0, self.n, |r0, r1| {
+            // SAFETY: rows r0..r1 are written by this task only.
+            let out = unsafe { pp.slice(r0, r1 - r0) };
+            for (p, &a) in out.iter_mut().zip(&agg[r0..r1]) {
+                *p += next_phi[a as usize];
+            }
         });
     }
 }

@@ -253,12 +253,16 @@ impl Fine {
         sp.par_balanced(|k| {
             for j in 0..sp.m[1] {
                 let (lo, hi) = sp.row(j, k);
-                let base = lay.at(0, j, k);
-                for i in lo..hi {
-                    let c = base + i;
-                    let v = if (i + j + k) % 2 == 0 { rhs[c] * invd[c] } else { 0.0 };
-                    // SAFETY: slab k is written by this task only.
-                    unsafe { ptr.write(c, v) };
+                if hi <= lo {
+                    continue;
+                }
+                let c = lay.at(lo, j, k);
+                let n = hi - lo;
+                // SAFETY: slab k is written by this task only.
+                let out = unsafe { ptr.slice(c, n) };
+                let first = (lo + j + k) % 2; // 0: the row starts on a red cell
+                for (q, (o, (&r, &d))) in out.iter_mut().zip(rhs[c..c + n].iter().zip(&invd[c..c + n])).enumerate() {
+                    *o = if (q + first) % 2 == 0 { r * d } else { 0.0 };
                 }
             }
         });
@@ -342,6 +346,20 @@ impl Fine {
             - t[1][c + s1] * x[c + s1]
             - t[2][c] * x[c - s2]
             - t[2][c + s2] * x[c + s2]
+    }
+
+    /// Calls `f(c0, len)` for every non-empty row `[c0, c0 + len)` of the spans, in parallel.
+    pub fn for_rows<F: Fn(usize, usize) + Sync + Send>(&self, f: F) {
+        let lay = self.lay();
+        let sp = &self.spans;
+        sp.par_balanced(|k| {
+            for j in 0..sp.m[1] {
+                let (lo, hi) = sp.row(j, k);
+                if hi > lo {
+                    f(lay.at(lo, j, k), hi - lo);
+                }
+            }
+        });
     }
 
     /// Applies `f(c)` to every cell index inside the spans, in parallel.

@@ -293,6 +293,17 @@ impl Multigrid {
         let fine = self.fine.active.iter().filter(|&&a| a).count();
         std::iter::once(fine).chain(self.coarse.iter().map(|c| c.n)).collect()
     }
+    /// Off-diagonal non-zeros per level (fine first: two per open interior face), and
+    /// the number of smoother colours per coarse level.
+    pub fn level_nonzeros(&self) -> Vec<usize> {
+        let [t0, t1, t2] = self.fine.t3();
+        let fine = [t0, t1, t2].iter().map(|t| t.iter().filter(|&&v| v > 0.0).count()).sum::<usize>() * 2;
+        std::iter::once(fine).chain(self.coarse.iter().map(|c| c.col.len())).collect()
+    }
+    /// Smoother colours of each coarse level.
+    pub fn level_colours(&self) -> Vec<usize> {
+        self.coarse.iter().map(|c| c.colour_ptr.len() - 1).collect()
+    }
     /// Fine cells inside the per-row active ranges the smoother sweeps.
     pub fn swept_cells(&self) -> usize {
         self.fine.spans.points
@@ -352,6 +363,7 @@ impl Multigrid {
     pub(crate) fn solution(&self) -> &[Real] {
         &self.x
     }
+
 
     /// Sets the strength conductances the hierarchy is built from (per physical
     /// axis, with the layout of [`Multigrid::fine_coefficients_mut`]): the
@@ -553,11 +565,12 @@ impl Multigrid {
             let fine = &mut self.fine;
             let (agg, cphi) = (&self.fine_agg, &self.coarse[0].phi);
             let pp = SyncPtr(fine.phi.as_mut_ptr());
-            fine.for_cells(|c| {
-                let a = agg[c];
-                if a != u32::MAX {
-                    // SAFETY: every cell index is visited by one task only.
-                    unsafe { pp.write(c, pp.read(c) + cphi[a as usize]) };
+            fine.for_rows(|c, n| {
+                // SAFETY: every row is visited by one task only.
+                for (p, &a) in unsafe { pp.slice(c, n) }.iter_mut().zip(&agg[c..c + n]) {
+                    if a != u32::MAX {
+                        *p += cphi[a as usize];
+                    }
                 }
             });
             let (lay, n, per) = (fine.lay(), fine.n, fine.periodic);

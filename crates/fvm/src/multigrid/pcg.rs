@@ -15,6 +15,68 @@ use crate::par::SyncPtr;
 use crate::params::MultigridMode;
 use ifprs_core::Real;
 
+/// Four running sums of squares and maxima of `|v| / S` (lane `i` takes the
+/// elements `i mod 4` of each row), so the loops vectorise; combined in a fixed
+/// order, so results depend only on the data.
+#[derive(Default)]
+struct Lanes {
+    s: [Real; 4],
+    m: [Real; 4],
+}
+
+impl Lanes {
+    #[inline(always)]
+    fn add_norms(&mut self, v: &[Real], inv_area: &[Real]) {
+        let n = v.len();
+        let (v4, vt) = v.split_at(n - n % 4);
+        let (a4, at) = inv_area.split_at(n - n % 4);
+        for (vc, ac) in v4.chunks_exact(4).zip(a4.chunks_exact(4)) {
+            for i in 0..4 {
+                self.s[i] += vc[i] * vc[i];
+                let a = vc[i].abs() * ac[i];
+                // NaN propagates (a comparison with NaN is false): the stopping test then fails
+                self.m[i] = if a > self.m[i] || a.is_nan() { a } else { self.m[i] };
+            }
+        }
+        for (i, (&x, &a)) in vt.iter().zip(at).enumerate() {
+            self.s[i] += x * x;
+            let a = x.abs() * a;
+            self.m[i] = if a > self.m[i] || a.is_nan() { a } else { self.m[i] };
+        }
+    }
+    #[inline(always)]
+    fn finish(&self) -> (Real, Real) {
+        let mx = |a: Real, b: Real| if b > a || b.is_nan() { b } else { a };
+        ((self.s[0] + self.s[1]) + (self.s[2] + self.s[3]), mx(mx(self.m[0], self.m[1]), mx(self.m[2], self.m[3])))
+    }
+}
+
+/// Adds `a . b` into four lanes (as [`Lanes`]).
+#[inline(always)]
+fn dot_lanes(acc: &mut [Real; 4], a: &[Real], b: &[Real]) {
+    let n = a.len().min(b.len());
+    let (a4, at) = a[..n].split_at(n - n % 4);
+    let (b4, bt) = b[..n].split_at(n - n % 4);
+    for (x, y) in a4.chunks_exact(4).zip(b4.chunks_exact(4)) {
+        for i in 0..4 {
+            acc[i] += x[i] * y[i];
+        }
+    }
+    for (i, (&x, &y)) in at.iter().zip(bt).enumerate() {
+        acc[i] += x * y;
+    }
+}
+
+/// Slab partials (sum, max) combined in slab order (a NaN maximum propagates).
+fn combine(partials: &[(Real, Real)]) -> (Real, Real) {
+    let (mut s, mut m) = (0.0, 0.0 as Real);
+    for &(a, b) in partials {
+        s += a;
+        m = if b > m || b.is_nan() { b } else { m };
+    }
+    (s.sqrt(), m)
+}
+
 impl Multigrid {
     /// z = M r: one V-cycle on `self.r` (zero initial guess), result in `self.z`.
     fn precondition(&mut self) {
@@ -24,25 +86,70 @@ impl Multigrid {
         std::mem::swap(&mut self.fine.phi, &mut self.z);
     }
 
+    /// Projects `r` (`which = 0`) or `x` to zero mean on every closed region.
     fn project_closed(&mut self, which: u8) {
         if self.closed_count.is_empty() {
             return;
         }
         let v = if which == 0 { &mut self.r } else { &mut self.x };
+        let (fine, comp) = (&self.fine, &self.comp);
+        let lay = fine.lay();
+        let sp = &fine.spans;
+        if self.closed_count.len() == 1 {
+            // one closed region (the common case: a closed tank): parallel slab sums in order
+            let vv = &*v;
+            sp.partials_balanced(&mut self.partials, |k| {
+                let mut s = 0.0;
+                for j in 0..sp.m[1] {
+                    let (lo, hi) = sp.row(j, k);
+                    let c = lay.at(lo, j, k);
+                    for (&x, &id) in vv[c..c + hi - lo].iter().zip(&comp[c..c + hi - lo]) {
+                        if id != NO_COMP {
+                            s += x;
+                        }
+                    }
+                }
+                s
+            });
+            let mean = self.partials.iter().sum::<Real>() / self.closed_count[0] as Real;
+            let vp = SyncPtr(v.as_mut_ptr());
+            fine.for_rows(|c, n| {
+                // SAFETY: every row is visited by one task only.
+                let out = unsafe { vp.slice(c, n) };
+                for (x, &id) in out.iter_mut().zip(&comp[c..c + n]) {
+                    if id != NO_COMP {
+                        *x -= mean;
+                    }
+                }
+            });
+            return;
+        }
         self.closed_sum.fill(0.0);
-        for (c, &id) in self.comp.iter().enumerate() {
-            if id != NO_COMP {
-                self.closed_sum[id as usize] += v[c];
+        for k in 0..sp.m[2] {
+            for j in 0..sp.m[1] {
+                let (lo, hi) = sp.row(j, k);
+                let c = lay.at(lo, j, k);
+                for (&x, &id) in v[c..c + hi - lo].iter().zip(&comp[c..c + hi - lo]) {
+                    if id != NO_COMP {
+                        self.closed_sum[id as usize] += x;
+                    }
+                }
             }
         }
         for (s, &cnt) in self.closed_sum.iter_mut().zip(&self.closed_count) {
             *s /= cnt as Real;
         }
-        for (c, &id) in self.comp.iter().enumerate() {
-            if id != NO_COMP {
-                v[c] -= self.closed_sum[id as usize];
+        let sums = &self.closed_sum;
+        let vp = SyncPtr(v.as_mut_ptr());
+        fine.for_rows(|c, n| {
+            // SAFETY: every row is visited by one task only.
+            let out = unsafe { vp.slice(c, n) };
+            for (x, &id) in out.iter_mut().zip(&comp[c..c + n]) {
+                if id != NO_COMP {
+                    *x -= sums[id as usize];
+                }
             }
-        }
+        });
     }
 
     /// Per-slab (sum of squares, max |v| / S) of a fine vector, combined in slab order.
@@ -50,25 +157,15 @@ impl Multigrid {
         let lay = fine.lay();
         let sp = &fine.spans;
         sp.partials_balanced(partials, |k| {
-            let mut s = 0.0;
-            let mut m: Real = 0.0;
+            let mut acc = Lanes::default();
             for j in 0..sp.m[1] {
                 let (lo, hi) = sp.row(j, k);
-                let row = lay.at(0, j, k);
-                for c in row + lo..row + hi {
-                    let x = v[c];
-                    s += x * x;
-                    m = m.max(x.abs() * inv_area[c]);
-                }
+                let c = lay.at(lo, j, k);
+                acc.add_norms(&v[c..c + hi - lo], &inv_area[c..c + hi - lo]);
             }
-            (s, m)
+            acc.finish()
         });
-        let (mut s, mut m) = (0.0, 0.0 as Real);
-        for &(a, b) in partials.iter() {
-            s += a;
-            m = m.max(b);
-        }
-        (s.sqrt(), m)
+        combine(partials)
     }
 
     /// `q = L p` and returns `p . q` in one pass.
@@ -79,25 +176,18 @@ impl Multigrid {
         let sp = &fine.spans;
         let wide = super::simd::wide_simd();
         sp.partials_balanced(&mut self.partials, |k| {
-            let mut s = 0.0;
-            let mut tmp = [0.0 as Real; 64];
+            let mut acc = [0.0 as Real; 4];
             for j in 0..sp.m[1] {
                 let (lo, hi) = sp.row(j, k);
-                let row = lay.at(0, j, k);
-                let mut c = row + lo;
-                while c < row + hi {
-                    let n = 64.min(row + hi - c);
-                    fine.apply_row(wide, p, c, &mut tmp[..n]);
+                if hi > lo {
+                    let c = lay.at(lo, j, k);
                     // SAFETY: slab k is written by this task only.
-                    let q = unsafe { qp.slice(c, n) };
-                    for i in 0..n {
-                        q[i] = tmp[i];
-                        s += p[c + i] * tmp[i];
-                    }
-                    c += n;
+                    let q = unsafe { qp.slice(c, hi - lo) };
+                    fine.apply_row(wide, p, c, q);
+                    dot_lanes(&mut acc, &p[c..c + hi - lo], q);
                 }
             }
-            s
+            (acc[0] + acc[1]) + (acc[2] + acc[3])
         });
         self.partials.iter().sum()
     }
@@ -110,31 +200,21 @@ impl Multigrid {
         let (p, q, inv_area) = (&self.p, &self.q, &self.inv_area);
         let sp = &fine.spans;
         sp.partials_balanced(&mut self.partials2, |k| {
-            let mut s = 0.0;
-            let mut m: Real = 0.0;
+            let mut acc = Lanes::default();
             for j in 0..sp.m[1] {
                 let (lo, hi) = sp.row(j, k);
-                let row = lay.at(0, j, k);
-                for c in row + lo..row + hi {
-                    // SAFETY: slab k is written by this task only.
-                    let x = unsafe {
-                        xp.write(c, xp.read(c) + alpha * p[c]);
-                        let x = rp.read(c) - alpha * q[c];
-                        rp.write(c, x);
-                        x
-                    };
-                    s += x * x;
-                    m = m.max(x.abs() * inv_area[c]);
+                let (c, n) = (lay.at(lo, j, k), hi - lo);
+                // SAFETY: slab k is written by this task only.
+                let (x, r) = unsafe { (xp.slice(c, n), rp.slice(c, n)) };
+                for ((x, r), (&p, &q)) in x.iter_mut().zip(r.iter_mut()).zip(p[c..c + n].iter().zip(&q[c..c + n])) {
+                    *x += alpha * p;
+                    *r -= alpha * q;
                 }
+                acc.add_norms(r, &inv_area[c..c + n]);
             }
-            (s, m)
+            acc.finish()
         });
-        let (mut s, mut m) = (0.0, 0.0 as Real);
-        for &(a, b) in self.partials2.iter() {
-            s += a;
-            m = m.max(b);
-        }
-        (s.sqrt(), m)
+        combine(&self.partials2)
     }
 
     /// `r . z`.
@@ -144,15 +224,13 @@ impl Multigrid {
         let (va, vb) = (&self.r, &self.z);
         let sp = &fine.spans;
         sp.partials_balanced(&mut self.partials, |k| {
-            let mut s = 0.0;
+            let mut acc = [0.0 as Real; 4];
             for j in 0..sp.m[1] {
                 let (lo, hi) = sp.row(j, k);
-                let row = lay.at(0, j, k);
-                for c in row + lo..row + hi {
-                    s += va[c] * vb[c];
-                }
+                let c = lay.at(lo, j, k);
+                dot_lanes(&mut acc, &va[c..c + hi - lo], &vb[c..c + hi - lo]);
             }
-            s
+            (acc[0] + acc[1]) + (acc[2] + acc[3])
         });
         self.partials.iter().sum()
     }
@@ -165,8 +243,8 @@ impl Multigrid {
         self.project_closed(0);
         {
             let xp = SyncPtr(self.x.as_mut_ptr());
-            // SAFETY (all span loops below): every cell index is visited by one task only.
-            self.fine.for_cells(|c| unsafe { xp.write(c, 0.0) });
+            // SAFETY (all row loops below): every row is visited by one task only.
+            self.fine.for_rows(|c, n| unsafe { xp.slice(c, n) }.fill(0.0));
             self.fine.sync(&mut self.x);
         }
         let (r0, m0) = Multigrid::norms_of(&self.fine, &self.r, &self.inv_area, &mut self.partials2);
@@ -207,7 +285,11 @@ impl Multigrid {
                     rz = rz_new;
                     {
                         let (pp, z) = (SyncPtr(self.p.as_mut_ptr()), &self.z);
-                        self.fine.for_cells(|c| unsafe { pp.write(c, z[c] + beta * pp.read(c)) });
+                        self.fine.for_rows(|c, n| {
+                            for (p, &z) in unsafe { pp.slice(c, n) }.iter_mut().zip(&z[c..c + n]) {
+                                *p = z + beta * *p;
+                            }
+                        });
                     }
                 }
             }
