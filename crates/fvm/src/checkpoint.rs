@@ -164,6 +164,8 @@ fn solver_state_mut(
         // Diagnostics (a captured pressure system), not state.
         capture_next: _,
         captured: _,
+        // A cache of the state's rates (cleared on restore).
+        rates: _,
     } = s;
     let [f0, f1, f2] = fpad;
     let [fo0, fo1, fo2] = force;
@@ -310,6 +312,7 @@ impl Checkpoint for FluidSolver {
         for (d, v) in col_dst.into_iter().zip(cols) {
             *d = Column::from_vec(v);
         }
+        self.rates = None;
         Ok(())
     }
 }

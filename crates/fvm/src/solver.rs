@@ -200,6 +200,9 @@ pub struct FluidSolver {
     /// Record the next step's pressure system ([`FluidSolver::capture_pressure_system`]).
     pub(crate) capture_next: bool,
     pub(crate) captured: Option<PressureSystem>,
+    /// `(max_rate, max_viscous_rate)` of the current state, computed once per state
+    /// (cleared by every change of the velocity or the sub-grid viscosity).
+    pub(crate) rates: Option<[(Real, usize); 2]>,
 }
 
 /// The coupling inputs of a step, borrowed together ([`FluidSolver::coupling_inputs_mut`]).
@@ -448,6 +451,7 @@ impl FluidSolver {
             phases: [0.0; PHASES.len()],
             capture_next: false,
             captured: None,
+            rates: None,
         };
         s.build_cut_nodes();
         {
@@ -803,11 +807,20 @@ impl FluidSolver {
         })
     }
 
+    /// `[max_rate, max_viscous_rate]` of the current state (cached until the state changes).
+    pub(crate) fn rates(&mut self) -> [(Real, usize); 2] {
+        if let Some(r) = self.rates {
+            return r;
+        }
+        let r = [self.max_rate(), self.max_viscous_rate()];
+        self.rates = Some(r);
+        r
+    }
+
     /// Largest stable time step [s]: `min(courant_max / max(sum |u|/dx),
     /// viscous_number_max * VISCOUS_LIMIT / max(nu_eff sum 4/dx^2), max_dt)`.
     pub fn stable_dt(&mut self) -> Real {
-        let (rate, _) = self.max_rate();
-        let (vrate, _) = self.max_viscous_rate();
+        let [(rate, _), (vrate, _)] = self.rates();
         let mut dt = self.params.max_dt;
         if rate > 0.0 {
             dt = dt.min(self.params.courant_max / rate);
@@ -840,14 +853,13 @@ impl FluidSolver {
     fn step_inner(&mut self, dt: Real) -> Result<FluidStepReport, FvmError> {
         let t0 = Instant::now();
         ensure!(dt.is_finite() && dt > 0.0, FvmError::InvalidTimeStep { dt });
-        let (rate, rc) = self.max_rate();
+        let [(rate, rc), (vrate, vc)] = self.rates();
         let courant = rate * dt;
         let courant_cell = self.grid.ijk(rc);
         ensure!(
             courant <= COURANT_LIMIT,
             FvmError::CourantAboveLimit { cell: courant_cell, courant, limit: COURANT_LIMIT, dt }
         );
-        let (vrate, vc) = self.max_viscous_rate();
         let viscous_number = vrate * dt;
         ensure!(
             viscous_number <= VISCOUS_LIMIT,
@@ -973,6 +985,8 @@ impl FluidSolver {
 
     /// Ghosts, LES, fluxes and the explicit operator at the current level.
     pub(crate) fn refresh_explicit(&mut self) {
+        // the velocity (and with it the sub-grid viscosity) has changed
+        self.rates = None;
         for a in 0..3 {
             self.fill_velocity_ghosts(a);
         }
