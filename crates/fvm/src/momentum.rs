@@ -120,15 +120,16 @@ fn interp<const LL: bool>(ll: Real, l: Real, r: Real, rr: Real, f: Real) -> Real
     let d = if pos { r } else { l };
     let dd = d - c;
     let du = c - u;
-    let ratio = 2.0 * du / dd;
-    let psi = if du * dd <= 0.0 {
+    // psi = clamp(2 du / dd, 0, 1) (limited linear); `c + 0.5 psi dd` is `c + du`
+    // where the ratio is below 1, so no division is needed
+    let inc = if du * dd <= 0.0 {
         0.0
     } else if 2.0 * du.abs() >= dd.abs() {
-        1.0
+        0.5 * dd
     } else {
-        ratio
+        du
     };
-    c + 0.5 * psi * dd
+    c + inc
 }
 
 impl FluidSolver {
