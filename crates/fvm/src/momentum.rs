@@ -729,8 +729,16 @@ unsafe fn explicit_slab_avx2<const A: usize, const LL: bool, const FB: bool, con
     explicit_slab::<A, LL, FB, FC>(ctx, k)
 }
 
-/// Ghost layers of a face array of component `a` ([`GV`] layers). `flux`:
-/// non-periodic ghosts are zero and the boundary node is left alone.
+/// Fills the ghost layers of a face array of component `a` (velocity, or with
+/// `flux` the volume flux, whose ghosts are zero except on periodic axes) from
+/// the boundary conditions: walls mirror about the wall with the wall velocity
+/// (and zero the boundary node), free slip mirrors, open copies the edge value,
+/// periodic wraps. Axis by axis (x, y, z), each over the ghost layers of the
+/// axes before it, so edges and corners are filled too.
+///
+/// The zero ghosts of a flux are never written by anything else (the arrays
+/// start at zero, a step writes interior nodes only and a checkpoint restores
+/// the zeros it saved), so on non-periodic axes they are left as they are.
 pub(crate) fn fill_face_ghosts(
     lay: &Layout,
     a: usize,
@@ -740,23 +748,51 @@ pub(crate) fn fill_face_ghosts(
     v: &mut [Real],
     flux: bool,
 ) {
+    /// What one side of one axis writes into its ghosts.
+    #[derive(Clone, Copy)]
+    enum Rule {
+        Zero,
+        /// Ghost = edge value (open).
+        Copy,
+        /// Ghost = 2 w - mirror (no-slip wall with velocity component `w`).
+        Wall(Real),
+        /// Ghost = mirror (free slip).
+        Mirror,
+        /// A periodic condition on an axis not treated as periodic: the edge value
+        /// across it, the wall rule along it (as the boundary conditions' match always did).
+        PeriodicFace,
+    }
     let m = lay.m;
     for b in 0..3 {
+        if flux && !per[b] {
+            continue;
+        }
         let g = lay.g[b] as isize;
         let (c1, c2) = ((b + 1) % 3, (b + 2) % 3);
         let (g1, g2) = (lay.g[c1] as isize, lay.g[c2] as isize);
         let r1 = if c1 < b { -g1..m[c1] as isize + g1 } else { 0..m[c1] as isize };
         let r2 = if c2 < b { -g2..m[c2] as isize + g2 } else { 0..m[c2] as isize };
         let nb = n[b] as isize;
+        let sb = lay.s[b] as isize;
+        let rules = [0, 1].map(|side| {
+            if flux {
+                return Rule::Zero;
+            }
+            match bcs.get(b, side) {
+                BoundaryCondition::NoSlipWall { velocity } => Rule::Wall(velocity[a]),
+                BoundaryCondition::FreeSlipWall => Rule::Mirror,
+                BoundaryCondition::Open { .. } => Rule::Copy,
+                BoundaryCondition::Periodic => Rule::PeriodicFace,
+            }
+        });
         for t2 in r2.clone() {
             for t1 in r1.clone() {
-                let at = |t: isize| {
-                    let mut q = [0isize; 3];
-                    q[b] = t;
-                    q[c1] = t1;
-                    q[c2] = t2;
-                    lay.idx(q[0], q[1], q[2])
-                };
+                let mut q = [0isize; 3];
+                q[c1] = t1;
+                q[c2] = t2;
+                // index of coordinate 0 along b in this line; `at(t)` = base + t sb
+                let base = lay.idx(q[0], q[1], q[2]) as isize;
+                let at = |t: isize| (base + t * sb) as usize;
                 if a == b {
                     // nodes 0..=nb on the faces
                     if per[b] {
@@ -769,21 +805,19 @@ pub(crate) fn fill_face_ghosts(
                     }
                     for side in 0..2 {
                         let (node, dir) = if side == 0 { (0, -1) } else { (nb, 1) };
-                        let bc = bcs.get(b, side);
-                        if flux {
-                            for s in 1..=g {
-                                v[at(node + dir * s)] = 0.0;
+                        match rules[side] {
+                            Rule::Zero => {
+                                for s in 1..=g {
+                                    v[at(node + dir * s)] = 0.0;
+                                }
                             }
-                            continue;
-                        }
-                        match bc {
-                            BoundaryCondition::Open { .. } => {
+                            Rule::Copy => {
                                 let x = v[at(node)];
                                 for s in 1..=g {
                                     v[at(node + dir * s)] = x;
                                 }
                             }
-                            _ => {
+                            Rule::Wall(_) | Rule::Mirror | Rule::PeriodicFace => {
                                 v[at(node)] = 0.0;
                                 for s in 1..=g {
                                     v[at(node + dir * s)] = -v[at(node - dir * s)];
@@ -801,21 +835,14 @@ pub(crate) fn fill_face_ghosts(
                         continue;
                     }
                     for side in 0..2 {
-                        let bc = bcs.get(b, side);
                         for s in 1..=g {
                             let (ghost, mirror, edge) =
                                 if side == 0 { (-s, s - 1, 0) } else { (nb - 1 + s, nb - s, nb - 1) };
-                            let val = if flux {
-                                0.0
-                            } else {
-                                match bc {
-                                    BoundaryCondition::NoSlipWall { velocity } => {
-                                        2.0 * velocity[a] - v[at(mirror.clamp(0, nb - 1))]
-                                    }
-                                    BoundaryCondition::FreeSlipWall => v[at(mirror.clamp(0, nb - 1))],
-                                    BoundaryCondition::Open { .. } => v[at(edge)],
-                                    BoundaryCondition::Periodic => v[at(edge)],
-                                }
+                            let val = match rules[side] {
+                                Rule::Zero => 0.0,
+                                Rule::Wall(w) => 2.0 * w - v[at(mirror.clamp(0, nb - 1))],
+                                Rule::Mirror => v[at(mirror.clamp(0, nb - 1))],
+                                Rule::Copy | Rule::PeriodicFace => v[at(edge)],
                             };
                             v[at(ghost)] = val;
                         }
