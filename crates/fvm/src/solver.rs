@@ -42,6 +42,9 @@ use std::time::Instant;
 /// Ghost layers of the face (velocity) arrays.
 pub(crate) const GV: usize = 2;
 
+/// Cells per chunk of the row kernels' stack buffers.
+const ROW_CHUNK: usize = 64;
+
 /// What one [`FluidSolver::step`] did.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct FluidStepReport {
@@ -748,24 +751,49 @@ impl FluidSolver {
         let th = &self.th;
         argmax_spans(cs, &mut self.part_arg, |k| {
             let mut best = (0.0, grid.index(0, 0, k));
+            let mut rate = [0.0 as Real; ROW_CHUNK];
             for j in 0..cs.m[1] {
                 let (lo, hi) = cs.row(j, k);
-                for i in lo..hi {
-                    if th[lc.at(i, j, k)] <= 0.0 {
-                        continue;
-                    }
-                    let mut r = 0.0;
+                let mut i0 = lo;
+                while i0 < hi {
+                    let i1 = hi.min(i0 + ROW_CHUNK);
+                    let n = i1 - i0;
+                    // the rate of every cell of the chunk (row slices, so it vectorises) ...
+                    let r = &mut rate[..n];
+                    r.fill(0.0);
                     for (a, c) in comps.iter().enumerate() {
                         if a == 1 && is2d {
                             continue;
                         }
-                        let p0 = c.lay.at(i, j, k);
+                        let p0 = c.lay.at(i0, j, k);
                         let p1 = p0 + c.lay.s[a];
-                        r += c.u[p0].abs().max(c.u[p1].abs()) / grid.widths(a)[[i, j, k][a]];
+                        let (u0, u1) = (&c.u[p0..p0 + n], &c.u[p1..p1 + n]);
+                        match a {
+                            0 => {
+                                let w = &grid.widths(0)[i0..i1];
+                                for q in 0..n {
+                                    r[q] += u0[q].abs().max(u1[q].abs()) / w[q];
+                                }
+                            }
+                            _ => {
+                                let w = grid.widths(a)[[j, j, k][a]];
+                                for q in 0..n {
+                                    r[q] += u0[q].abs().max(u1[q].abs()) / w;
+                                }
+                            }
+                        }
                     }
-                    if r > best.0 || r.is_nan() {
-                        best = (r, grid.index(i, j, k));
+                    // ... then the first maximum over the fluid cells, in cell order
+                    let c0 = lc.at(i0, j, k);
+                    for q in 0..n {
+                        if th[c0 + q] <= 0.0 {
+                            continue;
+                        }
+                        if r[q] > best.0 || r[q].is_nan() {
+                            best = (r[q], grid.index(i0 + q, j, k));
+                        }
                     }
+                    i0 = i1;
                 }
             }
             best
@@ -782,25 +810,37 @@ impl FluidSolver {
         let cs = &self.cell_spans;
         argmax_spans(cs, &mut self.part_arg, |k| {
             let mut best = (0.0, grid.index(0, 0, k));
+            let mut rate = [0.0 as Real; ROW_CHUNK];
+            let wz = grid.widths(2)[k];
+            let tz = 4.0 / (wz * wz);
             for j in 0..cs.m[1] {
                 let (lo, hi) = cs.row(j, k);
-                for i in lo..hi {
-                    if th[lc.at(i, j, k)] <= 0.0 {
-                        continue;
-                    }
-                    let c = grid.index(i, j, k);
-                    let mut s = 0.0;
-                    for a in 0..3 {
-                        if a == 1 && is2d {
-                            continue;
+                let wyj = grid.widths(1)[j];
+                let tyj = 4.0 / (wyj * wyj);
+                let mut i0 = lo;
+                while i0 < hi {
+                    let i1 = hi.min(i0 + ROW_CHUNK);
+                    let n = i1 - i0;
+                    let f0 = grid.index(i0, j, k);
+                    let (wx, sg) = (&grid.widths(0)[i0..i1], &sgs[f0..f0 + n]);
+                    let r = &mut rate[..n];
+                    for q in 0..n {
+                        // s = sum over the axes in order of 4 / w^2
+                        let mut s = 0.0;
+                        s += 4.0 / (wx[q] * wx[q]);
+                        if !is2d {
+                            s += tyj;
                         }
-                        let w = grid.widths(a)[[i, j, k][a]];
-                        s += 4.0 / (w * w);
+                        s += tz;
+                        r[q] = (nu + sg[q]) * s;
                     }
-                    let r = (nu + sgs[c]) * s;
-                    if r > best.0 {
-                        best = (r, c);
+                    let c0 = lc.at(i0, j, k);
+                    for q in 0..n {
+                        if th[c0 + q] > 0.0 && r[q] > best.0 {
+                            best = (r[q], f0 + q);
+                        }
                     }
+                    i0 = i1;
                 }
             }
             best
@@ -1222,28 +1262,55 @@ impl FluidSolver {
         write_conductances(&self.grid, &self.sp, &self.comps, self.per, self.params.boundaries, map, false, t, tdir);
     }
 
-    /// theta V dalpha/dt + sum_f A S alpha u of fluid cell (i, j, k) [m^3/s] with face velocities `which(comp)`.
+    /// `div[q]` = theta V dalpha/dt + sum_f A S alpha u* and `src[q]` = theta V dalpha/dt
+    /// [m^3/s] of the cells `(lo + q, j, k)` of one row (every cell of the range; the
+    /// caller uses the fluid ones). Contiguous row slices, so it vectorises; each
+    /// value is computed with the same operations in the same order as cell by cell.
     #[inline(always)]
-    fn cell_divergence(&self, i: usize, j: usize, k: usize, dt: Real, predicted: bool) -> (Real, Real) {
+    fn divergence_row(&self, j: usize, k: usize, lo: usize, hi: usize, dt: Real, div: &mut [Real], src: &mut [Real]) {
         let grid = &self.grid;
-        let cc = self.lay_c.at(i, j, k);
-        let flat = grid.index(i, j, k);
-        let (alpha, alpha0) = (self.alpha_c.as_slice(), self.alpha_prev.as_slice());
-        let src = self.th[cc] * grid.cell_volume(i, j, k) * (alpha[flat] - alpha0[flat]) / dt;
-        let mut div = src;
+        let n = hi - lo;
+        let (wx, wy, wz) = (&grid.widths(0)[lo..hi], grid.widths(1)[j], grid.widths(2)[k]);
+        let f0 = grid.index(lo, j, k);
+        let (alpha, alpha0) = (&self.alpha_c.as_slice()[f0..f0 + n], &self.alpha_prev.as_slice()[f0..f0 + n]);
+        let c0 = self.lay_c.at(lo, j, k);
+        let th = &self.th[c0..c0 + n];
+        let (div, src) = (&mut div[..n], &mut src[..n]);
+        for q in 0..n {
+            let v = th[q] * (wx[q] * wy * wz) * (alpha[q] - alpha0[q]) / dt;
+            src[q] = v;
+            div[q] = v;
+        }
         for (a, comp) in self.comps.iter().enumerate() {
             if !comp.solved {
                 continue;
             }
-            let (bb, c2) = ((a + 1) % 3, (a + 2) % 3);
-            let q = [i, j, k];
-            let s = grid.widths(bb)[q[bb]] * grid.widths(c2)[q[c2]];
-            let p0 = comp.lay.at(i, j, k);
+            let p0 = comp.lay.at(lo, j, k);
             let p1 = p0 + comp.lay.s[a];
-            let u = if predicted { &comp.us } else { &comp.u };
-            div += s * (comp.ap[p1] * comp.af[p1] * u[p1] - comp.ap[p0] * comp.af[p0] * u[p0]);
+            let (ap0, af0, u0) = (&comp.ap[p0..p0 + n], &comp.af[p0..p0 + n], &comp.us[p0..p0 + n]);
+            let (ap1, af1, u1) = (&comp.ap[p1..p1 + n], &comp.af[p1..p1 + n], &comp.us[p1..p1 + n]);
+            // s = widths((a + 1) % 3) * widths((a + 2) % 3), in that order
+            match a {
+                0 => {
+                    let s = wy * wz;
+                    for q in 0..n {
+                        div[q] += s * (ap1[q] * af1[q] * u1[q] - ap0[q] * af0[q] * u0[q]);
+                    }
+                }
+                1 => {
+                    for q in 0..n {
+                        let s = wz * wx[q];
+                        div[q] += s * (ap1[q] * af1[q] * u1[q] - ap0[q] * af0[q] * u0[q]);
+                    }
+                }
+                _ => {
+                    for q in 0..n {
+                        let s = wx[q] * wy;
+                        div[q] += s * (ap1[q] * af1[q] * u1[q] - ap0[q] * af0[q] * u0[q]);
+                    }
+                }
+            }
         }
-        (div, src)
     }
 
     /// Writes b = -(sum_f A S alpha u* + theta V dalpha/dt) into the solver and
@@ -1286,21 +1353,27 @@ impl FluidSolver {
             let this = &*self;
             cs.sum_max_k(&mut partials, |k| {
                 let (mut smax, mut sum): (Real, Real) = (0.0, 0.0);
+                let (mut div, mut src) = ([0.0 as Real; ROW_CHUNK], [0.0 as Real; ROW_CHUNK]);
                 for j in 0..cs.m[1] {
                     let (lo, hi) = cs.row(j, k);
-                    for i in lo..hi {
-                        let cc = lc.at(i, j, k);
-                        let mut val = 0.0;
-                        if th[cc] > 0.0 {
-                            let (div, src) = this.cell_divergence(i, j, k, dt, true);
-                            smax = smax.max(src.abs() * inv_area[cc]);
-                            if invd[map.at(i, j, k)] != 0.0 {
-                                val = -div;
+                    let mut i0 = lo;
+                    while i0 < hi {
+                        let i1 = hi.min(i0 + ROW_CHUNK);
+                        this.divergence_row(j, k, i0, i1, dt, &mut div, &mut src);
+                        for i in i0..i1 {
+                            let cc = lc.at(i, j, k);
+                            let mut val = 0.0;
+                            if th[cc] > 0.0 {
+                                smax = smax.max(src[i - i0].abs() * inv_area[cc]);
+                                if invd[map.at(i, j, k)] != 0.0 {
+                                    val = -div[i - i0];
+                                }
                             }
+                            sum += val;
+                            // SAFETY: cell (i, j, k) is written by the task of slab k only.
+                            unsafe { bp.write(map.at(i, j, k), val) };
                         }
-                        sum += val;
-                        // SAFETY: cell (i, j, k) is written by the task of slab k only.
-                        unsafe { bp.write(map.at(i, j, k), val) };
+                        i0 = i1;
                     }
                 }
                 (sum, smax)
@@ -1374,15 +1447,20 @@ impl FluidSolver {
             let this = &*self;
             cs.sum_max_k(&mut partials, |k| {
                 let mut mx: Real = 0.0;
+                let (mut div, mut src) = ([0.0 as Real; ROW_CHUNK], [0.0 as Real; ROW_CHUNK]);
                 for j in 0..cs.m[1] {
                     let (lo, hi) = cs.row(j, k);
-                    for i in lo..hi {
-                        let cc = lc.at(i, j, k);
-                        if th[cc] <= 0.0 {
-                            continue;
+                    let mut i0 = lo;
+                    while i0 < hi {
+                        let i1 = hi.min(i0 + ROW_CHUNK);
+                        this.divergence_row(j, k, i0, i1, dt, &mut div, &mut src);
+                        for i in i0..i1 {
+                            let cc = lc.at(i, j, k);
+                            if th[cc] > 0.0 {
+                                mx = mx.max(div[i - i0].abs() * inv_area[cc]);
+                            }
                         }
-                        let (div, _) = this.cell_divergence(i, j, k, dt, true);
-                        mx = mx.max(div.abs() * inv_area[cc]);
+                        i0 = i1;
                     }
                 }
                 (0.0, mx)
