@@ -19,58 +19,87 @@ use ifprs_benches::{threads, time};
 use ifprs_fvm::{MultigridMode, MultigridParams, PressureSystem};
 
 fn main() {
-    let files: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
+    let files: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--"))
+        .collect();
     if files.is_empty() {
-        eprintln!("usage: pressure_solve SYSTEM.bin [...] (write one with benches/pressure_solve.py)");
+        eprintln!(
+            "usage: pressure_solve SYSTEM.bin [...] (write one with benches/pressure_solve.py)"
+        );
         return;
     }
-    let reps: usize = std::env::var("IFPRS_BENCH_REPS").ok().and_then(|v| v.parse().ok()).unwrap_or(7);
+    let reps: usize = std::env::var("IFPRS_BENCH_REPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(7);
     println!("{} rayon thread(s), median of {reps}\n", threads());
-    println!("| system | cells | unknowns | levels | setup [ms] | solve [ms] | MG-PCG cycles | factor / cycle | V-cycle factor |");
-    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!(
+        "| system | V-cycle precision | cells | unknowns | levels | setup [ms] | solve [ms] | MG-PCG cycles | factor / cycle | V-cycle factor |"
+    );
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let precisions: &[bool] = if std::env::var("IFPRS_BENCH_SINGLE_ONLY").is_ok() {
+        &[true]
+    } else {
+        &[true, false]
+    };
     for f in files {
         let data = std::fs::read(&f).unwrap_or_else(|e| panic!("{f}: {e}"));
         let sys = PressureSystem::from_bytes(&data).unwrap_or_else(|e| panic!("{f}: {e}"));
-        let params = MultigridParams::default();
-        let mut mg = sys.multigrid(params).expect("hierarchy");
-        let setup = time(1, reps, || mg.update_coefficients().expect("setup"));
-        let mut rep = None;
-        let solve = time(1, reps, || rep = Some(sys.solve(&mut mg).expect("solve").0));
-        let rep = rep.unwrap();
-        // standalone V-cycle: plain cycles to a tight tolerance, factor over cycles 2..=9
-        let mut vp = params;
-        vp.mode = MultigridMode::VCycle;
-        vp.max_cycles = 9;
-        let mut mgv = sys.multigrid(vp).expect("hierarchy");
-        let mut phi = vec![0.0; sys.rhs.len()];
-        // IFPRS_BENCH_SOLVE_ONLY: skip the V-cycle measurement (instruction counts of the solve alone)
-        if std::env::var("IFPRS_BENCH_SOLVE_ONLY").is_err() {
-            let _ = mgv.solve_to(&sys.rhs, &mut phi, 0.0, 1.0);
-        }
-        let h = mgv.history();
-        if std::env::var("IFPRS_BENCH_HISTORY").is_ok() {
-            let fs: Vec<String> = h.windows(2).map(|w| format!("{:.3}", w[1] / w[0])).collect();
-            eprintln!(
-                "{f}: V-cycle factors {}; levels {:?}, non-zeros {:?}, colours {:?}",
-                fs.join(" "),
-                mg.level_sizes(),
-                mg.level_nonzeros(),
-                mg.level_colours()
+        for &single in precisions {
+            let mut params = MultigridParams::default();
+            params.single_precision = single;
+            let mut mg = sys.multigrid(params).expect("hierarchy");
+            let setup = time(1, reps, || mg.update_coefficients().expect("setup"));
+            let mut rep = None;
+            let solve = time(1, reps, || rep = Some(sys.solve(&mut mg).expect("solve").0));
+            let rep = rep.unwrap();
+            // standalone V-cycle: plain cycles to a tight tolerance, factor over cycles 2..=9
+            let mut vp = params;
+            vp.mode = MultigridMode::VCycle;
+            vp.max_cycles = 9;
+            let mut mgv = sys.multigrid(vp).expect("hierarchy");
+            let mut phi = vec![0.0; sys.rhs.len()];
+            // IFPRS_BENCH_SOLVE_ONLY: skip the V-cycle measurement (instruction counts of the solve alone)
+            if std::env::var("IFPRS_BENCH_SOLVE_ONLY").is_err() {
+                let _ = mgv.solve_to(&sys.rhs, &mut phi, 0.0, 1.0);
+            }
+            let h = mgv.history();
+            if std::env::var("IFPRS_BENCH_HISTORY").is_ok() {
+                let fs: Vec<String> = h
+                    .windows(2)
+                    .map(|w| format!("{:.3}", w[1] / w[0]))
+                    .collect();
+                eprintln!(
+                    "{f}: V-cycle factors {}; levels {:?}, non-zeros {:?}, colours {:?}",
+                    fs.join(" "),
+                    mg.level_sizes(),
+                    mg.level_nonzeros(),
+                    mg.level_colours()
+                );
+            }
+            let vfac = if h.len() > 2 {
+                (h[h.len() - 1] / h[1]).powf(1.0 / (h.len() - 2) as f64)
+            } else {
+                f64::NAN
+            };
+            let active = sys.active.iter().filter(|&&a| a).count();
+            let n = sys.n();
+            let name = std::path::Path::new(&f)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or(f.clone());
+            println!(
+                "| {name} | {} | {} | {active} | {} | {:.2} | {:.2} | {} | {:.3} | {:.3} |",
+                if single { "single" } else { "double" },
+                n[0] * n[1] * n[2],
+                mg.levels(),
+                1e3 * setup.median_s,
+                1e3 * solve.median_s,
+                rep.cycles,
+                rep.mean_factor,
+                vfac
             );
         }
-        let vfac = if h.len() > 2 { (h[h.len() - 1] / h[1]).powf(1.0 / (h.len() - 2) as f64) } else { f64::NAN };
-        let active = sys.active.iter().filter(|&&a| a).count();
-        let n = sys.n();
-        let name = std::path::Path::new(&f).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or(f.clone());
-        println!(
-            "| {name} | {} | {active} | {} | {:.2} | {:.2} | {} | {:.3} | {:.3} |",
-            n[0] * n[1] * n[2],
-            mg.levels(),
-            1e3 * setup.median_s,
-            1e3 * solve.median_s,
-            rep.cycles,
-            rep.mean_factor,
-            vfac
-        );
     }
 }

@@ -124,6 +124,31 @@ pub(crate) struct SendPtr<T>(pub *mut T);
 unsafe impl<T> Send for SendPtr<T> {}
 unsafe impl<T> Sync for SendPtr<T> {}
 
+impl<T: Copy> SendPtr<T> {
+    /// # Safety
+    /// `i` in bounds; no other task writes element `i` concurrently and no other
+    /// task reads it while this one writes.
+    #[inline(always)]
+    pub unsafe fn write(self, i: usize, v: T) {
+        *self.0.add(i) = v;
+    }
+    /// # Safety
+    /// `i` in bounds; nobody writes element `i` concurrently.
+    #[inline(always)]
+    pub unsafe fn read(self, i: usize) -> T {
+        *self.0.add(i)
+    }
+    /// The elements `[start, start + len)` as a mutable slice.
+    ///
+    /// # Safety
+    /// The range is in bounds and no other task reads or writes it while the slice lives.
+    #[inline(always)]
+    #[allow(clippy::mut_from_ref)]
+    pub unsafe fn slice<'a>(self, start: usize, len: usize) -> &'a mut [T] {
+        std::slice::from_raw_parts_mut(self.0.add(start), len)
+    }
+}
+
 impl Spans {
     /// Ranges covering every point where `active(i, j, k)`.
     pub fn new<F: Fn(usize, usize, usize) -> bool>(m: [usize; 3], active: F) -> Spans {

@@ -196,6 +196,11 @@ pub struct MultigridParams {
     pub max_coarse_cells: usize,
     /// Plain V-cycles or PCG.
     pub mode: MultigridMode,
+    /// Run the V-cycle (the preconditioner) in single precision. The Krylov
+    /// iteration, its residual and the stopping test stay in double precision
+    /// (flexible CG), so the solution meets the same tolerance; the cycle moves
+    /// half the bytes.
+    pub single_precision: bool,
 }
 
 impl Default for MultigridParams {
@@ -207,6 +212,7 @@ impl Default for MultigridParams {
             post_smooth: 3,
             max_coarse_cells: 96,
             mode: MultigridMode::Pcg,
+            single_precision: true,
         }
     }
 }

@@ -30,6 +30,7 @@
 //! It must not know about velocities or the Krylov iteration.
 
 use super::coarse::{Coarse, Sums};
+use super::simd::Float;
 use ifprs_core::Real;
 
 /// Strength threshold of a face relative to the largest of each of its cells.
@@ -244,7 +245,13 @@ fn axis_distance(x: Real, y: Real, period: Real) -> Real {
 /// The coarse graph of `agg` and the level's static structure.
 /// The coarse unknowns are numbered colour by colour: the third result maps the
 /// aggregate numbers of `agg` to the level's unknowns.
-fn coarsen(g: &Graph, agg: &[u32], nc: usize, length: [Real; 3], periodic: [bool; 3]) -> (Graph, Coarse, Vec<u32>) {
+fn coarsen<F: Float>(
+    g: &Graph,
+    agg: &[u32],
+    nc: usize,
+    length: [Real; 3],
+    periodic: [bool; 3],
+) -> (Graph, Coarse<F>, Vec<u32>) {
     let mut vol = vec![0.0; nc];
     let mut cen = vec![[0.0; 3]; nc];
     let mut block = vec![[0u32; 3]; nc];
@@ -437,9 +444,11 @@ fn coarsen(g: &Graph, agg: &[u32], nc: usize, length: [Real; 3], periodic: [bool
         n: nc,
         row,
         col,
-        val: vec![0.0; nnz],
-        diag: vec![0.0; nc],
-        inv_diag: vec![0.0; nc],
+        val64: vec![0.0; nnz],
+        diag64: vec![0.0; nc],
+        val: vec![F::ZERO; nnz],
+        diag: vec![F::ZERO; nc],
+        inv_diag: vec![F::ZERO; nc],
         tdir: vec![0.0; nc],
         edge_sums: es,
         edge_pos,
@@ -451,9 +460,9 @@ fn coarsen(g: &Graph, agg: &[u32], nc: usize, length: [Real; 3], periodic: [bool
         child,
         agg: Vec::new(),
         colour_ptr,
-        phi: vec![0.0; nc],
-        rhs: vec![0.0; nc],
-        res: vec![0.0; nc],
+        phi: vec![F::ZERO; nc],
+        rhs: vec![F::ZERO; nc],
+        res: vec![F::ZERO; nc],
     };
     (cg, level, newof)
 }
@@ -489,9 +498,9 @@ fn compressed_rows(n: usize, eu: &[u32], ev: &[u32]) -> (Vec<u32>, Vec<u32>, Vec
 /// solved directly) and the aggregate of each padded fine cell (`u32::MAX` for
 /// cells without an unknown). `max_coarse`: stop once a level has at most this
 /// many unknowns.
-pub(crate) fn build(f: &FineGraph, max_coarse: usize) -> (Vec<Coarse>, Vec<u32>) {
+pub(crate) fn build<F: Float>(f: &FineGraph, max_coarse: usize) -> (Vec<Coarse<F>>, Vec<u32>) {
     let mut g = fine_graph(f);
-    let mut levels: Vec<Coarse> = Vec::new();
+    let mut levels: Vec<Coarse<F>> = Vec::new();
     let mut fine_agg = vec![u32::MAX; f.lay.len()];
     loop {
         let first = levels.is_empty();
@@ -514,7 +523,7 @@ pub(crate) fn build(f: &FineGraph, max_coarse: usize) -> (Vec<Coarse>, Vec<u32>)
         if !first && nc >= g.n {
             break;
         }
-        let (cg, level, newof) = coarsen(&g, &agg, nc, f.length, f.periodic);
+        let (cg, level, newof) = coarsen::<F>(&g, &agg, nc, f.length, f.periodic);
         let agg: Vec<u32> = agg.iter().map(|&a| newof[a as usize]).collect();
         if first {
             for u in 0..g.n {

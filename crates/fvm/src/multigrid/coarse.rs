@@ -14,7 +14,8 @@
 //! hierarchy, so results do not depend on the thread count. It must not know
 //! about the grid, velocities or the Krylov iteration.
 
-use crate::par::{SendPtr, SyncPtr};
+use super::simd::Float;
+use crate::par::SendPtr;
 use ifprs_core::Real;
 use rayon::prelude::*;
 
@@ -44,17 +45,21 @@ impl Sums {
     }
 }
 
-/// One coarse level (see the module documentation).
+/// One coarse level (see the module documentation), smoothed in precision `F`
+/// (its operator is recomputed in double precision and rounded).
 #[derive(Debug, Default)]
-pub(crate) struct Coarse {
+pub(crate) struct Coarse<F: Float> {
     /// Unknowns.
     pub n: usize,
-    /// Compressed rows of the off-diagonal conductances `T_ij > 0` (`A_ij = -T_ij`).
+    /// Compressed rows of the off-diagonal conductances `T_ij > 0` (`A_ij = -T_ij`),
+    /// in double precision (`val64`, `diag64`: the direct solve) and in `F`.
     pub row: Vec<u32>,
     pub col: Vec<u32>,
-    pub val: Vec<Real>,
-    pub diag: Vec<Real>,
-    pub inv_diag: Vec<Real>,
+    pub val64: Vec<Real>,
+    pub diag64: Vec<Real>,
+    pub val: Vec<F>,
+    pub diag: Vec<F>,
+    pub inv_diag: Vec<F>,
     /// Dirichlet conductance of each unknown (all axes).
     pub tdir: Vec<Real>,
     /// Undirected edges: their conductance from the level below (`edge_sums`),
@@ -74,9 +79,9 @@ pub(crate) struct Coarse {
     /// Unknowns are numbered colour by colour: colour `c` is the rows
     /// `colour_ptr[c]..colour_ptr[c + 1]` (no two rows of a colour are coupled).
     pub colour_ptr: Vec<u32>,
-    pub phi: Vec<Real>,
-    pub rhs: Vec<Real>,
-    pub res: Vec<Real>,
+    pub phi: Vec<F>,
+    pub rhs: Vec<F>,
+    pub res: Vec<F>,
 }
 
 /// Calls `f(r0, r1)` for chunks `r0..r1` covering the rows `lo..hi`, in parallel.
@@ -97,24 +102,27 @@ fn par_range<F: Fn(usize) + Sync + Send>(n: usize, f: F) {
     par_chunks(0, n, |r0, r1| (r0..r1).for_each(&f))
 }
 
-impl Coarse {
+impl<F: Float> Coarse<F> {
     /// Recomputes the operator from the level below: `edge_from` holds the lower
     /// level's edge conductances (the fine face arrays, concatenated by axis, on
     /// level 1), `dir_from` its Dirichlet values.
     pub fn update(&mut self, edge_from: &[Real], dir_from: &[Real]) {
         {
             let ev = SendPtr(self.edge_val.as_mut_ptr());
+            let v64 = SendPtr(self.val64.as_mut_ptr());
             let vp = SendPtr(self.val.as_mut_ptr());
             let (sums, pos) = (&self.edge_sums, &self.edge_pos);
             par_range(sums.len(), |e| {
-                let (ev, vp) = (ev, vp);
+                let (ev, v64, vp) = (ev, v64, vp);
                 let v = sums.eval(e, edge_from);
                 let (p, q) = pos[e];
                 // SAFETY: edge e and its two row positions are written by this task only.
                 unsafe {
                     *ev.0.add(e) = v;
-                    *vp.0.add(p as usize) = v;
-                    *vp.0.add(q as usize) = v;
+                    *v64.0.add(p as usize) = v;
+                    *v64.0.add(q as usize) = v;
+                    *vp.0.add(p as usize) = F::from_f64(v);
+                    *vp.0.add(q as usize) = F::from_f64(v);
                 }
             });
         }
@@ -124,8 +132,9 @@ impl Coarse {
             self.dir_val[d] = v;
             self.tdir[self.dir_unknown[d] as usize] += v;
         }
-        let (row, val, tdir) = (&self.row, &self.val, &self.tdir);
-        let (dp, ip) = (SyncPtr(self.diag.as_mut_ptr()), SyncPtr(self.inv_diag.as_mut_ptr()));
+        let (row, val, tdir) = (&self.row, &self.val64, &self.tdir);
+        let d64 = SendPtr(self.diag64.as_mut_ptr());
+        let (dp, ip) = (SendPtr(self.diag.as_mut_ptr()), SendPtr(self.inv_diag.as_mut_ptr()));
         par_range(self.n, |r| {
             let (a, b) = (row[r] as usize, row[r + 1] as usize);
             let mut d = 0.0;
@@ -135,8 +144,9 @@ impl Coarse {
             d += tdir[r];
             // SAFETY: row r is written by this task only.
             unsafe {
-                dp.write(r, d);
-                ip.write(r, if d > 0.0 { 1.0 / d } else { 0.0 });
+                d64.write(r, d);
+                dp.write(r, F::from_f64(d));
+                ip.write(r, F::from_f64(if d > 0.0 { 1.0 / d } else { 0.0 }));
             }
         });
     }
@@ -145,7 +155,7 @@ impl Coarse {
     /// (colours ascending when `forward`, descending otherwise).
     pub fn smooth(&mut self, sweeps: usize, forward: bool, zero_start: bool) {
         if zero_start {
-            self.phi.iter_mut().for_each(|p| *p = 0.0);
+            self.phi.iter_mut().for_each(|p| *p = F::ZERO);
         }
         let nc = self.colour_ptr.len() - 1;
         for _ in 0..sweeps {
@@ -153,7 +163,7 @@ impl Coarse {
                 let c = if forward { q } else { nc - 1 - q };
                 let (lo, hi) = (self.colour_ptr[c] as usize, self.colour_ptr[c + 1] as usize);
                 let (row, col, val, rhs, invd) = (&self.row, &self.col, &self.val, &self.rhs, &self.inv_diag);
-                let pp = SyncPtr(self.phi.as_mut_ptr());
+                let pp = SendPtr(self.phi.as_mut_ptr());
                 par_chunks(lo, hi, |r0, r1| {
                     let (rows, rh, iv) = (&row[r0..=r1], &rhs[r0..r1], &invd[r0..r1]);
                     for q in 0..r1 - r0 {
@@ -175,7 +185,7 @@ impl Coarse {
     /// `res = rhs - A phi`.
     pub fn residual(&mut self) {
         let (row, col, val, rhs, diag, phi) = (&self.row, &self.col, &self.val, &self.rhs, &self.diag, &self.phi);
-        let rp = SyncPtr(self.res.as_mut_ptr());
+        let rp = SendPtr(self.res.as_mut_ptr());
         par_chunks(0, self.n, |r0, r1| {
             // SAFETY: rows r0..r1 are written by this task only.
             let out = unsafe { rp.slice(r0, r1 - r0) };
@@ -192,15 +202,15 @@ impl Coarse {
     }
 
     /// `rhs = sum of the children's residuals` (`from`: the level below's residual).
-    pub fn restrict_from(&mut self, from: &[Real]) {
+    pub fn restrict_from(&mut self, from: &[F]) {
         let (cp, ch) = (&self.child_ptr, &self.child);
-        let rp = SyncPtr(self.rhs.as_mut_ptr());
+        let rp = SendPtr(self.rhs.as_mut_ptr());
         par_chunks(0, self.n, |r0, r1| {
             // SAFETY: rows r0..r1 are written by this task only.
             let out = unsafe { rp.slice(r0, r1 - r0) };
             let ptr = &cp[r0..=r1];
             for q in 0..r1 - r0 {
-                let mut s = 0.0;
+                let mut s = F::ZERO;
                 for &c in &ch[ptr[q] as usize..ptr[q + 1] as usize] {
                     s += from[c as usize];
                 }
@@ -210,9 +220,9 @@ impl Coarse {
     }
 
     /// `phi += next.phi[agg]`: the next level's correction, piecewise constant.
-    pub fn prolong_from(&mut self, next_phi: &[Real]) {
+    pub fn prolong_from(&mut self, next_phi: &[F]) {
         let agg = &self.agg;
-        let pp = SyncPtr(self.phi.as_mut_ptr());
+        let pp = SendPtr(self.phi.as_mut_ptr());
         par_chunks(0, self.n, |r0, r1| {
             // SAFETY: rows r0..r1 are written by this task only.
             let out = unsafe { pp.slice(r0, r1 - r0) };

@@ -8,6 +8,7 @@
 //! the finer levels.
 
 use super::coarse::Coarse;
+use super::simd::Float;
 use crate::error::FvmError;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt;
@@ -30,7 +31,7 @@ impl Direct {
     }
 
     /// Factors the operator of `lv` (`tolerance` only names the limit in the error).
-    pub fn factor(&mut self, lv: &Coarse, tolerance: Real) -> Result<(), FvmError> {
+    pub fn factor<F: Float>(&mut self, lv: &Coarse<F>, tolerance: Real) -> Result<(), FvmError> {
         let nd = lv.n;
         if nd == 0 {
             return Ok(());
@@ -38,11 +39,11 @@ impl Direct {
         let mut m = self.chol.as_mut();
         m.fill(0.0);
         for r in 0..nd {
-            m[(r, r)] = lv.diag[r];
+            m[(r, r)] = lv.diag64[r];
             for e in lv.row[r] as usize..lv.row[r + 1] as usize {
                 let c = lv.col[e] as usize;
                 if c != r {
-                    m[(r, c)] -= lv.val[e];
+                    m[(r, c)] -= lv.val64[e];
                 }
             }
         }
@@ -63,10 +64,10 @@ impl Direct {
                 let r = self.queue[qi];
                 qi += 1;
                 dir += lv.tdir[r];
-                dsum += lv.diag[r];
+                dsum += lv.diag64[r];
                 for e in lv.row[r] as usize..lv.row[r + 1] as usize {
                     let c = lv.col[e] as usize;
-                    if lv.val[e] != 0.0 && self.comp[c] == u32::MAX {
+                    if lv.val64[e] != 0.0 && self.comp[c] == u32::MAX {
                         self.comp[c] = next;
                         self.queue.push(c);
                     }
@@ -91,17 +92,17 @@ impl Direct {
     }
 
     /// `lv.phi = A^-1 lv.rhs` with the factorisation of the last [`Direct::factor`].
-    pub fn solve(&mut self, lv: &mut Coarse) {
+    pub fn solve<F: Float>(&mut self, lv: &mut Coarse<F>) {
         if lv.n == 0 {
             return;
         }
         for r in 0..lv.n {
-            self.rhs[(r, 0)] = lv.rhs[r];
+            self.rhs[(r, 0)] = lv.rhs[r].to_f64();
         }
         let stack = MemStack::new(&mut self.mem);
         llt::solve::solve_in_place(self.chol.as_ref(), self.rhs.as_mut(), Par::Seq, stack);
         for r in 0..lv.n {
-            lv.phi[r] = self.rhs[(r, 0)];
+            lv.phi[r] = F::from_f64(self.rhs[(r, 0)]);
         }
     }
 }

@@ -2,8 +2,11 @@
 //! red-black smoother.
 //!
 //! Owns [`FineMap`] (how a physical cell `(i, j, k)` maps into the level's padded
-//! arrays) and [`Fine`] (conductances, diagonals, iterate and right-hand side of
-//! the fine grid, with its red-black Gauss-Seidel half-sweeps and residual).
+//! arrays), [`Fine`] (the fine operator in double precision: conductances,
+//! diagonals, the mask, the row ranges; what the Krylov iteration applies) and
+//! [`Smoother`] (the fine level of the V-cycle in its own precision: a copy of the
+//! coefficients, its iterate, right-hand side and residual, with the red-black
+//! Gauss-Seidel half-sweeps).
 //!
 //! The arrays are stored with the grid's *longest* axis as the unit-stride axis
 //! (internal axis 0), and a flat axis (the `y` of 2D mode) as the outermost one
@@ -13,9 +16,9 @@
 //! in parallel over work-balanced ranges of internal axis-2 slabs. It must not
 //! know about the coarse levels or the Krylov iteration.
 
-use super::simd::{gs_row_dispatch, lx_row_dispatch, wide_simd, Stencil};
+use super::simd::{gs_row_dispatch, lx_row_dispatch, wide_simd, Float, Stencil};
 use crate::grid::Layout;
-use crate::par::{Spans, SyncPtr};
+use crate::par::{SendPtr, Spans, SyncPtr};
 use ifprs_core::Real;
 
 /// Physical -> internal index map of the fine level.
@@ -99,12 +102,6 @@ pub(crate) struct Fine {
     pub tdir: Vec<Real>,
     pub diag: Vec<Real>,
     pub inv_diag: Vec<Real>,
-    /// Iterate of the V-cycle on this level.
-    pub phi: Vec<Real>,
-    /// Right-hand side of the V-cycle on this level.
-    pub rhs: Vec<Real>,
-    /// Residual scratch (restriction input).
-    pub res: Vec<Real>,
 }
 
 impl Fine {
@@ -126,10 +123,13 @@ impl Fine {
             tdir: vec![0.0; 3 * len],
             diag: z(),
             inv_diag: z(),
-            phi: z(),
-            rhs: z(),
-            res: z(),
         }
+    }
+
+    /// Length of the padded arrays.
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.map.lay.len()
     }
 
     pub fn make_spans(&mut self) {
@@ -145,19 +145,19 @@ impl Fine {
     /// The conductances of each internal axis.
     #[inline]
     pub fn t3(&self) -> [&[Real]; 3] {
-        let len = self.phi.len();
+        let len = self.len();
         [&self.t[..len], &self.t[len..2 * len], &self.t[2 * len..]]
     }
 
     /// The Dirichlet conductances of each internal axis.
     #[inline]
     pub fn tdir3(&self) -> [&[Real]; 3] {
-        let len = self.phi.len();
+        let len = self.len();
         [&self.tdir[..len], &self.tdir[len..2 * len], &self.tdir[2 * len..]]
     }
 
     /// Copies interior boundary layers into the ghost layers of periodic axes.
-    pub fn sync_periodic(lay: &Layout, n: [usize; 3], periodic: [bool; 3], v: &mut [Real]) {
+    pub fn sync_periodic<F: Copy>(lay: &Layout, n: [usize; 3], periodic: [bool; 3], v: &mut [F]) {
         for a in 0..3 {
             // a single periodic cell couples only to itself (zero conductance): nothing to copy
             if !periodic[a] || n[a] == 1 {
@@ -185,7 +185,7 @@ impl Fine {
         }
     }
 
-    pub fn sync(&self, v: &mut [Real]) {
+    pub fn sync<F: Copy>(&self, v: &mut [F]) {
         Fine::sync_periodic(&self.map.lay, self.n, self.periodic, v);
     }
 
@@ -220,116 +220,19 @@ impl Fine {
         });
     }
 
-    fn stencil(&self) -> Stencil<'_> {
+    fn stencil<'a>(&'a self, rhs: &'a [Real]) -> Stencil<'a, Real> {
         let lay = self.lay();
-        Stencil {
-            t: self.t3(),
-            diag: &self.diag,
-            inv_diag: &self.inv_diag,
-            rhs: &self.rhs,
-            s1: lay.s[1],
-            s2: lay.s[2],
-        }
-    }
-
-    /// One red (colour 0) or black (colour 1) Gauss-Seidel half-sweep.
-    pub fn gs_colour(&mut self, colour: usize) {
-        if self.axis2 {
-            self.gs_sweep::<true>(colour);
-        } else {
-            self.gs_sweep::<false>(colour);
-        }
-        let (lay, n, per) = (self.lay(), self.n, self.periodic);
-        Fine::sync_periodic(&lay, n, per, &mut self.phi);
-    }
-
-    /// The first red half-sweep from a zero initial guess: `rhs / diag` on red
-    /// cells, zero on black ones (the values of a plain sweep from zero).
-    pub fn gs_first_red(&mut self) {
-        let lay = self.lay();
-        let ptr = SyncPtr(self.phi.as_mut_ptr());
-        let (rhs, invd) = (&self.rhs[..], &self.inv_diag[..]);
-        let sp = &self.spans;
-        sp.par_balanced(|k| {
-            for j in 0..sp.m[1] {
-                let (lo, hi) = sp.row(j, k);
-                if hi <= lo {
-                    continue;
-                }
-                let c = lay.at(lo, j, k);
-                let n = hi - lo;
-                // SAFETY: slab k is written by this task only.
-                let out = unsafe { ptr.slice(c, n) };
-                let first = (lo + j + k) % 2; // 0: the row starts on a red cell
-                for (q, (o, (&r, &d))) in out.iter_mut().zip(rhs[c..c + n].iter().zip(&invd[c..c + n])).enumerate() {
-                    *o = if (q + first) % 2 == 0 { r * d } else { 0.0 };
-                }
-            }
-        });
-        let (n, per) = (self.n, self.periodic);
-        Fine::sync_periodic(&lay, n, per, &mut self.phi);
-    }
-
-    /// Half-sweep kernel. Cells without an unknown inside the spans have `1/diag = 0`
-    /// and stay at (signed) zero, so the loop needs no branch.
-    fn gs_sweep<const A2: bool>(&mut self, colour: usize) {
-        let lay = self.lay();
-        let s2 = lay.s[2];
-        let ptr = SyncPtr(self.phi.as_mut_ptr());
-        let len = self.phi.len();
-        let st = self.stencil();
-        let sp = &self.spans;
-        let wide = wide_simd();
-        sp.par_balanced_two_phase(|k| {
-            for j in 0..sp.m[1] {
-                let (lo, hi) = sp.row(j, k);
-                if lo >= hi {
-                    continue;
-                }
-                let base = lay.at(0, j, k);
-                // every index below is inside the padded arrays (one ghost layer on every axis)
-                assert!(base + hi + s2 <= len && base + lo >= s2);
-                // SAFETY: the slab belongs to this task's range (two-phase ranges); bounds asserted.
-                unsafe { gs_row_dispatch::<A2>(wide, ptr, &st, base + lo, hi - lo, (lo + j + k + colour) % 2) };
-            }
-        });
-    }
-
-    /// `res = rhs - L phi` on the active cells (0 elsewhere in the spans).
-    pub fn residual(&mut self) {
-        let lay = self.lay();
-        let out = SyncPtr(self.res.as_mut_ptr());
-        let st = self.stencil();
-        let phi = &self.phi[..];
-        let sp = &self.spans;
-        let wide = wide_simd();
-        let a2 = self.axis2;
-        sp.par_balanced(|k| {
-            for j in 0..sp.m[1] {
-                let (lo, hi) = sp.row(j, k);
-                if lo >= hi {
-                    continue;
-                }
-                let c = lay.at(lo, j, k);
-                // SAFETY: slab k of `res` is written by this task only.
-                let o = unsafe { out.slice(c, hi - lo) };
-                if a2 {
-                    lx_row_dispatch::<true, true>(wide, &st, phi, c, o);
-                } else {
-                    lx_row_dispatch::<true, false>(wide, &st, phi, c, o);
-                }
-            }
-        });
+        Stencil { t: self.t3(), diag: &self.diag, inv_diag: &self.inv_diag, rhs, s1: lay.s[1], s2: lay.s[2] }
     }
 
     /// `out = L x` on one row chunk (for the Krylov loop): see [`lx_row_dispatch`].
     #[inline(always)]
     pub fn apply_row(&self, wide: bool, x: &[Real], c0: usize, out: &mut [Real]) {
-        let st = self.stencil();
+        let st = self.stencil(&self.diag);
         if self.axis2 {
-            lx_row_dispatch::<false, true>(wide, &st, x, c0, out);
+            lx_row_dispatch::<Real, false, true>(wide, &st, x, c0, out);
         } else {
-            lx_row_dispatch::<false, false>(wide, &st, x, c0, out);
+            lx_row_dispatch::<Real, false, false>(wide, &st, x, c0, out);
         }
     }
 
@@ -372,6 +275,161 @@ impl Fine {
                 let row = lay.at(0, j, k);
                 for c in row + lo..row + hi {
                     f(c);
+                }
+            }
+        });
+    }
+}
+
+/// The fine level of the V-cycle in precision `F`: the coefficients of [`Fine`]
+/// rounded to `F` (refreshed by [`Smoother::load`]), with the level's iterate,
+/// right-hand side and residual.
+pub(crate) struct Smoother<F: Float> {
+    /// Conductances, internal axis by axis (as [`Fine::t`]).
+    pub t: Vec<F>,
+    pub diag: Vec<F>,
+    pub inv_diag: Vec<F>,
+    pub phi: Vec<F>,
+    pub rhs: Vec<F>,
+    pub res: Vec<F>,
+}
+
+impl<F: Float> Smoother<F> {
+    pub fn new(len: usize) -> Smoother<F> {
+        let z = || vec![F::ZERO; len];
+        Smoother { t: vec![F::ZERO; 3 * len], diag: z(), inv_diag: z(), phi: z(), rhs: z(), res: z() }
+    }
+
+    /// Rounds the fine operator's conductances and diagonals to `F`, where the
+    /// stencil of an active cell reads them (the minus and plus faces of every cell of
+    /// the spans; the rest stays zero).
+    pub fn load(&mut self, fine: &Fine) {
+        let lay = fine.lay();
+        let len = fine.len();
+        let tp = SendPtr(self.t.as_mut_ptr());
+        let (dp, ip) = (SendPtr(self.diag.as_mut_ptr()), SendPtr(self.inv_diag.as_mut_ptr()));
+        let (t, d, iv) = (&fine.t, &fine.diag, &fine.inv_diag);
+        let cvt = |dst: SendPtr<F>, src: &[Real], at: usize, n: usize| {
+            // SAFETY: see the callers (disjoint slabs, or identical values written twice).
+            for (o, &x) in unsafe { dst.slice(at, n) }.iter_mut().zip(&src[at..at + n]) {
+                *o = F::from_f64(x);
+            }
+        };
+        let sp = &fine.spans;
+        // two phases: the plus faces of a slab's cells lie in the next slab
+        sp.par_balanced_two_phase(|k| {
+            for j in 0..sp.m[1] {
+                let (lo, hi) = sp.row(j, k);
+                if hi <= lo {
+                    continue;
+                }
+                let (c, n) = (lay.at(lo, j, k), hi - lo);
+                cvt(dp, d, c, n);
+                cvt(ip, iv, c, n);
+                cvt(tp, t, c, n + 1);
+                for a in 1..3 {
+                    cvt(tp, t, a * len + c, n);
+                    cvt(tp, t, a * len + c + lay.s[a], n);
+                }
+            }
+        });
+    }
+
+    fn stencil(&self, len: usize, lay: Layout) -> Stencil<'_, F> {
+        Stencil {
+            t: [&self.t[..len], &self.t[len..2 * len], &self.t[2 * len..]],
+            diag: &self.diag,
+            inv_diag: &self.inv_diag,
+            rhs: &self.rhs,
+            s1: lay.s[1],
+            s2: lay.s[2],
+        }
+    }
+
+    /// One red (colour 0) or black (colour 1) Gauss-Seidel half-sweep.
+    pub fn gs_colour(&mut self, fine: &Fine, colour: usize) {
+        if fine.axis2 {
+            self.gs_sweep::<true>(fine, colour);
+        } else {
+            self.gs_sweep::<false>(fine, colour);
+        }
+        fine.sync(&mut self.phi);
+    }
+
+    /// The first red half-sweep from a zero initial guess: `rhs / diag` on red
+    /// cells, zero on black ones (the values of a plain sweep from zero).
+    pub fn gs_first_red(&mut self, fine: &Fine) {
+        let lay = fine.lay();
+        let ptr = SendPtr(self.phi.as_mut_ptr());
+        let (rhs, invd) = (&self.rhs[..], &self.inv_diag[..]);
+        let sp = &fine.spans;
+        sp.par_balanced(|k| {
+            for j in 0..sp.m[1] {
+                let (lo, hi) = sp.row(j, k);
+                if hi <= lo {
+                    continue;
+                }
+                let c = lay.at(lo, j, k);
+                let n = hi - lo;
+                // SAFETY: slab k is written by this task only.
+                let out = unsafe { ptr.slice(c, n) };
+                let first = (lo + j + k) % 2; // 0: the row starts on a red cell
+                for (q, (o, (&r, &d))) in out.iter_mut().zip(rhs[c..c + n].iter().zip(&invd[c..c + n])).enumerate() {
+                    *o = if (q + first) % 2 == 0 { r * d } else { F::ZERO };
+                }
+            }
+        });
+        fine.sync(&mut self.phi);
+    }
+
+    /// Half-sweep kernel. Cells without an unknown inside the spans have `1/diag = 0`
+    /// and stay at (signed) zero, so the loop needs no branch.
+    fn gs_sweep<const A2: bool>(&mut self, fine: &Fine, colour: usize) {
+        let lay = fine.lay();
+        let s2 = lay.s[2];
+        let ptr = SendPtr(self.phi.as_mut_ptr());
+        let len = self.phi.len();
+        let st = self.stencil(len, lay);
+        let sp = &fine.spans;
+        let wide = wide_simd();
+        sp.par_balanced_two_phase(|k| {
+            for j in 0..sp.m[1] {
+                let (lo, hi) = sp.row(j, k);
+                if lo >= hi {
+                    continue;
+                }
+                let base = lay.at(0, j, k);
+                // every index below is inside the padded arrays (one ghost layer on every axis)
+                assert!(base + hi + s2 <= len && base + lo >= s2);
+                // SAFETY: the slab belongs to this task's range (two-phase ranges); bounds asserted.
+                unsafe { gs_row_dispatch::<F, A2>(wide, ptr, &st, base + lo, hi - lo, (lo + j + k + colour) % 2) };
+            }
+        });
+    }
+
+    /// `res = rhs - L phi` on the active cells (0 elsewhere in the spans).
+    pub fn residual(&mut self, fine: &Fine) {
+        let lay = fine.lay();
+        let out = SendPtr(self.res.as_mut_ptr());
+        let len = self.phi.len();
+        let st = self.stencil(len, lay);
+        let phi = &self.phi[..];
+        let sp = &fine.spans;
+        let wide = wide_simd();
+        let a2 = fine.axis2;
+        sp.par_balanced(|k| {
+            for j in 0..sp.m[1] {
+                let (lo, hi) = sp.row(j, k);
+                if lo >= hi {
+                    continue;
+                }
+                let c = lay.at(lo, j, k);
+                // SAFETY: slab k of `res` is written by this task only.
+                let o = unsafe { out.slice(c, hi - lo) };
+                if a2 {
+                    lx_row_dispatch::<F, true, true>(wide, &st, phi, c, o);
+                } else {
+                    lx_row_dispatch::<F, true, false>(wide, &st, phi, c, o);
                 }
             }
         });

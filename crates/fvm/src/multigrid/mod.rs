@@ -40,6 +40,7 @@
 
 pub(crate) mod aggregate;
 pub(crate) mod coarse;
+pub(crate) mod cycle;
 pub(crate) mod direct;
 pub(crate) mod fine;
 pub(crate) mod pcg;
@@ -48,11 +49,9 @@ pub(crate) mod simd;
 use crate::error::FvmError;
 use crate::geometry::{face_index, Geometry};
 use crate::grid::Grid;
-use crate::par::SyncPtr;
 use crate::params::{Boundaries, MultigridParams};
 use crate::pressure_system::PressureSystem;
-use coarse::Coarse;
-use direct::Direct;
+use cycle::Hierarchy;
 pub(crate) use fine::FineMap;
 use fine::Fine;
 use ifprs_core::Real;
@@ -96,14 +95,29 @@ fn axis_tables(faces: &[Real], periodic: bool) -> (Vec<Real>, Vec<Real>) {
 
 const NO_COMP: u32 = u32::MAX;
 
+/// The V-cycle in single or double precision ([`MultigridParams::single_precision`]).
+pub(crate) enum Precond {
+    Single(Hierarchy<f32>),
+    Double(Hierarchy<f64>),
+}
+
+/// Runs `$body` with `$h` bound to the hierarchy, whatever its precision.
+macro_rules! with_hierarchy {
+    ($prec:expr, $h:ident => $body:expr) => {
+        match $prec {
+            $crate::multigrid::Precond::Single($h) => $body,
+            $crate::multigrid::Precond::Double($h) => $body,
+        }
+    };
+}
+pub(crate) use with_hierarchy;
+
 /// Multigrid solver of the masked, variable-coefficient Poisson equation (see
 /// the module documentation for the operator and the hierarchy).
 pub struct Multigrid {
     fine: Fine,
-    coarse: Vec<Coarse>,
-    /// Aggregate on level 1 of each padded fine cell (`u32::MAX`: no unknown).
-    fine_agg: Vec<u32>,
-    direct: Option<Direct>,
+    /// The V-cycle (built on the first coefficient update), in the precision of the parameters.
+    prec: Option<Precond>,
     params: MultigridParams,
     /// Fine-grid face coordinates per physical axis [m].
     faces: [Vec<Real>; 3],
@@ -125,6 +139,8 @@ pub struct Multigrid {
     x: Vec<Real>,
     r: Vec<Real>,
     z: Vec<Real>,
+    /// The previous preconditioned residual (flexible CG).
+    zold: Vec<Real>,
     p: Vec<Real>,
     q: Vec<Real>,
     inv_area: Vec<Real>,
@@ -195,9 +211,7 @@ impl Multigrid {
         let z = || vec![0.0; len];
         Ok(Multigrid {
             fine,
-            coarse: Vec::new(),
-            fine_agg: Vec::new(),
-            direct: None,
+            prec: None,
             params,
             faces,
             centres,
@@ -214,6 +228,7 @@ impl Multigrid {
             x: z(),
             r: z(),
             z: z(),
+            zold: z(),
             p: z(),
             q: z(),
             inv_area,
@@ -284,25 +299,32 @@ impl Multigrid {
         Ok(mg)
     }
 
+    /// Per coarse level: (unknowns, off-diagonal non-zeros, smoother colours).
+    fn coarse_stats(&self) -> Vec<(usize, usize, usize)> {
+        match &self.prec {
+            None => Vec::new(),
+            Some(p) => with_hierarchy!(p, h => h.coarse.iter().map(|c| (c.n, c.col.len(), c.colour_ptr.len() - 1)).collect()),
+        }
+    }
     /// Number of levels (the fine level and the coarse ones).
     pub fn levels(&self) -> usize {
-        1 + self.coarse.len()
+        1 + self.coarse_stats().len()
     }
     /// Unknowns per level, fine first.
     pub fn level_sizes(&self) -> Vec<usize> {
         let fine = self.fine.active.iter().filter(|&&a| a).count();
-        std::iter::once(fine).chain(self.coarse.iter().map(|c| c.n)).collect()
+        std::iter::once(fine).chain(self.coarse_stats().iter().map(|c| c.0)).collect()
     }
     /// Off-diagonal non-zeros per level (fine first: two per open interior face), and
     /// the number of smoother colours per coarse level.
     pub fn level_nonzeros(&self) -> Vec<usize> {
         let [t0, t1, t2] = self.fine.t3();
         let fine = [t0, t1, t2].iter().map(|t| t.iter().filter(|&&v| v > 0.0).count()).sum::<usize>() * 2;
-        std::iter::once(fine).chain(self.coarse.iter().map(|c| c.col.len())).collect()
+        std::iter::once(fine).chain(self.coarse_stats().iter().map(|c| c.1)).collect()
     }
     /// Smoother colours of each coarse level.
     pub fn level_colours(&self) -> Vec<usize> {
-        self.coarse.iter().map(|c| c.colour_ptr.len() - 1).collect()
+        self.coarse_stats().iter().map(|c| c.2).collect()
     }
     /// Fine cells inside the per-row active ranges the smoother sweeps.
     pub fn swept_cells(&self) -> usize {
@@ -310,7 +332,7 @@ impl Multigrid {
     }
     /// Unknowns of the coarsest (direct) level.
     pub fn coarse_unknowns(&self) -> usize {
-        self.coarse.last().map(|c| c.n).unwrap_or(0)
+        self.coarse_stats().last().map(|c| c.0).unwrap_or(0)
     }
     /// Residual 2-norms of the last solve, one per cycle (index 0 = initial).
     pub fn history(&self) -> &[Real] {
@@ -328,6 +350,11 @@ impl Multigrid {
         self.params.pre_smooth = p.pre_smooth;
         self.params.post_smooth = p.post_smooth;
         self.params.mode = p.mode;
+        if p.single_precision != self.params.single_precision {
+            self.params.single_precision = p.single_precision;
+            self.hierarchy_ready = false;
+            self.update_coefficients()?;
+        }
         Ok(())
     }
 
@@ -341,7 +368,7 @@ impl Multigrid {
     /// of the last cell) and Dirichlet conductances; call
     /// [`Multigrid::update_coefficients`] after writing.
     pub(crate) fn fine_coefficients_mut(&mut self) -> ([&mut [Real]; 3], [&mut [Real]; 3]) {
-        let len = self.fine.phi.len();
+        let len = self.fine.len();
         let inv = self.fine.map.inv;
         fn split(v: &mut [Real], len: usize, inv: [usize; 3]) -> [&mut [Real]; 3] {
             let (a, rest) = v.split_at_mut(len);
@@ -370,7 +397,7 @@ impl Multigrid {
     /// geometry's conductances, so that the hierarchy never depends on the state.
     /// Must be called before the first [`Multigrid::update_coefficients`] to take effect.
     pub(crate) fn set_strength(&mut self, t: [&[Real]; 3], tdir: [&[Real]; 3]) {
-        let len = self.fine.phi.len();
+        let len = self.fine.len();
         let inv = self.fine.map.inv;
         let mut st = vec![0.0; 3 * len];
         let mut sd = vec![0.0; 3 * len];
@@ -431,19 +458,10 @@ impl Multigrid {
         if !self.hierarchy_ready {
             self.build_hierarchy();
         }
-        for l in 0..self.coarse.len() {
-            let (lo, hi) = self.coarse.split_at_mut(l);
-            if l == 0 {
-                hi[0].update(&self.fine.t, &self.fine.tdir);
-            } else {
-                let below = &lo[l - 1];
-                hi[0].update(&below.edge_val, &below.dir_val);
-            }
-        }
         let tol = self.params.tolerance;
-        match (&mut self.direct, self.coarse.last()) {
-            (Some(d), Some(c)) => d.factor(c, tol),
-            _ => Ok(()),
+        match &mut self.prec {
+            Some(p) => with_hierarchy!(p, h => h.update(&self.fine, tol)),
+            None => Ok(()),
         }
     }
 
@@ -463,10 +481,12 @@ impl Multigrid {
             dcs: [&self.dcs[0], &self.dcs[1], &self.dcs[2]],
             length: self.length,
         };
-        let (levels, fine_agg) = aggregate::build(&fg, self.params.max_coarse_cells);
-        self.direct = levels.last().map(|c| Direct::new(c.n));
-        self.coarse = levels;
-        self.fine_agg = fine_agg;
+        let mc = self.params.max_coarse_cells;
+        self.prec = Some(if self.params.single_precision {
+            Precond::Single(Hierarchy::build(&self.fine, &fg, mc))
+        } else {
+            Precond::Double(Hierarchy::build(&self.fine, &fg, mc))
+        });
         self.hierarchy_ready = true;
     }
 
@@ -544,65 +564,6 @@ impl Multigrid {
     /// Number of pure-Neumann (closed) fluid regions on the fine level.
     pub fn closed_regions(&self) -> usize {
         self.closed_count.len()
-    }
-
-    /// One V-cycle on the fine level from a zero guess (`fine.rhs` given, result in `fine.phi`).
-    fn vcycle(&mut self) {
-        let (pre, post) = (self.params.pre_smooth, self.params.post_smooth);
-        let fine = &mut self.fine;
-        for s in 0..pre {
-            if s == 0 {
-                fine.gs_first_red();
-            } else {
-                fine.gs_colour(0);
-            }
-            fine.gs_colour(1);
-        }
-        if !self.coarse.is_empty() {
-            fine.residual();
-            self.coarse[0].restrict_from(&self.fine.res);
-            self.coarse_cycle(0);
-            let fine = &mut self.fine;
-            let (agg, cphi) = (&self.fine_agg, &self.coarse[0].phi);
-            let pp = SyncPtr(fine.phi.as_mut_ptr());
-            fine.for_rows(|c, n| {
-                // SAFETY: every row is visited by one task only.
-                for (p, &a) in unsafe { pp.slice(c, n) }.iter_mut().zip(&agg[c..c + n]) {
-                    if a != u32::MAX {
-                        *p += cphi[a as usize];
-                    }
-                }
-            });
-            let (lay, n, per) = (fine.lay(), fine.n, fine.periodic);
-            Fine::sync_periodic(&lay, n, per, &mut fine.phi);
-        }
-        let fine = &mut self.fine;
-        for _ in 0..post {
-            fine.gs_colour(1);
-            fine.gs_colour(0);
-        }
-    }
-
-    fn coarse_cycle(&mut self, l: usize) {
-        if l + 1 == self.coarse.len() {
-            if let Some(d) = &mut self.direct {
-                d.solve(&mut self.coarse[l]);
-            }
-            return;
-        }
-        let (pre, post) = (self.params.pre_smooth, self.params.post_smooth);
-        self.coarse[l].smooth(pre, true, true);
-        self.coarse[l].residual();
-        {
-            let (lo, hi) = self.coarse.split_at_mut(l + 1);
-            hi[0].restrict_from(&lo[l].res);
-        }
-        self.coarse_cycle(l + 1);
-        {
-            let (lo, hi) = self.coarse.split_at_mut(l + 1);
-            lo[l].prolong_from(&hi[0].phi);
-        }
-        self.coarse[l].smooth(post, false, false);
     }
 
     /// The fine operator with right-hand side `self.r` (as the fluid step leaves it

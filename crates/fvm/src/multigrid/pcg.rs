@@ -80,10 +80,11 @@ fn combine(partials: &[(Real, Real)]) -> (Real, Real) {
 impl Multigrid {
     /// z = M r: one V-cycle on `self.r` (zero initial guess), result in `self.z`.
     fn precondition(&mut self) {
-        std::mem::swap(&mut self.fine.rhs, &mut self.r);
-        self.vcycle();
-        std::mem::swap(&mut self.fine.rhs, &mut self.r);
-        std::mem::swap(&mut self.fine.phi, &mut self.z);
+        let (pre, post) = (self.params.pre_smooth, self.params.post_smooth);
+        let (fine, r, z) = (&self.fine, &self.r, &mut self.z);
+        if let Some(p) = &mut self.prec {
+            super::with_hierarchy!(p, h => h.precondition(fine, r, z, pre, post));
+        }
     }
 
     /// Projects `r` (`which = 0`) or `x` to zero mean on every closed region.
@@ -217,6 +218,31 @@ impl Multigrid {
         combine(&self.partials2)
     }
 
+    /// `(r . z, r . zold)` in one pass.
+    fn dot_r_z_zold(&mut self) -> (Real, Real) {
+        let fine = &self.fine;
+        let lay = fine.lay();
+        let (r, z, zo) = (&self.r, &self.z, &self.zold);
+        let sp = &fine.spans;
+        sp.partials_balanced(&mut self.partials2, |k| {
+            let (mut a, mut b) = ([0.0 as Real; 4], [0.0 as Real; 4]);
+            for j in 0..sp.m[1] {
+                let (lo, hi) = sp.row(j, k);
+                let c = lay.at(lo, j, k);
+                let n = hi - lo;
+                dot_lanes(&mut a, &r[c..c + n], &z[c..c + n]);
+                dot_lanes(&mut b, &r[c..c + n], &zo[c..c + n]);
+            }
+            ((a[0] + a[1]) + (a[2] + a[3]), (b[0] + b[1]) + (b[2] + b[3]))
+        });
+        let (mut x, mut y) = (0.0, 0.0);
+        for &(a, b) in self.partials2.iter() {
+            x += a;
+            y += b;
+        }
+        (x, y)
+    }
+
     /// `r . z`.
     fn dot_rz(&mut self) -> Real {
         let fine = &self.fine;
@@ -261,8 +287,10 @@ impl Multigrid {
             MultigridMode::Pcg => {
                 self.precondition();
                 let mut rz = self.dot_rz();
-                // p = z (the next preconditioning overwrites z)
-                std::mem::swap(&mut self.p, &mut self.z);
+                {
+                    let (pp, z) = (SyncPtr(self.p.as_mut_ptr()), &self.z);
+                    self.fine.for_rows(|c, n| unsafe { pp.slice(c, n) }.copy_from_slice(&z[c..c + n]));
+                }
                 for it in 1..=max_cycles {
                     self.fine.sync(&mut self.p);
                     let pq = self.apply_dot_pq();
@@ -279,9 +307,12 @@ impl Multigrid {
                     if mn <= tol_abs {
                         break;
                     }
+                    // flexible (Polak-Ribiere) update: exact for a fixed symmetric preconditioner,
+                    // robust to the rounding of a single-precision one
+                    std::mem::swap(&mut self.z, &mut self.zold);
                     self.precondition();
-                    let rz_new = self.dot_rz();
-                    let beta = rz_new / rz;
+                    let (rz_new, rz_old) = self.dot_r_z_zold();
+                    let beta = (rz_new - rz_old) / rz;
                     rz = rz_new;
                     {
                         let (pp, z) = (SyncPtr(self.p.as_mut_ptr()), &self.z);

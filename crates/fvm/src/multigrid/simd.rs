@@ -1,16 +1,19 @@
-//! Row kernels of the structured fine level, with 256-bit vectors where the
-//! CPU has them.
+//! Row kernels of the structured fine level, in single or double precision,
+//! with 256-bit vectors where the CPU has them.
 //!
-//! Owns the two inner loops the pressure solve spends most of its time in: the
-//! 7-point operator applied along one row of the unit-stride axis ([`lx_row`]) and the
-//! red-black Gauss-Seidel update of one colour of a row ([`gs_row`]). Each has a
-//! baseline version and an AVX2 one, picked at run time by [`wide_simd`]
-//! (feature detection, so the wheel stays portable). Both versions perform the
-//! same IEEE operations in the same order (no fused multiply-add), so the choice
-//! never changes a result. It must not know about levels, hierarchies or Krylov.
+//! Owns [`Float`] (the element type of the V-cycle: `f32` for the
+//! single-precision preconditioner, `f64` otherwise) and the two inner loops the
+//! pressure solve spends most of its time in: the 7-point operator applied along
+//! one row of the unit-stride axis ([`lx_row_dispatch`]) and the red-black
+//! Gauss-Seidel update of one colour of a row ([`gs_row_dispatch`]). Each has a
+//! baseline version and an AVX2 one (8 lanes in `f32`, 4 in `f64`), picked at
+//! run time by [`wide_simd`] (feature detection, so the wheel stays portable).
+//! Both versions perform the same IEEE operations in the same order (no fused
+//! multiply-add), so the choice never changes a result. It must not know about
+//! levels, hierarchies or Krylov.
 
-use crate::par::SyncPtr;
-use ifprs_core::Real;
+use crate::par::SendPtr;
+use std::ops::{Add, AddAssign, Mul, Sub, SubAssign};
 
 /// True when the row kernels may use 256-bit vectors (AVX2, detected at run time).
 #[inline]
@@ -25,14 +28,59 @@ pub(crate) fn wide_simd() -> bool {
     }
 }
 
+/// The floating-point type of a V-cycle (`f32` or `f64`).
+pub(crate) trait Float:
+    Copy
+    + Default
+    + Send
+    + Sync
+    + PartialEq
+    + PartialOrd
+    + std::fmt::Debug
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + AddAssign
+    + SubAssign
+    + 'static
+{
+    const ZERO: Self;
+    fn from_f64(v: f64) -> Self;
+    fn to_f64(self) -> f64;
+}
+
+impl Float for f32 {
+    const ZERO: f32 = 0.0;
+    #[inline(always)]
+    fn from_f64(v: f64) -> f32 {
+        v as f32
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}
+
+impl Float for f64 {
+    const ZERO: f64 = 0.0;
+    #[inline(always)]
+    fn from_f64(v: f64) -> f64 {
+        v
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
 /// The coefficient arrays of one structured level (padded layout; `t[a][c]` is
 /// the conductance of the minus face of cell `c` along axis `a`).
 #[derive(Clone, Copy)]
-pub(crate) struct Stencil<'a> {
-    pub t: [&'a [Real]; 3],
-    pub diag: &'a [Real],
-    pub inv_diag: &'a [Real],
-    pub rhs: &'a [Real],
+pub(crate) struct Stencil<'a, F> {
+    pub t: [&'a [F]; 3],
+    pub diag: &'a [F],
+    pub inv_diag: &'a [F],
+    pub rhs: &'a [F],
     /// Strides of axes 1 and 2 (axis 0 has stride 1).
     pub s1: usize,
     pub s2: usize,
@@ -42,7 +90,7 @@ pub(crate) struct Stencil<'a> {
 /// carries no unknown); `RES`: `rhs_c - (L x)_c` instead. `A2`: axis 2 couples
 /// (false on the flat axis of 2D mode).
 #[inline(always)]
-fn lx_row<const RES: bool, const A2: bool>(st: &Stencil, x: &[Real], c0: usize, out: &mut [Real]) {
+fn lx_row<F: Float, const RES: bool, const A2: bool>(st: &Stencil<F>, x: &[F], c0: usize, out: &mut [F]) {
     let n = out.len();
     let (s1, s2) = (st.s1, st.s2);
     let c = c0;
@@ -58,39 +106,39 @@ fn lx_row<const RES: bool, const A2: bool>(st: &Stencil, x: &[Real], c0: usize, 
             let v = d[i] * x0[i] - ax[i] * xm[i] - bx[i] * xp[i] - ay[i] * ym[i] - by[i] * yp[i] - az[i] * zm[i]
                 - bz[i] * zp[i];
             let v = if RES { rh[i] - v } else { v };
-            out[i] = if iv[i] != 0.0 { v } else { 0.0 };
+            out[i] = if iv[i] != F::ZERO { v } else { F::ZERO };
         }
     } else {
         for i in 0..n {
             let v = d[i] * x0[i] - ax[i] * xm[i] - bx[i] * xp[i] - ay[i] * ym[i] - by[i] * yp[i];
             let v = if RES { rh[i] - v } else { v };
-            out[i] = if iv[i] != 0.0 { v } else { 0.0 };
+            out[i] = if iv[i] != F::ZERO { v } else { F::ZERO };
         }
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn lx_row_avx2<const RES: bool, const A2: bool>(st: &Stencil, x: &[Real], c0: usize, out: &mut [Real]) {
-    lx_row::<RES, A2>(st, x, c0, out)
+unsafe fn lx_row_avx2<F: Float, const RES: bool, const A2: bool>(st: &Stencil<F>, x: &[F], c0: usize, out: &mut [F]) {
+    lx_row::<F, RES, A2>(st, x, c0, out)
 }
 
 /// [`lx_row`] with 256-bit vectors where `wide` (from [`wide_simd`]).
 #[inline(always)]
-pub(crate) fn lx_row_dispatch<const RES: bool, const A2: bool>(
+pub(crate) fn lx_row_dispatch<F: Float, const RES: bool, const A2: bool>(
     wide: bool,
-    st: &Stencil,
-    x: &[Real],
+    st: &Stencil<F>,
+    x: &[F],
     c0: usize,
-    out: &mut [Real],
+    out: &mut [F],
 ) {
     #[cfg(target_arch = "x86_64")]
     if wide {
         // SAFETY: AVX2 is available (checked by `wide_simd`).
-        return unsafe { lx_row_avx2::<RES, A2>(st, x, c0, out) };
+        return unsafe { lx_row_avx2::<F, RES, A2>(st, x, c0, out) };
     }
     let _ = wide;
-    lx_row::<RES, A2>(st, x, c0, out)
+    lx_row::<F, RES, A2>(st, x, c0, out)
 }
 
 /// Red-black Gauss-Seidel update of the cells of one colour in the row
@@ -104,16 +152,16 @@ pub(crate) fn lx_row_dispatch<const RES: bool, const A2: bool>(
 /// writes cells this row reads, and no other task reads the row's cells of
 /// this colour (see [`crate::par::Spans::par_balanced_two_phase`]).
 #[inline(always)]
-unsafe fn gs_row<const A2: bool>(phi: SyncPtr, st: &Stencil, c0: usize, len: usize, skip: usize) {
+unsafe fn gs_row<F: Float, const A2: bool>(phi: SendPtr<F>, st: &Stencil<F>, c0: usize, len: usize, skip: usize) {
     const W: usize = 64;
     let (s1, s2) = (st.s1, st.s2);
-    let mut tmp = [0.0 as Real; W];
+    let mut tmp = [F::ZERO; W];
     let mut off = 0;
     while off < len {
         let n = W.min(len - off);
         let c = c0 + off;
         {
-            let ph = phi.0 as *const Real;
+            let ph = phi.0 as *const F;
             let rd = |o: usize| std::slice::from_raw_parts(ph.add(o), n);
             let (pxm, pxp, pym, pyp) = (rd(c - 1), rd(c + 1), rd(c - s1), rd(c + s1));
             let (ax, bx) = (&st.t[0][c..c + n], &st.t[0][c + 1..c + 1 + n]);
@@ -137,7 +185,7 @@ unsafe fn gs_row<const A2: bool>(phi: SyncPtr, st: &Stencil, c0: usize, len: usi
         }
         let mut i = (skip + off) % 2;
         while i < n {
-            phi.write(c + i, tmp[i]);
+            *phi.0.add(c + i) = tmp[i];
             i += 2;
         }
         off += n;
@@ -146,8 +194,8 @@ unsafe fn gs_row<const A2: bool>(phi: SyncPtr, st: &Stencil, c0: usize, len: usi
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn gs_row_avx2<const A2: bool>(phi: SyncPtr, st: &Stencil, c0: usize, len: usize, skip: usize) {
-    gs_row::<A2>(phi, st, c0, len, skip)
+unsafe fn gs_row_avx2<F: Float, const A2: bool>(phi: SendPtr<F>, st: &Stencil<F>, c0: usize, len: usize, skip: usize) {
+    gs_row::<F, A2>(phi, st, c0, len, skip)
 }
 
 /// [`gs_row`] with 256-bit vectors where `wide`.
@@ -155,18 +203,18 @@ unsafe fn gs_row_avx2<const A2: bool>(phi: SyncPtr, st: &Stencil, c0: usize, len
 /// # Safety
 /// As [`gs_row`].
 #[inline(always)]
-pub(crate) unsafe fn gs_row_dispatch<const A2: bool>(
+pub(crate) unsafe fn gs_row_dispatch<F: Float, const A2: bool>(
     wide: bool,
-    phi: SyncPtr,
-    st: &Stencil,
+    phi: SendPtr<F>,
+    st: &Stencil<F>,
     c0: usize,
     len: usize,
     skip: usize,
 ) {
     #[cfg(target_arch = "x86_64")]
     if wide {
-        return gs_row_avx2::<A2>(phi, st, c0, len, skip);
+        return gs_row_avx2::<F, A2>(phi, st, c0, len, skip);
     }
     let _ = wide;
-    gs_row::<A2>(phi, st, c0, len, skip)
+    gs_row::<F, A2>(phi, st, c0, len, skip)
 }
