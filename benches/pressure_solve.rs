@@ -7,7 +7,8 @@
 //! cargo bench -p ifprs-benches --bench pressure_solve -- target/pressure/thesis-60.bin [more.bin ...]
 //! ```
 //!
-//! Per system: cells, unknowns, levels; the hierarchy's setup time (conductances ->
+//! Per system and V-cycle precision: cells, unknowns, levels; the one-time build of
+//! the hierarchy (from the captured coefficients); the setup time of a step (conductances ->
 //! diagonals, coarse operators, coarsest factorisation); the solve's median time,
 //! MG-PCG cycles and reduction per cycle; and the standalone V-cycle's
 //! reduction factor (plain V-cycles from a zero guess, geometric mean over 8 cycles
@@ -35,9 +36,9 @@ fn main() {
         .unwrap_or(7);
     println!("{} rayon thread(s), median of {reps}\n", threads());
     println!(
-        "| system | V-cycle precision | cells | unknowns | levels | setup [ms] | solve [ms] | MG-PCG cycles | factor / cycle | V-cycle factor |"
+        "| system | V-cycle precision | cells | unknowns | levels | hierarchy [ms] | setup [ms] | solve [ms] | MG-PCG cycles | factor / cycle | V-cycle factor |"
     );
-    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     let precisions: &[bool] = if std::env::var("IFPRS_BENCH_SINGLE_ONLY").is_ok() {
         &[true]
     } else {
@@ -49,7 +50,9 @@ fn main() {
         for &single in precisions {
             let mut params = MultigridParams::default();
             params.single_precision = single;
+            let t_build = std::time::Instant::now();
             let mut mg = sys.multigrid(params).expect("hierarchy");
+            let build_s = t_build.elapsed().as_secs_f64();
             let setup = time(1, reps, || mg.update_coefficients().expect("setup"));
             let mut rep = None;
             let solve = time(1, reps, || rep = Some(sys.solve(&mut mg).expect("solve").0));
@@ -90,10 +93,11 @@ fn main() {
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or(f.clone());
             println!(
-                "| {name} | {} | {} | {active} | {} | {:.2} | {:.2} | {} | {:.3} | {:.3} |",
+                "| {name} | {} | {} | {active} | {} | {:.1} | {:.2} | {:.2} | {} | {:.3} | {:.3} |",
                 if single { "single" } else { "double" },
                 n[0] * n[1] * n[2],
                 mg.levels(),
+                1e3 * build_s,
                 1e3 * setup.median_s,
                 1e3 * solve.median_s,
                 rep.cycles,
