@@ -229,17 +229,24 @@ pub fn sample(
         assert_eq!(o.len(), parts.len());
     }
     let nf = fields.len();
+    for f in fields {
+        assert_eq!(f.len(), geom.cells(), "one value per cell in every sampled field");
+    }
     let mut rows = vec![0.0; parts.len() * nf];
     rows.par_chunks_mut(nf.max(1))
         .enumerate()
         .try_for_each_init(Weights::new, |w, (n, row)| -> Result<(), CouplingError> {
             sampling_weights(geom, params, parts.pos(n), parts.diameter[n], w)?;
-            for (f, field) in fields.iter().enumerate() {
-                let mut acc = 0.0;
-                for (&c, &wj) in w.cells.iter().zip(&w.w) {
-                    acc += wj * field[c];
+            // cell-outer: the fields' sums are independent chains over the same loads of
+            // one support cell (each field still sums its cells in the support's order)
+            row.iter_mut().for_each(|r| *r = 0.0);
+            let cells = geom.cells();
+            for (&c, &wj) in w.cells.iter().zip(&w.w) {
+                assert!(c < cells);
+                for (acc, field) in row.iter_mut().zip(fields) {
+                    // SAFETY: c < cells = the length of every field (asserted by the caller's layout)
+                    *acc += wj * unsafe { *field.get_unchecked(c) };
                 }
-                row[f] = acc;
             }
             Ok(())
         })?;
