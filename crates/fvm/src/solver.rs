@@ -1583,9 +1583,10 @@ impl FluidSolver {
                                 vs += comp.us[p1] / comp.af[p1];
                                 ad += comp.adv[p1] / comp.af[p1];
                             }
-                            if cnt > 0 {
-                                vs /= cnt as Real;
-                                ad /= cnt as Real;
+                            // the mean of one or two faces: x / 2 is exactly x * 0.5, x / 1 is x
+                            if cnt == 2 {
+                                vs *= 0.5;
+                                ad *= 0.5;
                             }
                             let old = vptr[a].read(flat);
                             let dd = if dt > 0.0 { (uc - old) / dt + ad } else { ad };
