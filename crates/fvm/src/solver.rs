@@ -1147,59 +1147,8 @@ impl FluidSolver {
         });
     }
 
-    /// Predictor u* and the correction coefficients c_f.
-    fn predictor(&mut self, dt: Real, c1: Real, c0: Real) {
-        let rho = self.params.density;
-        let inv_rho = 1.0 / rho;
-        let lc = self.lay_c;
-        for a in 0..3 {
-            let (th, dr, fp, pd) = (&self.th, &self.drag_pad, &self.fpad[a], &self.pd);
-            let sp = &self.sp;
-            let comp = &mut self.comps[a];
-            if !comp.solved {
-                continue;
-            }
-            let (u, ap, af, ec, ep) = (&comp.u, &comp.ap, &comp.af, &comp.e, &comp.eprev);
-            let (up, cp_) = (SyncPtr(comp.us.as_mut_ptr()), SyncPtr(comp.cf.as_mut_ptr()));
-            let dm = lc.s[a];
-            for_nodes(&comp.lay, &comp.spans, comp.range, |p, i, j, k| {
-                let (mut uo, mut co) = (0.0, 0.0);
-                if ap[p] > 0.0 {
-                    let cp = lc.at(i, j, k);
-                    let cm = cp - dm;
-                    let alpha = af[p];
-                    let kf = face_mean(th[cm], th[cp], dr[cm], dr[cp], 0.0);
-                    let ff = face_mean(th[cm], th[cp], fp[cm], fp[cp], 0.0);
-                    let fi = [i, j, k][a] as isize;
-                    let gp = (pd[cp] - pd[cm]) / sp.dc(a, fi);
-                    let e = c1 * ec[p] + c0 * ep[p];
-                    let d = alpha / dt + kf * inv_rho;
-                    let rhs = alpha * u[p] / dt + e + ff * inv_rho - alpha * gp * inv_rho;
-                    uo = rhs / d;
-                    co = alpha * inv_rho / d;
-                }
-                // SAFETY: each node is visited by one task.
-                unsafe {
-                    up.write(p, uo);
-                    cp_.write(p, co);
-                }
-            });
-            // embedded-wall term, point implicit: D -> D + a_w
-            for cn in comp.cut.iter() {
-                let p = cn.p;
-                if comp.cf[p] > 0.0 {
-                    let d = af[p] * inv_rho / comp.cf[p];
-                    let f = d / (d + cn.aw);
-                    comp.us[p] *= f;
-                    comp.cf[p] *= f;
-                }
-            }
-        }
-        self.boundary_predictor(dt);
-    }
-
     /// Boundary nodes: walls 0, open zero-gradient u* (c_f from the boundary cell), periodic copies.
-    fn boundary_predictor(&mut self, dt: Real) {
+    pub(crate) fn boundary_predictor(&mut self, dt: Real) {
         let n = self.n;
         let inv_rho = 1.0 / self.params.density;
         let lc = self.lay_c;
