@@ -59,6 +59,7 @@ pub(crate) mod momentum;
 pub mod multigrid;
 pub(crate) mod par;
 pub mod params;
+pub(crate) mod outputs;
 pub(crate) mod predictor;
 pub mod pressure_system;
 pub mod sdf;
