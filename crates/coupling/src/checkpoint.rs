@@ -88,8 +88,11 @@ impl Checkpoint for CoupledSystem {
             props: _,
             pp,
             ids,
-            // Zeroed and rewritten by every spread.
+            // Zeroed and rewritten by every spread (where it wrote: `touched`).
             cell: _,
+            touched: _,
+            touched_now: _,
+            scratch: _,
             time,
             steps,
             last_momentum_from_particles,
@@ -148,6 +151,8 @@ impl Checkpoint for CoupledSystem {
         for (d, v) in per_particle_mut(&mut self.pp).into_iter().zip(arrays) {
             *d = v;
         }
+        // the restored fluid inputs may differ from the no-particle values anywhere
+        self.touch_everything();
         Ok(())
     }
 }

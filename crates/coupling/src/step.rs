@@ -33,7 +33,7 @@ use crate::forces::{assemble, FluidProps, ForceModels, SampledFluid, StressForm}
 use crate::geometry::CellGeometry;
 use crate::kernel::KernelParams;
 use crate::lateral::{LateralState, ParticleInput};
-use crate::transfer::{check_particles, sample, spread, ParticleView};
+use crate::transfer::{check_particles, sample, spread, spread_tracked, ParticleView, SlabRanges, NO_RANGE};
 use crate::CouplingError;
 use rayon::prelude::*;
 
@@ -166,6 +166,14 @@ pub struct CoupledSystem {
     pp: PerParticle,
     ids: Vec<u64>,
     cell: [Vec<Real>; 5],
+    /// Per k-slab, the cells the last spread wrote (`transfer::spread_tracked`): the
+    /// cell fields are zero outside them, and alpha_c, the force densities and K are
+    /// at their no-particle values outside them. Every slab in full after construction
+    /// and after a restore (the restored fields' extent is not known).
+    touched: SlabRanges,
+    /// Scratch of the spread's ranges and of the volume correction of inserted and removed particles.
+    touched_now: SlabRanges,
+    scratch: Vec<Real>,
     time: Real,
     steps: u64,
     last_momentum_from_particles: Vec3,
@@ -256,6 +264,9 @@ impl CoupledSystem {
             pp: PerParticle::default(),
             ids: Vec::new(),
             cell: Default::default(),
+            touched: Vec::new(),
+            touched_now: Vec::new(),
+            scratch: Vec::new(),
             time: 0.0,
             steps: 0,
             last_momentum_from_particles: Vec3::zeros(),
@@ -267,6 +278,7 @@ impl CoupledSystem {
         for c in &mut s.cell {
             c.resize(cells, 0.0);
         }
+        s.touch_everything();
         s.check()?;
         s.time = s.fluid.time();
         // alpha_c at t = 0 from the initial particles, so that the first step has no spurious d(alpha)/dt.
@@ -388,7 +400,15 @@ impl CoupledSystem {
             ff[c] > crate::geometry::MIN_FLUID_FRACTION && 1.0 - ap < alpha_min
         };
         let ap = &self.cell[0];
-        if !ap.par_iter().enumerate().any(|(c, &a)| over(c, a)) {
+        let slab = self.geom.n[0] * self.geom.n[1];
+        // alpha_p is zero outside the spread's ranges
+        let any = self.touched.par_iter().enumerate().any(|(k, &(lo, hi))| {
+            (lo as usize..hi as usize).any(|l| {
+                let c = k * slab + l;
+                over(c, ap[c])
+            })
+        });
+        if !any {
             return Ok(());
         }
         let (cells, worst) = ap
@@ -426,6 +446,13 @@ impl CoupledSystem {
         })
     }
 
+    /// Marks every cell as possibly touched (after construction and restores).
+    pub(crate) fn touch_everything(&mut self) {
+        let slab = (self.geom.n[0] * self.geom.n[1]) as u32;
+        self.touched.clear();
+        self.touched.resize(self.geom.n[2], (0, slab));
+    }
+
     /// Step 1: alpha_c and the force density (and K) from the particles.
     fn spread_volume_and_forces(&mut self, dt: Real) -> Result<Spread, CouplingError> {
         self.align();
@@ -443,12 +470,21 @@ impl CoupledSystem {
             z: p.z.as_slice(),
             diameter: p.diameter.as_slice(),
         };
-        for c in &mut self.cell {
-            c.par_iter_mut().for_each(|v| *v = 0.0);
+        let slab = self.geom.n[0] * self.geom.n[1];
+        // the cell fields are non-zero only where the last spread wrote
+        {
+            let prev = &self.touched;
+            for c in &mut self.cell {
+                c.par_chunks_mut(slab).zip(prev.par_iter()).for_each(|(v, &(lo, hi))| {
+                    if lo < hi {
+                        v[lo as usize..hi as usize].fill(0.0);
+                    }
+                });
+            }
         }
         {
             let [c0, c1, c2, c3, c4] = &mut self.cell;
-            spread(
+            spread_tracked(
                 &self.geom,
                 &self.params.kernel,
                 &view,
@@ -460,19 +496,27 @@ impl CoupledSystem {
                     &self.pp.beta,
                 ],
                 &mut [c0, c1, c2, c3, c4],
+                &mut self.touched_now,
             )?;
         }
+        // this step visits what the last one touched (to reset it) and what this one touches
+        for (prev, now) in self.touched.iter_mut().zip(&self.touched_now) {
+            *prev = hull(*prev, *now);
+        }
         let alpha_min = self.fluid.params().alpha_min;
-        self.packing_guard(alpha_min)?;
+        if let Err(e) = self.packing_guard(alpha_min) {
+            // nothing was changed but the cell fields: keep them reset where needed next time
+            return Err(e);
+        }
         // One parallel pass over the k-slabs: alpha_c = 1 - alpha_p (bounded below by
         // the fluid's alpha_min), the clamped cells, the largest alpha_p, the drag
         // number, and the slab sums of the particle volume and the force density on
         // the grid (the order of `transfer::integrate`: the same bits).
         let rho = self.props.density;
         let geom = &self.geom;
-        let [nx, ny, _] = geom.n;
-        let slab = nx * ny;
+        let [nx, _, _] = geom.n;
         let cell = &self.cell;
+        let visit = &self.touched;
         let inputs = self.fluid.coupling_inputs_mut();
         let per_slab: Vec<SlabSums> = inputs
             .alpha_c
@@ -480,8 +524,14 @@ impl CoupledSystem {
             .enumerate()
             .map(|(k, alpha)| {
                 let mut s = SlabSums::default();
-                for j in 0..ny {
-                    for i in 0..nx {
+                // cells outside the range hold no particle (alpha_p, forces and K zero):
+                // they add exact zeros to the sums and already hold their values
+                let (lo, hi) = (visit[k].0 as usize, visit[k].1 as usize);
+                if lo >= hi {
+                    return s;
+                }
+                for j in lo / nx..=(hi - 1) / nx {
+                    for i in lo.saturating_sub(j * nx)..(hi - j * nx).min(nx) {
                         let l = i + nx * j;
                         let c = geom.index(i, j, k);
                         let ap = cell[0][c];
@@ -528,21 +578,29 @@ impl CoupledSystem {
         let [fx, fy, fz] = inputs.force_density;
         let vel = inputs.velocity;
         let outs: [&mut [Real]; 4] = [fx, fy, fz, inputs.drag_coeff];
+        // only inside the visited ranges: outside them the outputs already hold zeros
         outs.into_par_iter().enumerate().for_each(|(a, out)| {
-            if a == 3 {
-                if semi {
-                    out.copy_from_slice(k_field);
+            for (k, &(lo, hi)) in visit.iter().enumerate() {
+                if lo >= hi {
+                    continue;
+                }
+                let r = k * slab + lo as usize..k * slab + hi as usize;
+                if a == 3 {
+                    if semi {
+                        out[r.clone()].copy_from_slice(&k_field[r]);
+                    } else {
+                        out[r].iter_mut().for_each(|k| *k = 0.0);
+                    }
+                } else if semi {
+                    for c in r {
+                        out[c] = cell[1 + a][c] + k_field[c] * vel[a][c];
+                    }
                 } else {
-                    out.iter_mut().for_each(|k| *k = 0.0);
+                    out[r.clone()].copy_from_slice(&cell[1 + a][r]);
                 }
-            } else if semi {
-                for (c, o) in out.iter_mut().enumerate() {
-                    *o = cell[1 + a][c] + k_field[c] * vel[a][c];
-                }
-            } else {
-                out.copy_from_slice(&cell[1 + a]);
             }
         });
+        std::mem::swap(&mut self.touched, &mut self.touched_now);
         Ok(Spread {
             volume_on_grid: vol,
             clamped,
@@ -854,10 +912,11 @@ impl CoupledSystem {
                 v.push(-ifprs_core::math::sphere_volume(spread_at[3][j]));
             }
         }
-        // cell[1] is scratch here: the force densities it held went to the fluid
-        // before this step's fluid solve, and the next spread zeroes it
-        let [ap, corr, ..] = &mut self.cell;
-        corr.iter_mut().for_each(|c| *c = 0.0);
+        // a scratch field of its own: the cell fields stay zero outside the spread's ranges
+        let ap = &self.cell[0];
+        let corr = &mut self.scratch;
+        corr.clear();
+        corr.resize(self.geom.cells(), 0.0);
         let view = ParticleView {
             x: &x,
             y: &y,
@@ -1100,4 +1159,14 @@ pub const FORCE_TERMS: [&str; 5] = [
 /// the DEM's exact accumulation over every kick, aligned with its particles.
 fn drag_impulse(dem: &DemSystem) -> [&[Real]; 3] {
     dem.drag_impulse()
+}
+
+/// The smallest range holding both slab ranges (`lo >= hi` is empty).
+fn hull(a: (u32, u32), b: (u32, u32)) -> (u32, u32) {
+    match (a.0 < a.1, b.0 < b.1) {
+        (false, false) => NO_RANGE,
+        (true, false) => a,
+        (false, true) => b,
+        (true, true) => (a.0.min(b.0), a.1.max(b.1)),
+    }
 }

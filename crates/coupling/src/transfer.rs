@@ -140,6 +140,61 @@ pub fn spread(
     quantities: &[&[Real]],
     outputs: &mut [&mut [Real]],
 ) -> Result<(), CouplingError> {
+    spread_impl(geom, params, parts, quantities, outputs, None)
+}
+
+/// Per k-slab, the range `[lo, hi)` of the slab-local flat indices
+/// (`i + nx j`) that a spread wrote (`lo >= hi`: none).
+pub type SlabRanges = Vec<(u32, u32)>;
+
+/// The empty range of a slab in [`SlabRanges`].
+pub const NO_RANGE: (u32, u32) = (u32::MAX, 0);
+
+/// As [`spread`], and `touched[k]` (one entry per k-slab, reset here) receives the
+/// range of the cells of slab `k` that received a weight, so that a caller can
+/// keep its fields zero elsewhere and visit only those ranges.
+pub fn spread_tracked(
+    geom: &CellGeometry,
+    params: &KernelParams,
+    parts: &ParticleView,
+    quantities: &[&[Real]],
+    outputs: &mut [&mut [Real]],
+    touched: &mut SlabRanges,
+) -> Result<(), CouplingError> {
+    touched.clear();
+    touched.resize(geom.n[2], NO_RANGE);
+    spread_impl(geom, params, parts, quantities, outputs, Some(touched))
+}
+
+/// Adds the slab ranges of one particle's support cells (in (k, j, i) order, so each
+/// slab's cells come together and in increasing order) to `out` as (k, lo, hi).
+fn record_ranges(cells: &[usize], slab: usize, out: &mut Vec<(u32, u32, u32)>) {
+    let Some(&first) = cells.first() else { return };
+    let mut k = first / slab;
+    let (mut start, mut lo, mut hi) = (k * slab, first - k * slab, first - k * slab + 1);
+    for &c in &cells[1..] {
+        if c >= start + slab || c < start {
+            out.push((k as u32, lo as u32, hi as u32));
+            k = c / slab;
+            start = k * slab;
+            lo = c - start;
+            hi = lo + 1;
+        } else {
+            lo = lo.min(c - start);
+            hi = hi.max(c - start + 1);
+        }
+    }
+    out.push((k as u32, lo as u32, hi as u32));
+}
+
+fn spread_impl(
+    geom: &CellGeometry,
+    params: &KernelParams,
+    parts: &ParticleView,
+    quantities: &[&[Real]],
+    outputs: &mut [&mut [Real]],
+    mut touched: Option<&mut SlabRanges>,
+) -> Result<(), CouplingError> {
     assert_eq!(
         quantities.len(),
         outputs.len(),
@@ -153,6 +208,8 @@ pub fn spread(
     if parts.is_empty() {
         return Ok(());
     }
+    let slab = geom.n[0] * geom.n[1];
+    let track = touched.is_some();
     let schedule = Schedule::build(geom, params, parts);
     let ptrs: Vec<SharedMut> = outputs
         .iter_mut()
@@ -171,15 +228,17 @@ pub fn spread(
         }
     };
     let mut fallbacks: Vec<u32> = Vec::new();
+    let mut ranges: Vec<(u32, u32, u32)> = Vec::new();
     for colour in 0..8 {
         let blocks = &schedule.blocks[colour];
         if blocks.is_empty() {
             continue;
         }
-        let missed: Vec<Vec<u32>> = blocks
+        let done: Vec<(Vec<u32>, Vec<(u32, u32, u32)>)> = blocks
             .par_iter()
             .map_init(Weights::new, |w, &(s, e)| {
                 let mut missed = Vec::new();
+                let mut rg = Vec::new();
                 for &n in &schedule.order[s as usize..e as usize] {
                     if local_spreading_weights(
                         geom,
@@ -189,14 +248,20 @@ pub fn spread(
                         w,
                     ) {
                         scatter(n as usize, w);
+                        if track {
+                            record_ranges(&w.cells, slab, &mut rg);
+                        }
                     } else {
                         missed.push(n);
                     }
                 }
-                missed
+                (missed, rg)
             })
             .collect();
-        fallbacks.extend(missed.into_iter().flatten());
+        for (missed, rg) in done {
+            fallbacks.extend(missed);
+            ranges.extend(rg);
+        }
     }
     // Particles whose kernel found no fluid cell: nearest fluid cell, serially
     // and in particle order (deterministic).
@@ -211,6 +276,15 @@ pub fn spread(
             &mut w,
         )?;
         scatter(n as usize, &w);
+        if track {
+            record_ranges(&w.cells, slab, &mut ranges);
+        }
+    }
+    if let Some(t) = touched.as_deref_mut() {
+        for (k, lo, hi) in ranges {
+            let r = &mut t[k as usize];
+            *r = (r.0.min(lo), r.1.max(hi));
+        }
     }
     Ok(())
 }
