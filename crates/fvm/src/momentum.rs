@@ -26,7 +26,7 @@ use crate::geometry::face_index;
 use crate::grid::Layout;
 use crate::par::SyncPtr;
 use crate::params::{AdvectionScheme, BoundaryCondition, EmbeddedWall, Turbulence};
-use crate::solver::{for_nodes, FluidSolver};
+use crate::solver::{for_node_rows, FluidSolver};
 use ifprs_core::Real;
 use rayon::prelude::*;
 
@@ -162,11 +162,17 @@ impl FluidSolver {
         let (b, c) = ((a + 1) % 3, (a + 2) % 3);
         let (u, ap, af) = (&comp.u, &comp.ap, &comp.af);
         let fp = SyncPtr(comp.flux.as_mut_ptr());
-        for_nodes(&lay, &comp.spans, comp.full_range(), |p, i, j, k| {
-            let q = [i, j, k];
-            let s = grid.widths(b)[q[b]] * grid.widths(c)[q[c]];
-            // SAFETY: each node is visited by one task.
-            unsafe { fp.write(p, ap[p] * s * af[p] * u[p]) };
+        let (wb, wc) = (grid.widths(b), grid.widths(c));
+        for_node_rows(&lay, &comp.spans, comp.full_range(), |p0, i0, i1, j, k| {
+            let n = i1 - i0;
+            let (ap, af, u) = (&ap[p0..p0 + n], &af[p0..p0 + n], &u[p0..p0 + n]);
+            // SAFETY: each row is visited by one task.
+            let out = unsafe { fp.slice(p0, n) };
+            for q in 0..n {
+                let qq = [i0 + q, j, k];
+                let s = wb[qq[b]] * wc[qq[c]];
+                out[q] = ap[q] * s * af[q] * u[q];
+            }
         });
         fill_face_ghosts(&lay, a, n, per, &bcs, &mut comp.flux, true);
     }

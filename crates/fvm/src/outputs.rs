@@ -11,7 +11,7 @@
 
 use crate::grid::{Grid, Layout};
 use crate::par::{Spans, SyncPtr};
-use crate::solver::{for_nodes, Comp, FluidSolver};
+use crate::solver::{for_node_rows, Comp, FluidSolver};
 use ifprs_core::{Real, Vec3};
 use rayon::prelude::*;
 
@@ -187,8 +187,10 @@ impl FluidSolver {
                 continue;
             }
             let (up, vis) = (SyncPtr(comp.us.as_mut_ptr()), &comp.vis);
-            // SAFETY: each node is visited by one task.
-            for_nodes(&comp.lay, &comp.spans, comp.full_range(), |p, _, _, _| unsafe { up.write(p, vis[p]) });
+            // SAFETY: each row is visited by one task.
+            for_node_rows(&comp.lay, &comp.spans, comp.full_range(), |p0, i0, i1, _, _| {
+                unsafe { up.slice(p0, i1 - i0) }.copy_from_slice(&vis[p0..p0 + i1 - i0])
+            });
             for cn in comp.cut.iter() {
                 comp.us[cn.p] -= cn.aw * comp.u[cn.p];
             }

@@ -117,9 +117,11 @@ impl Comp {
     }
 }
 
-/// Calls `f(padded index, i, j, k)` for every node of `spans` inside `range`,
-/// in parallel over z-slabs.
-pub(crate) fn for_nodes<F: Fn(usize, usize, usize, usize) + Sync + Send>(
+/// Calls `f(p0, i0, i1, j, k)` for every row segment `i0..i1` of `spans` inside
+/// `range` (`p0`: the padded index of node `(i0, j, k)`; the nodes of a segment are
+/// contiguous), in parallel over z-slabs, for loops over contiguous slices that
+/// vectorise.
+pub(crate) fn for_node_rows<F: Fn(usize, usize, usize, usize, usize) + Sync + Send>(
     lay: &Layout,
     spans: &Spans,
     range: [[usize; 2]; 3],
@@ -128,8 +130,9 @@ pub(crate) fn for_nodes<F: Fn(usize, usize, usize, usize) + Sync + Send>(
     let slab = |k: usize| {
         for j in range[1][0]..range[1][1] {
             let (lo, hi) = spans.row(j, k);
-            for i in lo.max(range[0][0])..hi.min(range[0][1]) {
-                f(lay.at(i, j, k), i, j, k);
+            let (lo, hi) = (lo.max(range[0][0]), hi.min(range[0][1]));
+            if lo < hi {
+                f(lay.at(lo, j, k), lo, hi, j, k);
             }
         }
     };
@@ -1127,11 +1130,14 @@ impl FluidSolver {
             let (th, al) = (&self.th, &self.alpha_pad);
             let afp = SyncPtr(comp.af.as_mut_ptr());
             let dm = lc.s[a];
-            for_nodes(&comp.lay, &comp.spans, comp.full_range(), |p, i, j, k| {
-                let cp = lc.at(i, j, k);
-                let cm = cp - dm;
-                // SAFETY: each node is visited by one task.
-                unsafe { afp.write(p, face_mean(th[cm], th[cp], al[cm], al[cp], 1.0)) };
+            for_node_rows(&comp.lay, &comp.spans, comp.full_range(), |p0, i0, i1, j, k| {
+                let (n, cp) = (i1 - i0, lc.at(i0, j, k));
+                let (thp, thm, alp, alm) = (&th[cp..cp + n], &th[cp - dm..cp - dm + n], &al[cp..cp + n], &al[cp - dm..cp - dm + n]);
+                // SAFETY: each row is visited by one task.
+                let out = unsafe { afp.slice(p0, n) };
+                for q in 0..n {
+                    out[q] = face_mean(thm[q], thp[q], alm[q], alp[q], 1.0);
+                }
             });
         }
         Ok(())
@@ -1446,17 +1452,25 @@ fn write_conductances(
         let (b, c) = ((a + 1) % 3, (a + 2) % 3);
         let tp = SyncPtr(t[a].as_mut_ptr());
         let coef = |p: usize| if geometric { 1.0 } else { comp.af[p] * comp.cf[p] };
-        for_nodes(&comp.lay, &comp.spans, comp.full_range(), |p, i, j, k| {
-            let q = [i, j, k];
-            let fa = q[a];
-            let v = if (fa == 0 || fa == n[a]) && (!per[a] || n[a] == 1) {
-                0.0
-            } else {
-                let s = grid.widths(b)[q[b]] * grid.widths(c)[q[c]];
-                comp.ap[p] * s * coef(p) / sp.dc(a, fa as isize)
-            };
-            // SAFETY: each face is visited by one task.
-            unsafe { tp.write(map.at(i, j, k), v) };
+        let (wb, wc) = (grid.widths(b), grid.widths(c));
+        let stride_x = map.stride(0);
+        for_node_rows(&comp.lay, &comp.spans, comp.full_range(), |p0, i0, i1, j, k| {
+            let mut out = map.at(i0, j, k);
+            for (q, i) in (i0..i1).enumerate() {
+                let p = p0 + q;
+                let qq = [i, j, k];
+                let fa = qq[a];
+                let v = if (fa == 0 || fa == n[a]) && (!per[a] || n[a] == 1) {
+                    0.0
+                } else {
+                    let s = wb[qq[b]] * wc[qq[c]];
+                    comp.ap[p] * s * coef(p) / sp.dc(a, fa as isize)
+                };
+                // SAFETY: each face is visited by one task (the multigrid layout is a
+                // permutation of the cells: consecutive x are `stride_x` apart).
+                unsafe { tp.write(out, v) };
+                out += stride_x;
+            }
         });
         if per[a] {
             continue;
