@@ -3,8 +3,12 @@
 The engine (Rust, ``ifprs._core.Engine``) only steps. A :class:`Simulation`
 holds callbacks and writers, each with a schedule (:class:`TimeInterval`,
 :class:`IterationInterval`, :class:`WallTimeInterval`); the run loop finds
-the next time any schedule fires, lets the engine advance exactly to it
-(the engine shortens its last step to land on it), then runs what is due.
+the next time any schedule fires, lets the engine advance to the first step
+boundary at or after it, then runs what is due (at the step's actual time).
+The engine's steps never depend on where the loop stops: two runs that differ
+only in their output schedule, or a run interrupted by a checkpoint and a
+restore, take the same steps and reach the same state bit for bit. Only
+``run(until, exact=True)`` shortens the last steps to end exactly on ``until``.
 Computation happens with the GIL released and in short slices, so Ctrl-C
 stops a run between two steps and leaves a consistent state.
 """
@@ -48,7 +52,8 @@ class Schedule:
 
 @dataclass
 class TimeInterval(Schedule):
-    """Fires every ``interval_s`` simulated seconds (the engine lands on these times exactly)."""
+    """Fires at the first step boundary at or after each multiple of ``interval_s`` simulated
+    seconds (the steps are not shortened to land on it: outputs never change the run)."""
 
     interval_s: float
 
@@ -245,9 +250,15 @@ class Simulation:
         callbacks: Sequence[Callable[["Simulation"], Any]] = (),
         every: Union[Schedule, float, int, None] = None,
         writers: Iterable[Any] = (),
+        exact: bool = False,
     ) -> "Simulation":
         """Runs until simulated time ``until`` [s] (default: the scene's ``time.end_s``).
 
+        The run stops at the first step boundary at or after ``until``, so that
+        ``run(until=a); run(until=b)``, a checkpoint and restore in between, or other
+        output schedules take the same steps as one ``run(until=b)``. ``exact=True``
+        shortens the last steps (to no less than half a step) to end exactly on
+        ``until``; the steps after that differ from an uninterrupted run.
         ``callbacks`` run on ``every`` (a schedule, a float in seconds, or an int in
         steps; default every step). Ctrl-C stops between two steps and raises
         ``KeyboardInterrupt`` with the simulation in a consistent state.
@@ -270,7 +281,7 @@ class Simulation:
                 steps = min([2**62] + [n for n in (h.schedule.steps_to_next(self) for h in hooks) if n is not None])
                 # Compute in slices of ~0.25 s wall time with the GIL released; between
                 # slices Python handles signals (Ctrl-C) at a step boundary.
-                rep = self._engine.advance(steps, target, 0.25)
+                rep = self._engine.advance(steps, target, 0.25, t_end if exact else math.inf)
                 self._last_report = rep
                 self._run_hooks(force=False)
                 if bar is not None:

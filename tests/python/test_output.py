@@ -163,8 +163,8 @@ def test_cli_reports_scene_errors_without_a_traceback(tmp_path):
     assert "SceneError" in r.stderr and "materials[0].density_kg_m3" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_landing_on_an_output_time_takes_no_step_shorter_than_half_the_nominal_step():
-    """An output time just past one full step (here by 1e-5 of a step) is reached in two
+def test_landing_on_an_exact_time_takes_no_step_shorter_than_half_the_nominal_step():
+    """A time to end on exactly (``run(exact=True)``) just past one full step (here by 1e-5 of a step) is reached in two
     equal steps, not in a full step and a sliver: a sliver step makes the fluid's pressure
     gradient and material acceleration of order rho du / dt, which the next step's
     particle forces read (a kick of ~10 m/s to every rock of the IFP runs)."""
@@ -175,7 +175,7 @@ def test_landing_on_an_output_time_takes_no_step_shorter_than_half_the_nominal_s
     until = eng.time + dt * (1.0 + 1e-5)
     dts = []
     while eng.time < until - 1e-15:
-        eng.advance(1, until, 1e9)
+        eng.advance(1, until, 1e9, until)
         dts.append(eng.last_report()["dt_s"])
     assert eng.time == until
     assert len(dts) == 2 and min(dts) >= 0.5 * dt * (1.0 - 1e-9), dts

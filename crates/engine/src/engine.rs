@@ -181,43 +181,59 @@ impl Engine {
         Ok(&self.last)
     }
 
-    /// Advances by up to `max_steps` steps, never past `until` [s] (the
-    /// last step is shortened to land on it), returning early once
-    /// `wall_budget_s` seconds of wall time have passed (at a step boundary).
+    /// Advances by up to `max_steps` steps until the time reaches `until` [s],
+    /// returning early once `wall_budget_s` seconds of wall time have passed (at a
+    /// step boundary).
+    ///
+    /// The steps are the engine's own (`time.dt_s`, or the adaptive step) and the
+    /// run stops at the first step boundary at or after `until`, so where a caller
+    /// stops (an output, a callback, the end of a slice) never changes the steps:
+    /// the state at a given step does not depend on the output schedule. Only a
+    /// finite `land_at` (>= `until`; what a caller asks for explicitly, e.g.
+    /// `Simulation.run(..., exact=True)`) shortens the steps that would pass it, to
+    /// end exactly on it.
     pub fn advance(
         &mut self,
         max_steps: u64,
         until: Real,
         wall_budget_s: f64,
+        land_at: Real,
     ) -> Result<AdvanceReport, EngineError> {
+        let land = land_at.is_finite();
+        if land && !(land_at >= until) {
+            return Err(EngineError::Scene(format!(
+                "advance: land_at = {land_at} s must be >= until = {until} s (the time to end exactly on)"
+            )));
+        }
         let t0 = Instant::now();
         let mut steps = 0;
-        let eps = if until.is_finite() {
-            1e-12 * until.abs().max(1.0)
-        } else {
-            0.0
-        };
+        let tol = |t: Real| if t.is_finite() { 1e-12 * t.abs().max(1.0) } else { 0.0 };
+        let (eps, eps_land) = (tol(until), tol(land_at));
         while steps < max_steps && self.time < until - eps {
-            let remaining = until - self.time;
-            // Land on `until` without a sliver step: within 1e-6 of dt the step
-            // is stretched; between one and two steps away the rest is split into
-            // two equal steps (each at least dt/2). A sliver step (dt ~ 1e-9 s
-            // after an output time fell just past a full step) makes the fluid's
-            // pressure gradient and material acceleration of order rho du / dt,
-            // and the next step's particle forces read those fields: a kick of
-            // ~10 m/s to every rock in the pipe (docs/verification.md, "Sliver
-            // steps").
-            let dt_nominal = self.next_dt()?;
-            let dt_max = if remaining < dt_nominal * (1.0 + 1e-6) {
-                remaining
-            } else if remaining < 2.0 * dt_nominal {
-                0.5 * remaining
+            let dt_max = if land {
+                let remaining = land_at - self.time;
+                // Land on `until` without a sliver step: within 1e-6 of dt the step
+                // is stretched; between one and two steps away the rest is split into
+                // two equal steps (each at least dt/2). A sliver step (dt ~ 1e-9 s
+                // after an output time fell just past a full step) makes the fluid's
+                // pressure gradient and material acceleration of order rho du / dt,
+                // and the next step's particle forces read those fields: a kick of
+                // ~10 m/s to every rock in the pipe (docs/verification.md, "Sliver
+                // steps").
+                let dt_nominal = self.next_dt()?;
+                if remaining < dt_nominal * (1.0 + 1e-6) {
+                    remaining
+                } else if remaining < 2.0 * dt_nominal {
+                    0.5 * remaining
+                } else {
+                    dt_nominal
+                }
             } else {
-                dt_nominal
+                Real::INFINITY
             };
             self.step_once(dt_max)?;
-            if (until - self.time).abs() <= eps {
-                self.time = until;
+            if land && (land_at - self.time).abs() <= eps_land {
+                self.time = land_at;
             }
             steps += 1;
             if t0.elapsed().as_secs_f64() >= wall_budget_s {

@@ -184,20 +184,24 @@ impl PyEngine {
         self.pool.current_num_threads()
     }
 
-    /// Advances up to `max_steps` steps, never past `until` [s], returning
-    /// after about `wall_budget_s` seconds of wall time (at a step boundary)
-    /// so that the caller can handle signals. Releases the GIL.
+    /// Advances up to `max_steps` steps until the time reaches `until` [s]
+    /// (the first step boundary at or after it; a finite `land_at` >= `until`
+    /// shortens the steps that would pass it, to end exactly on it), returning after about `wall_budget_s` seconds of
+    /// wall time (at a step boundary) so that the caller can handle signals.
+    /// Releases the GIL.
+    #[pyo3(signature = (max_steps, until, wall_budget_s, land_at=f64::INFINITY))]
     fn advance<'py>(
         &mut self,
         py: Python<'py>,
         max_steps: u64,
         until: f64,
         wall_budget_s: f64,
+        land_at: f64,
     ) -> PyResult<Bound<'py, PyDict>> {
         let engine = &mut self.engine;
         let pool = &self.pool;
         let rep = py
-            .detach(|| pool.install(|| engine.advance(max_steps, until, wall_budget_s)))
+            .detach(|| pool.install(|| engine.advance(max_steps, until, wall_budget_s, land_at)))
             .py()?;
         summary_dict(py, &rep.last, rep.steps, rep.wall_s)
     }
