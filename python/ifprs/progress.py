@@ -1,6 +1,8 @@
 """Progress display for long runs: simulated time, wall time, steps per
-second and an ETA, as a bar in a terminal and as a live-updating line in
-Jupyter. No third-party dependency."""
+second and an ETA, as a bar in a terminal, as a live-updating line in
+Jupyter, and off a terminal (a log file, a pipe) as a plain line every
+``log_interval_s`` seconds of wall time, as long-running solvers' logs do.
+No third-party dependency."""
 
 from __future__ import annotations
 
@@ -31,7 +33,17 @@ def _fmt_seconds(s: float) -> str:
 class Progress:
     """Progress of a run from ``t_start`` to ``t_end`` simulated seconds."""
 
-    def __init__(self, t_start: float, t_end: float, *, steps_start: int = 0, stream: Optional[TextIO] = None, min_interval_s: float = 0.2, width: int = 28):
+    def __init__(
+        self,
+        t_start: float,
+        t_end: float,
+        *,
+        steps_start: int = 0,
+        stream: Optional[TextIO] = None,
+        min_interval_s: float = 0.2,
+        width: int = 28,
+        log_interval_s: float = 10.0,
+    ):
         self.t_start = t_start
         self.t_end = t_end
         self.stream = stream if stream is not None else sys.stderr
@@ -42,6 +54,11 @@ class Progress:
         self._last = 0.0
         self._handle = None
         self._notebook = _in_notebook()
+        isatty = getattr(self.stream, "isatty", None)
+        # a terminal redraws the bar in place; anything else gets whole lines, rarely
+        self._terminal = bool(isatty()) if callable(isatty) else False
+        self.log_interval_s = log_interval_s
+        self._logged = False
 
     def line(self, t: float, steps: int) -> str:
         """The progress line for simulated time ``t`` after ``steps`` steps in total."""
@@ -62,11 +79,19 @@ class Progress:
 
     def update(self, t: float, steps: int, force: bool = False) -> None:
         now = time.perf_counter()
-        if not force and now - self._last < self.min_interval_s:
+        plain = not self._notebook and not self._terminal
+        interval = self.log_interval_s if plain else self.min_interval_s
+        if plain and not self._logged:
+            interval = 0.0  # the first line at once: the log shows the run started
+        if not force and now - self._last < interval:
             return
         self._last = now
+        self._logged = True
         text = self.line(t, steps)
-        if self._notebook:
+        if plain:
+            self.stream.write(text + "\n")
+            self.stream.flush()
+        elif self._notebook:
             from IPython.display import display  # type: ignore
 
             if self._handle is None:
@@ -79,6 +104,6 @@ class Progress:
 
     def close(self, t: float, steps: int) -> None:
         self.update(t, steps, force=True)
-        if not self._notebook:
+        if self._terminal and not self._notebook:
             self.stream.write("\n")
             self.stream.flush()

@@ -3,12 +3,14 @@
 Item 1: outputs, callbacks and ``until`` never perturb the steps: two runs that differ
 only in their output schedule are bit-identical at every common step, and
 ``run(until=T/2); checkpoint(); restore(); run(until=T)`` is bit for bit the
-uninterrupted ``run(until=T)``.
+uninterrupted ``run(until=T)``. Item 11: progress off a terminal is a plain line every
+few seconds of wall time.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import math
 
 import numpy as np
@@ -16,6 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ifprs import Simulation
+from ifprs.progress import Progress
 
 BOX_M = [0.1, 0.1, 0.15]
 ROCK_D_M = 0.01
@@ -157,3 +160,38 @@ def test_landing_on_each_output_time_would_change_the_state():
     landed.run(until=0.1, progress=False)
     assert state_hash(landed) != state_hash(free)
 
+
+# Item 11: progress in a log -------------------------------------------------------------
+class _Log(io.StringIO):
+    def isatty(self) -> bool:
+        return False
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_off_a_terminal_writes_plain_lines_every_few_seconds():
+    """Off a terminal no carriage returns: one line at the start, then one per
+    ``log_interval_s`` of wall time however often the run redraws, and one at the end
+    (the 2 s demo put ~1,000 carriage-return updates into a log file before)."""
+    log = _Log()
+    bar = Progress(0.0, 1.0, stream=log, log_interval_s=3600.0)
+    for k in range(1000):
+        bar.update(k / 1000, k)
+    bar.close(1.0, 1000)
+    text = log.getvalue()
+    assert "\r" not in text
+    lines = text.splitlines()
+    assert len(lines) == 2 and "0.0%" in lines[0] and "100.0%" in lines[1], lines
+
+
+def test_progress_in_a_terminal_redraws_one_bar():
+    term = _Terminal()
+    bar = Progress(0.0, 1.0, stream=term, min_interval_s=0.0)
+    for k in range(5):
+        bar.update(k / 5, k)
+    bar.close(1.0, 5)
+    text = term.getvalue()
+    assert text.count("\r") == 6 and text.count("\n") == 1
