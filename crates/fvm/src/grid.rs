@@ -322,16 +322,6 @@ impl Spacing {
     pub fn dc(&self, a: usize, i: isize) -> Real {
         self.dc[a][(i + self.g as isize) as usize]
     }
-    /// 1 / [`Spacing::w`].
-    #[inline(always)]
-    pub fn iw(&self, a: usize, i: isize) -> Real {
-        self.iw[a][(i + self.g as isize) as usize]
-    }
-    /// 1 / [`Spacing::dc`].
-    #[inline(always)]
-    pub fn idc(&self, a: usize, i: isize) -> Real {
-        self.idc[a][(i + self.g as isize) as usize]
-    }
 }
 
 #[cfg(test)]
