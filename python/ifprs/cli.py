@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -30,13 +31,48 @@ def _load(path: Optional[str]):
     return scenes.default_scene() if path is None else Scene.load(path)
 
 
+def _threads(text: str) -> int:
+    """argparse type of ``--threads``: a whole number from 1 to MAX_THREADS."""
+    from .simulation import MAX_THREADS
+
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of threads (1 to {MAX_THREADS})") from None
+    if not 1 <= n <= MAX_THREADS:
+        raise argparse.ArgumentTypeError(f"{n}: the number of worker threads must be from 1 to {MAX_THREADS}")
+    return n
+
+
+def output_directory(path: str, option: str = "--out") -> Path:
+    """Creates the output directory ``path`` (parents too), or raises an
+    :class:`~ifprs.errors.OutputError` naming ``option`` and why it cannot be one: it is a
+    file, lies under a file, or cannot be created or written."""
+    from .errors import OutputError
+
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"{option} {path}: is a file, not a directory (choose another path)")
+    for parent in out.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise OutputError(f"{option} {path}: {parent} is a file, so no directory can be made under it")
+            break
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OutputError(f"{option} {path}: cannot create the directory: {e.strerror or e}") from e
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise OutputError(f"{option} {path}: the directory is not writable")
+    return out
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from .simulation import Simulation
     from .writers import ParquetWriter, VTKWriter
 
     scene = _load(args.scene)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_directory(args.out)
     sim = Simulation(scene, threads=args.threads, auto_off_s=args.auto_off)
     for note in sim.auto_off_notes:
         print(f"auto-off: {note}")
@@ -168,14 +204,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     r.add_argument("scene", nargs="?", help="scene TOML file (default: the built-in default scene)")
     r.add_argument("--out", default="out", help="output directory (default: out)")
     r.add_argument("--until", type=float, default=None, help="simulated end time [s] (default: time.end_s of the scene)")
-    r.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
+    r.add_argument("--threads", type=_threads, default=None, help="worker threads (default: all cores)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--auto-off", type=float, default=0.0, metavar="PROBE_S",
                    help="first probe the scene this many simulated seconds and switch off the fluid-force terms below 1%% of each particle's largest (ifprs.info.prune_scene)")
     r.set_defaults(fn=cmd_run)
     i = sub.add_parser("info", help="resolved parameters, counts, cost and warnings of a scene")
     i.add_argument("scene", nargs="?", help="scene TOML file (default: the built-in default scene)")
-    i.add_argument("--threads", type=int, default=None)
+    i.add_argument("--threads", type=_threads, default=None, help="worker threads (default: all cores)")
     i.add_argument("--json", action="store_true", help="machine-readable output")
     i.add_argument("--probe-s", type=float, default=0.0, help="also run the scene this many simulated seconds and report its force budget")
     i.set_defaults(fn=cmd_info)

@@ -35,6 +35,17 @@ def _strip_none(v: Any) -> Any:
     return v
 
 
+def _copy_tree(v: Any) -> Any:
+    """A copy of the tables and lists of user input; other values as they are (the schema
+    checks them and names the key of anything it cannot take, a generator or a set
+    included, which a deep copy would fail on with a bare TypeError)."""
+    if isinstance(v, Mapping):
+        return {k: _copy_tree(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_copy_tree(x) for x in v]
+    return v
+
+
 class Scene(Mapping[str, Any]):
     """A validated scene with every default filled in.
 
@@ -49,7 +60,7 @@ class Scene(Mapping[str, Any]):
             data = data.to_dict()
         if not isinstance(data, Mapping):
             raise SceneError(f"a scene must be a table (dict), got {type(data).__name__}")
-        resolved = SCENE.resolve(copy.deepcopy(dict(data)), "")
+        resolved = SCENE.resolve(_copy_tree(data), "")
         _cross_checks(resolved)
         self._data = resolved
 

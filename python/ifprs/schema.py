@@ -66,6 +66,7 @@ class Param:
         return f"{left}{lo}, {hi}{right}"
 
     def _check_scalar(self, v: Any, path: str) -> Any:
+        v = _plain(v)
         t = self.type
         if t is bool:
             if not isinstance(v, bool):
@@ -99,14 +100,20 @@ class Param:
     def check(self, v: Any, path: str) -> Any:
         if self.length is None and not self.variable_length:
             return self._check_scalar(v, path)
-        if isinstance(v, (str, bytes)) or not isinstance(v, Sequence):
-            try:
-                v = list(v)  # numpy arrays and other iterables
-            except TypeError:
-                raise SceneError(f"{path}: expected a list, got {v!r}") from None
+        if _is_array(v):
+            if v.ndim == 0:
+                raise SceneError(f"{path}: expected a list of {self._what()}, got the single value {v!r}")
+            v = v.ravel().tolist()  # C order: an (N, 3) array of points is x0, y0, z0, x1, ...
+        elif isinstance(v, (str, bytes, Mapping)) or not isinstance(v, Sequence):
+            # a set or a generator has no order to trust, a string is not a list of numbers
+            raise SceneError(f"{path}: expected a list of {self._what()} (a list, tuple or numpy array), got {type(v).__name__} {v!r}")
         if not self.variable_length and len(v) != self.length:
             raise SceneError(f"{path}: expected {self.length} values, got {len(v)}")
-        return [self._check_scalar(x.item() if hasattr(x, "item") else x, f"{path}[{i}]") for i, x in enumerate(v)]
+        return [self._check_scalar(x, f"{path}[{i}]") for i, x in enumerate(v)]
+
+    def _what(self) -> str:
+        n = "" if self.variable_length or not self.length else f"{self.length} "
+        return f"{n}{_type_name(self.type)}s" if n else f"{_type_name(self.type)}s"
 
     def resolve(self, v: Any, path: str) -> Any:
         if v is _MISSING:
@@ -118,6 +125,19 @@ class Param:
         if v is None and self.optional:
             return None
         return self.check(v, path)
+
+
+def _is_array(v: Any) -> bool:
+    """A numpy array (or anything with its interface), without importing numpy."""
+    return hasattr(v, "__array__") and hasattr(v, "ndim") and hasattr(v, "ravel")
+
+
+def _plain(v: Any) -> Any:
+    """A numpy scalar (``np.int64``, ``np.float32``, ``np.bool_``, a 0-d array) as the Python
+    value it holds; anything else unchanged."""
+    if type(v).__module__ == "numpy" and getattr(v, "ndim", None) == 0 and hasattr(v, "item"):
+        return v.item()
+    return v
 
 
 @dataclass

@@ -31,6 +31,22 @@ from .scene import Scene
 SceneLike = Union[Scene, Mapping[str, Any], str, Path]
 
 
+MAX_THREADS = 4096
+
+
+def check_threads(threads: Any) -> Optional[int]:
+    """``threads`` as the engine takes it: None (all cores) or an integer 1..MAX_THREADS
+    (numpy integers included); anything else is a :class:`SceneError` naming it."""
+    if threads is None:
+        return None
+    if isinstance(threads, bool) or not hasattr(threads, "__index__"):
+        raise SceneError(f"threads = {threads!r}: expected a whole number of worker threads from 1 to {MAX_THREADS}, or None for all cores")
+    n = int(threads.__index__())
+    if not 1 <= n <= MAX_THREADS:
+        raise SceneError(f"threads = {n}: the number of worker threads must be from 1 to {MAX_THREADS} (or None for all cores)")
+    return n
+
+
 # ---------------------------------------------------------------- schedules
 class Schedule:
     """When a callback or writer runs."""
@@ -162,6 +178,7 @@ class Simulation:
     """
 
     def __init__(self, scene: SceneLike, *, threads: Optional[int] = None, auto_off_s: float = 0.0, _engine: Any = None):
+        threads = check_threads(threads)
         if isinstance(scene, (str, Path)):
             scene = Scene.load(scene)
         elif not isinstance(scene, Scene):
@@ -336,10 +353,18 @@ class Simulation:
         progress bars are Python-side and not saved.
         """
         p = Path(path)
+        if p.is_dir():
+            raise OutputError(f"checkpoint({str(path)!r}): is a directory; give a file path (e.g. {str(p / 'run.ifprs-checkpoint')!r})")
+        if not p.parent.is_dir():
+            raise OutputError(f"checkpoint({str(path)!r}): the directory {str(p.parent)!r} does not exist (create it first)")
         data = self._engine.checkpoint()
         tmp = p.with_suffix(p.suffix + ".tmp")
-        tmp.write_bytes(data)
-        tmp.replace(p)
+        try:
+            tmp.write_bytes(data)
+            tmp.replace(p)
+        except OSError as e:
+            tmp.unlink(missing_ok=True)
+            raise OutputError(f"checkpoint({str(path)!r}): cannot write it: {e.strerror or e}") from e
         return p
 
     @classmethod

@@ -3,8 +3,9 @@
 Item 1: outputs, callbacks and ``until`` never perturb the steps: two runs that differ
 only in their output schedule are bit-identical at every common step, and
 ``run(until=T/2); checkpoint(); restore(); run(until=T)`` is bit for bit the
-uninterrupted ``run(until=T)``. Item 11: progress off a terminal is a plain line every
-few seconds of wall time.
+uninterrupted ``run(until=T)``. Item 6: careless input (paths, thread counts, numpy values, sets and strings) is an ifprs
+error naming the key, never a traceback. Item 11: progress off a terminal is a plain line
+every few seconds of wall time.
 """
 
 from __future__ import annotations
@@ -12,12 +13,17 @@ from __future__ import annotations
 import hashlib
 import io
 import math
+import os
+import subprocess
+import sys
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ifprs import Simulation
+from ifprs import Scene, Simulation, cli, info
+from ifprs.errors import OutputError, SceneError
 from ifprs.progress import Progress
 
 BOX_M = [0.1, 0.1, 0.15]
@@ -195,3 +201,97 @@ def test_progress_in_a_terminal_redraws_one_bar():
     bar.close(1.0, 5)
     text = term.getvalue()
     assert text.count("\r") == 6 and text.count("\n") == 1
+
+
+# Item 6: ifprs errors instead of tracebacks --------------------------------------------
+def explicit_rocks(positions, **group) -> dict:
+    scene = rocks_in_water(fluid=False)
+    scene["particles"] = [{"material": "rock", "placement": "explicit", "positions_m": positions, **group}]
+    return scene
+
+
+def test_info_checks_explicit_rocks_without_diameters_with_the_largest_size_they_can_draw():
+    """``diameters_m`` omitted: the sizes come from the group's distribution (IndexError
+    in info.overlap_warnings before); two 10 mm rocks 6 mm apart overlap by 40 %."""
+    apart = explicit_rocks([0.05, 0.05, 0.05, 0.056, 0.05, 0.05], diameter={"kind": "constant", "diameter_m": 0.01})
+    warnings = info.overlap_warnings(Scene(apart))
+    assert len(warnings) == 1 and "overlap" in warnings[0]
+    clear = explicit_rocks([0.03, 0.05, 0.05, 0.07, 0.05, 0.05], diameter={"kind": "uniform", "min_m": 0.008, "max_m": 0.012})
+    assert info.overlap_warnings(Scene(clear)) == []
+    assert info.largest_diameter(Scene(clear)["particles"][0]["diameter"]) == 0.012
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "ifprs.cli", *args], capture_output=True, text=True)
+
+
+@pytest.mark.parametrize("where", ["is a file", "under a file"])
+def test_an_output_path_that_cannot_be_a_directory_is_an_output_error(tmp_path, where):
+    afile = tmp_path / "taken"
+    afile.write_text("not a directory")
+    scene = tmp_path / "s.toml"
+    Scene(rocks_in_water(n=2, fluid=False)).save(scene)
+    out = afile if where == "is a file" else afile / "run"
+    r = _cli("run", str(scene), "--out", str(out), "--quiet", "--until", "0.002")
+    assert r.returncode == 2, r.stderr
+    assert "OutputError" in r.stderr and "--out" in r.stderr and "Traceback" not in r.stderr
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write anywhere")
+def test_an_unwritable_output_directory_is_an_output_error(tmp_path):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    with pytest.raises(OutputError, match="--out"):
+        cli.output_directory(str(locked / "run"))
+
+
+@pytest.mark.parametrize("value", ["-1", "0", "two"])
+def test_a_thread_count_below_one_is_refused_naming_the_option(value):
+    r = _cli("info", "--threads", value)
+    assert r.returncode == 2 and "--threads" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    with pytest.raises(SceneError, match="threads"):
+        Simulation(rocks_in_water(n=1, fluid=False), threads=int(value) if value != "two" else value)
+
+
+def test_numpy_thread_counts_are_accepted():
+    assert Simulation(rocks_in_water(n=1, fluid=False), threads=np.int64(1))._engine.threads == 1
+
+
+@pytest.mark.parametrize("where", ["missing directory", "directory"])
+def test_a_checkpoint_path_that_cannot_be_written_is_an_output_error_and_leaves_no_temporary(tmp_path, where):
+    sim = Simulation(rocks_in_water(n=2, fluid=False), threads=1)
+    path = tmp_path / "nowhere" / "run.ckpt" if where == "missing directory" else tmp_path
+    with pytest.raises(OutputError, match="checkpoint"):
+        sim.checkpoint(path)
+    assert sorted(p.name for p in tmp_path.rglob("*")) == []
+
+
+def test_numpy_arrays_and_scalars_are_accepted_where_numbers_and_lists_are():
+    flat = [0.03, 0.05, 0.05, 0.07, 0.05, 0.05]
+    as_list = Scene(explicit_rocks(flat, diameters_m=[0.01, 0.012]))
+    as_numpy = Scene(explicit_rocks(np.array(flat).reshape(2, 3), diameters_m=np.array([0.01, 0.012], np.float32).astype(np.float64)))
+    assert as_numpy["particles"][0]["positions_m"] == as_list["particles"][0]["positions_m"]
+    scene = rocks_in_water(n=1, fluid=False)
+    scene["particles"][0]["count"] = np.int64(3)
+    scene["particles"][0]["diameter"] = {"kind": "constant", "diameter_m": np.float32(0.01)}
+    scene["seed"] = np.uint32(9)
+    s = Scene(scene)
+    assert s["particles"][0]["count"] == 3 and type(s["particles"][0]["count"]) is int
+    assert s["particles"][0]["diameter"]["diameter_m"] == pytest.approx(0.01) and s["seed"] == 9
+
+
+@pytest.mark.parametrize(
+    "key, value",
+    [("gravity_m_s2", {0.0, -9.81, 1.0}), ("positions_m", "0.05, 0.05, 0.05"), ("gravity_m_s2", (g for g in (0.0, 0.0, -9.81)))],
+)
+def test_sets_strings_and_generators_are_not_lists(key, value):
+    """A set has no order (gravity came out in arbitrary order), a string was read
+    character by character: both are SceneErrors naming the key."""
+    scene = explicit_rocks([0.05, 0.05, 0.05], diameters_m=[0.01])
+    if key == "positions_m":
+        scene["particles"][0]["positions_m"] = value
+    else:
+        scene[key] = value
+    with pytest.raises(SceneError, match=key):
+        Scene(scene)
