@@ -16,6 +16,7 @@ import argparse
 import json
 import math
 import os
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -67,12 +68,37 @@ def output_directory(path: str, option: str = "--out") -> Path:
     return out
 
 
+# what `ifprs run` writes into --out (and --overwrite deletes)
+RUN_OUTPUTS = ("scene.toml", "summary.json", "parquet", "vtk", "pictures")
+
+
+def _earlier_run(out: Path, overwrite: bool) -> None:
+    """Refuses an --out that holds another run's output, or (--overwrite) deletes that output."""
+    from .errors import OutputError
+
+    present = [name for name in RUN_OUTPUTS if (out / name).exists()]
+    if not present:
+        return
+    if not overwrite:
+        raise OutputError(
+            f"--out {out}: holds the output of an earlier run ({', '.join(present)}); writing into it would mix two runs. "
+            "Choose another directory, or pass --overwrite to replace it"
+        )
+    for name in present:
+        p = out / name
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p)
+        else:
+            p.unlink()
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from .simulation import Simulation
     from .writers import ParquetWriter, VTKWriter
 
     scene = _load(args.scene)
     out = output_directory(args.out)
+    _earlier_run(out, args.overwrite)
     sim = Simulation(scene, threads=args.threads, auto_off_s=args.auto_off)
     for note in sim.auto_off_notes:
         print(f"auto-off: {note}")
@@ -206,6 +232,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     r.add_argument("--until", type=float, default=None, help="simulated end time [s] (default: time.end_s of the scene)")
     r.add_argument("--threads", type=_threads, default=None, help="worker threads (default: all cores)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--overwrite", action="store_true", help="replace the output of an earlier run in --out (else such a directory is refused)")
     r.add_argument("--auto-off", type=float, default=0.0, metavar="PROBE_S",
                    help="first probe the scene this many simulated seconds and switch off the fluid-force terms below 1%% of each particle's largest (ifprs.info.prune_scene)")
     r.set_defaults(fn=cmd_run)

@@ -50,14 +50,63 @@ def _with_time(table: pa.Table, time_s: float, step: int) -> pa.Table:
     return table.append_column("step", pa.array(np.full(n, step, dtype=np.int64)))
 
 
-class ParquetWriter:
-    """Appends particle (and optionally field) snapshots to a Parquet dataset in ``directory``."""
+MODES = ("new", "overwrite", "append")
 
-    def __init__(self, directory: PathLike, *, particles: bool = True, fields: bool = False, forces: bool = False, fields_plane: Optional[tuple] = None, fields_every: int = 1):
+
+def _check_mode(mode: str) -> str:
+    if mode not in MODES:
+        raise OutputError(f"mode = {mode!r}: allowed: 'new' (refuse a directory that holds snapshots), 'overwrite' (delete them first), 'append' (continue their series)")
+    return mode
+
+
+def _earlier_run(directory: Path, files: list[Path], mode: str, writer: str) -> None:
+    """Refuses (mode 'new') or deletes (mode 'overwrite') the snapshot files of an earlier run."""
+    if not files:
+        return
+    if mode == "new":
+        raise OutputError(
+            f"{writer}({str(directory)!r}): the directory holds {len(files)} snapshot files of an earlier run "
+            f"(e.g. {files[0].name}); writing into it would mix two runs. Choose another directory, or pass "
+            "mode='overwrite' to delete them first (ifprs run --overwrite), or mode='append' to continue "
+            "that run's series (a run restored from its checkpoint)"
+        )
+    if mode == "overwrite":
+        for f in files:
+            f.unlink(missing_ok=True)
+
+
+class ParquetWriter:
+    """Appends particle (and optionally field) snapshots to a Parquet dataset in ``directory``.
+
+    ``mode``: ``"new"`` (default) refuses a directory that already holds snapshots (two runs
+    in one dataset read back as one series, e.g. 27 rows per step from runs of 20 and 7
+    rocks); ``"overwrite"`` deletes them first; ``"append"`` continues their numbering (a
+    run restored from a checkpoint of the run that wrote them)."""
+
+    def __init__(
+        self,
+        directory: PathLike,
+        *,
+        particles: bool = True,
+        fields: bool = False,
+        forces: bool = False,
+        fields_plane: Optional[tuple] = None,
+        fields_every: int = 1,
+        mode: str = "new",
+    ):
         """``fields_plane = ("y", 0.0)`` keeps only the layer of cells nearest to y = 0
         (a mid-plane slice for pictures); ``fields_every = k`` writes fields with every
         k-th snapshot only."""
+        _check_mode(mode)
         self.directory = Path(directory)
+        if self.directory.exists() and not self.directory.is_dir():
+            raise OutputError(f"ParquetWriter({str(directory)!r}): is a file, not a directory")
+        _earlier_run(
+            self.directory,
+            sorted(self.directory.glob("particles/part-*.parquet")) + sorted(self.directory.glob("fields/part-*.parquet")),
+            mode,
+            "ParquetWriter",
+        )
         self.particles = particles
         self.fields = fields
         self.forces = forces
@@ -106,12 +155,20 @@ def read_series(directory: PathLike, kind: str = "particles") -> pa.Table:
 class VTKWriter:
     """Writes ParaView files: ``particles_000042.vtu``, ``fields_000042.vtu`` and ``.pvd`` series."""
 
-    def __init__(self, directory: PathLike, *, particles: bool = True, fields: bool = False):
+    def __init__(self, directory: PathLike, *, particles: bool = True, fields: bool = False, mode: str = "new"):
+        """``mode``: ``"new"`` (default) refuses a directory that holds ``.vtu`` / ``.pvd``
+        files of an earlier run, ``"overwrite"`` deletes them first (a VTK series cannot be
+        appended to: ``"append"`` is refused too)."""
         try:
             import meshio  # noqa: F401
         except ImportError as e:  # pragma: no cover
             raise OutputError("VTK output needs the 'meshio' package (pip install meshio)") from e
+        if _check_mode(mode) == "append":
+            raise OutputError("VTKWriter: mode='append' is not supported (the .pvd series would restart); use 'new' or 'overwrite'")
         self.directory = Path(directory)
+        if self.directory.exists() and not self.directory.is_dir():
+            raise OutputError(f"VTKWriter({str(directory)!r}): is a file, not a directory")
+        _earlier_run(self.directory, sorted(self.directory.glob("*.vtu")) + sorted(self.directory.glob("*.pvd")), mode, "VTKWriter")
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
         except OSError as e:

@@ -3,7 +3,8 @@
 Item 1: outputs, callbacks and ``until`` never perturb the steps: two runs that differ
 only in their output schedule are bit-identical at every common step, and
 ``run(until=T/2); checkpoint(); restore(); run(until=T)`` is bit for bit the
-uninterrupted ``run(until=T)``. Item 6: careless input (paths, thread counts, numpy values, sets and strings) is an ifprs
+uninterrupted ``run(until=T)``. Item 4: a rerun into an output directory is refused unless ``--overwrite`` (writers:
+``mode``). Item 6: careless input (paths, thread counts, numpy values, sets and strings) is an ifprs
 error naming the key, never a traceback. Item 11: progress off a terminal is a plain line
 every few seconds of wall time.
 """
@@ -22,7 +23,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ifprs import Scene, Simulation, cli, info
+from ifprs import ParquetWriter, Scene, Simulation, cli, info, read_series
 from ifprs.errors import OutputError, SceneError
 from ifprs.progress import Progress
 
@@ -295,3 +296,34 @@ def test_sets_strings_and_generators_are_not_lists(key, value):
         scene[key] = value
     with pytest.raises(SceneError, match=key):
         Scene(scene)
+
+
+# Item 4: runs never mix in one output directory ------------------------------------------
+def test_a_rerun_into_an_output_directory_is_refused_unless_overwrite(tmp_path):
+    """Runs of 20 and 7 rocks into one --out read back as 27 rows per step before."""
+    big, small = tmp_path / "big.toml", tmp_path / "small.toml"
+    Scene(rocks_in_water(n=20, fluid=False)).save(big)
+    Scene(rocks_in_water(n=7, fluid=False)).save(small)
+    out = tmp_path / "out"
+    assert _cli("run", str(big), "--out", str(out), "--quiet", "--until", "0.004").returncode == 0
+    again = _cli("run", str(small), "--out", str(out), "--quiet", "--until", "0.004")
+    assert again.returncode == 2 and "OutputError" in again.stderr and "--overwrite" in again.stderr, again.stderr
+    assert read_series(out / "parquet").column("id").to_numpy().size % 20 == 0  # untouched
+    assert _cli("run", str(small), "--out", str(out), "--quiet", "--until", "0.004", "--overwrite").returncode == 0
+    t = read_series(out / "parquet")
+    steps = t.column("step").to_numpy()
+    assert all((steps == s).sum() == 7 for s in np.unique(steps))
+
+
+def test_writers_refuse_a_directory_with_snapshots_unless_told_what_to_do(tmp_path):
+    scene = rocks_in_water(n=3, fluid=False)
+    Simulation(scene, threads=1).run(until=0.004, progress=False, writers=[ParquetWriter(tmp_path / "p")])
+    before = len(list((tmp_path / "p" / "particles").glob("part-*.parquet")))
+    with pytest.raises(OutputError, match="earlier run"):
+        ParquetWriter(tmp_path / "p")
+    with pytest.raises(OutputError, match="mode"):
+        ParquetWriter(tmp_path / "p", mode="replace")
+    appended = ParquetWriter(tmp_path / "p", mode="append")
+    assert appended.count == before
+    fresh = ParquetWriter(tmp_path / "p", mode="overwrite")
+    assert fresh.count == 0 and not list((tmp_path / "p" / "particles").glob("part-*.parquet"))
