@@ -45,6 +45,17 @@ def _threads(text: str) -> int:
     return n
 
 
+def _positive_seconds(text: str) -> float:
+    """argparse type of ``--until``: a finite time > 0 s (a run starts at t = 0)."""
+    try:
+        t = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a time in seconds") from None
+    if not (math.isfinite(t) and t > 0.0):
+        raise argparse.ArgumentTypeError(f"{text}: the end time must be a finite number of seconds > 0 (the run starts at t = 0)")
+    return t
+
+
 def output_directory(path: str, option: str = "--out") -> Path:
     """Creates the output directory ``path`` (parents too), or raises an
     :class:`~ifprs.errors.OutputError` naming ``option`` and why it cannot be one: it is a
@@ -229,7 +240,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     r = sub.add_parser("run", help="run a scene and write its output")
     r.add_argument("scene", nargs="?", help="scene TOML file (default: the built-in default scene)")
     r.add_argument("--out", default="out", help="output directory (default: out)")
-    r.add_argument("--until", type=float, default=None, help="simulated end time [s] (default: time.end_s of the scene)")
+    r.add_argument("--until", type=_positive_seconds, default=None, help="simulated end time [s] (default: time.end_s of the scene)")
     r.add_argument("--threads", type=_threads, default=None, help="worker threads (default: all cores)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--overwrite", action="store_true", help="replace the output of an earlier run in --out (else such a directory is refused)")

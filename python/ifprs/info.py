@@ -72,6 +72,31 @@ def collision_warnings(scene: Any) -> list[str]:
     return out
 
 
+# |g| beyond which a scene is unlikely to mean it [m/s^2] (10 g: a centrifuge model would say so)
+GRAVITY_WARN_M_S2 = 10 * 9.81
+# snapshots of one `ifprs run` beyond which the output is unlikely to be meant
+SNAPSHOTS_WARN = 10_000
+
+
+def oddity_warnings(scene: Any) -> list[str]:
+    """Values that validate but are unlikely to be meant: gravity above 10 g, or an output
+    interval that writes more than SNAPSHOTS_WARN snapshots (or more than one per step)."""
+    out = []
+    g = math.sqrt(sum(x * x for x in scene["gravity_m_s2"]))
+    if g > GRAVITY_WARN_M_S2:
+        out.append(f"gravity_m_s2 has magnitude {g:.3g} m/s^2, {g / 9.81:.3g} g: above {GRAVITY_WARN_M_S2 / 9.81:.0f} g (earth: 9.81; check the units)")
+    every, end, dt = scene["output"]["every_s"], scene["time"]["end_s"], scene["time"]["dt_s"]
+    snaps = end / every
+    if snaps > SNAPSHOTS_WARN:
+        out.append(
+            f"output.every_s = {every:.3g} s writes about {snaps:.3g} snapshots over time.end_s = {end:.3g} s (more than {SNAPSHOTS_WARN}): "
+            f"raise output.every_s to at least {end / SNAPSHOTS_WARN:.3g} s"
+        )
+    elif every < dt:
+        out.append(f"output.every_s = {every:.3g} s is below the step time.dt_s = {dt:.3g} s: snapshots come once per step at most (every step)")
+    return out
+
+
 # Rock Manual sieve size -> equivalent-sphere diameter, 0.84 / (pi/6)^(1/3) (thesis eq. 5.1-5.3;
 # the engine's `rock_manual_sieve_to_sphere`)
 SIEVE_TO_SPHERE = 0.84 / (math.pi / 6.0) ** (1.0 / 3.0)
@@ -302,6 +327,7 @@ def scene_info(scene: Any, threads: Optional[int] = None, probe_s: float = 0.0) 
     warnings += collision_warnings(scene)
     warnings += overlap_warnings(scene)
     warnings += packing_warnings(scene, _largest_dp_over_dx(sim, info))
+    warnings += oddity_warnings(scene)
     ratio = info.get("gamma_dp_over_dx_min")
     gamma = (scene.get("coupling") or {}).get("gamma")
     warnings += front_warnings(scene, dp_over_dx=ratio / gamma if ratio and gamma else None)

@@ -297,7 +297,7 @@ FORCES = Table(
 
 TIME = Table(
     {
-        "end_s": Param(F, 1.0, "s", "simulated time of `ifprs run`", min=0.0, max=1e7),
+        "end_s": Param(F, 1.0, "s", "simulated time of `ifprs run`", min=0.0, min_exclusive=True, max=1e7),
         "dt_s": Param(F, 2e-3, "s", "fluid time step (the maximum when adaptive)", min=1e-9, max=10.0),
         "adaptive": Param(B, True, "", "shrink dt to respect fluid.courant_max"),
         "dt_min_s": Param(F, 1e-6, "s", "smallest adaptive step before the run stops with a StabilityError", min=1e-12, max=1.0),

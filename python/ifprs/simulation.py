@@ -283,6 +283,11 @@ class Simulation:
         t_end = float(self.scene["time"]["end_s"] if until is None else until)
         if not math.isfinite(t_end):
             raise SceneError(f"run(until={until}): until must be a finite time in seconds")
+        # a run stops at the first step boundary at or after its until, so the time may lie up to
+        # one step past an until asked for before: only an until further back is a mistake
+        last_dt = (self._last_report or {}).get("dt_s", 0.0) or 0.0
+        if t_end < self.time - last_dt - 1e-12 * max(1.0, abs(self.time)):
+            raise SceneError(f"run(until={t_end:g}): the simulation is already at t = {self.time:g} s; until must be a later time")
         for cb in callbacks:
             self.add_callback(cb, every)
         for w in writers:

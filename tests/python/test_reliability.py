@@ -327,3 +327,30 @@ def test_writers_refuse_a_directory_with_snapshots_unless_told_what_to_do(tmp_pa
     assert appended.count == before
     fresh = ParquetWriter(tmp_path / "p", mode="overwrite")
     assert fresh.count == 0 and not list((tmp_path / "p" / "particles").glob("part-*.parquet"))
+
+
+# Item 5: silent oddities -----------------------------------------------------------------
+def test_an_end_time_of_zero_is_refused_naming_the_key():
+    scene = rocks_in_water(n=1, fluid=False)
+    scene["time"]["end_s"] = 0.0
+    with pytest.raises(SceneError, match=r"time\.end_s"):
+        Scene(scene)
+
+
+def test_an_until_in_the_past_is_refused():
+    sim = Simulation(rocks_in_water(n=1, fluid=False), threads=1).run(until=0.01, progress=False)
+    with pytest.raises(SceneError, match="already at"):
+        sim.run(until=0.005, progress=False)
+    sim.run(until=0.01, progress=False)  # where it already stands: nothing to do, no error
+    r = _cli("run", "--until", "-1", "--out", "never")
+    assert r.returncode == 2 and "--until" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_info_warns_about_gravity_far_above_earths_and_a_flood_of_snapshots():
+    scene = rocks_in_water(n=1, fluid=False)
+    scene["gravity_m_s2"] = [0.0, 0.0, -1e6]
+    scene["output"]["every_s"] = 1e-7
+    warnings = info.oddity_warnings(Scene(scene))
+    assert any("gravity_m_s2" in w and "g" in w for w in warnings), warnings
+    assert any("output.every_s" in w and "snapshots" in w for w in warnings), warnings
+    assert info.oddity_warnings(Scene(rocks_in_water(n=1, fluid=False))) == []
