@@ -5,7 +5,8 @@ only in their output schedule are bit-identical at every common step, and
 ``run(until=T/2); checkpoint(); restore(); run(until=T)`` is bit for bit the
 uninterrupted ``run(until=T)``. Item 4: a rerun into an output directory is refused unless ``--overwrite`` (writers:
 ``mode``). Item 6: careless input (paths, thread counts, numpy values, sets and strings) is an ifprs
-error naming the key, never a traceback. Item 11: progress off a terminal is a plain line
+error naming the key, never a traceback. Item 7: stability errors name the scene key to
+change and a value that passes. Item 11: progress off a terminal is a plain line
 every few seconds of wall time.
 """
 
@@ -15,6 +16,7 @@ import hashlib
 import io
 import math
 import os
+import re
 import subprocess
 import sys
 
@@ -24,7 +26,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ifprs import ParquetWriter, Scene, Simulation, cli, info, read_series
-from ifprs.errors import OutputError, SceneError
+from ifprs.errors import OutputError, SceneError, StabilityError
 from ifprs.progress import Progress
 
 BOX_M = [0.1, 0.1, 0.15]
@@ -354,3 +356,28 @@ def test_info_warns_about_gravity_far_above_earths_and_a_flood_of_snapshots():
     assert any("gravity_m_s2" in w and "g" in w for w in warnings), warnings
     assert any("output.every_s" in w and "snapshots" in w for w in warnings), warnings
     assert info.oddity_warnings(Scene(rocks_in_water(n=1, fluid=False))) == []
+
+
+# Item 7: remedies that name the scene key and a value that passes ------------------------
+def test_the_courant_error_names_the_scene_keys_and_a_step_that_passes():
+    scene = rocks_in_water(n=1)
+    scene["time"].update(adaptive=False, dt_s=0.5)
+    scene["particles"][0]["velocity_m_s"] = [0.0, 0.0, -3.0]
+    sim = Simulation(scene, threads=1)
+    with pytest.raises(StabilityError) as e:
+        sim.step(5)
+    text = str(e.value)
+    assert "time.adaptive" in text and "time.dt_s" in text and "stable_dt" not in text, text
+    # the Courant number is dt times a rate of the state: the suggested step brings it to the limit
+    courant = float(re.search(r"Courant number ([0-9.]+)", text).group(1))
+    dt = float(re.search(r"\(dt = ([0-9.eE+-]+) s\)", text).group(1))
+    dt_ok = float(re.search(r"time\.dt_s to at most ([0-9.eE+-]+) s", text).group(1))
+    assert 0.99 * dt / courant <= dt_ok <= dt / courant * (1 + 1e-4), (dt_ok, dt, courant)
+
+
+def test_a_one_cell_grid_says_how_many_cells_it_needs():
+    scene = rocks_in_water(n=1)
+    scene["fluid"]["grid"] = {"lower_m": [0, 0, 0], "upper_m": BOX_M, "cells": [1, 1, 1]}
+    with pytest.raises(SceneError) as e:
+        Simulation(scene, threads=1)
+    assert "fluid.grid" in str(e.value) and "at least 2 cells" in str(e.value) and "sign convention" not in str(e.value)

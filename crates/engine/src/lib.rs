@@ -55,12 +55,39 @@ pub enum EngineError {
     /// From the DEM.
     #[error(transparent)]
     Dem(#[from] DemError),
-    /// From the fluid.
-    #[error(transparent)]
+    /// From the fluid (with the scene keys that remedy it, where there are).
+    #[error("{inner}{remedy}", inner = .0, remedy = fluid_remedy(.0))]
     Fluid(#[from] FvmError),
     /// From the coupling.
     #[error(transparent)]
     Coupling(#[from] CouplingError),
+}
+
+/// `x` rounded down to three significant digits (a bound quoted to a user must still pass).
+fn floor_3_digits(x: f64) -> f64 {
+    if !(x.is_finite() && x > 0.0) {
+        return x;
+    }
+    let m = 10f64.powf(x.log10().floor() - 2.0);
+    (x / m).floor() * m
+}
+
+/// The scene keys to change, and a value that passes, for the fluid errors a scene can
+/// cause (the fluid crate knows no scene; its messages name the numbers only).
+fn fluid_remedy(e: &FvmError) -> String {
+    match e {
+        FvmError::CourantAboveLimit { courant, limit, dt, .. } => format!(
+            "; set time.adaptive = true (the step then follows fluid.courant_max) or lower time.dt_s to at most {:.2e} s (the largest step this state allows)",
+            floor_3_digits(dt * limit / courant)
+        ),
+        FvmError::ViscousNumberAboveLimit { number, limit, dt, .. } => format!(
+            "; set time.adaptive = true or lower time.dt_s to at most {:.2e} s (the limit grows with the square of the cell size: a coarser fluid.grid passes too)",
+            floor_3_digits(dt * limit / number)
+        ),
+        FvmError::NoFluidCells { cells: 1 } => "; a single cell has no face between two fluid cells: give fluid.grid at least 2 cells (fluid.grid.cells, or a smaller fluid.grid.spacing_m)".into(),
+        FvmError::NoFluidCells { .. } => "; check that fluid.geometry (its pipes and cylinders) lies inside fluid.grid's box (lower_m to upper_m) and leaves fluid at least a cell wide".into(),
+        _ => String::new(),
+    }
 }
 
 impl From<StepError> for EngineError {

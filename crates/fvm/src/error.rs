@@ -34,7 +34,9 @@ pub enum FvmError {
         cells: usize,
     },
     /// The geometry leaves no fluid cell in the grid.
-    #[error("the geometry leaves no fluid cell in the {cells}-cell grid (check the sign convention: the signed distance is negative in fluid)")]
+    /// (With a hand-written [`crate::sdf::Sdf`], check its sign: the signed distance is
+    /// negative in fluid.)
+    #[error("the geometry leaves no fluid cell in the {cells}-cell grid")]
     NoFluidCells {
         /// Number of cells of the grid.
         cells: usize,
@@ -84,7 +86,7 @@ pub enum FvmError {
     },
     /// A fixed time step exceeds the advective stability limit of the scheme
     /// in some cell.
-    #[error("Courant number {courant:.4} in cell {cell:?} exceeds the stability limit {limit} of the scheme (dt = {dt} s); use a smaller dt or FluidSolver::stable_dt()")]
+    #[error("Courant number {courant:.4} in cell {cell:?} exceeds the stability limit {limit} of the scheme (dt = {dt} s)")]
     CourantAboveLimit {
         /// Cell `[i, j, k]` with the largest Courant number.
         cell: [usize; 3],
