@@ -381,3 +381,34 @@ def test_a_one_cell_grid_says_how_many_cells_it_needs():
     with pytest.raises(SceneError) as e:
         Simulation(scene, threads=1)
     assert "fluid.grid" in str(e.value) and "at least 2 cells" in str(e.value) and "sign convention" not in str(e.value)
+
+
+# Issue 17: the vector paths picked at run time give the same bits as the baseline build --
+_HASH_SCRIPT = """
+import hashlib, numpy as np, ifprs
+from ifprs import scenes
+sim = ifprs.Simulation(scenes.inclined_fall_pipe(angle_deg=60, n_particles=60, dx_pipe=0.015), threads=1)
+sim.step(4)
+h = hashlib.sha256()
+for t in (sim.particles(), sim.fields()):
+    for name in t.column_names:
+        h.update(np.ascontiguousarray(t.column(name).to_numpy()).tobytes())
+print(sim._engine.info()["simd"], h.hexdigest())
+"""
+
+
+def test_the_avx2_paths_and_the_baseline_build_give_the_same_bits():
+    """The wheel targets baseline x86-64 and picks AVX2 row kernels at run time; both
+    perform the same IEEE operations in the same order, so the state after a few steps of
+    the pipe (single-precision V-cycle included) is the same bit for bit."""
+    runs = {}
+    for label, extra in (("detected", {}), ("baseline", {"IFPRS_NO_AVX2": "1"})):
+        env = {k: v for k, v in os.environ.items() if k != "IFPRS_NO_AVX2"}
+        env.update(extra)
+        r = subprocess.run([sys.executable, "-c", _HASH_SCRIPT], capture_output=True, text=True, env=env)
+        assert r.returncode == 0, r.stderr
+        runs[label] = r.stdout.split()
+    assert runs["baseline"][0] == "baseline", runs
+    if runs["detected"][0] != "avx2":
+        pytest.skip("this CPU has no AVX2: only the baseline path runs here")
+    assert runs["detected"][1] == runs["baseline"][1]

@@ -77,6 +77,17 @@ pub use params::{
 pub use pressure_system::PressureSystem;
 pub use solver::{CouplingInputs, FluidSolver, FluidStepReport, PHASES};
 
+/// The row kernels' instruction set in this process: `"avx2"` where the CPU has it
+/// (detected at run time) and `IFPRS_NO_AVX2` is not set, else `"baseline"`; both give
+/// the same results.
+pub fn simd_path() -> &'static str {
+    if multigrid::simd::wide_simd() {
+        "avx2"
+    } else {
+        "baseline"
+    }
+}
+
 /// Advective stability limit of the scheme (AB2 with central / limited
 /// interpolation): the largest accepted `dt * sum_a |u_a| / dx_a` for a fixed
 /// time step.

@@ -326,6 +326,7 @@ impl PyEngine {
         )?;
         if let Some(c) = self.engine.coupled() {
             let g = c.fluid.grid();
+            d.set_item("simd", ifprs_fvm::simd_path())?;
             d.set_item("cells", g.cells())?;
             d.set_item("grid_shape", g.n())?;
             d.set_item("fluid_cells", c.fluid.geometry().fluid_cells())?;
