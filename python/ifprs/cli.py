@@ -121,7 +121,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         plane = None if o["fields_slice"] == "all" else (o["fields_slice"][0], 0.0)
         writers.append(ParquetWriter(out / "parquet", particles=o["particles"], fields=o["fields"] and scene["fluid"] is not None, forces=o["forces"], fields_plane=plane))
     if "vtk" in o["formats"]:
-        writers.append(VTKWriter(out / "vtk", particles=o["particles"], fields=o["fields"] and scene["fluid"] is not None))
+        writers.append(VTKWriter(out / "vtk", particles=o["particles"], fields=o["fields"] and scene["fluid"] is not None, forces=o["forces"]))
     until = scene["time"]["end_s"] if args.until is None else args.until
     t0 = time.perf_counter()
     try:

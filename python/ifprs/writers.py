@@ -155,8 +155,9 @@ def read_series(directory: PathLike, kind: str = "particles") -> pa.Table:
 class VTKWriter:
     """Writes ParaView files: ``particles_000042.vtu``, ``fields_000042.vtu`` and ``.pvd`` series."""
 
-    def __init__(self, directory: PathLike, *, particles: bool = True, fields: bool = False, mode: str = "new"):
-        """``mode``: ``"new"`` (default) refuses a directory that holds ``.vtu`` / ``.pvd``
+    def __init__(self, directory: PathLike, *, particles: bool = True, fields: bool = False, forces: bool = False, mode: str = "new"):
+        """``forces``: the particles' fluid-force columns too (``Simulation.particles(forces=True)``).
+        ``mode``: ``"new"`` (default) refuses a directory that holds ``.vtu`` / ``.pvd``
         files of an earlier run, ``"overwrite"`` deletes them first (a VTK series cannot be
         appended to: ``"append"`` is refused too)."""
         try:
@@ -175,6 +176,7 @@ class VTKWriter:
             raise OutputError(f"cannot create {self.directory}: {e}") from e
         self.particles = particles
         self.fields = fields
+        self.forces = forces
         self.count = 0
         self._series: dict[str, list[tuple[float, str]]] = {"particles": [], "fields": []}
 
@@ -182,7 +184,7 @@ class VTKWriter:
         import meshio
 
         if self.particles:
-            t = sim.particles()
+            t = sim.particles(forces=self.forces)
             pts = np.column_stack([t.column(c).to_numpy() for c in ("x", "y", "z")]) if t.num_rows else np.zeros((0, 3))
             data = {c: t.column(c).to_numpy() for c in t.column_names if c not in ("x", "y", "z")}
             for base in ("u", "omega_"):

@@ -25,7 +25,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ifprs import ParquetWriter, Scene, Simulation, cli, info, read_series
+from ifprs import ParquetWriter, Scene, Simulation, VTKWriter, cli, info, read_series
 from ifprs.errors import OutputError, SceneError, StabilityError
 from ifprs.progress import Progress
 
@@ -412,3 +412,15 @@ def test_the_avx2_paths_and_the_baseline_build_give_the_same_bits():
     if runs["detected"][0] != "avx2":
         pytest.skip("this CPU has no AVX2: only the baseline path runs here")
     assert runs["detected"][1] == runs["baseline"][1]
+
+
+# Item 9 (in part): VTK output honours output.forces ---------------------------------------
+def test_vtk_particle_files_carry_the_force_columns_when_asked(tmp_path):
+    meshio = pytest.importorskip("meshio")
+    sim = Simulation(rocks_in_water(n=3), threads=1)
+    sim.run(until=0.004, progress=False, writers=[VTKWriter(tmp_path / "with", forces=True), VTKWriter(tmp_path / "without")])
+    forces = {c for c in sim.particles(forces=True).column_names} - {c for c in sim.particles().column_names}
+    assert forces, "the coupled scene has force columns"
+    with_f = meshio.read(sorted((tmp_path / "with").glob("particles_*.vtu"))[-1])
+    without = meshio.read(sorted((tmp_path / "without").glob("particles_*.vtu"))[-1])
+    assert forces <= set(with_f.point_data) and not forces & set(without.point_data)
