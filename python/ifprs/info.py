@@ -315,8 +315,9 @@ def scene_info(scene: Any, threads: Optional[int] = None, probe_s: float = 0.0) 
     f = scene["fluid"]
     cells = info.get("cells", 0)
     n = info["particles"]
-    # memory: ~40 doubles per cell (faces, scratch, multigrid) and ~60 per particle
-    info["predicted_memory_mb"] = (cells * 40 * 8 + n * 60 * 8) / 1e6
+    # memory: the engine's estimate (ifprs_engine::build::predicted_memory_bytes, ~1 kB per
+    # fluid cell, measured); a DEM-only scene holds particles only
+    info["predicted_memory_mb"] = info.get("predicted_memory_mb", n * 2000 / 1e6)
     if f is not None:
         ratio = info.get("gamma_dp_over_dx_min", float("inf"))
         thr = info.get("gamma_ratio_threshold", 0.5)

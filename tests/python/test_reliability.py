@@ -13,6 +13,7 @@ every few seconds of wall time.
 from __future__ import annotations
 
 import hashlib
+import json
 import io
 import math
 import os
@@ -424,3 +425,44 @@ def test_vtk_particle_files_carry_the_force_columns_when_asked(tmp_path):
     with_f = meshio.read(sorted((tmp_path / "with").glob("particles_*.vtu"))[-1])
     without = meshio.read(sorted((tmp_path / "without").glob("particles_*.vtu"))[-1])
     assert forces <= set(with_f.point_data) and not forces & set(without.point_data)
+
+
+# Item 2: a grid too large for the memory is a SceneError, and info's estimate is right -----
+@pytest.mark.parametrize("grid", [{"spacing_m": 5e-5}, {"cells": [100000, 100000, 100000]}])
+def test_a_grid_too_large_for_the_memory_is_a_scene_error_not_an_abort(grid, tmp_path):
+    """Spacing 5e-5 m in a 1 m box (8e12 cells) or [1e5]^3 cells aborted the interpreter
+    (SIGABRT on a failed allocation, from ifprs info too)."""
+    scene = rocks_in_water(n=1)
+    scene["fluid"]["grid"] = {"lower_m": [0, 0, 0], "upper_m": [1.0, 1.0, 1.0], **grid}
+    path = tmp_path / "huge.toml"
+    Scene(scene).save(path)
+    for cmd in ("info", "run"):
+        r = _cli(cmd, str(path), *(["--out", str(tmp_path / "o"), "--quiet"] if cmd == "run" else []))
+        assert r.returncode == 2, (cmd, r.returncode, r.stderr[-500:])
+        assert "SceneError" in r.stderr and "fluid.grid" in r.stderr and "GB" in r.stderr and "available" in r.stderr, r.stderr
+
+
+_MEMORY_SCRIPT = """
+import resource, sys, json, ifprs, ifprs.info
+def rss_mb():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmRSS"):
+            return int(line.split()[1]) / 1024
+scene = json.loads(sys.argv[1])
+base = rss_mb()
+sim = ifprs.Simulation(scene, threads=1)
+sim.step(2)
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+print(peak - base, ifprs.info.scene_info(ifprs.Scene(scene), threads=1)["predicted_memory_mb"])
+"""
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="needs Linux /proc")
+def test_the_memory_that_info_predicts_is_within_20_percent_of_the_peak():
+    """The issue's probe: info said 144 MB where ~340 MB were used (2.4x too low)."""
+    scene = rocks_in_water(n=50)
+    scene["fluid"]["grid"] = {"lower_m": [0, 0, 0], "upper_m": [0.64, 0.64, 0.64], "spacing_m": 0.01}
+    r = subprocess.run([sys.executable, "-c", _MEMORY_SCRIPT, json.dumps(scene)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    used, predicted = map(float, r.stdout.split())
+    assert abs(predicted - used) <= 0.2 * used, (predicted, used)

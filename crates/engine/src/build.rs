@@ -353,8 +353,82 @@ pub fn graded_faces(lo: Real, hi: Real, h0: Real, bands: &[(Real, Real, Real)]) 
     faces
 }
 
+/// Memory of a coupled scene per fluid-grid cell [bytes]: the fluid's padded fields,
+/// faces, multigrid levels and scratch, the coupling's cell fields and the cut-cell
+/// geometry, measured as peak resident memory over construction and two steps: 970-1060
+/// B on boxes of 64k-512k cells, 1016 on the default scene (84k cells), 883 on the thesis
+/// scene (425k cells).
+pub const FLUID_BYTES_PER_CELL: f64 = 1000.0;
+/// Memory per particle [bytes] (columns, contact history, neighbour lists, coupling slots).
+pub const BYTES_PER_PARTICLE: f64 = 2000.0;
+
+/// Predicted memory of a scene with `cells` fluid cells and `particles` particles [bytes].
+pub fn predicted_memory_bytes(cells: f64, particles: f64) -> f64 {
+    cells * FLUID_BYTES_PER_CELL + particles * BYTES_PER_PARTICLE
+}
+
+/// Memory the system can give this process now [bytes]: `MemAvailable` of
+/// `/proc/meminfo`, or less where a cgroup (v2) limit leaves less; `None` where neither
+/// can be read.
+pub fn available_memory_bytes() -> Option<f64> {
+    let meminfo = std::fs::read_to_string("/proc/meminfo").ok().and_then(|text| {
+        let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+        line.split_whitespace().nth(1)?.parse::<f64>().ok().map(|kb| kb * 1024.0)
+    });
+    let read = |f: &str| std::fs::read_to_string(format!("/sys/fs/cgroup/{f}")).ok()?.trim().parse::<f64>().ok();
+    let cgroup = match (read("memory.max"), read("memory.current")) {
+        (Some(max), Some(cur)) => Some((max - cur).max(0.0)),
+        _ => None, // no limit ("max" does not parse) or no cgroup v2
+    };
+    match (meminfo, cgroup) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    }
+}
+
+/// Cells the grid of `g` will have, estimated before any allocation (exact for `cells`
+/// without refinement, from the finest spacing along each axis otherwise).
+pub fn estimated_cells(g: &GridSpec) -> f64 {
+    (0..3)
+        .map(|a| {
+            if g.two_d && a == 1 {
+                return 1.0;
+            }
+            let len = g.upper[a] - g.lower[a];
+            if let (Some(c), true) = (g.cells, g.refine.is_empty()) {
+                return c[a] as f64;
+            }
+            let h0 = match (g.spacing, g.cells) {
+                (Some(h), _) => h,
+                (None, Some(c)) => len / c[a] as Real,
+                (None, None) => return 1.0,
+            };
+            let finest = g.refine.iter().fold(h0, |h, r| h.min(r.spacing));
+            (len / finest).ceil().max(1.0)
+        })
+        .product()
+}
+
+/// Refuses a grid whose predicted memory exceeds what the system has, before anything
+/// is allocated (an allocation that fails aborts the process, Python included).
+fn check_grid_memory(g: &GridSpec, particles: usize) -> Result<(), EngineError> {
+    let cells = estimated_cells(g);
+    let need = predicted_memory_bytes(cells, particles as f64);
+    // beyond 2^47 bytes (128 TiB) no machine has it, whatever /proc says
+    let have = available_memory_bytes().unwrap_or(f64::INFINITY).min(2f64.powi(47));
+    if !(need <= have) {
+        return Err(EngineError::Scene(format!(
+            "fluid.grid: about {cells:.3e} cells need about {:.3} GB ({FLUID_BYTES_PER_CELL} B per cell), more than the {:.3} GB of memory available; coarsen fluid.grid (a larger spacing_m or fewer cells) or shrink its box",
+            need / 1e9,
+            have / 1e9
+        )));
+    }
+    Ok(())
+}
+
 /// The fluid grid of a scene.
 pub fn fluid_grid(g: &GridSpec) -> Result<Grid, EngineError> {
+    check_grid_memory(g, 0)?;
     let mut faces: [Vec<Real>; 3] = Default::default();
     for a in 0..3 {
         let (lo, hi) = (g.lower[a], g.upper[a]);

@@ -328,6 +328,10 @@ impl PyEngine {
             let g = c.fluid.grid();
             d.set_item("simd", ifprs_fvm::simd_path())?;
             d.set_item("cells", g.cells())?;
+            d.set_item(
+                "predicted_memory_mb",
+                ifprs_engine::build::predicted_memory_bytes(g.cells() as f64, dem.particles().len() as f64) / 1e6,
+            )?;
             d.set_item("grid_shape", g.n())?;
             d.set_item("fluid_cells", c.fluid.geometry().fluid_cells())?;
             d.set_item("cut_cells", c.fluid.geometry().cut_cells())?;
