@@ -442,17 +442,19 @@ def test_a_grid_too_large_for_the_memory_is_a_scene_error_not_an_abort(grid, tmp
         assert "SceneError" in r.stderr and "fluid.grid" in r.stderr and "GB" in r.stderr and "available" in r.stderr, r.stderr
 
 
+# peak = VmHWM of /proc/self/status (reset by exec; getrusage's ru_maxrss is not, so a child of a
+# large pytest process would report the parent's high-water mark)
 _MEMORY_SCRIPT = """
-import resource, sys, json, ifprs, ifprs.info
-def rss_mb():
+import sys, json, ifprs, ifprs.info
+def status_mb(key):
     for line in open("/proc/self/status"):
-        if line.startswith("VmRSS"):
+        if line.startswith(key):
             return int(line.split()[1]) / 1024
 scene = json.loads(sys.argv[1])
-base = rss_mb()
+base = status_mb("VmRSS")
 sim = ifprs.Simulation(scene, threads=1)
 sim.step(2)
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+peak = status_mb("VmHWM")
 print(peak - base, ifprs.info.scene_info(ifprs.Scene(scene), threads=1)["predicted_memory_mb"])
 """
 
