@@ -139,7 +139,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         "wall_s_per_simulated_s": wall / max(sim.time, 1e-300),
         "particles": sim.particles().num_rows,
         "last_step": sim.last_report,
+        "insertion": sim.insertion_report(),
     }
+    summary["warnings"] = [r["warning"] for r in summary["insertion"] if r["warning"]]
     pictures = _pipe_outputs(scene, out, summary) if "parquet" in o["formats"] else []
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
     print(f"wrote {out}/: scene.toml, summary.json" + "".join(f", {p.name}/" for p in out.iterdir() if p.is_dir()))
@@ -156,6 +158,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"pipe: {ps['clusters']:.1f} clusters of 3 or more on average, flow classes {ps['flow_class']}, dispersion index {ps['dispersion_index']:.2f}")
     for p in pictures:
         print(f"picture: {p}")
+    for w in summary["warnings"]:
+        print(f"warning: {w}", file=sys.stderr)
     return 0
 
 

@@ -97,27 +97,11 @@ def oddity_warnings(scene: Any) -> list[str]:
     return out
 
 
-# Rock Manual sieve size -> equivalent-sphere diameter, 0.84 / (pi/6)^(1/3) (thesis eq. 5.1-5.3;
-# the engine's `rock_manual_sieve_to_sphere`)
-SIEVE_TO_SPHERE = 0.84 / (math.pi / 6.0) ** (1.0 / 3.0)
-
-
 def largest_diameter(dist: Any) -> float:
-    """The largest diameter [m] a resolved size distribution (a scene's ``diameter`` table) can draw
-    (the engine's ``placement::max_diameter``)."""
-    kind = dist["kind"]
-    if kind == "constant":
-        return float(dist["diameter_m"])
-    if kind in ("uniform", "normal", "lognormal"):
-        return float(dist["max_m"])
-    if kind == "gradation":
-        f = dist.get("sieve_to_sphere")
-        return float(dist["sieve_max_m"]) * (SIEVE_TO_SPHERE if f is None else float(f))
-    if kind == "sieve":
-        return float(dist["diameters_m"][-1])
-    from .errors import SceneError
+    """The largest diameter [m] a resolved size distribution can draw (:func:`ifprs.scene.diameter_range`)."""
+    from .scene import diameter_range
 
-    raise SceneError(f"diameter.kind = {kind!r}: not a size distribution (allowed: constant, uniform, normal, lognormal, gradation, sieve)")
+    return diameter_range(dist)[1]
 
 
 def overlap_warnings(scene: Any, max_particles: int = 5000) -> list[str]:

@@ -27,6 +27,29 @@ from .scene_schema import SCENE
 PathLike = Union[str, Path]
 
 
+# Rock Manual sieve size -> equivalent-sphere diameter, 0.84 / (pi/6)^(1/3) (thesis eq. 5.1-5.3;
+# the engine's `rock_manual_sieve_to_sphere`)
+SIEVE_TO_SPHERE = 0.84 / (math.pi / 6.0) ** (1.0 / 3.0)
+
+
+def diameter_range(dist: Mapping[str, Any]) -> tuple[float, float]:
+    """The smallest and largest diameter [m] a resolved size distribution (a scene's
+    ``diameter`` table) can draw (the engine's ``placement::max_diameter`` for the largest)."""
+    kind = dist["kind"]
+    if kind == "constant":
+        d = float(dist["diameter_m"])
+        return d, d
+    if kind in ("uniform", "normal", "lognormal"):
+        return float(dist["min_m"]), float(dist["max_m"])
+    if kind == "gradation":
+        f = dist.get("sieve_to_sphere")
+        f = SIEVE_TO_SPHERE if f is None else float(f)
+        return float(dist["sieve_min_m"]) * f, float(dist["sieve_max_m"]) * f
+    if kind == "sieve":
+        return float(dist["diameters_m"][0]), float(dist["diameters_m"][-1])
+    raise SceneError(f"diameter.kind = {kind!r}: not a size distribution (allowed: constant, uniform, normal, lognormal, gradation, sieve)")
+
+
 def _strip_none(v: Any) -> Any:
     if isinstance(v, dict):
         return {k: _strip_none(x) for k, x in v.items() if x is not None}
@@ -198,6 +221,18 @@ def _cross_checks(s: dict) -> None:
             raise SceneError(f"{p}.region: insertion needs a bounded region (box or cylinder)")
         if ins["end_s"] < ins["start_s"]:
             raise SceneError(f"{p}: end_s ({ins['end_s']}) is before start_s ({ins['start_s']})")
+        # a region that cannot hold the smallest rock the distribution draws delivers nothing
+        d_min = diameter_range(ins["diameter"])[0]
+        r = ins["region"]
+        if r["shape"] == "box":
+            extent = min(b - a for a, b in zip(r["lower_m"], r["upper_m"]))
+        else:
+            extent = min(2.0 * r["radius_m"], math.dist(r["start_m"], r["end_m"]))
+        if extent < d_min:
+            raise SceneError(
+                f"{p}.region is {extent:.4g} m across at its narrowest, less than the smallest rock it should insert "
+                f"({d_min:.4g} m, {p}.diameter): it can hold none; make the region at least {d_min:.4g} m wide on every axis"
+            )
     for i, r in enumerate(s["removal"]):
         check_region(f"removal[{i}].region", r["region"])
     for i, w in enumerate(s["dem"]["walls"]):

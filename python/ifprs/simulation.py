@@ -213,6 +213,32 @@ class Simulation:
         """Diagnostics of the last step (momentum balance, Courant number, sub-steps, ...)."""
         return self._last_report
 
+    def insertion_report(self) -> list[dict]:
+        """What each inserter of the scene delivered so far against what it was set to.
+
+        Per ``insertion[i]``: ``set_rate_kg_s``, ``active_s`` (its time window so far),
+        ``expected_kg`` (rate times that window), ``delivered_kg`` and ``particles``,
+        ``owed_kg`` (mass it could not place yet) and ``warning`` (None, or why the delivery
+        fell short of the set rate by more than 5 % and more than one rock)."""
+        from .scene import diameter_range
+
+        out = []
+        mats = {m["name"]: m for m in self.scene["materials"]}
+        for i, (ins, (n, kg, owed)) in enumerate(zip(self.scene["insertion"], self._engine.insertion_totals())):
+            active = max(0.0, min(ins["end_s"], self.time) - ins["start_s"])
+            expected = ins["mass_rate_kg_s"] * active
+            d_max = diameter_range(ins["diameter"])[1]
+            rock_kg = mats[ins["material"]]["density_kg_m3"] * math.pi / 6.0 * d_max**3
+            warning = None
+            if expected > 0 and kg < 0.95 * expected - rock_kg:
+                warning = (
+                    f"insertion[{i}] delivered {kg:.4g} kg in {active:.4g} s, {100 * kg / expected:.3g} % of the "
+                    f"{expected:.4g} kg its mass_rate_kg_s = {ins['mass_rate_kg_s']:g} sets: its region has no room "
+                    "for the rocks at that rate (a larger insertion.region, a lower mass_rate_kg_s, or a region inside the walls)"
+                )
+            out.append(dict(index=i, set_rate_kg_s=ins["mass_rate_kg_s"], active_s=active, expected_kg=expected, delivered_kg=kg, particles=n, owed_kg=owed, warning=warning))
+        return out
+
     def info(self) -> dict:
         """Resolved parameters, counts, predicted cost and warnings."""
         return self._engine.info()

@@ -468,3 +468,40 @@ def test_the_memory_that_info_predicts_is_within_20_percent_of_the_peak():
     assert r.returncode == 0, r.stderr
     used, predicted = map(float, r.stdout.split())
     assert abs(predicted - used) <= 0.2 * used, (predicted, used)
+
+
+# Item 5 (rest): insertion that falls short says so; a region that holds no rock is refused --
+def pouring(rate_kg_s: float, region_upper=(0.09, 0.09, 0.14)) -> dict:
+    scene = rocks_in_water(n=1, fluid=False)
+    scene["insertion"] = [{
+        "material": "rock",
+        "region": {"shape": "box", "lower_m": [0.01, 0.01, 0.10], "upper_m": list(region_upper)},
+        "mass_rate_kg_s": rate_kg_s,
+        "diameter": {"kind": "constant", "diameter_m": ROCK_D_M},
+        "velocity_m_s": [0.0, 0.0, -0.5],
+    }]
+    return scene
+
+
+def test_an_insertion_that_cannot_keep_its_rate_is_reported_in_the_summary(tmp_path):
+    """1e4 kg/s into a small box delivered 0.02 % of the mass without a word before."""
+    path = tmp_path / "flood.toml"
+    Scene(pouring(1e4)).save(path)
+    r = _cli("run", str(path), "--out", str(tmp_path / "o"), "--quiet", "--until", "0.02")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert len(summary["warnings"]) == 1 and "insertion[0]" in summary["warnings"][0], summary["warnings"]
+    assert summary["insertion"][0]["delivered_kg"] < 0.01 * summary["insertion"][0]["expected_kg"]
+    assert "warning: insertion[0]" in r.stderr
+
+
+def test_an_insertion_that_keeps_its_rate_reports_no_shortfall():
+    sim = Simulation(pouring(0.05), threads=1).run(until=0.2, progress=False)
+    (rep,) = sim.insertion_report()
+    assert rep["warning"] is None, rep
+    assert rep["delivered_kg"] == pytest.approx(rep["expected_kg"], abs=2 * 2650 * math.pi / 6 * ROCK_D_M**3)
+
+
+def test_an_insertion_region_smaller_than_a_rock_is_refused():
+    with pytest.raises(SceneError, match=r"insertion\[0\]\.region"):
+        Scene(pouring(0.05, region_upper=(0.09, 0.09, 0.105)))

@@ -211,6 +211,15 @@ impl PyEngine {
         summary_dict(py, self.engine.last(), 0, 0.0)
     }
 
+    /// Per inserter of the scene (in its order): (particles inserted, mass inserted
+    /// [kg], mass still owed [kg]) since the start of the run.
+    fn insertion_totals(&self) -> Vec<(usize, f64, f64)> {
+        let dem = self.engine.dem();
+        (0..)
+            .map_while(|k| dem.insertion_totals(k))
+            .collect()
+    }
+
     /// Particle snapshot (Arrow, zero-copy).
     #[pyo3(signature = (forces=false))]
     fn particles_batch(&self, forces: bool) -> PyArrowBatch {

@@ -120,6 +120,24 @@ def materials(draw, n: int) -> list[dict]:
     return out
 
 
+def _room_for_one_rock(ins: dict) -> None:
+    """Widens an insertion region so it holds the smallest rock its distribution draws
+    (a valid scene's rule: ``Scene`` refuses a region that can hold none)."""
+    from ..scene import Scene, diameter_range
+
+    # resolve the distribution's defaults through a throw-away scene
+    dist = Scene({"materials": [{"name": "m"}], "particles": [{"material": "m", "placement": "explicit", "positions_m": [0.0, 0.0, 0.0], "diameter": ins["diameter"]}]})["particles"][0]["diameter"]
+    d = diameter_range(dist)[0] * (1 + 1e-9)
+    r = ins["region"]
+    if r["shape"] == "box":
+        r["upper_m"] = [max(hi, lo + d) for lo, hi in zip(r["lower_m"], r["upper_m"])]
+    elif r["shape"] == "cylinder":
+        r["radius_m"] = max(r["radius_m"], 0.5 * d)
+        length = math.dist(r["start_m"], r["end_m"])
+        if length < d:
+            r["end_m"] = [a + (b - a) * d / length for a, b in zip(r["start_m"], r["end_m"])]
+
+
 @st.composite
 def valid_scenes(draw) -> dict:
     """A scene dict that must validate."""
@@ -151,16 +169,16 @@ def valid_scenes(draw) -> dict:
     scene["particles"] = groups
     if draw(st.booleans()):
         t0 = draw(st.floats(min_value=0.0, max_value=5.0, **_FINITE))
-        scene["insertion"] = [
-            {
-                "material": draw(st.sampled_from(names)),
-                "region": draw(regions(bounded=True)),
-                "mass_rate_kg_s": draw(st.floats(min_value=0.0, max_value=10.0, **_FINITE)),
-                "diameter": draw(distributions()),
-                "start_s": t0,
-                "end_s": t0 + draw(st.floats(min_value=0.0, max_value=10.0, **_FINITE)),
-            }
-        ]
+        ins = {
+            "material": draw(st.sampled_from(names)),
+            "region": draw(regions(bounded=True)),
+            "mass_rate_kg_s": draw(st.floats(min_value=0.0, max_value=10.0, **_FINITE)),
+            "diameter": draw(distributions()),
+            "start_s": t0,
+            "end_s": t0 + draw(st.floats(min_value=0.0, max_value=10.0, **_FINITE)),
+        }
+        _room_for_one_rock(ins)
+        scene["insertion"] = [ins]
     if draw(st.booleans()):
         scene["removal"] = [{"region": draw(regions(bounded=False))}]
     dem = draw(_free_params(DEM))
