@@ -505,3 +505,41 @@ def test_an_insertion_that_keeps_its_rate_reports_no_shortfall():
 def test_an_insertion_region_smaller_than_a_rock_is_refused():
     with pytest.raises(SceneError, match=r"insertion\[0\]\.region"):
         Scene(pouring(0.05, region_upper=(0.09, 0.09, 0.105)))
+
+
+# Item 3: particles outside the fluid grid are never coupled to its edge cells -------------
+def test_a_particle_that_starts_outside_the_fluid_grid_is_a_scene_error():
+    """A rock at (0.5, 0.5, 0.5) outside a 0.1 m grid got the clamped cell's alpha_f 0.476 and
+    u_f 0.024 m/s before and drifted sideways."""
+    scene = explicit_rocks([0.5, 0.5, 0.5], diameters_m=[0.01])
+    scene["dem"]["walls"] = []
+    scene["fluid"] = {"grid": {"lower_m": [0, 0, 0], "upper_m": [0.1, 0.1, 0.1], "spacing_m": 0.01}}
+    with pytest.raises(SceneError, match="outside fluid.grid"):
+        Simulation(scene, threads=1)
+
+
+def test_a_particle_that_starts_inside_a_pipe_wall_is_a_scene_error():
+    scene = explicit_rocks([0.05, 0.05, 0.05], diameters_m=[0.01])
+    scene["dem"]["walls"] = []
+    scene["fluid"] = {
+        "grid": {"lower_m": [0, 0, 0], "upper_m": [0.1, 0.1, 0.1], "spacing_m": 0.01},
+        # a pipe of radius 0.02 m along x near y = z = 0.02: the rock at its centre line's far side is in solid
+        "geometry": [{"shape": "cylinder", "start_m": [0.0, 0.025, 0.025], "end_m": [0.1, 0.025, 0.025], "radius_m": 0.02}],
+    }
+    with pytest.raises(SceneError, match="holds no fluid"):
+        Simulation(scene, threads=1)
+
+
+def test_a_particle_that_leaves_the_fluid_grid_is_removed_and_counted():
+    scene = explicit_rocks([0.09, 0.05, 0.075], diameters_m=[0.01], velocity_m_s=[1.0, 0.0, 0.0])
+    scene["dem"]["walls"] = []
+    scene["gravity_m_s2"] = [0.0, 0.0, 0.0]
+    scene["fluid"] = {"grid": {"lower_m": [0, 0, 0], "upper_m": BOX_M, "spacing_m": 0.01}}
+    sim = Simulation(scene, threads=1)
+    removed = 0
+    for _ in range(40):
+        sim.step(1)
+        removed += sim.last_report["removed"]
+        if sim.particles().num_rows == 0:
+            break
+    assert sim.particles().num_rows == 0 and removed == 1

@@ -624,12 +624,79 @@ pub fn lateral_models(
 }
 
 /// The coupled system of a scene with a fluid.
+/// The axes along which a particle can leave the fluid grid (not periodic, not the
+/// flat axis of 2D mode).
+fn bounded_axes(fluid: &FluidSolver) -> [bool; 3] {
+    let periodic = fluid.params().boundaries.periodic_axes();
+    let flat_y = fluid.grid().is_2d();
+    [0, 1, 2].map(|a| !periodic[a] && !(a == 1 && flat_y))
+}
+
+/// Every particle must start inside the fluid grid's box and in a cell with fluid:
+/// outside it the coupling would read the nearest edge cell (a rock 0.4 m outside a
+/// 0.1 m grid got that cell's alpha_f and velocity and drifted), in a solid cell it sits
+/// inside a pipe wall or outside the pipe.
+fn check_particles_in_fluid(dem: &DemSystem, fluid: &FluidSolver) -> Result<(), EngineError> {
+    let (grid, geometry) = (fluid.grid(), fluid.geometry());
+    let (lo, hi) = (grid.lo(), grid.hi());
+    let bounded = bounded_axes(fluid);
+    let p = dem.particles();
+    for i in 0..p.len() {
+        let x = Vec3::new(p.x[i], p.y[i], p.z[i]);
+        for a in 0..3 {
+            if bounded[a] && !(x[a] >= lo[a] && x[a] <= hi[a]) {
+                return Err(EngineError::Scene(format!(
+                    "particle {} (id {}) starts at ({:.4}, {:.4}, {:.4}) m, outside fluid.grid's box ({:.4} to {:.4} m along {}); every particle of a coupled scene must start inside the fluid grid: move it, or enlarge fluid.grid.lower_m / upper_m",
+                    i, p.id[i], x[0], x[1], x[2], lo[a], hi[a], ["x", "y", "z"][a]
+                )));
+            }
+        }
+        // periodic / flat axes: wrap into the box to find the cell
+        let mut q = x;
+        for a in 0..3 {
+            if !bounded[a] {
+                let l = hi[a] - lo[a];
+                q[a] = if l > 0.0 { lo[a] + (x[a] - lo[a]).rem_euclid(l) } else { lo[a] };
+            }
+        }
+        if let Some([ci, cj, ck]) = grid.locate(q) {
+            if !geometry.is_fluid(grid.index(ci, cj, ck)) {
+                return Err(EngineError::Scene(format!(
+                    "particle {} (id {}) starts at ({:.4}, {:.4}, {:.4}) m in cell [{ci}, {cj}, {ck}], which holds no fluid: it lies inside a wall or outside the pipe of fluid.geometry; move it into the fluid",
+                    i, p.id[i], x[0], x[1], x[2]
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Particles that leave the fluid grid during a run are removed (and counted with the
+/// removed ones), never coupled to a clamped edge cell: one outlet half-space beyond
+/// each bounded face of the grid's box.
+fn remove_particles_leaving_the_grid(dem: &mut DemSystem, fluid: &FluidSolver) -> Result<(), EngineError> {
+    let (lo, hi) = (fluid.grid().lo(), fluid.grid().hi());
+    let bounded = bounded_axes(fluid);
+    for a in 0..3 {
+        if !bounded[a] {
+            continue;
+        }
+        let mut e = Vec3::zeros();
+        e[a] = 1.0;
+        dem.add_remover(Remover { region: RemovalRegion::HalfSpace { point: lo, normal: -e } })?;
+        dem.add_remover(Remover { region: RemovalRegion::HalfSpace { point: hi, normal: e } })?;
+    }
+    Ok(())
+}
+
 pub fn coupled_system(
     spec: &SceneSpec,
-    dem: DemSystem,
+    mut dem: DemSystem,
     f: &FluidSpec,
 ) -> Result<CoupledSystem, EngineError> {
     let fluid = fluid_solver(spec, f)?;
+    check_particles_in_fluid(&dem, &fluid)?;
+    remove_particles_leaving_the_grid(&mut dem, &fluid)?;
     let mut kernel = KernelParams::new(spec.coupling.kernel, spec.coupling.gamma);
     kernel.cutoff_sigmas = spec.coupling.cutoff_sigmas;
     kernel.sampling = spec.coupling.sampling;
