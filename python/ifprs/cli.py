@@ -124,8 +124,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         writers.append(VTKWriter(out / "vtk", particles=o["particles"], fields=o["fields"] and scene["fluid"] is not None, forces=o["forces"]))
     until = scene["time"]["end_s"] if args.until is None else args.until
     t0 = time.perf_counter()
+    interrupted = False
     try:
         sim.run(until=until, progress=not args.quiet, writers=writers)
+    except KeyboardInterrupt:
+        # Ctrl-C stops between two steps: the snapshots so far are whole; say so in the summary
+        interrupted = True
     finally:
         sim.close()
     wall = time.perf_counter() - t0
@@ -140,8 +144,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         "particles": sim.particles().num_rows,
         "last_step": sim.last_report,
         "insertion": sim.insertion_report(),
+        "interrupted": interrupted,
     }
     summary["warnings"] = [r["warning"] for r in summary["insertion"] if r["warning"]]
+    if interrupted:
+        (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+        print(f"wrote {out}/summary.json (interrupted at t = {sim.time:.4g} s)", file=sys.stderr)
+        raise KeyboardInterrupt
     pictures = _pipe_outputs(scene, out, summary) if "parquet" in o["formats"] else []
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
     print(f"wrote {out}/: scene.toml, summary.json" + "".join(f", {p.name}/" for p in out.iterdir() if p.is_dir()))

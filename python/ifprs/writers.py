@@ -32,16 +32,63 @@ from .errors import OutputError
 PathLike = Union[str, Path]
 
 
-def _atomic_write(path: Path, write) -> None:
-    """Calls ``write(tmp_path)`` then renames into place (a crash leaves no partial file)."""
-    tmp = path.with_name("." + path.name + ".tmp")
+def _tmp_of(path: Path) -> Path:
+    return path.with_name("." + path.name + ".tmp")
+
+
+def _write_tmp(path: Path, write) -> Path:
+    """Calls ``write(tmp)`` and syncs it; on any failure or interrupt (a full disk, Ctrl-C)
+    the temporary is deleted before the exception goes on."""
+    tmp = _tmp_of(path)
     try:
         write(tmp)
         with open(tmp, "rb") as f:
             os.fsync(f.fileno())
+    except BaseException as e:
+        tmp.unlink(missing_ok=True)
+        if isinstance(e, OSError):
+            raise OutputError(f"cannot write {path}: {e}") from e
+        raise
+    return tmp
+
+
+def _atomic_write(path: Path, write) -> None:
+    """Calls ``write(tmp_path)`` then renames into place (a crash leaves no partial file,
+    an interrupt or a full disk no temporary)."""
+    tmp = _write_tmp(path, write)
+    try:
         os.replace(tmp, path)
     except OSError as e:
+        tmp.unlink(missing_ok=True)
         raise OutputError(f"cannot write {path}: {e}") from e
+
+
+def _atomic_write_all(items: list[tuple[Path, Any]]) -> None:
+    """Writes every ``(path, write)`` to its temporary first, then renames them all in the
+    given order: one snapshot's files appear together or not at all (except a kill between
+    two renames, which the writers repair on their next start)."""
+    tmps: list[Path] = []
+    try:
+        for path, write in items:
+            tmps.append(_write_tmp(path, write))
+    except BaseException:
+        for t in tmps:
+            t.unlink(missing_ok=True)
+        raise
+    for (path, _), tmp in zip(items, tmps):
+        try:
+            os.replace(tmp, path)
+        except OSError as e:
+            for t in tmps:
+                t.unlink(missing_ok=True)
+            raise OutputError(f"cannot write {path}: {e}") from e
+
+
+def _remove_temporaries(directory: Path) -> None:
+    """Deletes the temporaries a killed run left (``.<name>.tmp``)."""
+    if directory.is_dir():
+        for t in directory.rglob(".*.tmp"):
+            t.unlink(missing_ok=True)
 
 
 def _with_time(table: pa.Table, time_s: float, step: int) -> pa.Table:
@@ -119,14 +166,19 @@ class ParquetWriter:
                     (self.directory / kind).mkdir(parents=True, exist_ok=True)
                 except OSError as e:
                     raise OutputError(f"cannot create {self.directory / kind}: {e}") from e
+        _remove_temporaries(self.directory)
         existing = sorted((self.directory / "particles").glob("part-*.parquet")) if particles else []
         self.count = len(existing)
+        if particles and fields:
+            # a kill between the two renames of a snapshot leaves its field part alone: drop it
+            names = {p.name for p in existing}
+            for f in (self.directory / "fields").glob("part-*.parquet"):
+                if f.name not in names:
+                    f.unlink(missing_ok=True)
 
     def write(self, sim: Any) -> None:
         name = f"part-{self.count:06d}.parquet"
-        if self.particles:
-            t = _with_time(sim.particles(forces=self.forces), sim.time, sim.step_count)
-            _atomic_write(self.directory / "particles" / name, lambda p: pq.write_table(t, p))
+        items = []  # fields first, particles last: a particle part means the snapshot is whole
         if self.fields and self.count % self.fields_every == 0:
             f = sim.fields()
             if self.fields_plane is not None:
@@ -135,8 +187,12 @@ class ParquetWriter:
                 levels = np.unique(c)
                 keep = c == levels[np.argmin(np.abs(levels - value))]
                 f = f.filter(pa.array(keep))
-            t = _with_time(f, sim.time, sim.step_count)
-            _atomic_write(self.directory / "fields" / name, lambda p: pq.write_table(t, p))
+            ft = _with_time(f, sim.time, sim.step_count)
+            items.append((self.directory / "fields" / name, lambda p: pq.write_table(ft, p)))
+        if self.particles:
+            t = _with_time(sim.particles(forces=self.forces), sim.time, sim.step_count)
+            items.append((self.directory / "particles" / name, lambda p: pq.write_table(t, p)))
+        _atomic_write_all(items)
         self.count += 1
 
     def close(self) -> None:
@@ -169,6 +225,7 @@ class VTKWriter:
         self.directory = Path(directory)
         if self.directory.exists() and not self.directory.is_dir():
             raise OutputError(f"VTKWriter({str(directory)!r}): is a file, not a directory")
+        _remove_temporaries(self.directory)
         _earlier_run(self.directory, sorted(self.directory.glob("*.vtu")) + sorted(self.directory.glob("*.pvd")), mode, "VTKWriter")
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
@@ -194,15 +251,20 @@ class VTKWriter:
             data["radius"] = 0.5 * data["diameter"]
             data = {k: np.asarray(v, dtype=np.float64 if v.dtype.kind == "f" else np.int64) for k, v in data.items()}
             cells = [("vertex", np.arange(len(pts)).reshape(-1, 1))]
-            mesh = meshio.Mesh(pts, cells, point_data=data)
-            name = f"particles_{self.count:06d}.vtu"
-            _atomic_write(self.directory / name, lambda p: meshio.write(p, mesh, file_format="vtu"))
-            self._series["particles"].append((sim.time, name))
+            pmesh = meshio.Mesh(pts, cells, point_data=data)
+        items, names = [], []
         if self.fields:
-            mesh = fields_mesh(sim.fields(), sim)
-            name = f"fields_{self.count:06d}.vtu"
-            _atomic_write(self.directory / name, lambda p: meshio.write(p, mesh, file_format="vtu"))
-            self._series["fields"].append((sim.time, name))
+            fmesh = fields_mesh(sim.fields(), sim)
+            names.append(("fields", f"fields_{self.count:06d}.vtu"))
+            items.append((self.directory / names[-1][1], lambda p: meshio.write(p, fmesh, file_format="vtu")))
+        if self.particles:
+            names.append(("particles", f"particles_{self.count:06d}.vtu"))
+            items.append((self.directory / names[-1][1], lambda p: meshio.write(p, pmesh, file_format="vtu")))
+        # both files of the snapshot, then the series that lists them (an interrupt before the
+        # series leaves it listing the snapshots before: never a file it lacks)
+        _atomic_write_all(items)
+        for kind, name in names:
+            self._series[kind].append((sim.time, name))
         self._write_pvd()
         self.count += 1
 

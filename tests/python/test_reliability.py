@@ -18,8 +18,11 @@ import io
 import math
 import os
 import re
+import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,6 +30,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ifprs import ParquetWriter, Scene, Simulation, VTKWriter, cli, info, read_series
+from ifprs import writers as writers_module
 from ifprs.errors import OutputError, SceneError, StabilityError
 from ifprs.progress import Progress
 
@@ -543,3 +547,59 @@ def test_a_particle_that_leaves_the_fluid_grid_is_removed_and_counted():
         if sim.particles().num_rows == 0:
             break
     assert sim.particles().num_rows == 0 and removed == 1
+
+
+# Item 8: interrupts and kills leave whole snapshots, a summary and no temporaries ----------
+def test_ctrl_c_on_the_cli_writes_the_summary_marked_interrupted_and_no_temporaries(tmp_path):
+    scene = rocks_in_water(n=20, fluid=False)
+    scene["output"]["every_s"] = 0.002
+    path = tmp_path / "long.toml"
+    Scene(scene).save(path)
+    out = tmp_path / "o"
+    p = subprocess.Popen([sys.executable, "-m", "ifprs.cli", "run", str(path), "--out", str(out), "--quiet", "--until", "1000"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and len(list((out / "parquet" / "particles").glob("part-*.parquet"))) < 3:
+        time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] is True and 0 < summary["simulated_s"] < 1000
+    assert not list(out.rglob("*.tmp"))
+    assert read_series(out / "parquet").num_rows % 20 == 0
+
+
+def test_an_interrupt_inside_a_writer_leaves_no_temporary_and_no_half_snapshot(tmp_path, monkeypatch):
+    sim = Simulation(rocks_in_water(n=3), threads=1)
+    w = ParquetWriter(tmp_path / "p", fields=True)
+    w.write(sim)
+    real = writers_module.pq.write_table
+    calls = {"n": 0}
+
+    def interrupted_second(table, where, *a, **k):
+        calls["n"] += 1
+        if calls["n"] == 2:  # halfway through the second file of the second snapshot
+            Path(where).write_bytes(b"half a parquet file")
+            raise KeyboardInterrupt
+        return real(table, where, *a, **k)
+
+    monkeypatch.setattr(writers_module.pq, "write_table", interrupted_second)
+    sim.step(1)
+    with pytest.raises(KeyboardInterrupt):
+        w.write(sim)
+    assert not list((tmp_path / "p").rglob("*.tmp"))
+    assert len(list((tmp_path / "p" / "particles").glob("*.parquet"))) == len(list((tmp_path / "p" / "fields").glob("*.parquet"))) == 1
+
+
+def test_a_writer_cleans_up_after_a_killed_run_on_start(tmp_path):
+    sim = Simulation(rocks_in_water(n=3), threads=1)
+    w = ParquetWriter(tmp_path / "p", fields=True)
+    w.write(sim)
+    # what a SIGKILL can leave: a temporary, and a field part whose particle part was not renamed yet
+    (tmp_path / "p" / "particles" / ".part-000001.parquet.tmp").write_bytes(b"partial")
+    (tmp_path / "p" / "fields" / "part-000001.parquet").write_bytes((tmp_path / "p" / "fields" / "part-000000.parquet").read_bytes())
+    again = ParquetWriter(tmp_path / "p", fields=True, mode="append")
+    assert again.count == 1
+    assert not list((tmp_path / "p").rglob("*.tmp"))
+    assert sorted(f.name for f in (tmp_path / "p" / "fields").glob("*.parquet")) == ["part-000000.parquet"]
