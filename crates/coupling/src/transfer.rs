@@ -306,11 +306,29 @@ pub fn sample(
     for f in fields {
         assert_eq!(f.len(), geom.cells(), "one value per cell in every sampled field");
     }
+    if nf == 0 || parts.len() == 0 {
+        return Ok(());
+    }
     let mut rows = vec![0.0; parts.len() * nf];
-    rows.par_chunks_mut(nf.max(1))
-        .enumerate()
-        .try_for_each_init(Weights::new, |w, (n, row)| -> Result<(), CouplingError> {
+    // Visit the particles in the order of the cells that hold their centres: neighbours
+    // share most of their supports, so the second one finds the fields' lines in cache
+    // (in index order a particle's 13 x ~70 row segments come from memory). Each
+    // particle's sums are the same, in the same order: only the visiting order changes.
+    let mut order: Vec<(usize, usize)> = (0..parts.len())
+        .map(|n| {
+            let p = parts.pos(n);
+            (geom.index(geom.locate(0, p[0]), geom.locate(1, p[1]), geom.locate(2, p[2])), n)
+        })
+        .collect();
+    order.sort_unstable();
+    let out = SendRows(rows.as_mut_ptr());
+    order
+        .par_iter()
+        .with_min_len(8)
+        .try_for_each_init(Weights::new, |w, &(_, n)| -> Result<(), CouplingError> {
             sampling_weights(geom, params, parts.pos(n), parts.diameter[n], w)?;
+            // SAFETY: `order` holds every particle once, so row n is written by this task only.
+            let row = unsafe { out.row(n, nf) };
             // cell-outer: the fields' sums are independent chains over the same loads of
             // one support cell (each field still sums its cells in the support's order)
             row.iter_mut().for_each(|r| *r = 0.0);
@@ -330,6 +348,24 @@ pub fn sample(
         }
     }
     Ok(())
+}
+
+/// The rows of a particles x fields table, written by the tasks of a parallel loop.
+#[derive(Clone, Copy)]
+struct SendRows(*mut Real);
+// SAFETY: the tasks write disjoint rows (each particle index once).
+unsafe impl Send for SendRows {}
+unsafe impl Sync for SendRows {}
+
+impl SendRows {
+    /// Row `n` of width `nf`.
+    ///
+    /// # Safety
+    /// No other task holds row `n`; the table has more than `n` rows.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn row(&self, n: usize, nf: usize) -> &mut [Real] {
+        std::slice::from_raw_parts_mut(self.0.add(n * nf), nf)
+    }
 }
 
 /// Sum over cells of `density_j kappa_j V_j` (e.g. the particle volume on
