@@ -556,13 +556,22 @@ def test_ctrl_c_on_the_cli_writes_the_summary_marked_interrupted_and_no_temporar
     path = tmp_path / "long.toml"
     Scene(scene).save(path)
     out = tmp_path / "o"
+    # a test runner started in the background (`cmd &` in a script) ignores SIGINT, and a child
+    # that starts with SIGINT ignored gets no KeyboardInterrupt: give the CLI the default, as a
+    # terminal does
     p = subprocess.Popen([sys.executable, "-m", "ifprs.cli", "run", str(path), "--out", str(out), "--quiet", "--until", "1000"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 60
-    while time.time() < deadline and len(list((out / "parquet" / "particles").glob("part-*.parquet"))) < 3:
-        time.sleep(0.05)
-    p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=60)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and len(list((out / "parquet" / "particles").glob("part-*.parquet"))) < 3:
+            time.sleep(0.05)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
     assert p.returncode == 130, err
     summary = json.loads((out / "summary.json").read_text())
     assert summary["interrupted"] is True and 0 < summary["simulated_s"] < 1000
