@@ -612,3 +612,15 @@ def test_a_writer_cleans_up_after_a_killed_run_on_start(tmp_path):
     assert again.count == 1
     assert not list((tmp_path / "p").rglob("*.tmp"))
     assert sorted(f.name for f in (tmp_path / "p" / "fields").glob("*.parquet")) == ["part-000000.parquet"]
+
+
+def test_a_graded_grid_is_judged_by_its_cells_not_by_its_finest_spacing():
+    """A 1 m box of 50 mm cells refined to 0.5 mm in a 2 mm box: the finest spacing
+    everywhere would be 8e9 cells, the graded grid has a few tens of thousands."""
+    scene = rocks_in_water(n=1)
+    scene["fluid"]["grid"] = {
+        "lower_m": [0, 0, 0], "upper_m": [1.0, 1.0, 1.0], "spacing_m": 0.05,
+        "refine": [{"lower_m": [0.049, 0.049, 0.049], "upper_m": [0.051, 0.051, 0.051], "spacing_m": 0.0005}],
+    }
+    sim = Simulation(scene, threads=1)
+    assert sim._engine.info()["cells"] < 10**6

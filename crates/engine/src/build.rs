@@ -386,33 +386,32 @@ pub fn available_memory_bytes() -> Option<f64> {
     }
 }
 
-/// Cells the grid of `g` will have, estimated before any allocation (exact for `cells`
-/// without refinement, from the finest spacing along each axis otherwise).
-pub fn estimated_cells(g: &GridSpec) -> f64 {
-    (0..3)
-        .map(|a| {
-            if g.two_d && a == 1 {
-                return 1.0;
-            }
-            let len = g.upper[a] - g.lower[a];
-            if let (Some(c), true) = (g.cells, g.refine.is_empty()) {
-                return c[a] as f64;
-            }
-            let h0 = match (g.spacing, g.cells) {
-                (Some(h), _) => h,
-                (None, Some(c)) => len / c[a] as Real,
-                (None, None) => return 1.0,
-            };
-            let finest = g.refine.iter().fold(h0, |h, r| h.min(r.spacing));
-            (len / finest).ceil().max(1.0)
-        })
-        .product()
+/// Most cells along one axis: beyond it the face list alone (8 bytes a face) would be
+/// a large allocation, and no 3D grid of that many cells per axis fits in any memory.
+pub const MAX_CELLS_PER_AXIS: f64 = 1e7;
+
+/// Cells along axis `a` of the grid of `g`, bounded before any allocation: exact for
+/// `cells`, else from the finest spacing along the axis (an upper bound for graded
+/// grids, whose faces are then computed and counted exactly).
+fn cells_bound(g: &GridSpec, a: usize) -> f64 {
+    if g.two_d && a == 1 {
+        return 1.0;
+    }
+    let len = g.upper[a] - g.lower[a];
+    let h0 = match (g.spacing, g.cells) {
+        (_, Some(c)) if g.refine.is_empty() => return c[a] as f64,
+        (Some(h), _) => h,
+        (None, Some(c)) => len / c[a] as Real,
+        (None, None) => return 1.0,
+    };
+    let finest = g.refine.iter().fold(h0, |h, r| h.min(r.spacing));
+    (len / finest).ceil().max(1.0)
 }
 
-/// Refuses a grid whose predicted memory exceeds what the system has, before anything
-/// is allocated (an allocation that fails aborts the process, Python included).
-fn check_grid_memory(g: &GridSpec, particles: usize) -> Result<(), EngineError> {
-    let cells = estimated_cells(g);
+/// Refuses a grid of `cells` cells whose predicted memory exceeds what the system has,
+/// before the 3D fields are allocated (an allocation that fails aborts the process,
+/// Python included).
+fn check_grid_memory(cells: f64, particles: usize) -> Result<(), EngineError> {
     let need = predicted_memory_bytes(cells, particles as f64);
     // beyond 2^47 bytes (128 TiB) no machine has it, whatever /proc says
     let have = available_memory_bytes().unwrap_or(f64::INFINITY).min(2f64.powi(47));
@@ -428,7 +427,16 @@ fn check_grid_memory(g: &GridSpec, particles: usize) -> Result<(), EngineError> 
 
 /// The fluid grid of a scene.
 pub fn fluid_grid(g: &GridSpec) -> Result<Grid, EngineError> {
-    check_grid_memory(g, 0)?;
+    let bounds = [0, 1, 2].map(|a| cells_bound(g, a));
+    if let Some(a) = (0..3).find(|&a| !(bounds[a] <= MAX_CELLS_PER_AXIS)) {
+        return Err(EngineError::Scene(format!(
+            "fluid.grid: about {:.3e} cells along {}, more than {MAX_CELLS_PER_AXIS:.0e}; coarsen fluid.grid (a larger spacing_m or fewer cells)",
+            bounds[a],
+            ["x", "y", "z"][a]
+        )));
+    }
+    // the faces are 1D (small); the 3D fields are sized by their exact product, checked below
+    check_grid_memory(bounds.iter().product(), 0).or_else(|e| if g.refine.is_empty() { Err(e) } else { Ok(()) })?;
     let mut faces: [Vec<Real>; 3] = Default::default();
     for a in 0..3 {
         let (lo, hi) = (g.lower[a], g.upper[a]);
@@ -468,6 +476,7 @@ pub fn fluid_grid(g: &GridSpec) -> Result<Grid, EngineError> {
             .collect();
         faces[a] = graded_faces(lo, hi, h0, &bands);
     }
+    check_grid_memory(faces.iter().map(|f| (f.len().max(1) - 1) as f64).product(), 0)?;
     let [x, y, z] = faces;
     Ok(Grid::new(x, y, z)?)
 }
