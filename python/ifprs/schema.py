@@ -112,8 +112,9 @@ class Param:
         return [self._check_scalar(x, f"{path}[{i}]") for i, x in enumerate(v)]
 
     def _what(self) -> str:
+        """What a list parameter holds, for messages: "3 numbers", "numbers"."""
         n = "" if self.variable_length or not self.length else f"{self.length} "
-        return f"{n}{_type_name(self.type)}s" if n else f"{_type_name(self.type)}s"
+        return f"{n}{_type_name(self.type)}s"
 
     def resolve(self, v: Any, path: str) -> Any:
         if v is _MISSING:
