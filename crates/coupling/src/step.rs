@@ -33,7 +33,9 @@ use crate::forces::{assemble, FluidProps, ForceModels, SampledFluid, StressForm}
 use crate::geometry::CellGeometry;
 use crate::kernel::KernelParams;
 use crate::lateral::{LateralState, ParticleInput};
-use crate::transfer::{check_particles, sample, spread, spread_tracked, ParticleView, SlabRanges, NO_RANGE};
+use crate::transfer::{
+    check_particles, sample, spread, spread_tracked, ParticleView, SlabRanges, NO_RANGE,
+};
 use crate::CouplingError;
 use rayon::prelude::*;
 
@@ -475,11 +477,13 @@ impl CoupledSystem {
         {
             let prev = &self.touched;
             for c in &mut self.cell {
-                c.par_chunks_mut(slab).zip(prev.par_iter()).for_each(|(v, &(lo, hi))| {
-                    if lo < hi {
-                        v[lo as usize..hi as usize].fill(0.0);
-                    }
-                });
+                c.par_chunks_mut(slab)
+                    .zip(prev.par_iter())
+                    .for_each(|(v, &(lo, hi))| {
+                        if lo < hi {
+                            v[lo as usize..hi as usize].fill(0.0);
+                        }
+                    });
             }
         }
         {

@@ -304,7 +304,11 @@ pub fn sample(
     }
     let nf = fields.len();
     for f in fields {
-        assert_eq!(f.len(), geom.cells(), "one value per cell in every sampled field");
+        assert_eq!(
+            f.len(),
+            geom.cells(),
+            "one value per cell in every sampled field"
+        );
     }
     if nf == 0 || parts.len() == 0 {
         return Ok(());
@@ -317,15 +321,21 @@ pub fn sample(
     let mut order: Vec<(usize, usize)> = (0..parts.len())
         .map(|n| {
             let p = parts.pos(n);
-            (geom.index(geom.locate(0, p[0]), geom.locate(1, p[1]), geom.locate(2, p[2])), n)
+            (
+                geom.index(
+                    geom.locate(0, p[0]),
+                    geom.locate(1, p[1]),
+                    geom.locate(2, p[2]),
+                ),
+                n,
+            )
         })
         .collect();
     order.sort_unstable();
     let out = SendRows(rows.as_mut_ptr());
-    order
-        .par_iter()
-        .with_min_len(8)
-        .try_for_each_init(Weights::new, |w, &(_, n)| -> Result<(), CouplingError> {
+    order.par_iter().with_min_len(8).try_for_each_init(
+        Weights::new,
+        |w, &(_, n)| -> Result<(), CouplingError> {
             sampling_weights(geom, params, parts.pos(n), parts.diameter[n], w)?;
             // SAFETY: `order` holds every particle once, so row n is written by this task only.
             let row = unsafe { out.row(n, nf) };
@@ -341,7 +351,8 @@ pub fn sample(
                 }
             }
             Ok(())
-        })?;
+        },
+    )?;
     for (f, o) in outputs.iter_mut().enumerate() {
         for n in 0..parts.len() {
             o[n] = rows[n * nf + f];

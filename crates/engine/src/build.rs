@@ -371,11 +371,23 @@ pub fn predicted_memory_bytes(cells: f64, particles: f64) -> f64 {
 /// `/proc/meminfo`, or less where a cgroup (v2) limit leaves less; `None` where neither
 /// can be read.
 pub fn available_memory_bytes() -> Option<f64> {
-    let meminfo = std::fs::read_to_string("/proc/meminfo").ok().and_then(|text| {
-        let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-        line.split_whitespace().nth(1)?.parse::<f64>().ok().map(|kb| kb * 1024.0)
-    });
-    let read = |f: &str| std::fs::read_to_string(format!("/sys/fs/cgroup/{f}")).ok()?.trim().parse::<f64>().ok();
+    let meminfo = std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|text| {
+            let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+            line.split_whitespace()
+                .nth(1)?
+                .parse::<f64>()
+                .ok()
+                .map(|kb| kb * 1024.0)
+        });
+    let read = |f: &str| {
+        std::fs::read_to_string(format!("/sys/fs/cgroup/{f}"))
+            .ok()?
+            .trim()
+            .parse::<f64>()
+            .ok()
+    };
     let cgroup = match (read("memory.max"), read("memory.current")) {
         (Some(max), Some(cur)) => Some((max - cur).max(0.0)),
         _ => None, // no limit ("max" does not parse) or no cgroup v2
@@ -414,7 +426,9 @@ fn cells_bound(g: &GridSpec, a: usize) -> f64 {
 fn check_grid_memory(cells: f64, particles: usize) -> Result<(), EngineError> {
     let need = predicted_memory_bytes(cells, particles as f64);
     // beyond 2^47 bytes (128 TiB) no machine has it, whatever /proc says
-    let have = available_memory_bytes().unwrap_or(f64::INFINITY).min(2f64.powi(47));
+    let have = available_memory_bytes()
+        .unwrap_or(f64::INFINITY)
+        .min(2f64.powi(47));
     if !(need <= have) {
         return Err(EngineError::Scene(format!(
             "fluid.grid: about {cells:.3e} cells need about {:.3} GB ({FLUID_BYTES_PER_CELL} B per cell), more than the {:.3} GB of memory available; coarsen fluid.grid (a larger spacing_m or fewer cells) or shrink its box",
@@ -436,7 +450,13 @@ pub fn fluid_grid(g: &GridSpec) -> Result<Grid, EngineError> {
         )));
     }
     // the faces are 1D (small); the 3D fields are sized by their exact product, checked below
-    check_grid_memory(bounds.iter().product(), 0).or_else(|e| if g.refine.is_empty() { Err(e) } else { Ok(()) })?;
+    check_grid_memory(bounds.iter().product(), 0).or_else(|e| {
+        if g.refine.is_empty() {
+            Err(e)
+        } else {
+            Ok(())
+        }
+    })?;
     let mut faces: [Vec<Real>; 3] = Default::default();
     for a in 0..3 {
         let (lo, hi) = (g.lower[a], g.upper[a]);
@@ -476,7 +496,10 @@ pub fn fluid_grid(g: &GridSpec) -> Result<Grid, EngineError> {
             .collect();
         faces[a] = graded_faces(lo, hi, h0, &bands);
     }
-    check_grid_memory(faces.iter().map(|f| (f.len().max(1) - 1) as f64).product(), 0)?;
+    check_grid_memory(
+        faces.iter().map(|f| (f.len().max(1) - 1) as f64).product(),
+        0,
+    )?;
     let [x, y, z] = faces;
     Ok(Grid::new(x, y, z)?)
 }
@@ -665,7 +688,11 @@ fn check_particles_in_fluid(dem: &DemSystem, fluid: &FluidSolver) -> Result<(), 
         for a in 0..3 {
             if !bounded[a] {
                 let l = hi[a] - lo[a];
-                q[a] = if l > 0.0 { lo[a] + (x[a] - lo[a]).rem_euclid(l) } else { lo[a] };
+                q[a] = if l > 0.0 {
+                    lo[a] + (x[a] - lo[a]).rem_euclid(l)
+                } else {
+                    lo[a]
+                };
             }
         }
         if let Some([ci, cj, ck]) = grid.locate(q) {
@@ -683,7 +710,10 @@ fn check_particles_in_fluid(dem: &DemSystem, fluid: &FluidSolver) -> Result<(), 
 /// Particles that leave the fluid grid during a run are removed (and counted with the
 /// removed ones), never coupled to a clamped edge cell: one outlet half-space beyond
 /// each bounded face of the grid's box.
-fn remove_particles_leaving_the_grid(dem: &mut DemSystem, fluid: &FluidSolver) -> Result<(), EngineError> {
+fn remove_particles_leaving_the_grid(
+    dem: &mut DemSystem,
+    fluid: &FluidSolver,
+) -> Result<(), EngineError> {
     let (lo, hi) = (fluid.grid().lo(), fluid.grid().hi());
     let bounded = bounded_axes(fluid);
     for a in 0..3 {
@@ -692,8 +722,18 @@ fn remove_particles_leaving_the_grid(dem: &mut DemSystem, fluid: &FluidSolver) -
         }
         let mut e = Vec3::zeros();
         e[a] = 1.0;
-        dem.add_remover(Remover { region: RemovalRegion::HalfSpace { point: lo, normal: -e } })?;
-        dem.add_remover(Remover { region: RemovalRegion::HalfSpace { point: hi, normal: e } })?;
+        dem.add_remover(Remover {
+            region: RemovalRegion::HalfSpace {
+                point: lo,
+                normal: -e,
+            },
+        })?;
+        dem.add_remover(Remover {
+            region: RemovalRegion::HalfSpace {
+                point: hi,
+                normal: e,
+            },
+        })?;
     }
     Ok(())
 }

@@ -207,7 +207,13 @@ impl Engine {
         }
         let t0 = Instant::now();
         let mut steps = 0;
-        let tol = |t: Real| if t.is_finite() { 1e-12 * t.abs().max(1.0) } else { 0.0 };
+        let tol = |t: Real| {
+            if t.is_finite() {
+                1e-12 * t.abs().max(1.0)
+            } else {
+                0.0
+            }
+        };
         let (eps, eps_land) = (tol(until), tol(land_at));
         while steps < max_steps && self.time < until - eps {
             let dt_max = if land {

@@ -230,7 +230,9 @@ fn pool() -> rayon::ThreadPool {
 }
 
 fn steps(e: &mut Engine, n: u64) {
-    let rep = e.advance(n, Real::INFINITY, f64::INFINITY, Real::INFINITY).unwrap();
+    let rep = e
+        .advance(n, Real::INFINITY, f64::INFINITY, Real::INFINITY)
+        .unwrap();
     assert_eq!(rep.steps, n);
 }
 

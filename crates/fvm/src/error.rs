@@ -86,7 +86,9 @@ pub enum FvmError {
     },
     /// A fixed time step exceeds the advective stability limit of the scheme
     /// in some cell.
-    #[error("Courant number {courant:.4} in cell {cell:?} exceeds the stability limit {limit} of the scheme (dt = {dt} s)")]
+    #[error(
+        "Courant number {courant:.4} in cell {cell:?} exceeds the stability limit {limit} of the scheme (dt = {dt} s)"
+    )]
     CourantAboveLimit {
         /// Cell `[i, j, k]` with the largest Courant number.
         cell: [usize; 3],

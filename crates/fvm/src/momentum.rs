@@ -382,7 +382,44 @@ impl FluidSolver {
         let (aop, vop, eop) = (SyncPtr(adv.as_mut_ptr()), SyncPtr(vis.as_mut_ptr()), SyncPtr(e.as_mut_ptr()));
         let spans = &comp.spans;
         let two3 = 2.0 / 3.0;
-        let ctx = ExplicitRows { range, spans, la, lc, cb, cc, u, fl, ap, ive, ub, flb, uc, flc, kc, s_a, s_b, s_c, lsa, lsb, lsc, bs_b, bnb_a, cs_c, cnb_a, iw_a, idc_a, idc_b, iw_b, idc_c, iw_c, aop, vop, eop, g, two3 };
+        let ctx = ExplicitRows {
+            range,
+            spans,
+            la,
+            lc,
+            cb,
+            cc,
+            u,
+            fl,
+            ap,
+            ive,
+            ub,
+            flb,
+            uc,
+            flc,
+            kc,
+            s_a,
+            s_b,
+            s_c,
+            lsa,
+            lsb,
+            lsc,
+            bs_b,
+            bnb_a,
+            cs_c,
+            cnb_a,
+            iw_a,
+            idc_a,
+            idc_b,
+            iw_b,
+            idc_c,
+            iw_c,
+            aop,
+            vop,
+            eop,
+            g,
+            two3,
+        };
         let wide = crate::multigrid::simd::wide_simd();
         let slab = |k: usize| {
             // SAFETY: each slab's output rows are written by one task; AVX2 only where detected.
@@ -604,119 +641,149 @@ unsafe fn explicit_slab<const A: usize, const LL: bool, const FB: bool, const FC
     let b_ = (A + 1) % 3;
     let c_ = (A + 2) % 3;
     let ExplicitRows {
-        range, spans, la, lc, cb, cc, u, fl, ap, ive, ub, flb, uc, flc, kc, s_a, s_b, s_c, lsa, lsb, lsc, bs_b, bnb_a,
-        cs_c, cnb_a, iw_a, idc_a, idc_b, iw_b, idc_c, iw_c, aop, vop, eop, g, two3,
+        range,
+        spans,
+        la,
+        lc,
+        cb,
+        cc,
+        u,
+        fl,
+        ap,
+        ive,
+        ub,
+        flb,
+        uc,
+        flc,
+        kc,
+        s_a,
+        s_b,
+        s_c,
+        lsa,
+        lsb,
+        lsc,
+        bs_b,
+        bnb_a,
+        cs_c,
+        cnb_a,
+        iw_a,
+        idc_a,
+        idc_b,
+        iw_b,
+        idc_c,
+        iw_c,
+        aop,
+        vop,
+        eop,
+        g,
+        two3,
     } = *ctx;
-        for j in range[1][0]..range[1][1] {
-            let (lo, hi) = spans.row(j, k);
-            let (lo, hi) = (lo.max(range[0][0]), hi.min(range[0][1]));
-            if lo >= hi {
-                continue;
-            }
-            let q = [0, j, k];
-            let pa0 = la.at(0, j, k);
-            let c0 = lc.at(0, j, k);
-            let pb0 = cb.lay.at(0, j, k);
-            let pc0 = cc.lay.at(0, j, k);
-            // row constants of the axes other than x (index q + g)
-            let (ra_p, ra_m, ra_c) = if A == 0 {
-                (0.0, 0.0, 0.0)
-            } else {
-                let f = q[A] + g;
-                (iw_a[f], iw_a[f - 1], idc_a[f])
-            };
-            let (rb_p, rb_m, rb_c) = if b_ == 0 {
-                (0.0, 0.0, 0.0)
-            } else {
-                let f = q[b_] + g;
-                (idc_b[f + 1], idc_b[f], iw_b[f])
-            };
-            let (rc_p, rc_m, rc_c) = if c_ == 0 {
-                (0.0, 0.0, 0.0)
-            } else {
-                let f = q[c_] + g;
-                (idc_c[f + 1], idc_c[f], iw_c[f])
-            };
-            // SAFETY: the row span [pa0 + lo, pa0 + hi) of the outputs belongs to this task (slab k);
-            // every stencil offset stays inside the padded arrays (ghost layers).
-            unsafe {
-                let len = hi - lo;
-                let ao = aop.slice(pa0 + lo, len);
-                let vo = vop.slice(pa0 + lo, len);
-                let eo = eop.slice(pa0 + lo, len);
-                for i in lo..hi {
-                    macro_rules! ld {
-                        ($s:expr, $i:expr) => {
-                            *$s.get_unchecked($i)
-                        };
-                    }
-                    let p = pa0 + i;
-                    let cp = c0 + i;
-                    let cm = cp - lsa;
-                    let up = ld!(u, p);
-                    let (ihp, ihm, icvw) = if A == 0 {
-                        (ld!(iw_a, i + g), ld!(iw_a, i + g - 1), ld!(idc_a, i + g))
-                    } else {
-                        (ra_p, ra_m, ra_c)
+    for j in range[1][0]..range[1][1] {
+        let (lo, hi) = spans.row(j, k);
+        let (lo, hi) = (lo.max(range[0][0]), hi.min(range[0][1]));
+        if lo >= hi {
+            continue;
+        }
+        let q = [0, j, k];
+        let pa0 = la.at(0, j, k);
+        let c0 = lc.at(0, j, k);
+        let pb0 = cb.lay.at(0, j, k);
+        let pc0 = cc.lay.at(0, j, k);
+        // row constants of the axes other than x (index q + g)
+        let (ra_p, ra_m, ra_c) = if A == 0 {
+            (0.0, 0.0, 0.0)
+        } else {
+            let f = q[A] + g;
+            (iw_a[f], iw_a[f - 1], idc_a[f])
+        };
+        let (rb_p, rb_m, rb_c) = if b_ == 0 {
+            (0.0, 0.0, 0.0)
+        } else {
+            let f = q[b_] + g;
+            (idc_b[f + 1], idc_b[f], iw_b[f])
+        };
+        let (rc_p, rc_m, rc_c) = if c_ == 0 {
+            (0.0, 0.0, 0.0)
+        } else {
+            let f = q[c_] + g;
+            (idc_c[f + 1], idc_c[f], iw_c[f])
+        };
+        // SAFETY: the row span [pa0 + lo, pa0 + hi) of the outputs belongs to this task (slab k);
+        // every stencil offset stays inside the padded arrays (ghost layers).
+        unsafe {
+            let len = hi - lo;
+            let ao = aop.slice(pa0 + lo, len);
+            let vo = vop.slice(pa0 + lo, len);
+            let eo = eop.slice(pa0 + lo, len);
+            for i in lo..hi {
+                macro_rules! ld {
+                    ($s:expr, $i:expr) => {
+                        *$s.get_unchecked($i)
                     };
-                    // advection, direction A
-                    let fp = 0.5 * (ld!(fl, p) + ld!(fl, p + s_a));
-                    let fm = 0.5 * (ld!(fl, p - s_a) + ld!(fl, p));
-                    let ue_p = interp::<LL>(ld!(u, p - s_a), up, ld!(u, p + s_a), ld!(u, p + 2 * s_a), fp);
-                    let ue_m = interp::<LL>(ld!(u, p - 2 * s_a), ld!(u, p - s_a), up, ld!(u, p + s_a), fm);
-                    let mut nsum = fp * (ue_p - up) - fm * (ue_m - up);
-                    // viscous, direction A, and the dilatation of cells cp and cm
-                    let (kcp, kcm) = (ld!(kc, cp), ld!(kc, cm));
-                    let dua_p = (ld!(u, p + s_a) - up) * ihp;
-                    let dua_m = (up - ld!(u, p - s_a)) * ihm;
-                    let mut lap = (kcp * dua_p - kcm * dua_m) * icvw;
-                    let mut div_p = dua_p;
-                    let mut div_m = dua_m;
-                    let mut tr_edges = 0.0;
-                    // the two transverse directions (same operation order as axis b, then c)
-                    macro_rules! transverse {
-                        ($flat:expr, $d:expr, $s_d:expr, $ls:expr, $p0:expr, $us:expr, $fls:expr, $ss:expr, $nba:expr,
-                         $r:expr, $idc:expr, $iw:expr) => {
-                            if !$flat {
-                                let nb0 = $p0 + i;
-                                let cp_m = nb0;
-                                let cp_p = nb0 + $ss;
-                                let cm_m = nb0 - $nba;
-                                let cm_p = cm_m + $ss;
-                                let fpb = 0.5 * (ld!($fls, cm_p) + ld!($fls, cp_p));
-                                let fmb = 0.5 * (ld!($fls, cm_m) + ld!($fls, cp_m));
-                                let (um, upl) = (ld!(u, p - $s_d), ld!(u, p + $s_d));
-                                let e_p = interp::<LL>(um, up, upl, ld!(u, p + 2 * $s_d), fpb);
-                                let e_m = interp::<LL>(ld!(u, p - 2 * $s_d), um, up, upl, fmb);
-                                nsum += fpb * (e_p - up) - fmb * (e_m - up);
-                                let (ihpb, ihmb, icvb) = if $d == 0 {
-                                    (ld!($idc, i + g + 1), ld!($idc, i + g), ld!($iw, i + g))
-                                } else {
-                                    $r
-                                };
-                                let kp = 0.25 * (kcm + kcp + ld!(kc, cm + $ls) + ld!(kc, cp + $ls));
-                                let km = 0.25 * (kcm + kcp + ld!(kc, cm - $ls) + ld!(kc, cp - $ls));
-                                lap += (kp * (upl - up) * ihpb - km * (up - um) * ihmb) * icvb;
-                                let (bpp, bmp, bpm, bmm) =
-                                    (ld!($us, cp_p), ld!($us, cm_p), ld!($us, cp_m), ld!($us, cm_m));
-                                tr_edges += (kp * (bpp - bmp) - km * (bpm - bmm)) * (icvw * icvb);
-                                div_p += (bpp - bpm) * icvb;
-                                div_m += (bmp - bmm) * icvb;
-                            }
-                        };
-                    }
-                    transverse!(FB, b_, s_b, lsb, pb0, ub, flb, bs_b, bnb_a, (rb_p, rb_m, rb_c), idc_b, iw_b);
-                    transverse!(FC, c_, s_c, lsc, pc0, uc, flc, cs_c, cnb_a, (rc_p, rc_m, rc_c), idc_c, iw_c);
-                    let tr = (kcp * (dua_p - two3 * div_p) - kcm * (dua_m - two3 * div_m)) * icvw + tr_edges;
-                    let active = ld!(ap, p) > 0.0;
-                    let av = if active { nsum * ld!(ive, p) } else { 0.0 };
-                    let vv = if active { lap + tr } else { 0.0 };
-                    *ao.get_unchecked_mut(i - lo) = av;
-                    *vo.get_unchecked_mut(i - lo) = vv;
-                    *eo.get_unchecked_mut(i - lo) = vv - av;
                 }
+                let p = pa0 + i;
+                let cp = c0 + i;
+                let cm = cp - lsa;
+                let up = ld!(u, p);
+                let (ihp, ihm, icvw) = if A == 0 {
+                    (ld!(iw_a, i + g), ld!(iw_a, i + g - 1), ld!(idc_a, i + g))
+                } else {
+                    (ra_p, ra_m, ra_c)
+                };
+                // advection, direction A
+                let fp = 0.5 * (ld!(fl, p) + ld!(fl, p + s_a));
+                let fm = 0.5 * (ld!(fl, p - s_a) + ld!(fl, p));
+                let ue_p = interp::<LL>(ld!(u, p - s_a), up, ld!(u, p + s_a), ld!(u, p + 2 * s_a), fp);
+                let ue_m = interp::<LL>(ld!(u, p - 2 * s_a), ld!(u, p - s_a), up, ld!(u, p + s_a), fm);
+                let mut nsum = fp * (ue_p - up) - fm * (ue_m - up);
+                // viscous, direction A, and the dilatation of cells cp and cm
+                let (kcp, kcm) = (ld!(kc, cp), ld!(kc, cm));
+                let dua_p = (ld!(u, p + s_a) - up) * ihp;
+                let dua_m = (up - ld!(u, p - s_a)) * ihm;
+                let mut lap = (kcp * dua_p - kcm * dua_m) * icvw;
+                let mut div_p = dua_p;
+                let mut div_m = dua_m;
+                let mut tr_edges = 0.0;
+                // the two transverse directions (same operation order as axis b, then c)
+                macro_rules! transverse {
+                    ($flat:expr, $d:expr, $s_d:expr, $ls:expr, $p0:expr, $us:expr, $fls:expr, $ss:expr, $nba:expr,
+                         $r:expr, $idc:expr, $iw:expr) => {
+                        if !$flat {
+                            let nb0 = $p0 + i;
+                            let cp_m = nb0;
+                            let cp_p = nb0 + $ss;
+                            let cm_m = nb0 - $nba;
+                            let cm_p = cm_m + $ss;
+                            let fpb = 0.5 * (ld!($fls, cm_p) + ld!($fls, cp_p));
+                            let fmb = 0.5 * (ld!($fls, cm_m) + ld!($fls, cp_m));
+                            let (um, upl) = (ld!(u, p - $s_d), ld!(u, p + $s_d));
+                            let e_p = interp::<LL>(um, up, upl, ld!(u, p + 2 * $s_d), fpb);
+                            let e_m = interp::<LL>(ld!(u, p - 2 * $s_d), um, up, upl, fmb);
+                            nsum += fpb * (e_p - up) - fmb * (e_m - up);
+                            let (ihpb, ihmb, icvb) =
+                                if $d == 0 { (ld!($idc, i + g + 1), ld!($idc, i + g), ld!($iw, i + g)) } else { $r };
+                            let kp = 0.25 * (kcm + kcp + ld!(kc, cm + $ls) + ld!(kc, cp + $ls));
+                            let km = 0.25 * (kcm + kcp + ld!(kc, cm - $ls) + ld!(kc, cp - $ls));
+                            lap += (kp * (upl - up) * ihpb - km * (up - um) * ihmb) * icvb;
+                            let (bpp, bmp, bpm, bmm) = (ld!($us, cp_p), ld!($us, cm_p), ld!($us, cp_m), ld!($us, cm_m));
+                            tr_edges += (kp * (bpp - bmp) - km * (bpm - bmm)) * (icvw * icvb);
+                            div_p += (bpp - bpm) * icvb;
+                            div_m += (bmp - bmm) * icvb;
+                        }
+                    };
+                }
+                transverse!(FB, b_, s_b, lsb, pb0, ub, flb, bs_b, bnb_a, (rb_p, rb_m, rb_c), idc_b, iw_b);
+                transverse!(FC, c_, s_c, lsc, pc0, uc, flc, cs_c, cnb_a, (rc_p, rc_m, rc_c), idc_c, iw_c);
+                let tr = (kcp * (dua_p - two3 * div_p) - kcm * (dua_m - two3 * div_m)) * icvw + tr_edges;
+                let active = ld!(ap, p) > 0.0;
+                let av = if active { nsum * ld!(ive, p) } else { 0.0 };
+                let vv = if active { lap + tr } else { 0.0 };
+                *ao.get_unchecked_mut(i - lo) = av;
+                *vo.get_unchecked_mut(i - lo) = vv;
+                *eo.get_unchecked_mut(i - lo) = vv - av;
             }
         }
+    }
 }
 
 /// [`explicit_slab`] compiled for AVX2 (picked at run time; the same IEEE
@@ -726,12 +793,18 @@ unsafe fn explicit_slab<const A: usize, const LL: bool, const FB: bool, const FC
 /// As [`explicit_slab`]; the CPU has AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn explicit_slab_avx2<const A: usize, const LL: bool, const FB: bool, const FC: bool>(ctx: &ExplicitRows, k: usize) {
+unsafe fn explicit_slab_avx2<const A: usize, const LL: bool, const FB: bool, const FC: bool>(
+    ctx: &ExplicitRows,
+    k: usize,
+) {
     explicit_slab::<A, LL, FB, FC>(ctx, k)
 }
 
 #[cfg(not(target_arch = "x86_64"))]
-unsafe fn explicit_slab_avx2<const A: usize, const LL: bool, const FB: bool, const FC: bool>(ctx: &ExplicitRows, k: usize) {
+unsafe fn explicit_slab_avx2<const A: usize, const LL: bool, const FB: bool, const FC: bool>(
+    ctx: &ExplicitRows,
+    k: usize,
+) {
     explicit_slab::<A, LL, FB, FC>(ctx, k)
 }
 

@@ -110,7 +110,8 @@ unsafe fn output_chunk(
         }
     }
     for (a, comp) in comps.iter().enumerate() {
-        let (vo, go, so, dd_o) = (c.vel[a].slice(f0, m), c.grad[a].slice(f0, m), c.visc[a].slice(f0, m), c.dudt[a].slice(f0, m));
+        let (vo, go, so, dd_o) =
+            (c.vel[a].slice(f0, m), c.grad[a].slice(f0, m), c.visc[a].slice(f0, m), c.dudt[a].slice(f0, m));
         let rg = rho * grav[a];
         if a == 1 && is2d {
             for q in 0..m {

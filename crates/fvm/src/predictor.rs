@@ -71,8 +71,31 @@ fn mean_sel(thm: Real, thp: Real, vm: Real, vp: Real, none: Real) -> Real {
 /// padded arrays.
 #[inline(always)]
 unsafe fn predictor_slab(c: &PredictorRows, k: usize) {
-    let PredictorRows { a, lay, lc, spans, range, dm, th, dr, fp, pd, u, ap, af, ec, ep, dc, g, up, cfp, dt, c1, c0, inv_rho } =
-        *c;
+    let PredictorRows {
+        a,
+        lay,
+        lc,
+        spans,
+        range,
+        dm,
+        th,
+        dr,
+        fp,
+        pd,
+        u,
+        ap,
+        af,
+        ec,
+        ep,
+        dc,
+        g,
+        up,
+        cfp,
+        dt,
+        c1,
+        c0,
+        inv_rho,
+    } = *c;
     for j in range[1][0]..range[1][1] {
         let (lo, hi) = spans.row(j, k);
         let (lo, hi) = (lo.max(range[0][0]), hi.min(range[0][1]));

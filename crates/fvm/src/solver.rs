@@ -1132,7 +1132,8 @@ impl FluidSolver {
             let dm = lc.s[a];
             for_node_rows(&comp.lay, &comp.spans, comp.full_range(), |p0, i0, i1, j, k| {
                 let (n, cp) = (i1 - i0, lc.at(i0, j, k));
-                let (thp, thm, alp, alm) = (&th[cp..cp + n], &th[cp - dm..cp - dm + n], &al[cp..cp + n], &al[cp - dm..cp - dm + n]);
+                let (thp, thm, alp, alm) =
+                    (&th[cp..cp + n], &th[cp - dm..cp - dm + n], &al[cp..cp + n], &al[cp - dm..cp - dm + n]);
                 // SAFETY: each row is visited by one task.
                 let out = unsafe { afp.slice(p0, n) };
                 for q in 0..n {

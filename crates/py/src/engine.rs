@@ -215,9 +215,7 @@ impl PyEngine {
     /// [kg], mass still owed [kg]) since the start of the run.
     fn insertion_totals(&self) -> Vec<(usize, f64, f64)> {
         let dem = self.engine.dem();
-        (0..)
-            .map_while(|k| dem.insertion_totals(k))
-            .collect()
+        (0..).map_while(|k| dem.insertion_totals(k)).collect()
     }
 
     /// Particle snapshot (Arrow, zero-copy).
@@ -339,7 +337,10 @@ impl PyEngine {
             d.set_item("cells", g.cells())?;
             d.set_item(
                 "predicted_memory_mb",
-                ifprs_engine::build::predicted_memory_bytes(g.cells() as f64, dem.particles().len() as f64) / 1e6,
+                ifprs_engine::build::predicted_memory_bytes(
+                    g.cells() as f64,
+                    dem.particles().len() as f64,
+                ) / 1e6,
             )?;
             d.set_item("grid_shape", g.n())?;
             d.set_item("fluid_cells", c.fluid.geometry().fluid_cells())?;

@@ -27,7 +27,13 @@ impl Direct {
     pub fn new(n: usize) -> Direct {
         let req = llt::factor::cholesky_in_place_scratch::<Real>(n, Par::Seq, Default::default())
             .or(llt::solve::solve_in_place_scratch::<Real>(n, 1, Par::Seq));
-        Direct { chol: Mat::zeros(n, n), rhs: Mat::zeros(n, 1), mem: MemBuffer::new(req), comp: vec![0; n], queue: Vec::with_capacity(n) }
+        Direct {
+            chol: Mat::zeros(n, n),
+            rhs: Mat::zeros(n, 1),
+            mem: MemBuffer::new(req),
+            comp: vec![0; n],
+            queue: Vec::with_capacity(n),
+        }
     }
 
     /// Factors the operator of `lv` (`tolerance` only names the limit in the error).

@@ -52,8 +52,8 @@ use crate::grid::Grid;
 use crate::params::{Boundaries, MultigridParams};
 use crate::pressure_system::PressureSystem;
 use cycle::Hierarchy;
-pub(crate) use fine::FineMap;
 use fine::Fine;
+pub(crate) use fine::FineMap;
 use ifprs_core::Real;
 
 /// Outcome of one pressure solve.
@@ -303,7 +303,9 @@ impl Multigrid {
     fn coarse_stats(&self) -> Vec<(usize, usize, usize)> {
         match &self.prec {
             None => Vec::new(),
-            Some(p) => with_hierarchy!(p, h => h.coarse.iter().map(|c| (c.n, c.col.len(), c.colour_ptr.len() - 1)).collect()),
+            Some(p) => {
+                with_hierarchy!(p, h => h.coarse.iter().map(|c| (c.n, c.col.len(), c.colour_ptr.len() - 1)).collect())
+            }
         }
     }
     /// Number of levels (the fine level and the coarse ones).
@@ -390,7 +392,6 @@ impl Multigrid {
     pub(crate) fn solution(&self) -> &[Real] {
         &self.x
     }
-
 
     /// Sets the strength conductances the hierarchy is built from (per physical
     /// axis, with the layout of [`Multigrid::fine_coefficients_mut`]): the

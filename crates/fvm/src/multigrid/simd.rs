@@ -112,7 +112,12 @@ fn lx_row<F: Float, const RES: bool, const A2: bool>(st: &Stencil<F>, x: &[F], c
         let (az, bz) = (&st.t[2][c..c + n], &st.t[2][c + s2..c + s2 + n]);
         let (zm, zp) = (&x[c - s2..c - s2 + n], &x[c + s2..c + s2 + n]);
         for i in 0..n {
-            let v = d[i] * x0[i] - ax[i] * xm[i] - bx[i] * xp[i] - ay[i] * ym[i] - by[i] * yp[i] - az[i] * zm[i]
+            let v = d[i] * x0[i]
+                - ax[i] * xm[i]
+                - bx[i] * xp[i]
+                - ay[i] * ym[i]
+                - by[i] * yp[i]
+                - az[i] * zm[i]
                 - bz[i] * zp[i];
             let v = if RES { rh[i] - v } else { v };
             out[i] = if iv[i] != F::ZERO { v } else { F::ZERO };
