@@ -431,11 +431,7 @@ impl FluidSolver {
                 }
             }
         };
-        if spans.small() {
-            (range[2][0]..range[2][1]).for_each(slab);
-        } else {
-            (range[2][0]..range[2][1]).into_par_iter().with_min_len(spans.min_slabs()).for_each(slab);
-        }
+        spans.par_slabs(range[2][0]..range[2][1], slab);
     }
 
     /// Shortley-Weller viscous terms at nodes next to embedded walls; the

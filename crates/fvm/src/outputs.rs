@@ -13,7 +13,6 @@ use crate::grid::{Grid, Layout};
 use crate::par::{Spans, SyncPtr};
 use crate::solver::{for_node_rows, Comp, FluidSolver};
 use ifprs_core::{Real, Vec3};
-use rayon::prelude::*;
 
 /// What the outputs' row loop reads and writes.
 #[derive(Clone, Copy)]
@@ -239,11 +238,6 @@ impl FluidSolver {
                 }
             }
         };
-        let spans = rows.spans;
-        if spans.small() {
-            (0..spans.m[2]).for_each(slab);
-        } else {
-            (0..spans.m[2]).into_par_iter().with_min_len(spans.min_slabs()).for_each(slab);
-        }
+        rows.spans.par_k(slab);
     }
 }

@@ -293,10 +293,14 @@ impl Spans {
     }
     /// Calls `f(k)` for every interior z-slab, in parallel (sequentially when small).
     pub fn par_k<F: Fn(usize) + Sync + Send>(&self, f: F) {
+        self.par_slabs(0..self.m[2], f)
+    }
+    /// Calls `f(k)` for every z-slab `k` of `slabs`, in parallel (sequentially when small).
+    pub fn par_slabs<F: Fn(usize) + Sync + Send>(&self, slabs: std::ops::Range<usize>, f: F) {
         if self.small() {
-            (0..self.m[2]).for_each(f);
+            slabs.for_each(f);
         } else {
-            (0..self.m[2]).into_par_iter().with_min_len(self.min_slabs()).for_each(f);
+            slabs.into_par_iter().with_min_len(self.min_slabs()).for_each(f);
         }
     }
     /// (sum, max) over slabs of `f(k)`, deterministic.

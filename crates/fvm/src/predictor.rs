@@ -17,7 +17,6 @@ use crate::grid::Layout;
 use crate::par::{Spans, SyncPtr};
 use crate::solver::FluidSolver;
 use ifprs_core::Real;
-use rayon::prelude::*;
 
 /// What the predictor's row loop of one component reads and writes.
 #[derive(Clone, Copy)]
@@ -195,11 +194,7 @@ impl FluidSolver {
                 }
             };
             let r2 = comp.range[2];
-            if comp.spans.small() {
-                (r2[0]..r2[1]).for_each(slab);
-            } else {
-                (r2[0]..r2[1]).into_par_iter().with_min_len(comp.spans.min_slabs()).for_each(slab);
-            }
+            comp.spans.par_slabs(r2[0]..r2[1], slab);
             let af = &comp.af;
             // embedded-wall term, point implicit: D -> D + a_w
             for cn in comp.cut.iter() {
