@@ -28,7 +28,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 from against import describe, ensure_env  # noqa: E402
-from docs_section import git_commit, write_section  # noqa: E402
+from docs_section import cpu_model, git_commit, write_section  # noqa: E402
 
 HEADING = "Coupled step against the previous engine (same host, interleaved)"
 
@@ -40,16 +40,6 @@ GROUPS = {
     "coupling (spread, sample + forces)": ("coupling.spread", "coupling.sample + forces"),
     "DEM": ("dem.integrate", "dem.neighbour lists", "dem.pair contacts", "dem.walls + gather"),
 }
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown CPU"
 
 
 class Worker:

@@ -42,3 +42,14 @@ def git_commit() -> str:
         return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip() or "?"
     except OSError:
         return "?"
+
+
+def cpu_model() -> str:
+    """The host's CPU model (``/proc/cpuinfo``), for the provenance line every benchmark table carries."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "unknown CPU"

@@ -32,7 +32,7 @@ import pyarrow.parquet as pq
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benches"))
-from docs_section import git_commit, write_section  # noqa: E402
+from docs_section import cpu_model, git_commit, write_section  # noqa: E402
 
 HEADING = "Speed work against the engine before it (issue 17: the 60-degree case, seeds 1-3)"
 
@@ -106,16 +106,6 @@ def markdown(table: list[dict], seeds: list[int], old: dict[int, dict], new: dic
         "Regenerate: the commands in `scripts/speed_check.py`'s module doc (record in `studies/results/speed-check/`).",
     ]
     return "\n".join(lines)
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown CPU"
 
 
 def main() -> int:
