@@ -17,10 +17,15 @@ class ArrowBatch:
     def column_names(self) -> list[str]: ...
     def buffer_address(self, name: str) -> int: ...
 
+def check_scene(scene_toml: str) -> str:
+    """Reads a resolved scene file as the engine would, without building it; returns the scene as the
+    engine writes it back. Raises ``SceneError`` naming an unknown or missing key or an unknown enum value."""
+
 class Engine:
     """A built simulation; use :class:`ifprs.Simulation`, which wraps it."""
 
-    def __init__(self, scene: dict, scene_hash: str, threads: Optional[int] = None) -> None: ...
+    def __init__(self, scene_toml: str, scene_hash: str, threads: Optional[int] = None) -> None:
+        """Builds the engine from a resolved scene file (``Scene.to_toml()``), which the engine reads itself."""
     @property
     def time(self) -> float:
         """Simulated time [s]."""

@@ -191,7 +191,7 @@ class Simulation:
 
             scene, self.auto_off_notes = prune_scene(scene, auto_off_s, threads=threads)
         self.scene: Scene = scene
-        self._engine = _engine if _engine is not None else _core.Engine(scene.to_dict(), scene.hash(), threads)
+        self._engine = _engine if _engine is not None else _core.Engine(scene.to_toml(), scene.hash(), threads)
         self._callbacks: list[_Hook] = []
         self._writers: list[_Hook] = []
         self._last_report: Optional[dict] = None

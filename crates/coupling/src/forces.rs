@@ -45,6 +45,13 @@ pub enum DragLaw {
 }
 
 impl DragLaw {
+    /// Every variant, in the order scene references list them.
+    pub const ALL: [DragLaw; 3] = [
+        DragLaw::BrownLawler,
+        DragLaw::SchillerNaumann,
+        DragLaw::Stokes,
+    ];
+
     /// Name used in scenes.
     pub fn name(self) -> &'static str {
         match self {
@@ -56,13 +63,7 @@ impl DragLaw {
 
     /// Parses [`DragLaw::name`].
     pub fn from_name(s: &str) -> Option<Self> {
-        [
-            DragLaw::BrownLawler,
-            DragLaw::SchillerNaumann,
-            DragLaw::Stokes,
-        ]
-        .into_iter()
-        .find(|k| k.name() == s)
+        Self::ALL.into_iter().find(|k| k.name() == s)
     }
 
     /// Drag correction `f = C_d Re / 24` [-]; finite as Re -> 0 (f -> 1).

@@ -46,6 +46,14 @@ pub enum KernelKind {
 }
 
 impl KernelKind {
+    /// Every variant, in the order scene references list them.
+    pub const ALL: [KernelKind; 4] = [
+        KernelKind::Centroid,
+        KernelKind::Trilinear,
+        KernelKind::GaussianPolynomial,
+        KernelKind::GaussianExact,
+    ];
+
     /// Name used in scenes and reports.
     pub fn name(self) -> &'static str {
         match self {
@@ -58,14 +66,7 @@ impl KernelKind {
 
     /// Parses [`KernelKind::name`].
     pub fn from_name(s: &str) -> Option<Self> {
-        [
-            KernelKind::Centroid,
-            KernelKind::Trilinear,
-            KernelKind::GaussianPolynomial,
-            KernelKind::GaussianExact,
-        ]
-        .into_iter()
-        .find(|k| k.name() == s)
+        Self::ALL.into_iter().find(|k| k.name() == s)
     }
 
     /// True for the two Gaussian kernels (which have a distance factor gamma).

@@ -62,6 +62,13 @@ pub enum MagnusCoefficient {
 }
 
 impl MagnusCoefficient {
+    /// Every variant, in the order scene references list them.
+    pub const ALL: [MagnusCoefficient; 3] = [
+        MagnusCoefficient::Lukerchenko,
+        MagnusCoefficient::RubinowKeller,
+        MagnusCoefficient::OesterleBuiDinh,
+    ];
+
     /// Name used in scenes.
     pub fn name(self) -> &'static str {
         match self {
@@ -73,13 +80,7 @@ impl MagnusCoefficient {
 
     /// Parses [`MagnusCoefficient::name`].
     pub fn from_name(s: &str) -> Option<Self> {
-        [
-            MagnusCoefficient::Lukerchenko,
-            MagnusCoefficient::RubinowKeller,
-            MagnusCoefficient::OesterleBuiDinh,
-        ]
-        .into_iter()
-        .find(|k| k.name() == s)
+        Self::ALL.into_iter().find(|k| k.name() == s)
     }
 }
 

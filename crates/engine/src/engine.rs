@@ -49,8 +49,8 @@ pub struct Engine {
     pub(crate) time: Real,
     pub(crate) steps: u64,
     pub(crate) last: StepSummary,
-    /// The scene document the caller attached (e.g. the TOML of the Python
-    /// scene), carried verbatim in checkpoints.
+    /// The scene file the engine was built from (verbatim, as the caller
+    /// wrote it: checkpoints carry it), `None` when built from a spec in Rust.
     pub(crate) scene_text: Option<String>,
 }
 
@@ -75,21 +75,26 @@ impl Engine {
         })
     }
 
+    /// Builds the engine for a resolved scene file ([`SceneSpec::from_toml`]),
+    /// which checkpoints then carry verbatim.
+    pub fn from_toml(text: &str, scene_hash: &str) -> Result<Engine, EngineError> {
+        let mut e = Engine::build(SceneSpec::from_toml(text, scene_hash)?)?;
+        e.scene_text = Some(text.to_owned());
+        Ok(e)
+    }
+
     /// The scene.
     pub fn spec(&self) -> &SceneSpec {
         &self.spec
     }
 
-    /// The scene document attached with [`Engine::set_scene_text`] (or
-    /// restored from a checkpoint).
-    pub fn scene_text(&self) -> Option<&str> {
-        self.scene_text.as_deref()
-    }
-
-    /// Attaches the scene document (e.g. TOML) that checkpoints carry
-    /// verbatim, so that a restored run can hand back its scene.
-    pub fn set_scene_text(&mut self, text: String) {
-        self.scene_text = Some(text);
+    /// The scene file: the one the engine was built from, or (built from a
+    /// spec) the spec written as one ([`SceneSpec::to_toml`]).
+    pub fn scene_toml(&self) -> Result<String, EngineError> {
+        match &self.scene_text {
+            Some(t) => Ok(t.clone()),
+            None => self.spec.to_toml(),
+        }
     }
 
     /// Simulated time [s].

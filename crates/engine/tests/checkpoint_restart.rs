@@ -347,15 +347,16 @@ fn restart_is_bit_identical(spec: SceneSpec, n: u64) -> (Engine, Engine) {
         let mut straight = Engine::build(spec.clone()).unwrap();
         steps(&mut straight, 2 * n);
 
-        let mut first = Engine::build(spec).unwrap();
-        first.set_scene_text("# the scene document\n".into());
+        let mut first = Engine::build(spec.clone()).unwrap();
         steps(&mut first, n);
-        let data = first.checkpoint();
+        let data = first.checkpoint().unwrap();
         let mut resumed = Engine::from_checkpoint(&data).unwrap();
-        assert_eq!(resumed.scene_text(), Some("# the scene document\n"));
+        // The checkpoint carries the scene as a file, which reads back to the spec.
+        assert_eq!(resumed.spec(), &spec);
+        assert_eq!(resumed.scene_toml().unwrap(), spec.to_toml().unwrap());
         // The restored engine holds exactly the saved state.
         assert!(
-            resumed.checkpoint() == data,
+            resumed.checkpoint().unwrap() == data,
             "re-saving a restored engine changes the bytes"
         );
         assert_same_state(&first, &resumed);
@@ -407,7 +408,7 @@ fn dem_restart_at_several_points_matches_the_straight_run() {
             if n > 0 {
                 steps(&mut first, n);
             }
-            let mut resumed = Engine::from_checkpoint(&first.checkpoint()).unwrap();
+            let mut resumed = Engine::from_checkpoint(&first.checkpoint().unwrap()).unwrap();
             steps(&mut resumed, 6);
             assert_same_state(&straight, &resumed);
         });
@@ -442,7 +443,7 @@ fn damaged_checkpoints_are_refused_with_a_clear_error() {
     let data = pool().install(|| {
         let mut e = Engine::build(coupled_scene(FluidSideDragSpec::Auto, false)).unwrap();
         steps(&mut e, 2);
-        e.checkpoint()
+        e.checkpoint().unwrap()
     });
     let refuse = |bytes: &[u8]| -> String {
         match pool().install(|| Engine::from_checkpoint(bytes)) {
@@ -569,7 +570,7 @@ fn dem_rocks_on_a_mesh_ramp_restart_bit_for_bit() {
         "the test must touch the ramp"
     );
     // A changed STL file is refused instead of continuing on other geometry.
-    let data = pool().install(|| Engine::build(s).unwrap().checkpoint());
+    let data = pool().install(|| Engine::build(s).unwrap().checkpoint().unwrap());
     ramp_stl(&stl, 4, 0.0, 0.031);
     match pool().install(|| Engine::from_checkpoint(&data)) {
         Err(e @ EngineError::Checkpoint(_)) => assert!(e.to_string().contains("mesh"), "{e}"),

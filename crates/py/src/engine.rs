@@ -13,28 +13,17 @@ use crate::snapshot::PyArrowBatch;
 pub struct PyEngine {
     engine: Engine,
     pool: rayon::ThreadPool,
-    /// The resolved scene dict it was built from, turned into the TOML a
-    /// checkpoint carries when the first checkpoint is written (`None` for an
-    /// engine restored from a checkpoint: that one carries its TOML already).
-    scene: Option<Py<PyDict>>,
 }
 
-impl PyEngine {
-    /// The scene TOML for checkpoints, attached to the engine on first use.
-    fn ensure_scene_text(&mut self, py: Python<'_>) -> PyResult<()> {
-        if self.engine.scene_text().is_some() {
-            return Ok(());
-        }
-        let Some(scene) = &self.scene else {
-            return Ok(());
-        };
-        let text: String = PyModule::import(py, "ifprs.scene")?
-            .getattr("dumps_toml")?
-            .call1((scene.bind(py),))?
-            .extract()?;
-        self.engine.set_scene_text(text);
-        Ok(())
-    }
+/// Reads a resolved scene file as the engine would, without building it, and
+/// returns the scene as the engine writes it back (`SceneSpec::to_toml`: what
+/// a checkpoint of an engine built in Rust carries). `SceneError` names the
+/// first unknown or missing key, or unknown enum value, with the allowed values.
+#[pyfunction]
+pub fn check_scene(scene_toml: &str) -> PyResult<String> {
+    ifprs_engine::spec::SceneSpec::from_toml(scene_toml, "")
+        .and_then(|s| s.to_toml())
+        .py()
 }
 
 fn pool(threads: Option<usize>) -> PyResult<rayon::ThreadPool> {
@@ -107,33 +96,31 @@ fn summary_dict<'py>(
 
 #[pymethods]
 impl PyEngine {
-    /// Builds the engine from a resolved scene dict (see `ifprs.Scene.to_dict`).
+    /// Builds the engine from a resolved scene file (the TOML of
+    /// `ifprs.Scene.to_toml`): the engine reads it itself, refusing unknown
+    /// keys and enum values with `SceneError` naming the key.
     #[new]
-    #[pyo3(signature = (scene, scene_hash, threads=None))]
+    #[pyo3(signature = (scene_toml, scene_hash, threads=None))]
     fn new(
         py: Python<'_>,
-        scene: &Bound<'_, PyDict>,
+        scene_toml: &str,
         scene_hash: &str,
         threads: Option<usize>,
     ) -> PyResult<Self> {
-        let spec = crate::scene::scene_spec(scene, scene_hash)?;
         let pool = pool(threads)?;
-        let engine = py.detach(|| pool.install(|| Engine::build(spec))).py()?;
-        Ok(PyEngine {
-            engine,
-            pool,
-            scene: Some(scene.clone().unbind()),
-        })
+        let engine = py
+            .detach(|| pool.install(|| Engine::from_toml(scene_toml, scene_hash)))
+            .py()?;
+        Ok(PyEngine { engine, pool })
     }
 
     /// The complete engine state as bytes, from which `from_checkpoint`
     /// continues bit for bit (same thread count). Releases the GIL while
     /// serialising.
     fn checkpoint<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
-        self.ensure_scene_text(py)?;
         let engine = &self.engine;
         let pool = &self.pool;
-        let data = py.detach(|| pool.install(|| engine.checkpoint()));
+        let data = py.detach(|| pool.install(|| engine.checkpoint())).py()?;
         Ok(PyBytes::new(py, &data))
     }
 
@@ -147,23 +134,13 @@ impl PyEngine {
         let engine = py
             .detach(|| pool.install(|| Engine::from_checkpoint(data)))
             .py()?;
-        Ok(PyEngine {
-            engine,
-            pool,
-            scene: None,
-        })
+        Ok(PyEngine { engine, pool })
     }
 
-    /// The scene as TOML (readable by `ifprs.Scene.from_toml`): the one a
-    /// restored engine was saved with, or the one this engine was built from.
-    fn scene_toml(&mut self, py: Python<'_>) -> PyResult<String> {
-        self.ensure_scene_text(py)?;
-        self.engine.scene_text().map(str::to_owned).ok_or_else(|| {
-            error(
-                Kind::Output,
-                "this engine carries no scene document (a checkpoint written outside Python)",
-            )
-        })
+    /// The scene as TOML (readable by `ifprs.Scene.from_toml`): the file
+    /// this engine was built from, or the one a restored engine was saved with.
+    fn scene_toml(&self) -> PyResult<String> {
+        self.engine.scene_toml().py()
     }
 
     /// Simulated time [s].

@@ -10,7 +10,6 @@ use pyo3::prelude::*;
 pub mod engine;
 pub mod errors;
 pub mod kernels;
-pub mod scene;
 pub mod snapshot;
 
 /// Engine version string (the crate version).
@@ -29,6 +28,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     )?;
     m.add_class::<snapshot::PyArrowBatch>()?;
     m.add_class::<engine::PyEngine>()?;
+    m.add_function(wrap_pyfunction!(engine::check_scene, m)?)?;
     m.add_function(wrap_pyfunction!(kernels::kernel_weights, m)?)?;
     m.add_function(wrap_pyfunction!(kernels::spread_volume, m)?)?;
     Ok(())

@@ -1,11 +1,17 @@
-//! The resolved scene as plain Rust data ([`SceneSpec`]), mirroring the
-//! Python scene schema (`python/ifprs/scene_schema.py`, the source of truth
-//! for keys, defaults and ranges). The binding fills it from a validated
-//! scene; the engine builder ([`crate::build`]) turns it into DEM, fluid and
+//! The resolved scene as plain Rust data ([`SceneSpec`]), read from a
+//! resolved scene file by [`SceneSpec::from_toml`] ([`file`]: the file's keys,
+//! every enum value checked by name) and written back by
+//! [`SceneSpec::to_toml`]. The Python scene schema
+//! (`python/ifprs/scene_schema.py`) stays the source of defaults, ranges and
+//! the scene reference; it resolves a scene and passes its TOML here. The
+//! engine builder ([`crate::build`]) turns the spec into DEM, fluid and
 //! coupling state and re-checks what only the assembled scene can tell
 //! (overlaps, particles outside walls, stability limits).
 
 use ifprs_core::{Real, Vec3};
+use serde::{Deserialize, Serialize};
+
+pub mod file;
 
 /// A region of space.
 #[derive(Clone, Debug, PartialEq)]
@@ -100,6 +106,19 @@ pub enum GradationSpread {
     Normal,
     /// Uniform between the limits.
     Uniform,
+}
+
+impl GradationSpread {
+    /// Every variant.
+    pub const ALL: [GradationSpread; 2] = [GradationSpread::Normal, GradationSpread::Uniform];
+
+    /// Name used in scenes.
+    pub fn name(self) -> &'static str {
+        match self {
+            GradationSpread::Normal => "normal",
+            GradationSpread::Uniform => "uniform",
+        }
+    }
 }
 
 impl SizeSpec {
@@ -239,7 +258,8 @@ pub struct FluidGeometrySpec {
 }
 
 /// Domain-boundary condition.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum BoundarySpec {
     NoSlip,
     FreeSlip,
@@ -289,14 +309,16 @@ pub struct FluidSpec {
 }
 
 /// Contact model.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ContactModelSpec {
     Hertz,
     Linear,
 }
 
 /// Wet restitution switch.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum WetRestitutionSpec {
     Auto,
     On,
@@ -315,7 +337,8 @@ pub struct DemSpec {
 }
 
 /// Drag reaction on the fluid.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum FluidSideDragSpec {
     Auto,
     Explicit,
