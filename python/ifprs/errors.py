@@ -18,9 +18,29 @@ what went wrong and also derive from the matching built-in exception, so
 
 from __future__ import annotations
 
+from typing import Any, Optional
+
 
 class IfprsError(Exception):
-    """Base class of every error raised by ifprs."""
+    """Base class of every error raised by ifprs.
+
+    Where they apply, the structured parts of the message are attributes
+    (``None`` otherwise):
+
+    - ``key``: the scene key (path) to change, e.g. ``"fluid.turbulence"`` or
+      ``"materials[0].restitution"``; for a stability limit the key that remedies
+      it (``"time.dt_s"`` for a Courant number above its limit);
+    - ``value``: the value that was refused, or the quantity that crossed its
+      limit (a number where it is one);
+    - ``limit``: the allowed range or values in words (``"[0.01, 1.0]"``,
+      ``"one of `laminar`, `smagorinsky`, `wale`"``), or the number crossed.
+    """
+
+    def __init__(self, *args: Any, key: Optional[str] = None, value: Any = None, limit: Any = None) -> None:
+        super().__init__(*args)
+        self.key = key
+        self.value = value
+        self.limit = limit
 
 
 class SceneError(IfprsError, ValueError):

@@ -157,40 +157,40 @@ class Scene(Mapping[str, Any]):
 def _cross_checks(s: dict) -> None:
     names = [m["name"] for m in s["materials"]]
     if len(set(names)) != len(names):
-        raise SceneError(f"materials: names must be unique, got {names}")
+        raise SceneError(f"materials: names must be unique, got {names}", key="materials")
 
     def check_material(path: str, name: Any) -> None:
         if name is not None and name not in names:
-            raise SceneError(f"{path} = {name!r} names no material; defined: {', '.join(names)}")
+            raise SceneError(f"{path} = {name!r} names no material; defined: {', '.join(names)}", key=path)
 
     def check_distribution(path: str, d: dict) -> None:
         kind = d["kind"]
         if kind in ("uniform", "normal", "lognormal") and not d["min_m"] < d["max_m"]:
-            raise SceneError(f"{path}: min_m ({d['min_m']}) must be below max_m ({d['max_m']})")
+            raise SceneError(f"{path}: min_m ({d['min_m']}) must be below max_m ({d['max_m']})", key=path)
         if kind == "normal" and not d["min_m"] <= d["mean_m"] <= d["max_m"]:
-            raise SceneError(f"{path}.mean_m = {d['mean_m']} must lie within [min_m, max_m]")
+            raise SceneError(f"{path}.mean_m = {d['mean_m']} must lie within [min_m, max_m]", key=f"{path}.mean_m")
         if kind == "lognormal" and not d["min_m"] <= d["median_m"] <= d["max_m"]:
-            raise SceneError(f"{path}.median_m = {d['median_m']} must lie within [min_m, max_m]")
+            raise SceneError(f"{path}.median_m = {d['median_m']} must lie within [min_m, max_m]", key=f"{path}.median_m")
         if kind == "gradation" and not d["sieve_min_m"] < d["sieve_max_m"]:
-            raise SceneError(f"{path}: sieve_min_m ({d['sieve_min_m']}) must be below sieve_max_m ({d['sieve_max_m']})")
+            raise SceneError(f"{path}: sieve_min_m ({d['sieve_min_m']}) must be below sieve_max_m ({d['sieve_max_m']})", key=path)
         if kind == "sieve":
             ds, ps = d["diameters_m"], d["passing"]
             if len(ds) != len(ps) or len(ds) < 2:
-                raise SceneError(f"{path}: diameters_m and passing need the same length (>= 2), got {len(ds)} and {len(ps)}")
+                raise SceneError(f"{path}: diameters_m and passing need the same length (>= 2), got {len(ds)} and {len(ps)}", key=path)
             if any(b <= a for a, b in zip(ds, ds[1:])):
-                raise SceneError(f"{path}.diameters_m must increase strictly, got {ds}")
+                raise SceneError(f"{path}.diameters_m must increase strictly, got {ds}", key=f"{path}.diameters_m")
             if any(b < a for a, b in zip(ps, ps[1:])) or ps[0] != 0.0 or ps[-1] != 1.0:
-                raise SceneError(f"{path}.passing must increase from 0 to 1, got {ps}")
+                raise SceneError(f"{path}.passing must increase from 0 to 1, got {ps}", key=f"{path}.passing")
 
     def check_region(path: str, r: dict | None) -> None:
         if r is None:
             return
         if r["shape"] == "box" and not all(a < b for a, b in zip(r["lower_m"], r["upper_m"])):
-            raise SceneError(f"{path}: lower_m {r['lower_m']} must be below upper_m {r['upper_m']} on every axis")
+            raise SceneError(f"{path}: lower_m {r['lower_m']} must be below upper_m {r['upper_m']} on every axis", key=path)
         if r["shape"] == "cylinder" and r["start_m"] == r["end_m"]:
-            raise SceneError(f"{path}: start_m and end_m must differ")
+            raise SceneError(f"{path}: start_m and end_m must differ", key=path)
         if r["shape"] == "half_space" and math.hypot(*r["normal"]) == 0.0:
-            raise SceneError(f"{path}.normal must not be zero")
+            raise SceneError(f"{path}.normal must not be zero", key=f"{path}.normal")
 
     for i, g in enumerate(s["particles"]):
         p = f"particles[{i}]"
@@ -199,28 +199,28 @@ def _cross_checks(s: dict) -> None:
         check_region(f"{p}.region", g["region"])
         if g["placement"] == "explicit":
             if g["positions_m"] is None:
-                raise SceneError(f"{p}.positions_m is required for placement = 'explicit'")
+                raise SceneError(f"{p}.positions_m is required for placement = 'explicit'", key=f"{p}.positions_m")
             if len(g["positions_m"]) % 3:
-                raise SceneError(f"{p}.positions_m needs 3 values per particle, got {len(g['positions_m'])}")
+                raise SceneError(f"{p}.positions_m needs 3 values per particle, got {len(g['positions_m'])}", key=f"{p}.positions_m")
             n = len(g["positions_m"]) // 3
             if g["diameters_m"] is not None and len(g["diameters_m"]) != n:
-                raise SceneError(f"{p}.diameters_m has {len(g['diameters_m'])} values for {n} particles")
+                raise SceneError(f"{p}.diameters_m has {len(g['diameters_m'])} values for {n} particles", key=f"{p}.diameters_m")
         else:
             if (g["count"] is None) == (g["volume_fraction"] is None):
-                raise SceneError(f"{p}: give exactly one of count or volume_fraction for placement = {g['placement']!r}")
+                raise SceneError(f"{p}: give exactly one of count or volume_fraction for placement = {g['placement']!r}", key=p)
             if g["region"] is None:
-                raise SceneError(f"{p}.region is required for placement = {g['placement']!r}")
+                raise SceneError(f"{p}.region is required for placement = {g['placement']!r}", key=f"{p}.region")
             if g["region"]["shape"] == "half_space":
-                raise SceneError(f"{p}.region: particles must be placed in a bounded region (box or cylinder)")
+                raise SceneError(f"{p}.region: particles must be placed in a bounded region (box or cylinder)", key=f"{p}.region")
     for i, ins in enumerate(s["insertion"]):
         p = f"insertion[{i}]"
         check_material(f"{p}.material", ins["material"])
         check_distribution(f"{p}.diameter", ins["diameter"])
         check_region(f"{p}.region", ins["region"])
         if ins["region"]["shape"] == "half_space":
-            raise SceneError(f"{p}.region: insertion needs a bounded region (box or cylinder)")
+            raise SceneError(f"{p}.region: insertion needs a bounded region (box or cylinder)", key=f"{p}.region")
         if ins["end_s"] < ins["start_s"]:
-            raise SceneError(f"{p}: end_s ({ins['end_s']}) is before start_s ({ins['start_s']})")
+            raise SceneError(f"{p}: end_s ({ins['end_s']}) is before start_s ({ins['start_s']})", key=p)
         # a region that cannot hold the smallest rock the distribution draws delivers nothing
         d_min = diameter_range(ins["diameter"])[0]
         r = ins["region"]
@@ -231,41 +231,44 @@ def _cross_checks(s: dict) -> None:
         if extent < d_min:
             raise SceneError(
                 f"{p}.region is {extent:.4g} m across at its narrowest, less than the smallest rock it should insert "
-                f"({d_min:.4g} m, {p}.diameter): it can hold none; make the region at least {d_min:.4g} m wide on every axis"
+                f"({d_min:.4g} m, {p}.diameter): it can hold none; make the region at least {d_min:.4g} m wide on every axis",
+                key=f"{p}.region",
+                value=extent,
+                limit=d_min,
             )
     for i, r in enumerate(s["removal"]):
         check_region(f"removal[{i}].region", r["region"])
     for i, w in enumerate(s["dem"]["walls"]):
         check_material(f"dem.walls[{i}].material", w.get("material"))
         if w["shape"] == "box" and not all(a < b for a, b in zip(w["lower_m"], w["upper_m"])):
-            raise SceneError(f"dem.walls[{i}]: lower_m must be below upper_m on every axis")
+            raise SceneError(f"dem.walls[{i}]: lower_m must be below upper_m on every axis", key=f"dem.walls[{i}]")
         if w["shape"] == "pipe" and w["start_m"] == w["end_m"]:
-            raise SceneError(f"dem.walls[{i}]: start_m and end_m must differ")
+            raise SceneError(f"dem.walls[{i}]: start_m and end_m must differ", key=f"dem.walls[{i}]")
         if w["shape"] == "plane" and math.hypot(*w["normal"]) == 0.0:
-            raise SceneError(f"dem.walls[{i}].normal must not be zero")
+            raise SceneError(f"dem.walls[{i}].normal must not be zero", key=f"dem.walls[{i}].normal")
     f = s["fluid"]
     if f is not None:
         g = f["grid"]
         if not all(a < b for a, b in zip(g["lower_m"], g["upper_m"])):
-            raise SceneError(f"fluid.grid: lower_m {g['lower_m']} must be below upper_m {g['upper_m']} on every axis")
+            raise SceneError(f"fluid.grid: lower_m {g['lower_m']} must be below upper_m {g['upper_m']} on every axis", key="fluid.grid")
         if (g["cells"] is None) == (g["spacing_m"] is None):
-            raise SceneError("fluid.grid: give exactly one of cells or spacing_m")
+            raise SceneError("fluid.grid: give exactly one of cells or spacing_m", key="fluid.grid")
         if g["two_d"] and g["cells"] is not None and g["cells"][1] != 1:
-            raise SceneError(f"fluid.grid.cells[1] = {g['cells'][1]}: 2D mode needs exactly one cell in y")
+            raise SceneError(f"fluid.grid.cells[1] = {g['cells'][1]}: 2D mode needs exactly one cell in y", key="fluid.grid.cells[1]")
         for a in "xyz":
             lo, hi = g["boundaries"][f"{a}_lo"], g["boundaries"][f"{a}_hi"]
             if (lo == "periodic") != (hi == "periodic"):
-                raise SceneError(f"fluid.grid.boundaries: {a}_lo and {a}_hi must both be periodic or neither (got {lo!r}, {hi!r})")
+                raise SceneError(f"fluid.grid.boundaries: {a}_lo and {a}_hi must both be periodic or neither (got {lo!r}, {hi!r})", key="fluid.grid.boundaries")
         for i, r in enumerate(g["refine"]):
             if not all(a < b for a, b in zip(r["lower_m"], r["upper_m"])):
-                raise SceneError(f"fluid.grid.refine[{i}]: lower_m must be below upper_m on every axis")
+                raise SceneError(f"fluid.grid.refine[{i}]: lower_m must be below upper_m on every axis", key=f"fluid.grid.refine[{i}]")
         for i, sh in enumerate(f["geometry"]):
             if sh["shape"] == "tube_wall" and not sh["inner_radius_m"] < sh["outer_radius_m"]:
-                raise SceneError(f"fluid.geometry[{i}]: inner_radius_m must be below outer_radius_m")
+                raise SceneError(f"fluid.geometry[{i}]: inner_radius_m must be below outer_radius_m", key=f"fluid.geometry[{i}]")
             if sh["shape"] == "box" and not all(a < b for a, b in zip(sh["lower_m"], sh["upper_m"])):
-                raise SceneError(f"fluid.geometry[{i}]: lower_m must be below upper_m on every axis")
+                raise SceneError(f"fluid.geometry[{i}]: lower_m must be below upper_m on every axis", key=f"fluid.geometry[{i}]")
     if s["time"]["dt_min_s"] > s["time"]["dt_s"]:
-        raise SceneError(f"time.dt_min_s ({s['time']['dt_min_s']}) exceeds time.dt_s ({s['time']['dt_s']})")
+        raise SceneError(f"time.dt_min_s ({s['time']['dt_min_s']}) exceeds time.dt_s ({s['time']['dt_s']})", key="time.dt_min_s")
 
 
 # --------------------------------------------------------------------------

@@ -70,31 +70,31 @@ class Param:
         t = self.type
         if t is bool:
             if not isinstance(v, bool):
-                raise SceneError(f"{path}: expected true or false, got {v!r}")
+                raise SceneError(f"{path}: expected true or false, got {v!r}", key=path, value=v, limit=self.range_text())
             return v
         if t is int:
             if isinstance(v, bool) or not isinstance(v, int):
                 if isinstance(v, float) and v.is_integer() and abs(v) < 2**53:
                     v = int(v)
                 else:
-                    raise SceneError(f"{path}: expected an integer, got {v!r}")
+                    raise SceneError(f"{path}: expected an integer, got {v!r}", key=path, value=v, limit=self.range_text())
         elif t is float:
             if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise SceneError(f"{path}: expected a number, got {v!r}")
+                raise SceneError(f"{path}: expected a number, got {v!r}", key=path, value=v, limit=self.range_text())
             v = float(v)
             if not math.isfinite(v):
-                raise SceneError(f"{path}: expected a finite number, got {v!r}")
+                raise SceneError(f"{path}: expected a finite number, got {v!r}", key=path, value=v, limit=self.range_text())
         elif t is str:
             if not isinstance(v, str):
-                raise SceneError(f"{path}: expected a string, got {v!r}")
+                raise SceneError(f"{path}: expected a string, got {v!r}", key=path, value=v, limit=self.range_text())
         if self.choices is not None and v not in self.choices:
-            raise SceneError(f"{path} = {v!r} is not allowed; allowed: {self.range_text()}")
+            raise SceneError(f"{path} = {v!r} is not allowed; allowed: {self.range_text()}", key=path, value=v, limit=self.range_text())
         if t in (int, float):
             low_bad = self.min is not None and (v < self.min or (self.min_exclusive and v == self.min))
             high_bad = self.max is not None and v > self.max
             if low_bad or high_bad:
                 unit = f" {self.unit}" if self.unit else ""
-                raise SceneError(f"{path} = {v!r}{unit} is outside the allowed range {self.range_text()}{unit}")
+                raise SceneError(f"{path} = {v!r}{unit} is outside the allowed range {self.range_text()}{unit}", key=path, value=v, limit=self.range_text())
         return v
 
     def check(self, v: Any, path: str) -> Any:
@@ -102,13 +102,13 @@ class Param:
             return self._check_scalar(v, path)
         if _is_array(v):
             if v.ndim == 0:
-                raise SceneError(f"{path}: expected a list of {self._what()}, got the single value {v!r}")
+                raise SceneError(f"{path}: expected a list of {self._what()}, got the single value {v!r}", key=path, value=v, limit=f"a list of {self._what()}")
             v = v.ravel().tolist()  # C order: an (N, 3) array of points is x0, y0, z0, x1, ...
         elif isinstance(v, (str, bytes, Mapping)) or not isinstance(v, Sequence):
             # a set or a generator has no order to trust, a string is not a list of numbers
-            raise SceneError(f"{path}: expected a list of {self._what()} (a list, tuple or numpy array), got {type(v).__name__} {v!r}")
+            raise SceneError(f"{path}: expected a list of {self._what()} (a list, tuple or numpy array), got {type(v).__name__} {v!r}", key=path, value=v, limit=f"a list of {self._what()}")
         if not self.variable_length and len(v) != self.length:
-            raise SceneError(f"{path}: expected {self.length} values, got {len(v)}")
+            raise SceneError(f"{path}: expected {self.length} values, got {len(v)}", key=path, value=len(v), limit=self.length)
         return [self._check_scalar(x, f"{path}[{i}]") for i, x in enumerate(v)]
 
     def _what(self) -> str:
@@ -119,7 +119,7 @@ class Param:
     def resolve(self, v: Any, path: str) -> Any:
         if v is _MISSING:
             if self.required:
-                raise SceneError(f"{path} is required ({self.doc or self.range_text()})")
+                raise SceneError(f"{path} is required ({self.doc or self.range_text()})", key=path, limit=self.range_text())
             if self.default is _MISSING or self.default is None:
                 return None
             return self.check(self.default, path)
@@ -155,13 +155,13 @@ class Table:
                 return None
             v = {}
         if not isinstance(v, Mapping):
-            raise SceneError(f"{path or 'scene'}: expected a table, got {type(v).__name__}")
+            raise SceneError(f"{path or 'scene'}: expected a table, got {type(v).__name__}", key=path or None, value=v, limit="a table")
         unknown = [k for k in v if k not in self.fields]
         if unknown:
             where = path or "the scene"
             allowed = ", ".join(sorted(self.fields))
             key = f"{path}.{unknown[0]}" if path else str(unknown[0])
-            raise SceneError(f"unknown key '{key}' in {where}; allowed keys: {allowed}")
+            raise SceneError(f"unknown key '{key}' in {where}; allowed keys: {allowed}", key=key, value=unknown[0], limit=allowed)
         out = {}
         for name, node in self.fields.items():
             sub = f"{path}.{name}" if path else name
@@ -182,11 +182,11 @@ class ListOf:
         if v is _MISSING or v is None:
             v = []
         if isinstance(v, Mapping) or isinstance(v, (str, bytes)) or not isinstance(v, Sequence):
-            raise SceneError(f"{path}: expected a list of tables, got {type(v).__name__}")
+            raise SceneError(f"{path}: expected a list of tables, got {type(v).__name__}", key=path, value=v, limit="a list of tables")
         if len(v) < self.min_len:
-            raise SceneError(f"{path}: needs at least {self.min_len} entries, got {len(v)}")
+            raise SceneError(f"{path}: needs at least {self.min_len} entries, got {len(v)}", key=path, value=len(v), limit=self.min_len)
         if self.max_len is not None and len(v) > self.max_len:
-            raise SceneError(f"{path}: allows at most {self.max_len} entries, got {len(v)}")
+            raise SceneError(f"{path}: allows at most {self.max_len} entries, got {len(v)}", key=path, value=len(v), limit=self.max_len)
         return [self.item.resolve(x, f"{path}[{i}]") for i, x in enumerate(v)]
 
 
@@ -205,15 +205,15 @@ class Variant:
             if self.optional:
                 return None
             if self.default is None:
-                raise SceneError(f"{path} is required: a table with '{self.key}' = one of {', '.join(self.variants)}")
+                raise SceneError(f"{path} is required: a table with '{self.key}' = one of {', '.join(self.variants)}", key=f"{path}.{self.key}", limit=', '.join(self.variants))
             v = {self.key: self.default}
         if not isinstance(v, Mapping):
-            raise SceneError(f"{path}: expected a table, got {type(v).__name__}")
+            raise SceneError(f"{path}: expected a table, got {type(v).__name__}", key=path, value=v, limit="a table")
         kind = v.get(self.key, self.default)
         if kind is None:
-            raise SceneError(f"{path}.{self.key} is required; allowed: {', '.join(map(repr, self.variants))}")
+            raise SceneError(f"{path}.{self.key} is required; allowed: {', '.join(map(repr, self.variants))}", key=f"{path}.{self.key}", limit=', '.join(map(repr, self.variants)))
         if kind not in self.variants:
-            raise SceneError(f"{path}.{self.key} = {kind!r} is not allowed; allowed: {', '.join(map(repr, self.variants))}")
+            raise SceneError(f"{path}.{self.key} = {kind!r} is not allowed; allowed: {', '.join(map(repr, self.variants))}", key=f"{path}.{self.key}", value=kind, limit=', '.join(map(repr, self.variants)))
         body = {k: x for k, x in v.items() if k != self.key}
         out = self.variants[kind].resolve(body, path)
         return {self.key: kind, **out}

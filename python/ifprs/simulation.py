@@ -40,10 +40,10 @@ def check_threads(threads: Any) -> Optional[int]:
     if threads is None:
         return None
     if isinstance(threads, bool) or not hasattr(threads, "__index__"):
-        raise SceneError(f"threads = {threads!r}: expected a whole number of worker threads from 1 to {MAX_THREADS}, or None for all cores")
+        raise SceneError(f"threads = {threads!r}: expected a whole number of worker threads from 1 to {MAX_THREADS}, or None for all cores", key="threads", value=threads, limit=f"1..{MAX_THREADS}")
     n = int(threads.__index__())
     if not 1 <= n <= MAX_THREADS:
-        raise SceneError(f"threads = {n}: the number of worker threads must be from 1 to {MAX_THREADS} (or None for all cores)")
+        raise SceneError(f"threads = {n}: the number of worker threads must be from 1 to {MAX_THREADS} (or None for all cores)", key="threads", value=n, limit=f"1..{MAX_THREADS}")
     return n
 
 

@@ -378,6 +378,9 @@ def test_the_courant_error_names_the_scene_keys_and_a_step_that_passes():
     dt = float(re.search(r"\(dt = ([0-9.eE+-]+) s\)", text).group(1))
     dt_ok = float(re.search(r"time\.dt_s to at most ([0-9.eE+-]+) s", text).group(1))
     assert 0.99 * dt / courant <= dt_ok <= dt / courant * (1 + 1e-4), (dt_ok, dt, courant)
+    # the same as attributes: the key that remedies it, the number and its limit
+    assert e.value.key == "time.dt_s"
+    assert e.value.value == pytest.approx(courant, rel=1e-3) and e.value.value > e.value.limit
 
 
 def test_a_one_cell_grid_says_how_many_cells_it_needs():

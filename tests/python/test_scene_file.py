@@ -18,7 +18,7 @@ from typing import Any, Iterator
 
 import pytest
 
-from ifprs import _core, scenes
+from ifprs import Scene, _core, scenes
 from ifprs import scene_schema as S
 from ifprs.errors import SceneError
 from ifprs.scene import _strip_none, dumps_toml
@@ -140,3 +140,27 @@ def test_the_rust_test_scenes_are_the_presets_as_written_today(name):
     #   python -c "from ifprs import scenes; print(scenes.<name>().to_toml(), end='')" > crates/engine/tests/scenes/<name>.toml
     path = ROOT / "crates" / "engine" / "tests" / "scenes" / f"{name}.toml"
     assert path.read_text() == getattr(scenes, name)().to_toml()
+
+
+def test_scene_errors_carry_the_key_the_value_and_the_limit_as_attributes():
+    # from the schema (Python)
+    with pytest.raises(SceneError) as e:
+        Scene.from_toml('[[materials]]\nname = "rock"\nrestitution = 2.0\n')
+    assert (e.value.key, e.value.value, e.value.limit) == ("materials[0].restitution", 2.0, "[0.01, 1.0]")
+    with pytest.raises(SceneError) as e:
+        Scene.from_toml('[[materials]]\nname = "rock"\n[fluid]\nturbulence = "lamnar"\n')
+    assert (e.value.key, e.value.value) == ("fluid.turbulence", "lamnar") and "wale" in e.value.limit
+    # from the engine's own reader (Rust), through the one conversion
+    text = scenes.settling_sphere().to_toml().replace('turbulence = "laminar"', 'turbulence = "lamnar"', 1)
+    with pytest.raises(SceneError) as e:
+        _core.check_scene(text)
+    assert (e.value.key, e.value.value) == ("fluid.turbulence", "lamnar") and "`wale`" in e.value.limit
+    # errors without a key still have the attributes
+    with pytest.raises(SceneError) as e:
+        _core.check_scene("seed = = 1")
+    assert e.value.key is None and e.value.value is None and e.value.limit is None
+
+
+def test_the_scene_reference_in_docs_is_what_the_schema_gives():
+    # regenerate with `python -m ifprs.scene_schema` from the checkout's root
+    assert (ROOT / "docs" / "scene-reference.md").read_text() == S.reference_text()

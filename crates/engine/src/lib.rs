@@ -43,6 +43,19 @@ pub enum EngineError {
     /// The scene is inconsistent.
     #[error("{0}")]
     Scene(String),
+    /// A scene key has a value the engine refuses (an unknown key or enum
+    /// value, a missing key, a value of the wrong type).
+    #[error("{message}")]
+    SceneKey {
+        /// The key path, e.g. `fluid.turbulence`.
+        key: String,
+        /// The value given, as written (absent for a missing key).
+        value: Option<String>,
+        /// What is allowed, in words (e.g. the enum values).
+        limit: Option<String>,
+        /// The whole message.
+        message: String,
+    },
     /// Initial placement failed.
     #[error("{0}")]
     Placement(String),
@@ -101,11 +114,124 @@ impl From<StepError> for EngineError {
     }
 }
 
+/// A number or a text, as an [`ErrorDetail`] carries it.
+#[derive(Clone, Debug, PartialEq)]
+pub enum DetailValue {
+    Number(f64),
+    Text(String),
+}
+
+/// The structured part of an error, where it has one: the scene key to change,
+/// the value that was refused (or that crossed a limit) and the limit or the
+/// allowed values. The binding hands these to the Python exception as its
+/// `key`, `value` and `limit` attributes.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ErrorDetail {
+    pub key: Option<String>,
+    pub value: Option<DetailValue>,
+    pub limit: Option<DetailValue>,
+}
+
+fn detail(key: impl Into<String>, value: DetailValue, limit: DetailValue) -> ErrorDetail {
+    ErrorDetail {
+        key: Some(key.into()),
+        value: Some(value),
+        limit: Some(limit),
+    }
+}
+
 impl EngineError {
+    /// The key, value and limit of this error where they apply (empty otherwise).
+    pub fn detail(&self) -> ErrorDetail {
+        use DetailValue::{Number as N, Text as T};
+        let text = |s: &str| T(s.to_owned());
+        match self {
+            EngineError::SceneKey {
+                key, value, limit, ..
+            } => ErrorDetail {
+                key: Some(key.clone()),
+                value: value.clone().map(T),
+                limit: limit.clone().map(T),
+            },
+            EngineError::Fluid(e) => match e {
+                FvmError::CourantAboveLimit { courant, limit, .. } => {
+                    detail("time.dt_s", N(*courant), N(*limit))
+                }
+                FvmError::ViscousNumberAboveLimit { number, limit, .. } => {
+                    detail("time.dt_s", N(*number), N(*limit))
+                }
+                FvmError::SolverNotConverged {
+                    residual,
+                    tolerance,
+                    ..
+                } => detail("fluid.pressure_tolerance", N(*residual), N(*tolerance)),
+                FvmError::InvalidParameter {
+                    name,
+                    value,
+                    min,
+                    max,
+                } => detail(*name, N(*value), T(format!("[{min}, {max}]"))),
+                _ => ErrorDetail::default(),
+            },
+            EngineError::Dem(e) => match e {
+                DemError::InvalidMaterial {
+                    index,
+                    field,
+                    value,
+                    allowed,
+                } => detail(
+                    format!("materials[{index}].{field}"),
+                    N(*value),
+                    text(allowed),
+                ),
+                DemError::InvalidWall {
+                    index,
+                    field,
+                    value,
+                    allowed,
+                } => detail(
+                    format!("dem.walls[{index}].{field}"),
+                    N(*value),
+                    text(allowed),
+                ),
+                DemError::InvalidParameter {
+                    field,
+                    value,
+                    allowed,
+                } => detail(format!("dem.{field}"), N(*value), text(allowed)),
+                DemError::InvalidParticle {
+                    field,
+                    value,
+                    allowed,
+                    ..
+                } => detail(*field, N(*value), text(allowed)),
+                DemError::TimeStepTooLarge {
+                    dt_fixed, dt_max, ..
+                } => detail("dem.dt_s", N(*dt_fixed), N(*dt_max)),
+                _ => ErrorDetail::default(),
+            },
+            EngineError::Coupling(e) => match e {
+                CouplingError::OutOfRange {
+                    field,
+                    value,
+                    min,
+                    max,
+                } => detail(*field, N(*value), T(format!("[{min}, {max}]"))),
+                CouplingError::PackingExceeded { alpha_p, limit, .. } => {
+                    detail("coupling.gamma", N(*alpha_p), N(*limit))
+                }
+                _ => ErrorDetail::default(),
+            },
+            _ => ErrorDetail::default(),
+        }
+    }
+
     /// The kind of failure.
     pub fn kind(&self) -> ErrorKind {
         match self {
-            EngineError::Scene(_) | EngineError::Placement(_) => ErrorKind::Scene,
+            EngineError::Scene(_) | EngineError::SceneKey { .. } | EngineError::Placement(_) => {
+                ErrorKind::Scene
+            }
             EngineError::Stability(_) => ErrorKind::Stability,
             EngineError::Checkpoint(_) => ErrorKind::Output,
             EngineError::Dem(e) => match e {

@@ -8,7 +8,7 @@ use ifprs_coupling::forces::DragLaw;
 use ifprs_coupling::kernel::KernelKind;
 use ifprs_coupling::lateral::MagnusCoefficient;
 use ifprs_engine::spec::*;
-use ifprs_engine::{Engine, EngineError};
+use ifprs_engine::{DetailValue, Engine, EngineError, ErrorKind};
 
 fn scene(name: &str) -> String {
     let path = format!("{}/tests/scenes/{name}.toml", env!("CARGO_MANIFEST_DIR"));
@@ -16,12 +16,16 @@ fn scene(name: &str) -> String {
 }
 
 /// The scene error for `text` (panics if it reads).
-fn refused(text: &str) -> String {
+fn refused_error(text: &str) -> EngineError {
     match SceneSpec::from_toml(text, "test") {
-        Err(e @ EngineError::Scene(_)) => e.to_string(),
+        Err(e) if e.kind() == ErrorKind::Scene => e,
         Err(e) => panic!("wrong error kind: {e}"),
         Ok(_) => panic!("accepted:\n{text}"),
     }
+}
+
+fn refused(text: &str) -> String {
+    refused_error(text).to_string()
 }
 
 /// `text` with the first occurrence of `from` replaced (which must exist).
@@ -177,8 +181,21 @@ fn an_unknown_enum_value_is_refused_with_its_key_and_the_allowed_values() {
         ),
     ];
     for (text, from, to, key, allowed) in cases {
-        let msg = refused(&edit(text, from, to));
+        let e = refused_error(&edit(text, from, to));
+        let msg = e.to_string();
         assert!(msg.contains(key) && msg.contains(allowed), "{to}: {msg}");
+        // The same, structured (the Python exception's key, value and limit).
+        let d = e.detail();
+        let given = to.split('"').nth(1).unwrap();
+        assert!(
+            d.key.as_deref().is_some_and(|k| k.starts_with(key)),
+            "{d:?}"
+        );
+        assert_eq!(d.value, Some(DetailValue::Text(given.into())), "{to}");
+        assert!(
+            matches!(&d.limit, Some(DetailValue::Text(l)) if l.contains(allowed)),
+            "{d:?}"
+        );
     }
     // Enum names the coupling crate owns are checked against its own list.
     // (with the model off too: a typo is never ignored)

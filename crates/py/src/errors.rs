@@ -2,9 +2,9 @@
 //! classes are defined in `ifprs.errors` (Python), so that they can inherit
 //! from both `IfprsError` and the matching built-in exception.
 
-use ifprs_engine::{EngineError, ErrorKind};
+use ifprs_engine::{DetailValue, EngineError, ErrorDetail, ErrorKind};
 use pyo3::prelude::*;
-use pyo3::types::PyModule;
+use pyo3::types::{PyDict, PyModule};
 
 /// Which Python exception class an engine error maps to.
 #[derive(Clone, Copy, Debug)]
@@ -32,17 +32,33 @@ impl Kind {
 
 /// Builds the Python exception of `kind` with `message`.
 pub fn error(kind: Kind, message: impl Into<String>) -> PyErr {
-    let message = message.into();
+    error_with(kind, message.into(), &ErrorDetail::default())
+}
+
+fn detail_value<'py>(py: Python<'py>, v: &Option<DetailValue>) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match v {
+        None => py.None().into_bound(py),
+        Some(DetailValue::Number(x)) => x.into_pyobject(py)?.into_any(),
+        Some(DetailValue::Text(t)) => t.into_pyobject(py)?.into_any(),
+    })
+}
+
+/// Builds the Python exception of `kind` with `message` and the `key`,
+/// `value` and `limit` attributes of `detail`.
+fn error_with(kind: Kind, message: String, detail: &ErrorDetail) -> PyErr {
     Python::attach(|py| {
-        let class = PyModule::import(py, "ifprs.errors").and_then(|m| m.getattr(kind.class_name()));
-        match class {
-            Ok(class) => match class.call1((message.clone(),)) {
-                Ok(instance) => PyErr::from_value(instance),
-                Err(e) => e,
-            },
-            // The package is always importable when the extension is; fall back defensively.
-            Err(_) => pyo3::exceptions::PyValueError::new_err(message),
-        }
+        let made = (|| -> PyResult<PyErr> {
+            let class = PyModule::import(py, "ifprs.errors")?.getattr(kind.class_name())?;
+            let kw = PyDict::new(py);
+            kw.set_item("key", detail.key.as_deref())?;
+            kw.set_item("value", detail_value(py, &detail.value)?)?;
+            kw.set_item("limit", detail_value(py, &detail.limit)?)?;
+            Ok(PyErr::from_value(
+                class.call((message.clone(),), Some(&kw))?,
+            ))
+        })();
+        // The package is always importable when the extension is; fall back defensively.
+        made.unwrap_or_else(|_| pyo3::exceptions::PyValueError::new_err(message))
     })
 }
 
@@ -75,6 +91,6 @@ impl IntoPyErr for EngineError {
             ErrorKind::Solver => Kind::Solver,
             ErrorKind::Output => Kind::Output,
         };
-        error(kind, self.to_string())
+        error_with(kind, self.to_string(), &self.detail())
     }
 }

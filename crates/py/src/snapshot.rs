@@ -5,9 +5,10 @@
 use std::ffi::CString;
 
 use ifprs_engine::arrow::{drop_array, drop_schema, Batch, FfiArray, FfiSchema};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyCapsule, PyTuple};
+
+use crate::errors::{error, Kind};
 
 /// A snapshot of engine columns, exported to Arrow without copying.
 #[pyclass(module = "ifprs._core", name = "ArrowBatch", frozen)]
@@ -25,10 +26,7 @@ impl PyArrowBatch {
         requested_schema: Option<Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyTuple>> {
         let _ = requested_schema; // the engine's schema is fixed; consumers cast if they must
-        let (schema, array) = self
-            .batch
-            .export()
-            .map_err(|e| PyValueError::new_err(e.0))?;
+        let (schema, array) = self.batch.export().map_err(|e| error(Kind::Output, e.0))?;
         let schema_capsule = PyCapsule::new_with_destructor(
             py,
             schema,
@@ -47,9 +45,7 @@ impl PyArrowBatch {
     /// Number of rows.
     #[getter]
     fn num_rows(&self) -> PyResult<usize> {
-        self.batch
-            .num_rows()
-            .map_err(|e| PyValueError::new_err(e.0))
+        self.batch.num_rows().map_err(|e| error(Kind::Output, e.0))
     }
 
     /// Column names in order.
@@ -65,6 +61,6 @@ impl PyArrowBatch {
             .iter()
             .find(|f| f.name == name)
             .map(|f| f.data.address())
-            .ok_or_else(|| PyValueError::new_err(format!("no column named '{name}'")))
+            .ok_or_else(|| error(Kind::Scene, format!("no column named '{name}'")))
     }
 }

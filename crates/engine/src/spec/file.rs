@@ -39,6 +39,26 @@ fn scene_error(msg: impl std::fmt::Display) -> EngineError {
     EngineError::Scene(format!("scene file: {msg}"))
 }
 
+/// An error at `key`, with the value given and what is allowed where known.
+fn key_error(key: &str, value: Option<&str>, limit: Option<&str>, msg: &str) -> EngineError {
+    EngineError::SceneKey {
+        key: key.to_owned(),
+        value: value.map(str::to_owned),
+        limit: limit.map(str::to_owned),
+        message: format!("scene file: {key}: {msg}"),
+    }
+}
+
+/// serde's message for `key`, split into the value it names and what it expected
+/// (``unknown variant `x`, expected one of `a`, `b` ``).
+fn serde_error(key: &str, msg: &str) -> EngineError {
+    let value = msg
+        .strip_prefix("unknown variant `")
+        .and_then(|r| r.split('`').next());
+    let limit = msg.split_once("expected ").map(|(_, e)| e);
+    key_error(key, value, limit, msg)
+}
+
 /// A whole resolved scene file.
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -433,23 +453,29 @@ fn named<T: Copy>(
         .find(|&t| name(t) == value)
         .ok_or_else(|| {
             let allowed: Vec<String> = all.iter().map(|&t| format!("`{}`", name(t))).collect();
-            scene_error(format!(
-                "{key}: unknown variant `{value}`, expected one of {}",
-                allowed.join(", ")
-            ))
+            let limit = format!("one of {}", allowed.join(", "));
+            key_error(
+                key,
+                Some(value),
+                Some(&limit),
+                &format!("unknown variant `{value}`, expected {limit}"),
+            )
         })
 }
 
 fn material_index(names: &[String], name: &str, key: &str) -> Result<usize, EngineError> {
     names.iter().position(|n| n == name).ok_or_else(|| {
-        scene_error(format!(
-            "{key} = {name:?} names no material (the materials are {})",
-            names
-                .iter()
-                .map(|n| format!("{n:?}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        ))
+        let list = names
+            .iter()
+            .map(|n| format!("{n:?}"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        key_error(
+            key,
+            Some(name),
+            Some(&list),
+            &format!("{name:?} names no material (the materials are {list})"),
+        )
     })
 }
 
@@ -594,7 +620,7 @@ impl SceneFile {
     pub fn parse(text: &str) -> Result<SceneFile, EngineError> {
         let de = toml::Deserializer::parse(text).map_err(scene_error)?;
         serde_path_to_error::deserialize(de)
-            .map_err(|e| scene_error(format!("{}: {}", e.path(), e.inner().message())))
+            .map_err(|e| serde_error(&e.path().to_string(), e.inner().message()))
     }
 
     /// The engine's spec; `scene_hash` is carried into snapshot metadata.
@@ -622,16 +648,23 @@ impl SceneFile {
                 Placement::Random => PlacementSpec::Random,
                 Placement::Lattice => PlacementSpec::Lattice,
                 Placement::Explicit => {
+                    let at = format!("{key}.positions_m");
                     let flat = g.positions_m.as_ref().ok_or_else(|| {
-                        scene_error(format!(
-                            "{key}.positions_m is missing (required with placement = \"explicit\")"
-                        ))
+                        key_error(
+                            &at,
+                            None,
+                            None,
+                            "missing (required with placement = \"explicit\")",
+                        )
                     })?;
                     if flat.len() % 3 != 0 {
-                        return Err(scene_error(format!(
-                            "{key}.positions_m: 3 numbers per particle (x0, y0, z0, x1, ...), got {}",
-                            flat.len()
-                        )));
+                        let n = flat.len().to_string();
+                        return Err(key_error(
+                            &at,
+                            Some(&n),
+                            Some("a multiple of 3"),
+                            &format!("3 numbers per particle (x0, y0, z0, x1, ...), got {n}"),
+                        ));
                     }
                     PlacementSpec::Explicit {
                         positions: flat
