@@ -23,12 +23,11 @@ import statistics
 import subprocess
 import sys
 from pathlib import Path
+from ifprs.studies.docs import cpu_model, git_commit, write_section
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-sys.path.insert(0, str(HERE))
-from against import describe, ensure_env  # noqa: E402
-from docs_section import cpu_model, git_commit, write_section  # noqa: E402
+from against import describe, ensure_env  # benches/against.py (the script's folder is on sys.path)
 
 HEADING = "Coupled step against the previous engine (same host, interleaved)"
 
@@ -123,7 +122,7 @@ def main(argv=None) -> int:
     res = {(w.label, w.threads): summarise(w.steps) for w in workers}
     lines = [
         f"{cpu_model()}, {os.cpu_count()} logical CPUs; load average before / after {' '.join(f'{x:.1f}' for x in load0)} / {' '.join(f'{x:.1f}' for x in load1)}. "
-        f"Old: {describe(a.against)}; new: {git_commit()} (this checkout, its `.venv`). Scene: `inclined_fall_pipe(angle_deg={a.angle:g}, n_particles={a.particles}, dt_s={a.dt_s:g})`"
+        f"Old: {describe(a.against)}; new: {git_commit(ROOT)} (this checkout, its `.venv`). Scene: `inclined_fall_pipe(angle_deg={a.angle:g}, n_particles={a.particles}, dt_s={a.dt_s:g})`"
         + (f", pressure_tolerance {a.pressure_tolerance:g}" if a.pressure_tolerance is not None else "")
         + (f", courant_max {a.courant_max:g}" if a.courant_max is not None else "")
         + (f", tank_above_m {a.tank_above_m:g}" if a.tank_above_m is not None else "")

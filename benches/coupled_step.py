@@ -25,8 +25,7 @@ from pathlib import Path
 import ifprs
 from ifprs import scenes
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from docs_section import git_commit, write_section  # noqa: E402  (benches/docs_section.py)
+from ifprs.studies.docs import git_commit, write_section
 
 ROOT = Path(__file__).resolve().parents[1]
 HEADING = "Coupled step on the thesis scene"
@@ -183,7 +182,7 @@ def main(argv=None) -> int:
     changes = ", ".join(f"{k} = {v}" for k, v in (("dt_s", a.dt_s), ("pressure_tolerance", a.pressure_tolerance), ("courant_max", a.courant_max), ("tank_above_m", a.tank_above_m)) if v is not None and not (k == "dt_s" and v == 2e-3))
     after = load()
     info = res[a.threads[0]]["info"]
-    commit = git_commit()
+    commit = git_commit(ROOT)
     lines = [
         f"One coupled step of the inclined-fall-pipe preset (`ifprs.scenes.inclined_fall_pipe(angle_deg={a.angle:g}, n_particles={a.particles})`{', with ' + changes if changes else ''}): "
         f"grid {info['grid_shape'][0]}x{info['grid_shape'][1]}x{info['grid_shape'][2]} = {info['cells']} cells, {info['fluid_cells']} fluid, "

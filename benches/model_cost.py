@@ -33,8 +33,7 @@ from pathlib import Path
 import ifprs
 from ifprs.sweep import build_scene, case_name, cases, check_sweep, load_sweep
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from docs_section import git_commit, write_section  # noqa: E402
+from ifprs.studies.docs import git_commit, write_section
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ROOT / "studies" / "lateral_study.toml"
@@ -98,7 +97,7 @@ def main(argv=None) -> int:
         lines.append(
             f"| {n} | {ms:.1f} | {ms / (1e3 * base):.3f} | {ph['fluid']:.1f} | {ph['spread']:.1f} | {ph['sample + forces']:.1f} | {ph['dem']:.1f} | {delta} |"
         )
-    commit = git_commit()
+    commit = git_commit(ROOT)
     info = sims["baseline"].info()
     body = (
         f"Command: `.venv/bin/python benches/model_cost.py` (commit {commit}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "

@@ -30,9 +30,8 @@ import numpy as np
 
 from ifprs import scenes
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from coupled_step import load, measure  # noqa: E402  (benches/coupled_step.py)
-from docs_section import git_commit, write_section  # noqa: E402
+from coupled_step import load, measure  # benches/coupled_step.py (the script's folder is on sys.path)
+from ifprs.studies.docs import git_commit, write_section
 
 ROOT = Path(__file__).resolve().parents[1]
 HEADING = "Scaling with particles and cells"
@@ -101,7 +100,7 @@ def figure(rows: list[dict], path: Path) -> None:
 
 
 def section(rows: list[dict], steps: int, warmup: int, threads: int, before: str, after: str) -> str:
-    commit = git_commit()
+    commit = git_commit(ROOT)
     lines = [
         f"The thesis scene at 60 degrees (full pipe and tank), {threads} engine thread(s), median of {steps} steps after {warmup}; commit {commit}, "
         f"load average before/after {before} / {after}. `.venv/bin/python benches/scaling.py` (`benches/scaling.py`).",

@@ -29,10 +29,9 @@ from typing import Optional
 
 import pyarrow as pa
 import pyarrow.parquet as pq
+from ifprs.studies.docs import write_section
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benches"))
-from docs_section import write_section  # noqa: E402
 
 RECORD = ROOT / "studies" / "results" / "cost-target"
 SWEEP = ROOT / "studies" / "cost_target.toml"

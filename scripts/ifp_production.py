@@ -27,13 +27,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from ifprs.studies.docs import write_section
+from ifprs.studies import record as study_record
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benches"))
-from docs_section import write_section  # noqa: E402
 
-sys.path.insert(0, str(ROOT / "scripts"))
-import study_record  # noqa: E402
 
 from ifprs import analysis as an  # noqa: E402
 from ifprs.sweep import case_name, cases, load_sweep  # noqa: E402
@@ -81,7 +79,7 @@ def main() -> int:
     args = ap.parse_args()
     spec = load_sweep(args.sweep)
     run_dir = Path(args.run_dir)
-    rows, series = study_record.merge(Path(args.record), run_dir, spec, study_record.case_series)
+    rows, series = study_record.merge(Path(args.record), run_dir, spec, study_record.case_series, root=ROOT)
     lines = [
         "| set production [kg/s] | pipe cells [mm] | status | steady window [s] | mean speed [m/s] | N avg|u| m_p / L [kg/s] "
         "| outflow at the mouth [kg/s] | outflow / set | rocks in test section | rocks in the pipe, window start / end | dispersion index | wall s per simulated s |",

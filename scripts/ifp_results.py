@@ -43,13 +43,11 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute  # noqa: F401 - pa.compute
+from ifprs.studies.docs import write_section
+from ifprs.studies import record as study_record
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benches"))
-from docs_section import write_section  # noqa: E402
 
-sys.path.insert(0, str(ROOT / "scripts"))
-import study_record  # noqa: E402
 
 from ifprs.sweep import case_name, cases, load_sweep  # noqa: E402
 
@@ -198,7 +196,7 @@ def main() -> int:
     args = ap.parse_args()
     spec = load_sweep(args.sweep)
     run_dir = Path(args.run_dir)
-    rows, series = study_record.merge(Path(args.record), run_dir, spec, study_record.case_series)
+    rows, series = study_record.merge(Path(args.record), run_dir, spec, study_record.case_series, root=ROOT)
     docs = Path(args.docs)
     n_ok = sum(r["status"] == "ok" for r in rows.values())
     body = (

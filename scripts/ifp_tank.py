@@ -23,14 +23,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from ifprs.studies.docs import write_section
+from ifprs.studies import record as study_record
 
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benches"))
-sys.path.insert(0, str(ROOT / "scripts"))
-from docs_section import write_section  # noqa: E402
 from ifp_results import fmt  # noqa: E402
-import study_record  # noqa: E402
 
 from ifprs import analysis as an  # noqa: E402
 from ifprs.simulation import Simulation  # noqa: E402
@@ -52,7 +50,7 @@ def main() -> int:
     ap.add_argument("--record", default=str(ROOT / "studies" / "results" / "ifp-tank"), help="the study's committed record (summary rows)")
     args = ap.parse_args()
     spec = load_sweep(args.sweep)
-    rows, series = study_record.merge(Path(args.record), Path(args.run_dir), spec, study_record.case_series)
+    rows, series = study_record.merge(Path(args.record), Path(args.run_dir), spec, study_record.case_series, root=ROOT)
     base = next((rows.get(case_name(p)) for p in cases(spec) if tank_of(p) == BASE and p["seed"] == spec["fixed"]["seed"]), None)
     ok = lambda r: r is not None and r["status"] == "ok" and r["case"] in series  # noqa: E731
     # every tank is measured over the preset tank's steady window: the detected windows of

@@ -33,12 +33,10 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+from ifprs.studies import record as sr
+from ifprs.studies.docs import write_section
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benches"))
-sys.path.insert(0, str(ROOT / "scripts"))
-import study_record as sr  # noqa: E402
-from docs_section import write_section  # noqa: E402
 
 from ifprs import analysis as an  # noqa: E402
 from ifprs.scene import Scene  # noqa: E402
@@ -327,7 +325,7 @@ def main() -> None:
     a = ap.parse_args()
     spec = check_sweep(load_sweep(SWEEP))
     if a.run_dir:
-        rows, series = sr.merge(RECORD, a.run_dir, spec, spread_series)
+        rows, series = sr.merge(RECORD, a.run_dir, spec, spread_series, root=ROOT)
     else:
         rows, series = sr.load(RECORD)
     ms = measures(rows, series)

@@ -41,10 +41,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+from ifprs.studies.docs import write_section
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benches"))
-from docs_section import write_section  # noqa: E402
 
 from ifprs import Simulation  # noqa: E402
 from ifprs.scenes import inclined_fall_pipe  # noqa: E402

@@ -34,59 +34,36 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from ifprs.info import BUDGET_FRACTION
+from ifprs.studies.docs import git_commit
+from ifprs.studies.pareto import (
+    DOMINATED_COST,
+    DOMINATED_COST_EQUAL_WORK,
+    SAME_ACCURACY_PP,
+    Family,
+    base_cpu,
+    dominated,
+    errors,
+    noise_floor,
+    pareto,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benches"))
-from docs_section import git_commit  # noqa: E402
-
 RECORD = ROOT / "studies" / "results" / "speed-accuracy" / "record.json"
 DOC = ROOT / "docs" / "speed-vs-accuracy.md"
 FIG = ROOT / "docs" / "figures"
 DATA = ROOT / "python" / "ifprs" / "data" / "pareto.json"
 
-# A run "has the same accuracy" as a cheaper one when its error is not smaller by
-# more than this many percentage points (or the family's noise floor, if larger).
-SAME_ACCURACY_PP = 0.25
-# ... and it is "dominated" when it costs at least this factor more,
-DOMINATED_COST = 1.2
-# or this factor where both runs do the same load-free work (cell-steps and particle
-# sub-steps within 5 %): CPU times of equal-work runs on this shared host differed by up to
-# 1.34x (settling: base 13.0 s, the other kernels and gammas 9.7-11.4 s; IFP: seed 1 222 s,
-# seed 2 176 s), so a smaller saving that changes no count is not shown by one run.
-DOMINATED_COST_EQUAL_WORK = 1.5
-
 
 # the other kernel types against the base's Gaussian polynomial (one variant each)
 KERNELS = {k: {"kernel": k} for k in ("centroid", "trilinear", "gaussian_exact")}
-
-
-@dataclass
-class Family:
-    name: str
-    title: str
-    base: dict
-    variants: dict  # name -> overrides of base
-    run: Callable[[dict], dict]  # settings -> {"value", "error_pct" (None: against the finest), "cpu_s", ...}
-    quantity: str
-    reference: str
-    dp_over_dx: float = 1.0  # d_p / dx of the base: ifprs info applies the family's findings near it
-    reference_variant: str | None = None  # the finest run, when the reference is not independent
-    noise_variant: str | None = None  # a second seed
-    # settings whose effect does not depend on the scene (ifprs info may warn on them)
-    # settings ifprs info may warn on in other scenes of a similar d_p / dx
-    transferable: tuple = ("kernel", "youngs_modulus_pa", "collision_steps", "pressure_tolerance")
-    notes: list = field(default_factory=list)
 
 
 def _timed_run(sim, until: float, callbacks=(), every=None) -> dict:
@@ -354,93 +331,10 @@ def run_family(fam: Family, rec: dict, rerun: bool, only_variants: list) -> None
             out["status"] = "ok"
         except Exception as e:  # a setting where the method fails is a result too
             out = {"status": "failed", "error": f"{type(e).__name__}: {e}"}
-        out.update(settings=settings, commit=git_commit(), date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), load_before=load)
+        out.update(settings=settings, commit=git_commit(ROOT), date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), load_before=load)
         done[name] = out
         print(f"    -> {out.get('value', out.get('error'))}  {out.get('cpu_s', 0):.1f} s CPU", flush=True)
         save_record(rec)
-
-
-# ---------------------------------------------------------------- analysis
-
-
-def errors(fam: Family, rows: dict) -> dict:
-    """Signed error [%] per variant (against the finest run where the reference is not independent)."""
-    out = {}
-    ref = rows.get(fam.reference_variant, {}).get("value") if fam.reference_variant else None
-    for name, r in rows.items():
-        if r.get("status") != "ok":
-            continue
-        if r.get("error_pct") is not None:
-            out[name] = r["error_pct"]
-        elif ref is not None:
-            out[name] = 100 * (r["value"] - ref) / ref
-    return out
-
-
-def base_cpu(fam: Family, rows: dict) -> float:
-    """CPU time of the base setting: the mean of the base run and the second-seed run
-    (the same setting), where there is one."""
-    runs = [rows[n]["cpu_s"] for n in (next(iter(fam.variants)), fam.noise_variant) if n and rows.get(n, {}).get("status") == "ok"]
-    return sum(runs) / len(runs)
-
-
-def noise_floor(fam: Family, rows: dict, err: dict) -> float:
-    if fam.noise_variant and fam.noise_variant in err:
-        return abs(err[fam.noise_variant] - err[next(iter(fam.variants))])
-    return 0.0
-
-
-def pareto(err: dict, cost: dict, exclude=()) -> list:
-    """Names on the front: sorted by cost, each with a smaller |error| than every cheaper one."""
-    names = sorted((n for n in err if n not in exclude), key=lambda n: cost[n])
-    front, best = [], math.inf
-    for n in names:
-        if abs(err[n]) < best:
-            front.append(n)
-            best = abs(err[n])
-    return front
-
-
-
-
-def dominated(fam: Family, rows: dict, err: dict) -> list:
-    """Pairs (base, one-setting variant) of a transferable setting where one run costs
-    DOMINATED_COST x the other or more without being more accurate than it by more than
-    the tolerance: the dearer setting is dominated by the cheaper one."""
-    base = next(iter(fam.variants))
-    if base not in err:
-        return []
-    tol = max(SAME_ACCURACY_PP, noise_floor(fam, rows, err))
-    base_cost = base_cpu(fam, rows)
-    out = []
-    for name, over in fam.variants.items():
-        if name == base or name not in err or len(over) != 1:
-            continue
-        (k, v), = over.items()
-        if k not in fam.transferable:
-            continue
-        pair = {"base": (fam.base[k], err[base], base_cost), "variant": (v, err[name], rows[name]["cpu_s"])}
-        dear, cheap = ("variant", "base") if pair["variant"][2] >= pair["base"][2] else ("base", "variant")
-        (dv, de, dc), (cv, ce, cc) = pair[dear], pair[cheap]
-        same_work = all(abs(rows[name][c] / rows[base][c] - 1.0) <= 0.05 for c in ("cell_steps", "particle_substeps") if rows[base][c])
-        need = DOMINATED_COST_EQUAL_WORK if same_work else DOMINATED_COST
-        if dc / cc >= need and abs(de) >= abs(ce) - tol:
-            out.append(
-                {
-                    "family": fam.name,
-                    "setting": k,
-                    "dp_over_dx": round(fam.dp_over_dx, 3),
-                    "value": dv,
-                    "suggested": cv,
-                    "cost_ratio": round(dc / cc, 3),
-                    "error_pct": round(de, 3),
-                    "suggested_error_pct": round(ce, 3),
-                    "tolerance_pp": round(tol, 3),
-                }
-            )
-    return out
-
-
 
 
 def family_section(fam: Family, rows: dict) -> tuple[str, list]:
@@ -630,36 +524,40 @@ def kept_findings() -> str:
     return text[i + 1 : j + 1 if j >= 0 else len(text)].rstrip() + "\n\n"
 
 
-def write_outputs(rec: dict) -> None:
-    sections, dom, measured = [], [], []
+def front_data(rec: dict) -> dict:
+    """What ``ifprs/data/pareto.json`` holds: the dominated settings and the measured ones."""
+    dom, measured = [], []
     for fam in FAMILIES.values():
         rows = rec.get(fam.name, {})
         if not rows:
             continue
-        figure(fam, rows)
-        s, d = family_section(fam, rows)
-        sections.append(s)
-        dom += d
+        dom += dominated(fam, rows, errors(fam, rows))
         for name, over in fam.variants.items():
             if len(over) == 1 and rows.get(name, {}).get("status") == "ok":
                 (k, v), = over.items()
                 if k in fam.transferable:
                     measured.append({"family": fam.name, "setting": k, "dp_over_dx": round(fam.dp_over_dx, 3), "values": [fam.base[k], v]})
+    return {
+        "note": "settings found dominated by scripts/speed_accuracy.py (docs/speed-vs-accuracy.md): the base setting of the family gives the same accuracy for less",
+        "dominated": dom,
+        "measured": measured,
+    }
+
+
+def write_outputs(rec: dict) -> None:
+    sections = []
+    for fam in FAMILIES.values():
+        rows = rec.get(fam.name, {})
+        if not rows:
+            continue
+        figure(fam, rows)
+        s, _ = family_section(fam, rows)
+        sections.append(s)
     m = model_section(rec)
     if m:
         sections.append(m)
     DOC.write_text(HEADER.format(cost=DOMINATED_COST, cost_eq=DOMINATED_COST_EQUAL_WORK, pp=SAME_ACCURACY_PP) + "\n" + kept_findings() + "\n\n".join(sections) + "\n")
-    DATA.write_text(
-        json.dumps(
-            {
-                "note": "settings found dominated by scripts/speed_accuracy.py (docs/speed-vs-accuracy.md): the base setting of the family gives the same accuracy for less",
-                "dominated": dom,
-                "measured": measured,
-            },
-            indent=1,
-        )
-        + "\n"
-    )
+    DATA.write_text(json.dumps(front_data(rec), indent=1) + "\n")
     print(f"wrote {DOC.relative_to(ROOT)}, {DATA.relative_to(ROOT)}")
 
 
@@ -669,8 +567,17 @@ def main(argv=None) -> int:
     ap.add_argument("--variant", action="append", default=[], help="run only the variant of this name (repeatable)")
     ap.add_argument("--rerun", action="store_true", help="run again what the record has")
     ap.add_argument("--docs-only", action="store_true", help="write the docs and data from the record without running")
+    ap.add_argument("--check-data", action="store_true", help="exit 1 unless ifprs/data/pareto.json is what the record gives (writes nothing)")
     a = ap.parse_args(argv)
     rec = load_record()
+    if a.check_data:
+        want = front_data(rec)
+        have = json.loads(DATA.read_text())
+        if have != want:
+            print(f"{DATA.relative_to(ROOT)} differs from what {RECORD.relative_to(ROOT)} gives; rerun with --docs-only", file=sys.stderr)
+            return 1
+        print(f"{DATA.relative_to(ROOT)} is what the record gives ({len(want['dominated'])} dominated settings)")
+        return 0
     if not a.docs_only:
         for name in a.only or list(FAMILIES):
             run_family(FAMILIES[name], rec, a.rerun, a.variant)

@@ -29,10 +29,9 @@ import sys
 from pathlib import Path
 
 import pyarrow.parquet as pq
+from ifprs.studies.docs import cpu_model, git_commit, write_section
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benches"))
-from docs_section import cpu_model, git_commit, write_section  # noqa: E402
 
 HEADING = "Speed work against the engine before it (issue 17: the 60-degree case, seeds 1-3)"
 
@@ -120,7 +119,7 @@ def main() -> int:
     old, new = rows_by_seed(a.old), rows_by_seed(a.new)
     table, ok = compare(old, new)
     seeds = sorted(set(old) & set(new))
-    rev = a.new_rev or git_commit()
+    rev = a.new_rev or git_commit(ROOT)
     md = markdown(table, seeds, old, new, a.cpu or cpu_model(), rev)
     print(md)
     if a.record:

@@ -46,10 +46,9 @@ import json
 import sys
 import time
 from pathlib import Path
+from ifprs.studies.docs import write_section
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benches"))
-from docs_section import write_section  # noqa: E402
 
 from ifprs import stability  # noqa: E402
 

@@ -56,8 +56,7 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-import docs_section  # noqa: E402  (benches/docs_section.py)
+from ifprs.studies import docs as docs_section
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent.parent
@@ -226,27 +225,6 @@ def fmt_sci(x) -> str:
     if x is None:
         return "n/a"
     return f"{x:.3g}" if abs(x) < 1e3 else f"{x:.2e}"
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
-
-def git_commit() -> str | None:
-    try:
-        out = subprocess.run(
-            ["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"],
-            capture_output=True, text=True, timeout=10,
-        )
-        return out.stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        return None
 
 
 def file_hash(*paths: Path, extra: str = "") -> str:
@@ -458,11 +436,8 @@ def _lg_pipe_summary(walls, npr, sim_time, all_reps) -> dict:
 
 
 def make_stl(path: Path) -> None:
-    sys.path.insert(0, str(HERE))
-    try:
-        import make_pipe_stl  # needs numpy
-    finally:
-        sys.path.pop(0)
+    import make_pipe_stl  # benches/peers/make_pipe_stl.py (the script's folder is on sys.path); needs numpy
+
     make_pipe_stl.main([str(path), "--check"])
 
 
@@ -922,11 +897,11 @@ def main(argv=None) -> int:
         "date": date,
         "started": _dt.datetime.now().isoformat(timespec="seconds"),
         "host": platform.node(),
-        "cpu": cpu_model(),
+        "cpu": docs_section.cpu_model(),
         "cpu_count": os.cpu_count(),
         "platform": platform.platform(),
         "python": sys.version.split()[0],
-        "git_commit": git_commit(),
+        "git_commit": docs_section.git_commit(REPO),
         "sizes": sizes, "steps": args.steps, "threads": threads, "pipe_threads": pipe_threads,
         "walls": walls, "scenes": scenes, "sim_time_s": args.sim_time, "repeats": args.repeats,
         "liggghts_skin_m": {"bed": BED_SKIN, "pipe": PIPE_SKIN},

@@ -269,7 +269,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     v = sub.add_parser("verify", help="run verification cases and print their tables")
     v.add_argument("cases", nargs="*", help="case names (default: all); see `ifprs verify --list`")
     v.add_argument("--quick", action="store_true", help="coarse, fast variants")
-    v.add_argument("--write-docs", action="store_true", help="write the tables into docs/verification.md")
+    v.add_argument(
+        "--write-docs",
+        nargs="?",
+        const="docs/verification.md",
+        default=None,
+        metavar="PATH",
+        help="write the tables into PATH (default: docs/verification.md under the working directory, i.e. run it from a checkout's root)",
+    )
     v.set_defaults(fn=cmd_verify)
     w = sub.add_parser("sweep", help="run a parameter sweep through Dask")
     w.add_argument("sweep", help="sweep TOML file")

@@ -338,20 +338,27 @@ SCENE = Table(
 )
 
 
-def main() -> None:  # pragma: no cover - doc generator
-    """Writes docs/scene-reference.md from the schema."""
-    import pathlib
-
+def reference_text() -> str:
+    """``docs/scene-reference.md`` as the schema gives it."""
     from .schema import reference_markdown
 
-    out = pathlib.Path(__file__).resolve().parents[2] / "docs" / "scene-reference.md"
-    text = (
+    return (
         "# Scene reference\n\n"
         "Generated from `python/ifprs/scene_schema.py` by `python -m ifprs.scene_schema`; do not edit by hand.\n"
         "Lists are written `key[]`; variant tables show their discriminator, e.g. `shape=box`.\n\n"
         + reference_markdown(SCENE)
     )
-    out.write_text(text)
+
+
+def main(argv: list[str] | None = None) -> None:  # pragma: no cover - doc generator
+    """Writes the scene reference (default ``docs/scene-reference.md`` under the working directory)."""
+    import argparse
+    import pathlib
+
+    ap = argparse.ArgumentParser(description=main.__doc__)
+    ap.add_argument("out", nargs="?", default="docs/scene-reference.md", help="where to write it (run from a checkout's root)")
+    out = pathlib.Path(ap.parse_args(argv).out)
+    out.write_text(reference_text())
     print(f"wrote {out}")
 
 

@@ -3,8 +3,8 @@ ships to ``ifprs info`` and the warnings built on that data."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
+import subprocess
 import sys
 from pathlib import Path
 
@@ -13,26 +13,17 @@ from hypothesis import strategies as st
 
 from ifprs import scenes
 from ifprs.info import front_warnings, pareto_rules
+from ifprs.studies.pareto import pareto
 
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def _study():
-    if "speed_accuracy" not in sys.modules:
-        spec = importlib.util.spec_from_file_location("speed_accuracy", ROOT / "scripts" / "speed_accuracy.py")
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules["speed_accuracy"] = mod  # dataclasses look their module up there
-        spec.loader.exec_module(mod)
-    return sys.modules["speed_accuracy"]
 
 
 @settings(max_examples=200, deadline=None)
 @given(st.dictionaries(st.text("abcdef", min_size=1, max_size=3), st.tuples(st.floats(-10, 10), st.floats(0.01, 100)), min_size=1, max_size=12))
 def test_the_front_holds_exactly_the_runs_no_cheaper_run_beats(points):
-    sa = _study()
     err = {k: v[0] for k, v in points.items()}
     cost = {k: v[1] for k, v in points.items()}
-    front = sa.pareto(err, cost)
+    front = pareto(err, cost)
     for n in err:
         beaten = any(cost[m] < cost[n] and abs(err[m]) <= abs(err[n]) for m in err if m != n)
         if n in front:
@@ -94,14 +85,10 @@ def test_info_gives_no_advice_where_another_family_found_the_setting_worth_its_c
 
 def test_the_shipped_front_data_is_what_the_study_record_gives():
     """ifprs/data/pareto.json is written by scripts/speed_accuracy.py from its record, never by hand."""
-    sa = _study()
-    rec = sa.load_record()
-    assert rec, "studies/results/speed-accuracy/record.json is missing"
-    dom = []
-    for fam in sa.FAMILIES.values():
-        rows = rec.get(fam.name, {})
-        dom += sa.dominated(fam, rows, sa.errors(fam, rows))
-    assert pareto_rules()["dominated"] == dom
+    assert (ROOT / "studies" / "results" / "speed-accuracy" / "record.json").exists()
+    run = subprocess.run([sys.executable, str(ROOT / "scripts" / "speed_accuracy.py"), "--check-data"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert pareto_rules()["dominated"], "the shipped data holds no dominated setting"
 
 
 def test_a_family_advises_only_scenes_of_a_similar_grid_resolution():

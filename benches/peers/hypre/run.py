@@ -27,11 +27,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+from ifprs.studies.docs import cpu_model, git_commit, write_section
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]
-sys.path.insert(0, str(ROOT / "benches"))
-from coupled_ab import cpu_model  # noqa: E402
-from docs_section import git_commit, write_section  # noqa: E402
 
 HEADING = "Pressure solve against HYPRE (same operator, same right-hand side, same stopping test)"
 
@@ -77,7 +76,7 @@ def main(argv=None) -> int:
     if exe is None:
         return 0
     lines = [
-        f"{cpu_model()}, {os.cpu_count()} logical CPUs, commit {git_commit()}. Median of {a.reps} solves per row. ifprs builds "
+        f"{cpu_model()}, {os.cpu_count()} logical CPUs, commit {git_commit(ROOT)}. Median of {a.reps} solves per row. ifprs builds "
         "its hierarchy once per run (from the geometry) and updates the operators along it every step (setup per step); "
         "HYPRE's setup (`BoomerAMGSetup`, `PFMGSetup`) builds a hierarchy for the coefficients and is needed every step, "
         "since the coefficients change every step. Every row solves the same captured system to the step's own "

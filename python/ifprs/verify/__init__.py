@@ -82,9 +82,10 @@ def read_csv(name: str) -> tuple[list[str], list[list[float]]]:
     return header, rows
 
 
-def write_docs(results: Sequence[CaseResult], path: Optional[Path] = None) -> Path:
-    """Replaces each case's section in docs/verification.md (between markers)."""
-    path = path or Path(__file__).resolve().parents[3] / "docs" / "verification.md"
+def write_docs(results: Sequence[CaseResult], path: Path) -> Path:
+    """Replaces each case's section (between markers) in the Markdown file ``path``
+    (``docs/verification.md`` of a checkout; created if absent)."""
+    path = Path(path)
     text = path.read_text() if path.exists() else "# Verification\n\n"
     if "## Coupled engine" not in text:
         text += "\n## Coupled engine\n\nTables written by `ifprs verify --write-docs` (see each case for its command).\n"
@@ -115,7 +116,8 @@ def run(names: Sequence[str] = (), quick: bool = False) -> list[CaseResult]:
     return out
 
 
-def main(names: Sequence[str] = (), quick: bool = False, write_docs: bool = False) -> int:
+def main(names: Sequence[str] = (), quick: bool = False, write_docs: Optional[Path] = None) -> int:
+    """Runs the cases, prints their tables and, with ``write_docs`` (a path), writes them there."""
     from . import cases  # noqa: F401
 
     if list(names) == ["--list"] or "list" in names:
@@ -125,7 +127,7 @@ def main(names: Sequence[str] = (), quick: bool = False, write_docs: bool = Fals
     results = run(names, quick=quick)
     for r in results:
         print(r.markdown())
-    if write_docs:
-        p = globals()["write_docs"](results)
+    if write_docs is not None:
+        p = globals()["write_docs"](results, Path(write_docs))
         print(f"wrote {p}")
     return 0 if all(r.passed for r in results) else 1

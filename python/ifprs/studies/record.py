@@ -1,0 +1,127 @@
+"""The committed record of a study: summary rows and per-case series.
+
+Run directories (``runs/``) are ignored by git and a fresh machine has none,
+so each study script keeps what its tables need under
+``studies/results/<study>/``: ``summary.parquet`` (the sweep's rows, one per
+case) and ``series.parquet`` (per case, one row per snapshot of whatever
+the script measures from the snapshots). Copying the record's summary into
+the run directory before ``ifprs sweep ... --resume`` makes the sweep skip
+the cases already recorded, so a study can be run over several sessions.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+
+from ifprs import analysis as an
+from ifprs.scene import Scene
+from ifprs.sweep import case_name, cases
+from ifprs.writers import read_series
+
+
+def case_series(run_dir: Path, case: str) -> Optional[pa.Table]:
+    """One row per snapshot of a pipe run: time, rocks in the test section and
+    their speed bands (``analysis.time_series``), the dispersion index of the
+    axial density, the fastest rock anywhere, the rocks in the domain and in
+    the pipe, and the
+    mass that left through the mouth since the previous snapshot per second
+    (``analysis.mouth_outflow``; NaN at the first). None without snapshots."""
+    try:
+        run = read_series(run_dir / case)
+        scene = Scene.load(run_dir / case / "scene.toml")
+    except Exception:  # noqa: BLE001 - no snapshots: nothing to add to the record
+        return None
+    geom = an.pipe_geometry_of(scene) or an.PipeGeometry()
+    s = an.time_series(run, geom)
+    key = lambda t: round(float(t), 9)  # noqa: E731
+    disp = {key(c.time_s): c.dispersion_index for c in an.cluster_series(run, geom=geom)}
+    snaps = {key(t): snap for t, snap in an._snapshots(run)}
+    out = an.mouth_outflow(run, geom, rho_p=scene["materials"][0]["density_kg_m3"])
+    t_all = sorted(snaps)
+    # the outflow of the interval that ends at each snapshot
+    rate = dict(zip(t_all[1:], out.rate_kg_s.tolist())) if len(out.rate_kg_s) == len(t_all) - 1 else {}
+    return pa.table(
+        {
+            "case": [case] * len(s.t),
+            "t_s": s.t,
+            "n_test": s.n,
+            "mean_speed_m_s": s.mean_speed,
+            **{f"q{k}": s.bands[:, k] for k in range(5)},
+            "dispersion_index": [disp.get(key(t), math.nan) for t in s.t],
+            "fastest_m_s": [float(an.speed(snaps[key(t)]).max()) if snaps[key(t)].num_rows else 0.0 for t in s.t],
+            "n_domain": [snaps[key(t)].num_rows for t in s.t],
+            "n_pipe": [int(an.in_pipe(snaps[key(t)], geom).sum()) for t in s.t],
+            "outflow_kg_s": [rate.get(key(t), math.nan) for t in s.t],
+        }
+    )
+
+
+def as_series(t: pa.Table) -> an.Series:
+    """A recorded series as ``analysis.Series`` (for ``detect_phases``, ``steady_state``, ``plots.speed_bands``)."""
+    bands = np.column_stack([t.column(f"q{k}").to_numpy() for k in range(5)])
+    return an.Series(t.column("t_s").to_numpy(), t.column("n_test").to_numpy(), t.column("mean_speed_m_s").to_numpy(), bands)
+
+
+def load(record: Path) -> tuple[dict, dict]:
+    """(summary rows by case, series tables by case) kept under ``record``."""
+    rows, series = {}, {}
+    if (record / "summary.parquet").exists():
+        rows = {r["case"]: r for r in pq.read_table(record / "summary.parquet").to_pylist()}
+    if (record / "series.parquet").exists():
+        t = pq.read_table(record / "series.parquet")
+        for c in sorted(set(t.column("case").to_pylist())):
+            series[c] = t.filter(pc.equal(t.column("case"), c))
+    return rows, series
+
+
+def save(record: Path, rows: dict, series: dict) -> None:
+    record.mkdir(parents=True, exist_ok=True)
+    summary = [rows[c] for c in sorted(rows)]
+    cols = sorted({k for r in summary for k in r})
+    pq.write_table(pa.table({c: [r.get(c) for r in summary] for c in cols}), record / "summary.parquet")
+    if series:
+        pq.write_table(pa.concat_tables([series[c] for c in sorted(series)], promote_options="default"), record / "series.parquet")
+
+
+def merge(
+    record: Path,
+    run_dir: Path,
+    spec: dict,
+    series_of: Optional[Callable[[Path, str], Optional[pa.Table]]] = None,
+    root: Optional[Path] = None,
+) -> tuple[dict, dict]:
+    """The record updated with the run directory's rows (an ``ok`` row replaces
+    the record's; a failed rerun does not erase a good row) and, for each of
+    its ``ok`` cases whose snapshots are there, ``series_of(run_dir, case)``;
+    cases no longer in the sweep are dropped. Saves and returns (rows, series).
+    The record's README names its paths relative to ``root`` (default: the
+    working directory)."""
+    rows, series = load(record)
+    if (run_dir / "summary.parquet").exists():
+        for r in pq.read_table(run_dir / "summary.parquet").to_pylist():
+            if r["status"] == "ok" or r["case"] not in rows:
+                rows[r["case"]] = r
+                s = series_of(run_dir, r["case"]) if series_of is not None and r["status"] == "ok" else None
+                if s is not None:
+                    series[r["case"]] = s
+    known = {case_name(p) for p in cases(spec)}
+    rows = {c: r for c, r in rows.items() if c in known}
+    series = {c: s for c, s in series.items() if c in known}
+    save(record, rows, series)
+    (record / "README.md").write_text(
+        f"# Record of the study `{spec['name']}`\n\nWritten by the study's script under `scripts/` from `{run_dir}`; "
+        f"{sum(r['status'] == 'ok' for r in rows.values())} of {len(known)} cases recorded. "
+        "To continue the study on a fresh machine:\n\n"
+        f"```\nmkdir -p {spec['output']} && cp {os.path.relpath(record, root or Path.cwd())}/summary.parquet {spec['output']}/\n"
+        "ifprs sweep <the sweep file> --resume\n```\n\nSweep: " + json.dumps({k: spec[k] for k in ('name', 'until_s') if k in spec}) + "\n"
+    )
+    return rows, series
