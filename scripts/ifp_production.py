@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 from ifprs import analysis as an  # noqa: E402
-from ifprs.sweep import case_name, cases, load_sweep  # noqa: E402
+from ifprs.sweep import build_scene, case_name, cases, load_sweep
 
 HEADING = "Production-fed pipe: the steady state"
 
@@ -45,12 +45,13 @@ def fmt(x, spec: str = ".3f") -> str:
     return format(x, spec)
 
 
-def measure(row: dict, series) -> dict:
-    """The steady state of one case from its recorded series and summary row."""
+def measure(row: dict, series, geom) -> dict:
+    """The steady state of one case from its recorded series and summary row, for the
+    pipe and rocks ``geom`` of its scene."""
     s = study_record.as_series(series)
     t0, t1 = an.detect_phases(s, fed=True)
     window = (t0, t1) if t0 is not None and t1 is not None and t1 > t0 else None
-    ss = an.steady_state(None, series=s, fed=True)  # 14 mm rocks of 2650 kg/m^3 (the sweep's)
+    ss = an.steady_state(None, geom, series=s, fed=True)
     t = series.column("t_s").to_numpy()
     rate = series.column("outflow_kg_s").to_numpy()
     # the outflow of the intervals inside the window (a rate belongs to the interval that ends at its time)
@@ -93,7 +94,7 @@ def main() -> int:
             what = "not run" if r is None else (f"failed: {r['error'][:80]}" if r["status"] != "ok" else "ok, no series recorded")
             lines.append(f"| {q:g} | {dx:g} | {what} | | | | | | | | | |")
             continue
-        m = measure(r, series[r["case"]])
+        m = measure(r, series[r["case"]], an.PipeGeometry.of(build_scene(spec, p)))
         measured.append((p, r, m))
         win = f"{m['window'][0]:.2f}-{m['window'][1]:.2f}" if m["window"] else "none found"
         lines.append(

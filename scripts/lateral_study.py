@@ -65,7 +65,7 @@ def spread_series(run_dir: Path, case: str) -> pa.Table | None:
     if base is None:
         return None
     scene = Scene.load(run_dir / case / "scene.toml")
-    ls = an.lateral_spread_series(read_series(run_dir / case), an.pipe_geometry_of(scene) or an.PipeGeometry())
+    ls = an.lateral_spread_series(read_series(run_dir / case), an.PipeGeometry.of(scene))
     by_t = {round(float(t), 9): k for k, t in enumerate(ls.time_s)}
     idx = [by_t.get(round(float(t), 9)) for t in base.column("t_s").to_pylist()]
 
@@ -241,11 +241,11 @@ def section(ms: list[dict]) -> str:
 
 
 def auto_off_probes(probe_s: float, angles: tuple[float, ...] = (75.0, 90.0)) -> dict:
-    """``ifprs.info.prune_scene`` on every seed-1 case of the sweep at ``angles``: the
+    """``ifprs.prune`` on every seed-1 case of the sweep at ``angles``: the
     probe's lateral share, the notes (what it switched off or kept, and why), whether
     the pruned scene is another case's scene, and the probe's wall time. Kept in
     ``AUTO_OFF_RECORD``."""
-    from ifprs.info import probe_budget, prune_scene
+    from ifprs.info import probe_budget, prune
     from ifprs.sweep import build_scene
 
     spec = check_sweep(load_sweep(SWEEP))
@@ -256,7 +256,7 @@ def auto_off_probes(probe_s: float, angles: tuple[float, ...] = (75.0, 90.0)) ->
     for name, scene in scenes.items():
         t0 = time.perf_counter()
         budget = probe_budget(scene, probe_s, threads=2)
-        pruned, notes = prune_scene(scene, probe_s, budget=budget)
+        pruned, notes = prune(scene, probe_s, budget=budget)
         out["cases"][name] = {
             "lateral_p99_share": budget["lateral"]["p99_share"],
             "lateral_max_share": budget["lateral"]["max_share"],
@@ -275,8 +275,8 @@ def auto_off_section(probes: dict, ms: list[dict]) -> str:
     ok = [m for m in ms if m["status"] == "ok"]
     lines = [
         f"Command: `.venv/bin/python scripts/lateral_study.py --auto-off {probes['probe_s']:g}` (record "
-        "`studies/results/lateral-study/auto_off.json`). `Simulation(scene, auto_off_s=...)` / `ifprs run --auto-off PROBE_S` "
-        "(`ifprs.info.prune_scene`) first runs the scene for the probe from its initial state, takes the force budget of the "
+        "`studies/results/lateral-study/auto_off.json`). `ifprs.prune(scene, probe_s)` / `ifprs run --auto-off PROBE_S` "
+        "(`ifprs.prune`) first runs the scene for the probe from its initial state, takes the force budget of the "
         "particle snapshots (every 5 steps), and switches off the buoyancy, the pressure-gradient and viscous force and the "
         "added mass where their share stays below 1 % of each particle's largest fluid force on 99 % of them. Drag is never "
         "switched off. Nor is the lateral force (the lifts and shedding): where it is negligible by that measure the run "

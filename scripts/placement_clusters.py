@@ -26,15 +26,16 @@ def run(placement: str, a) -> list[tuple]:
     kw = dict(angle_deg=a.angle, n_particles=n, placement=placement, pipe_length_m=a.length, dx_pipe=a.dx_pipe, dx_tank=a.dx_tank, d_p=a.d_p, seed=a.seed)
     if a.tank:
         kw.update(tank_width_m=a.tank, tank_below_m=a.tank, tank_above_m=a.tank / 3)
-    sim = ifprs.Simulation(scenes.inclined_fall_pipe(**kw), threads=a.threads)
-    geom = analysis.PipeGeometry(test_length_m=a.length)
+    scene = scenes.inclined_fall_pipe(**kw)
+    sim = ifprs.Simulation(scene, threads=a.threads)
+    geom = analysis.PipeGeometry.of(scene, test_length_m=a.length)
     rows = []
     t0 = time.perf_counter()
     steps = int(round(a.every / 2e-3))
     while sim.time < a.until - 1e-9:
         sim.step(steps)
         s = sim.particles()
-        st = analysis.cluster_stats(s, sim.time, geom)
+        st = analysis.cluster_stats(s, geom, sim.time)
         rows.append((sim.time, analysis.occupied_dispersion_index(s, geom), st.n_clusters, st.max_size, n))
     return rows, time.perf_counter() - t0
 

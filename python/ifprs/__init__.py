@@ -21,6 +21,7 @@ from .scene import Scene
 from .simulation import IterationInterval, Simulation, TimeInterval, WallTimeInterval
 from .writers import ParquetWriter, VTKWriter, read_series
 from . import scenes
+from .info import prune
 
 __all__ = [
     "__version__",
@@ -33,6 +34,7 @@ __all__ = [
     "VTKWriter",
     "read_series",
     "scenes",
+    "prune",
     "IfprsError",
     "SceneError",
     "StabilityError",

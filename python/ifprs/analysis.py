@@ -2,9 +2,12 @@
 
 All functions work on particle snapshots as written by
 :class:`ifprs.ParquetWriter` (one table with ``time_s`` and ``step``
-columns, see :func:`ifprs.read_series`) or on a list of tables, for the pipe
-of :func:`ifprs.scenes.inclined_fall_pipe`: axis along +z, mouth at z = 0,
-closed top at z = L, gravity's cross component along -x (the lower side).
+columns, see :func:`ifprs.read_series`) or on a list of tables, and on the
+pipe and rocks of the run's own scene: ``PipeGeometry.of(scene)`` reads the
+pipe wall (axis along +z from its mouth, as :func:`ifprs.scenes.inclined_fall_pipe`
+builds it), the lower side from gravity's cross component, and the rocks'
+density and nominal diameter; a scene without such a pipe is refused with a
+``SceneError``, never measured as if it were the thesis's pipe.
 
 Measurements of the thesis:
 
@@ -35,23 +38,86 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Iterable, Optional, Sequence, Union
+from typing import Any, Iterable, Optional, Sequence, Union
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
+from .errors import SceneError
+from .scene import diameter_range
+from .writers import read_series
+
 TEST_SECTION_M = 1.44
 
 
-@dataclass
+@dataclass(frozen=True)
 class PipeGeometry:
-    """Where the pipe is (defaults: thesis table 5.6)."""
+    """The pipe of a run and its rocks: build it from the run's scene with
+    :meth:`PipeGeometry.of` (or :meth:`PipeGeometry.thesis` for the lab pipe of
+    the thesis, e.g. for synthetic snapshots)."""
 
-    radius_m: float = 0.06
-    mouth_z_m: float = 0.0
-    test_length_m: float = TEST_SECTION_M
-    lower_side: tuple = (-1.0, 0.0)  # unit vector (x, y) pointing to the pipe's lower side
+    radius_m: float
+    mouth_z_m: float
+    #: The measured part: the lower ``test_length_m`` of the pipe above the mouth.
+    test_length_m: float
+    #: Unit vector (x, y) pointing to the pipe's lower side.
+    lower_side: tuple
+    rock_density_kg_m3: float
+    #: Nominal rock diameter (the middle of the scene's size range) [m].
+    rock_diameter_m: float
+
+    @classmethod
+    def of(cls, scene: Any, test_length_m: Optional[float] = None) -> "PipeGeometry":
+        """The pipe of ``scene`` (a ``pipe`` wall whose axis runs along +z from its
+        start, the mouth), its lower side (gravity's cross component) and its rocks
+        (the material and size of the first particle group, else of the first
+        insertion). The test section is the lower ``test_length_m`` of the pipe
+        (default: the lab's 1.44 m, thesis 5.5.2, or the whole pipe if shorter).
+        Raises ``SceneError`` for a scene without such a pipe or without rocks."""
+        walls = (scene["dem"] or {}).get("walls", [])
+        pipe = next((w for w in walls if _is_axial_pipe(w)), None)
+        if pipe is None:
+            raise SceneError(
+                f"scene {scene['name']!r} has no pipe wall along +z (dem.walls[] with shape = \"pipe\", start_m and end_m on the z axis): "
+                "the pipe analysis measures such a pipe and assumes no other",
+                key="dem.walls",
+            )
+        groups = list(scene["particles"] or []) + list(scene["insertion"] or [])
+        if not groups:
+            raise SceneError(f"scene {scene['name']!r} has no particles or insertion: no rocks to measure", key="particles")
+        mats = {m["name"]: m for m in scene["materials"]}
+        lo, hi = diameter_range(groups[0]["diameter"])
+        s, e = pipe["start_m"], pipe["end_m"]
+        g = scene["gravity_m_s2"]
+        cross = math.hypot(g[0], g[1])
+        length = e[2] - s[2]
+        return cls(
+            radius_m=float(pipe["radius_m"]),
+            mouth_z_m=float(s[2]),
+            test_length_m=float(min(TEST_SECTION_M, length) if test_length_m is None else test_length_m),
+            lower_side=(g[0] / cross, g[1] / cross) if cross > 0 else (-1.0, 0.0),
+            rock_density_kg_m3=float(mats[groups[0]["material"]]["density_kg_m3"]),
+            rock_diameter_m=float(0.5 * (lo + hi)),
+        )
+
+    @classmethod
+    def thesis(cls, test_length_m: float = TEST_SECTION_M) -> "PipeGeometry":
+        """The lab pipe of the thesis (table 5.6): 120 mm, mouth at z = 0, the lower
+        side along -x, 14 mm rocks of 2650 kg/m^3."""
+        return cls(0.06, 0.0, test_length_m, (-1.0, 0.0), 2650.0, 0.014)
+
+
+def _is_axial_pipe(w: dict) -> bool:
+    if w.get("shape") != "pipe":
+        return False
+    s, e = w["start_m"], w["end_m"]
+    return s[0] == 0.0 and s[1] == 0.0 and e[0] == 0.0 and e[1] == 0.0 and e[2] > s[2]
+
+
+def has_pipe(scene: Any) -> bool:
+    """True when ``scene`` has the pipe :meth:`PipeGeometry.of` measures."""
+    return any(_is_axial_pipe(w) for w in (scene["dem"] or {}).get("walls", []))
 
 
 def _snapshots(run: Union[pa.Table, Sequence[pa.Table]]) -> list[tuple[float, pa.Table]]:
@@ -64,14 +130,14 @@ def _snapshots(run: Union[pa.Table, Sequence[pa.Table]]) -> list[tuple[float, pa
     return [(float(s.schema.metadata[b"time_s"]) if s.schema.metadata and b"time_s" in s.schema.metadata else float(s.column("time_s")[0].as_py()), s) for s in run]
 
 
-def in_test_section(snap: pa.Table, geom: PipeGeometry = PipeGeometry()) -> np.ndarray:
+def in_test_section(snap: pa.Table, geom: PipeGeometry) -> np.ndarray:
     """Mask of particles inside the pipe within the test section (the lower ``test_length_m``)."""
     x, y, z = (snap.column(c).to_numpy() for c in "xyz")
     r = np.hypot(x, y)
     return (z >= geom.mouth_z_m) & (z <= geom.mouth_z_m + geom.test_length_m) & (r <= geom.radius_m)
 
 
-def in_pipe(snap: pa.Table, geom: PipeGeometry = PipeGeometry()) -> np.ndarray:
+def in_pipe(snap: pa.Table, geom: PipeGeometry) -> np.ndarray:
     """Mask of particles inside the pipe: above the mouth and within the radius."""
     x, y, z = (snap.column(c).to_numpy() for c in "xyz")
     return (z > geom.mouth_z_m) & (np.hypot(x, y) <= geom.radius_m)
@@ -93,7 +159,7 @@ class Series:
     bands: np.ndarray  # (len(t), 5): min, q1, median, q3, max of |u|
 
 
-def time_series(run, geom: PipeGeometry = PipeGeometry()) -> Series:
+def time_series(run, geom: PipeGeometry) -> Series:
     """N(t), mean speed and speed bands of the particles in the test section."""
     ts, ns, ms, bands = [], [], [], []
     for t, snap in _snapshots(run):
@@ -182,9 +248,19 @@ class SteadyState:
     production_kg_s: float
 
 
-def steady_state(run, d_p: float = 0.014, rho_p: float = 2650.0, geom: PipeGeometry = PipeGeometry(), series: Optional[Series] = None, fed: bool = False) -> SteadyState:
+def steady_state(
+    run,
+    geom: PipeGeometry,
+    series: Optional[Series] = None,
+    fed: bool = False,
+    d_p: Optional[float] = None,
+    rho_p: Optional[float] = None,
+) -> SteadyState:
     """Mean speed and production = N avg|u| m_p / L over the steady window (thesis 5.5.2);
-    ``fed`` for a production-fed run (:func:`detect_phases`)."""
+    ``fed`` for a production-fed run (:func:`detect_phases`). The rock mass is that of
+    ``d_p`` and ``rho_p`` (default: the geometry's rocks)."""
+    d_p = geom.rock_diameter_m if d_p is None else d_p
+    rho_p = geom.rock_density_kg_m3 if rho_p is None else rho_p
     s = series or time_series(run, geom)
     t0, t1 = detect_phases(s, fed=fed)
     if t0 is None or t1 is None or t1 <= t0:
@@ -197,7 +273,7 @@ def steady_state(run, d_p: float = 0.014, rho_p: float = 2650.0, geom: PipeGeome
     return SteadyState(t0, t1, float(np.nanmean(v)), float(n.mean()), prod)
 
 
-def speed_bands(run, geom: PipeGeometry = PipeGeometry()) -> Series:
+def speed_bands(run, geom: PipeGeometry) -> Series:
     """Alias of :func:`time_series` (its ``bands`` are min, q1, median, q3, max)."""
     return time_series(run, geom)
 
@@ -214,7 +290,7 @@ class Cluster:
     ids: np.ndarray = field(repr=False)
 
 
-def clusters(snap: pa.Table, geom: PipeGeometry = PipeGeometry(), link: float = 1.5) -> list[Cluster]:
+def clusters(snap: pa.Table, geom: PipeGeometry, link: float = 1.5) -> list[Cluster]:
     """Clusters of the test-section particles along the pipe axis (see module doc)."""
     m = in_test_section(snap, geom)
     z = snap.column("z").to_numpy()[m]
@@ -255,7 +331,7 @@ def _dispersion(z: np.ndarray, lo: float, hi: float, bins: int) -> float:
     return float(counts.var() / counts.mean()) if counts.mean() > 0 else math.nan
 
 
-def cluster_stats(snap: pa.Table, time_s: float = math.nan, geom: PipeGeometry = PipeGeometry(), link: float = 1.5, min_size: int = 3, bin_d: float = 5.0) -> ClusterStats:
+def cluster_stats(snap: pa.Table, geom: PipeGeometry, time_s: float = math.nan, link: float = 1.5, min_size: int = 3, bin_d: float = 5.0) -> ClusterStats:
     """Counts, sizes, lengths and gaps of clusters, and the index of dispersion of the axial density."""
     cl = clusters(snap, geom, link)
     big = [c for c in cl if c.n >= min_size]
@@ -263,7 +339,7 @@ def cluster_stats(snap: pa.Table, time_s: float = math.nan, geom: PipeGeometry =
     gaps = [b.z_min_m - a.z_max_m for a, b in zip(big, big[1:])]
     m = in_test_section(snap, geom)
     z = snap.column("z").to_numpy()[m]
-    d = float(np.median(snap.column("diameter").to_numpy())) if snap.num_rows else 0.014
+    d = float(np.median(snap.column("diameter").to_numpy())) if snap.num_rows else geom.rock_diameter_m
     nb = max(1, int(geom.test_length_m / (bin_d * d)))
     disp = _dispersion(z, geom.mouth_z_m, geom.mouth_z_m + geom.test_length_m, nb)
     return ClusterStats(
@@ -278,7 +354,7 @@ def cluster_stats(snap: pa.Table, time_s: float = math.nan, geom: PipeGeometry =
     )
 
 
-def occupied_dispersion_index(snap: pa.Table, geom: PipeGeometry = PipeGeometry(), bin_d: float = 5.0, quantiles: tuple = (0.05, 0.95)) -> float:
+def occupied_dispersion_index(snap: pa.Table, geom: PipeGeometry, bin_d: float = 5.0, quantiles: tuple = (0.05, 0.95)) -> float:
     """Index of dispersion (var/mean) of the axial particle counts in bins of ``bin_d``
     diameters over the *occupied* extent of the pipe (the 5-95 % quantiles of the axial
     positions of the particles inside the pipe, whole length), so that the pipe emptying
@@ -294,9 +370,9 @@ def occupied_dispersion_index(snap: pa.Table, geom: PipeGeometry = PipeGeometry(
     return _dispersion(z, lo, hi, max(2, int((hi - lo) / (bin_d * d))))
 
 
-def cluster_series(run, geom: PipeGeometry = PipeGeometry(), **kw) -> list[ClusterStats]:
+def cluster_series(run, geom: PipeGeometry, **kw) -> list[ClusterStats]:
     """:func:`cluster_stats` for every snapshot of a run."""
-    return [cluster_stats(s, t, geom, **kw) for t, s in _snapshots(run)]
+    return [cluster_stats(s, geom, t, **kw) for t, s in _snapshots(run)]
 
 
 @dataclass
@@ -317,7 +393,7 @@ class Outflow:
         return float(np.mean(self.rate_kg_s[sel]))
 
 
-def mouth_outflow(run, geom: PipeGeometry = PipeGeometry(), rho_p: float = 2650.0) -> Outflow:
+def mouth_outflow(run, geom: PipeGeometry, rho_p: Optional[float] = None) -> Outflow:
     """The production measured where the lab measures it, at the mouth.
 
     A particle leaves the pipe between two snapshots when it is inside the
@@ -328,6 +404,7 @@ def mouth_outflow(run, geom: PipeGeometry = PipeGeometry(), rho_p: float = 2650.
     1 m/s and 0.05 s, 5 cm). This is independent of the thesis's
     ``N avg|u| m_p / L`` (:func:`steady_state`), which equals it in a steady
     state of uniform speed."""
+    rho_p = geom.rock_density_kg_m3 if rho_p is None else rho_p
     snaps = sorted(_snapshots(run), key=lambda ts: ts[0])
 
     def inside(snap: pa.Table) -> dict:
@@ -365,7 +442,7 @@ class FlowClass:
     dispersion_index: float
 
 
-def lateral_spread(snap: pa.Table, geom: PipeGeometry = PipeGeometry()) -> tuple[float, float, float]:
+def lateral_spread(snap: pa.Table, geom: PipeGeometry) -> tuple[float, float, float]:
     """(off-wall fraction, lower-side fraction, lateral standard deviation [m]) of the test section."""
     m = in_test_section(snap, geom)
     x, y = snap.column("x").to_numpy()[m], snap.column("y").to_numpy()[m]
@@ -406,7 +483,7 @@ class LateralSpread:
     mean_off_wall_fraction: float
 
 
-def lateral_spread_series(run, geom: PipeGeometry = PipeGeometry(), t_window: Optional[tuple] = None) -> LateralSpread:
+def lateral_spread_series(run, geom: PipeGeometry, t_window: Optional[tuple] = None) -> LateralSpread:
     """Lateral spread across the pipe section for every snapshot of a run
     (:class:`LateralSpread`), averaged over ``t_window`` or, when it is None,
     over the steady window of :func:`detect_phases` (all snapshots when no
@@ -447,7 +524,7 @@ def lateral_spread_series(run, geom: PipeGeometry = PipeGeometry(), t_window: Op
     )
 
 
-def classify(run, geom: PipeGeometry = PipeGeometry(), t_window: Optional[tuple] = None) -> FlowClass:
+def classify(run, geom: PipeGeometry, t_window: Optional[tuple] = None) -> FlowClass:
     """Flow classes after thesis table 6.1, from averages over the snapshots in ``t_window``:
 
     - **E** total chaos / vertical pipe: no preferred side (lower-side fraction below 0.65) and
@@ -465,7 +542,7 @@ def classify(run, geom: PipeGeometry = PipeGeometry(), t_window: Optional[tuple]
     if t_window is not None:
         snaps = [(t, s) for t, s in snaps if t_window[0] <= t <= t_window[1]] or snaps
     vals = np.array([lateral_spread(s, geom) for _, s in snaps])
-    disp = np.array([cluster_stats(s, t, geom).dispersion_index for t, s in snaps])
+    disp = np.array([cluster_stats(s, geom, t).dispersion_index for t, s in snaps])
     off, lower, lat = (float(np.nanmean(vals[:, k])) for k in range(3))
     di = float(np.nanmean(disp))
     if lower < 0.65 and off > 0.5:
@@ -482,7 +559,7 @@ def classify(run, geom: PipeGeometry = PipeGeometry(), t_window: Optional[tuple]
 
 __all__ = [
     "PipeGeometry",
-    "pipe_geometry_of",
+    "has_pipe",
     "pipe_summary",
     "in_test_section",
     "in_pipe",
@@ -508,43 +585,24 @@ __all__ = [
 ]
 
 
-def pipe_geometry_of(scene) -> Optional[PipeGeometry]:
-    """The pipe of an inclined-fall-pipe scene (a ``pipe`` wall along +z with
-    its mouth at z = 0, gravity's cross component giving the lower side), or
-    None for any other scene."""
-    walls = scene["dem"].get("walls", []) if scene["dem"] else []
-    g = scene["gravity_m_s2"]
-    for w in walls:
-        if w.get("shape") != "pipe":
-            continue
-        s, e = w["start_m"], w["end_m"]
-        if s[0] == 0.0 and s[1] == 0.0 and e[0] == 0.0 and e[1] == 0.0 and e[2] > s[2]:
-            cross = math.hypot(g[0], g[1])
-            side = (g[0] / cross, g[1] / cross) if cross > 0 else (-1.0, 0.0)
-            return PipeGeometry(radius_m=float(w["radius_m"]), mouth_z_m=float(s[2]), lower_side=side)
-    return None
-
-
 def pipe_summary(scene, run_dir) -> dict:
     """The measurements of one inclined-fall-pipe run (thesis 5.5.2 and the
     cluster statistics): steady window, mean speed, production, particles in
     the test section, flow classes, lateral spread, clusters. ``run_dir`` is
     the Parquet directory of the run."""
-    from .writers import read_series
 
-    geom = pipe_geometry_of(scene) or PipeGeometry()
+    geom = PipeGeometry.of(scene)
     run = read_series(run_dir)
-    m = scene["materials"][0]
     # the mean particle mass of the run as an equivalent diameter (polydisperse scenes too)
     d = run.column("diameter").to_numpy()
     d_p = float(np.mean(d**3) ** (1.0 / 3.0)) if d.size else math.nan
     series = time_series(run, geom)
     # a scene that inserts rocks during the run is production-fed
     fed = "insertion" in scene and bool(scene["insertion"])
-    ss = steady_state(run, d_p=d_p, rho_p=m["density_kg_m3"], geom=geom, series=series, fed=fed)
+    ss = steady_state(run, geom, series=series, fed=fed, d_p=d_p)
     window = (ss.t_start_s, ss.t_end_s) if ss.t_start_s is not None and ss.t_end_s is not None and ss.t_end_s > ss.t_start_s else None
     fc = classify(run, geom=geom, t_window=window)
-    outflow = mouth_outflow(run, geom, rho_p=m["density_kg_m3"]).mean_rate(window) if window is not None else math.nan
+    outflow = mouth_outflow(run, geom).mean_rate(window) if window is not None else math.nan
     cl = cluster_series(run, geom=geom)
     sel = [c for c in cl if window is None or window[0] <= c.time_s <= window[1]] or cl
     mean = lambda xs: float(sum(xs) / len(xs)) if xs else math.nan  # noqa: E731

@@ -22,19 +22,24 @@ import time
 from pathlib import Path
 from typing import Optional, Sequence
 
-from .errors import IfprsError
+from . import analysis as an
+from . import plots, scenes, verify
+from .errors import IfprsError, OutputError
+from .info import format_info, prune, scene_info
+from .plots import plot_run
+from .scene import Scene
+from .simulation import MAX_THREADS, Simulation
+from .sweep import load_sweep, run_sweep
+from .writers import ParquetWriter, VTKWriter
 
 
 def _load(path: Optional[str]):
-    from . import scenes
-    from .scene import Scene
 
     return scenes.default_scene() if path is None else Scene.load(path)
 
 
 def _threads(text: str) -> int:
     """argparse type of ``--threads``: a whole number from 1 to MAX_THREADS."""
-    from .simulation import MAX_THREADS
 
     try:
         n = int(text)
@@ -60,7 +65,6 @@ def output_directory(path: str, option: str = "--out") -> Path:
     """Creates the output directory ``path`` (parents too), or raises an
     :class:`~ifprs.errors.OutputError` naming ``option`` and why it cannot be one: it is a
     file, lies under a file, or cannot be created or written."""
-    from .errors import OutputError
 
     out = Path(path)
     if out.exists() and not out.is_dir():
@@ -85,7 +89,6 @@ RUN_OUTPUTS = ("scene.toml", "summary.json", "parquet", "vtk", "pictures")
 
 def _earlier_run(out: Path, overwrite: bool) -> None:
     """Refuses an --out that holds another run's output, or (--overwrite) deletes that output."""
-    from .errors import OutputError
 
     present = [name for name in RUN_OUTPUTS if (out / name).exists()]
     if not present:
@@ -104,15 +107,16 @@ def _earlier_run(out: Path, overwrite: bool) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .simulation import Simulation
-    from .writers import ParquetWriter, VTKWriter
 
     scene = _load(args.scene)
     out = output_directory(args.out)
     _earlier_run(out, args.overwrite)
-    sim = Simulation(scene, threads=args.threads, auto_off_s=args.auto_off)
-    for note in sim.auto_off_notes:
-        print(f"auto-off: {note}")
+    notes: list[str] = []
+    if args.auto_off:
+        scene, notes = prune(scene, args.auto_off, threads=args.threads)
+        for note in notes:
+            print(f"auto-off: {note}")
+    sim = Simulation(scene, threads=args.threads)
     scene = sim.scene  # the scene that runs (pruned by --auto-off)
     scene.save(out / "scene.toml")
     o = scene["output"]
@@ -136,7 +140,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     summary = {
         "scene": scene["name"],
         "scene_hash": scene.hash(),
-        "auto_off": sim.auto_off_notes,
+        "auto_off": notes,
         "simulated_s": sim.time,
         "steps": sim.step_count,
         "wall_s": wall,
@@ -176,9 +180,8 @@ def _pipe_outputs(scene, out: Path, summary: dict) -> list[Path]:
     """For an inclined-fall-pipe scene: its measurements into ``summary['pipe']``
     and the snapshot and speed-band pictures under ``out/pictures`` (when
     matplotlib is installed). Returns the pictures written."""
-    from . import analysis as an
 
-    if an.pipe_geometry_of(scene) is None or not (out / "parquet").is_dir():
+    if not an.has_pipe(scene) or not (out / "parquet").is_dir():
         return []
     summary["pipe"] = an.pipe_summary(scene, out / "parquet")
     try:
@@ -186,13 +189,11 @@ def _pipe_outputs(scene, out: Path, summary: dict) -> list[Path]:
     except ImportError:
         print("pictures: skipped (matplotlib is not installed: pip install 'ifprs[plot]')")
         return []
-    from .plots import plot_run
 
     return plot_run(out)
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    from .info import scene_info, format_info
 
     scene = _load(args.scene)
     info = scene_info(scene, threads=args.threads, probe_s=args.probe_s)
@@ -204,13 +205,11 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
-    from . import verify
 
     return verify.main(args.cases, quick=args.quick, write_docs=args.write_docs)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep import load_sweep, run_sweep
 
     spec = load_sweep(args.sweep)
     if args.out:
@@ -230,7 +229,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from . import plots
 
     d = Path(args.directory)
     if (d / "summary.parquet").exists():
@@ -258,7 +256,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--overwrite", action="store_true", help="replace the output of an earlier run in --out (else such a directory is refused)")
     r.add_argument("--auto-off", type=float, default=0.0, metavar="PROBE_S",
-                   help="first probe the scene this many simulated seconds and switch off the fluid-force terms below 1%% of each particle's largest (ifprs.info.prune_scene)")
+                   help="first probe the scene this many simulated seconds and switch off the fluid-force terms below 1%% of each particle's largest (ifprs.info.prune)")
     r.set_defaults(fn=cmd_run)
     i = sub.add_parser("info", help="resolved parameters, counts, cost and warnings of a scene")
     i.add_argument("scene", nargs="?", help="scene TOML file (default: the built-in default scene)")

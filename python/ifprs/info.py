@@ -8,11 +8,16 @@ import re
 from pathlib import Path
 from typing import Any, Iterator, Optional
 
+from . import stability
+from .errors import SceneError
+from .scene import Scene, diameter_range
+from .scene_schema import SCENE
+from .schema import walk
+from .simulation import Simulation
+
 
 def _units() -> dict:
     """Unit of every scene key path (list indices as ``[]``, variants merged)."""
-    from .schema import walk
-    from .scene_schema import SCENE
 
     out: dict = {}
     for path, param in walk(SCENE):
@@ -48,7 +53,6 @@ def resolved_parameters(scene: Any) -> list[tuple[str, Any, str]]:
 def collision_warnings(scene: Any) -> list[str]:
     """DEM sub-steps per collision below the accuracy boundary of ``docs/stability.md``
     (``ifprs.stability.min_collision_steps``) for the least elastic material."""
-    from . import stability
 
     dem = scene["dem"]
     n, model = int(dem["collision_resolution_steps"]), dem["contact_model"]
@@ -99,7 +103,6 @@ def oddity_warnings(scene: Any) -> list[str]:
 
 def largest_diameter(dist: Any) -> float:
     """The largest diameter [m] a resolved size distribution can draw (:func:`ifprs.scene.diameter_range`)."""
-    from .scene import diameter_range
 
     return diameter_range(dist)[1]
 
@@ -112,7 +115,6 @@ def overlap_warnings(scene: Any, max_particles: int = 5000) -> list[str]:
     not checked (said so)."""
     import numpy as np
 
-    from . import stability
 
     mats = {m["name"]: m for m in scene["materials"]}
     pos, dia, mat = [], [], []
@@ -195,7 +197,6 @@ def _stable_suggestion(scene: Any, key: str, suggested: Any) -> bool:
     sub-steps per collision than the restitution needs)."""
     if key != "collision_steps":
         return True
-    from . import stability
 
     for m in scene["materials"]:
         if m.get("restitution") is None:
@@ -224,7 +225,6 @@ def packing_warnings(scene: Any, dp_over_dx: Optional[float]) -> list[str]:
     diameter over smallest cell) past the largest ratio at which it kept a packed bed
     below the densest sphere packing without clamped cells (``stability.max_bed_ratio``,
     docs/stability.md "alpha_c approaching packing")."""
-    from . import stability
 
     coupling = scene.get("coupling") or {}
     kernel = coupling.get("kernel", "gaussian_polynomial")
@@ -282,13 +282,10 @@ def scene_info(scene: Any, threads: Optional[int] = None, probe_s: float = 0.0) 
     (:func:`probe_budget`) and the forces it could switch off."""
     import math
 
-    from .errors import SceneError
 
     if not (isinstance(probe_s, (int, float)) and math.isfinite(probe_s) and probe_s >= 0.0):
         raise SceneError(f"probe_s = {probe_s!r}: the probe run must be a finite time >= 0 s (0: no probe)")
-    from .simulation import Simulation
 
-    from .scene import Scene
 
     scene = scene if isinstance(scene, Scene) else Scene(scene)
     sim = Simulation(scene, threads=threads)
@@ -331,7 +328,7 @@ def scene_info(scene: Any, threads: Optional[int] = None, probe_s: float = 0.0) 
 # fluid-force term (docs/speed-vs-accuracy.md, "Model no more than a scene needs").
 BUDGET_FRACTION = 0.01
 FORCE_TERMS = ("buoyancy", "pressure_viscous", "added_mass", "drag", "lateral")
-# What switching a negligible term off sets in the scene (``prune_scene``). Drag is
+# What switching a negligible term off sets in the scene (``prune``). Drag is
 # the coupling itself and is never switched off. The lateral term is the explicit
 # lateral force: the lifts (Magnus, Saffman, the shape lift) and vortex shedding;
 # the models that act through the drag (shape and wall drag factors, the dispersion
@@ -381,7 +378,6 @@ def force_budget(snapshots: Any) -> dict:
             continue
         missing = [f"force_{t}" for t in FORCE_TERMS if f"force_{t}" not in tab.schema.names]
         if missing:
-            from .errors import SceneError
 
             raise SceneError(f"force_budget: the snapshot has no column {missing[0]}; take the snapshots with particles(forces=True) of a scene with a fluid")
         for t in FORCE_TERMS:
@@ -409,7 +405,6 @@ def probe_budget(scene: Any, probe_s: float, every_steps: int = 5, threads: Opti
     """Runs the scene for ``probe_s`` simulated seconds and returns its force budget
     (:func:`force_budget`) over snapshots every ``every_steps`` steps. The probe sees only
     the start of the run: a force negligible there may matter later (say so)."""
-    from .simulation import Simulation
 
     sim = Simulation(scene, threads=threads)
     snaps = []
@@ -435,7 +430,7 @@ def budget_notes(budget: dict, scene: Any, probe_s: float) -> list[str]:
     return out
 
 
-def prune_scene(scene: Any, probe_s: float, threads: Optional[int] = None, budget: Optional[dict] = None) -> tuple[Any, list[str]]:
+def prune(scene: Any, probe_s: float, threads: Optional[int] = None, budget: Optional[dict] = None) -> tuple[Any, list[str]]:
     """Model no more than a scene needs: runs :func:`probe_budget` for ``probe_s``
     simulated seconds from the scene's initial state and returns the scene with every
     fluid-force term switched off whose share stayed below ``BUDGET_FRACTION`` of each
@@ -449,8 +444,6 @@ def prune_scene(scene: Any, probe_s: float, threads: Optional[int] = None, budge
     (:func:`probe_budget` of the same scene and ``probe_s``)."""
     import math
 
-    from .errors import SceneError
-    from .scene import Scene
 
     if not (isinstance(probe_s, (int, float)) and math.isfinite(probe_s) and probe_s > 0.0):
         raise SceneError(f"auto_off = {probe_s!r}: the probe must be a finite time > 0 s")

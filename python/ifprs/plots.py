@@ -22,6 +22,8 @@ import numpy as np
 import pyarrow as pa
 
 from . import analysis as an
+from .scene import Scene
+from .writers import read_series
 
 
 def _mpl():
@@ -177,17 +179,21 @@ def velocity_over_angle(summary: pa.Table, path: str | Path) -> Path:
 
 
 def plot_run(run_dir: str | Path, out: Optional[str | Path] = None, times: Sequence[float] = ()) -> list[Path]:
-    """Snapshot pictures (by id and by speed) and the speed bands of one run directory."""
-    from .writers import read_series
+    """Snapshot pictures (by id and by speed) of one run directory, and the speed bands of its
+    test section when its scene (``scene.toml``) has a pipe."""
 
     run_dir = Path(run_dir)
     parquet = run_dir / "parquet" if (run_dir / "parquet").is_dir() else run_dir
     out = Path(out) if out else run_dir / "pictures"
     out.mkdir(parents=True, exist_ok=True)
     run = read_series(parquet)
-    series = an.time_series(run)
-    t0, t1 = an.detect_phases(series)
-    written = [speed_bands(series, out / "speed_bands.png", (t0, t1), title=str(run_dir.name))]
+    written = []
+    scene_file = run_dir / "scene.toml"
+    if scene_file.exists() and an.has_pipe(scene := Scene.load(scene_file)):
+        # the speed bands of the test section need the run's pipe
+        series = an.time_series(run, an.PipeGeometry.of(scene))
+        t0, t1 = an.detect_phases(series)
+        written.append(speed_bands(series, out / "speed_bands.png", (t0, t1), title=str(run_dir.name)))
     all_t = np.unique(run.column("time_s").to_numpy())
     pick = list(times) or [float(all_t[len(all_t) // 2]), float(all_t[-1])]
     fields = None

@@ -9,7 +9,7 @@ from :data:`SCENE`. All quantities are SI; units are in the key names.
 
 from __future__ import annotations
 
-from .schema import ListOf, Param, Table, Variant
+from .schema import ListOf, Param, Table, Variant, reference_markdown
 
 F, I, B, S = float, int, bool, str
 
@@ -340,7 +340,6 @@ SCENE = Table(
 
 def reference_text() -> str:
     """``docs/scene-reference.md`` as the schema gives it."""
-    from .schema import reference_markdown
 
     return (
         "# Scene reference\n\n"

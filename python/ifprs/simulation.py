@@ -26,7 +26,7 @@ import pyarrow as pa
 from . import _core
 from .errors import OutputError, SceneError
 from .progress import Progress
-from .scene import Scene
+from .scene import Scene, diameter_range
 
 SceneLike = Union[Scene, Mapping[str, Any], str, Path]
 
@@ -170,26 +170,18 @@ class Simulation:
     ``scene`` is a :class:`~ifprs.scene.Scene`, a dict with the same
     structure, or a path to a TOML file. ``threads`` sets the number of
     worker threads (default: all cores); results do not depend on it beyond
-    floating-point reduction order. With ``auto_off_s`` > 0 a probe of that
-    many simulated seconds first measures the force budget, and the fluid-force
-    terms it finds negligible are switched off for the run
-    (:func:`ifprs.info.prune_scene`): ``scene`` is then the pruned scene and
-    ``auto_off_notes`` says what was switched off (or kept) and why.
+    floating-point reduction order. To switch off the fluid-force terms a
+    probe run finds negligible, prune the scene first
+    (``scene, notes = ifprs.prune(scene, probe_s)``, what ``ifprs run --auto-off``
+    does) and simulate the pruned scene.
     """
 
-    def __init__(self, scene: SceneLike, *, threads: Optional[int] = None, auto_off_s: float = 0.0, _engine: Any = None):
+    def __init__(self, scene: SceneLike, *, threads: Optional[int] = None, _engine: Any = None):
         threads = check_threads(threads)
         if isinstance(scene, (str, Path)):
             scene = Scene.load(scene)
         elif not isinstance(scene, Scene):
             scene = Scene(scene)
-        #: What ``auto_off_s`` switched off, or kept although negligible, and why (one note
-        #: per fluid-force term; empty without it).
-        self.auto_off_notes: list[str] = []
-        if auto_off_s:
-            from .info import prune_scene
-
-            scene, self.auto_off_notes = prune_scene(scene, auto_off_s, threads=threads)
         self.scene: Scene = scene
         self._engine = _engine if _engine is not None else _core.Engine(scene.to_toml(), scene.hash(), threads)
         self._callbacks: list[_Hook] = []
@@ -220,7 +212,6 @@ class Simulation:
         ``expected_kg`` (rate times that window), ``delivered_kg`` and ``particles``,
         ``owed_kg`` (mass it could not place yet) and ``warning`` (None, or why the delivery
         fell short of the set rate by more than 5 % and more than one rock)."""
-        from .scene import diameter_range
 
         out = []
         mats = {m["name"]: m for m in self.scene["materials"]}

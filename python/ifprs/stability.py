@@ -50,13 +50,16 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Optional
 
+from .analysis import speed
+from .simulation import Simulation
+from .verify import cases
+
 DATA = Path(__file__).resolve().parent / "data" / "stability.json"
 RESTITUTION_TOLERANCE = 0.01
 
 
 def _max_fluid_speed(sim) -> float:
     """Largest fluid speed |u_f| of any cell of ``sim`` [m/s]."""
-    from .analysis import speed
 
     return float(speed(sim.fields()).max())
 
@@ -85,7 +88,6 @@ def pair_restitution(e: float, steps: int, model: str = "hertz", speed_m_s: floa
     """Measured coefficient of restitution of :func:`pair_scene`: the relative normal
     speed after the rocks have separated over the one before (exact without fluid and
     gravity: nothing else acts on them)."""
-    from .simulation import Simulation
 
     sim = Simulation(pair_scene(e, steps, model, speed_m_s, gap_m))
     try:
@@ -123,7 +125,6 @@ def suspension_run(dt_s: float, fluid_side_drag: str, until_s: float = 0.2) -> d
     [m/s], and the error that stopped it (None if it ran through)."""
     import numpy as np
 
-    from .simulation import Simulation
 
     sim = Simulation(suspension_scene(dt_s, fluid_side_drag))
     out = {"dt_s": dt_s, "fluid_side_drag": fluid_side_drag, "drag_number": 0.0, "error": None}
@@ -148,9 +149,6 @@ def sliding_layer_run(dt_s: float, until_s: float = 1.0, average_from_s: float =
     end, and the error that stopped it (None if it ran through)."""
     import numpy as np
 
-    from .analysis import speed
-    from .simulation import Simulation
-    from .verify import cases
 
     sc = cases.sliding_layer_scene()
     sc["time"]["dt_s"] = dt_s
@@ -200,7 +198,6 @@ def release_speed(overlap_fraction: float, e: float, d_p: float = 0.014, rho_p: 
 def overlap_release(overlap_fraction: float, e: float = 0.5, youngs_modulus_pa: float = 6e7, d_p: float = 0.014) -> float:
     """Relative speed [m/s] of two rocks placed at rest overlapping by
     ``overlap_fraction d_p``, after they have separated (no fluid, no gravity)."""
-    from .simulation import Simulation
 
     c = 0.1
     half = 0.5 * d_p * (1.0 - overlap_fraction)
@@ -255,8 +252,6 @@ def bed_run(d_over_dx: float, kernel: str, gamma: float = 1.0, until_s: float = 
 
     import numpy as np
 
-    from .analysis import speed
-    from .simulation import Simulation
 
     out = {"d_over_dx": d_over_dx, "kernel": kernel, "gamma": gamma, "max_alpha_p": 0.0, "clamped_cells": 0, "steps": 0, "error": None,
            "bed_rms_speed_m_s": float("nan"), "max_fluid_speed_m_s": float("nan"), "fluid_cells": 0}

@@ -54,7 +54,12 @@ from typing import Any, Callable, Optional, Sequence
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from . import analysis as an
+from . import scenes
 from .errors import SceneError
+from .scene import Scene
+from .simulation import Simulation
+from .writers import ParquetWriter
 
 ALLOWED_KEYS = {"name", "preset", "scene", "output", "until_s", "fixed", "grid", "extra", "snapshot_every_s", "threads_per_case"}
 
@@ -76,7 +81,6 @@ def check_sweep(spec: dict, base: Path = Path(".")) -> dict:
     if ("preset" in spec) == ("scene" in spec):
         raise SceneError("sweep: give exactly one of 'preset' (a function of ifprs.scenes) or 'scene' (a scene file)")
     if "preset" in spec:
-        from . import scenes
 
         if not callable(getattr(scenes, spec["preset"], None)) or spec["preset"].startswith("_"):
             raise SceneError(f"sweep.preset = {spec['preset']!r} is not a preset of ifprs.scenes")
@@ -155,8 +159,6 @@ def case_name(params: dict) -> str:
 
 def build_scene(spec: dict, params: dict):
     """The scene of one case."""
-    from . import scenes
-    from .scene import Scene
 
     params = {k: v for k, v in params.items() if k != "label"}  # a name, not a parameter
     if "preset" in spec:
@@ -177,8 +179,6 @@ def build_scene(spec: dict, params: dict):
 
 def run_case(spec: dict, params: dict) -> dict:
     """Runs one case (in a Dask worker); never raises: failures become a row."""
-    from .simulation import Simulation
-    from .writers import ParquetWriter
 
     name = case_name(params)
     row: dict[str, Any] = {"case": name, "params": json.dumps(params, sort_keys=True), "status": "ok", "error": ""}
@@ -200,9 +200,8 @@ def run_case(spec: dict, params: dict) -> dict:
             sim.close()  # the snapshots written so far stay readable after a failure
         wall = time.perf_counter() - t0
         row.update(simulated_s=sim.time, steps=sim.step_count, wall_s=wall, wall_s_per_simulated_s=wall / max(sim.time, 1e-300))
-        from . import analysis as an
 
-        if an.pipe_geometry_of(scene) is not None:
+        if an.has_pipe(scene):
             row.update(an.pipe_summary(scene, out))
     except Exception as e:  # noqa: BLE001 - a sweep reports every failure and goes on
         row.update(status="failed", error=f"{type(e).__name__}: {e}", traceback=traceback.format_exc(), wall_s=time.perf_counter() - t0)

@@ -8,7 +8,11 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
+from ifprs import Scene, SceneError, scenes
 from ifprs import analysis as an
+
+# the synthetic snapshots below are of the thesis's lab pipe (120 mm, mouth at z = 0, 14 mm rocks)
+LAB = an.PipeGeometry.thesis()
 
 
 def snap(z, x=None, y=None, w=None, d=0.014, t=0.0):
@@ -29,17 +33,17 @@ def test_clusters_are_split_at_gaps_of_one_and_a_half_diameters():
     d = 0.014
     # three groups: 4 touching particles, a single, 3 touching particles
     z = [0.1, 0.1 + d, 0.1 + 2 * d, 0.1 + 3 * d, 0.5, 0.9, 0.9 + 1.2 * d, 0.9 + 2.4 * d]
-    cl = an.clusters(snap(z))
+    cl = an.clusters(snap(z), LAB)
     assert [c.n for c in cl] == [4, 1, 3]
     assert cl[0].length_m == pytest.approx(4 * d)
-    st = an.cluster_stats(snap(z), min_size=3)
+    st = an.cluster_stats(snap(z), LAB, min_size=3)
     assert st.n_clusters == 2 and st.n_singles == 1 and st.max_size == 4
     assert st.mean_gap_m == pytest.approx(0.9 - (0.1 + 3 * d))
 
 
 def test_particles_outside_the_test_section_are_not_counted():
     s = snap([-0.05, 0.2, 1.43, 1.45, 2.5])
-    assert an.in_test_section(s).tolist() == [False, True, True, False, False]
+    assert an.in_test_section(s, LAB).tolist() == [False, True, True, False, False]
 
 
 def test_dispersion_index_separates_even_random_and_clustered_layers():
@@ -47,7 +51,7 @@ def test_dispersion_index_separates_even_random_and_clustered_layers():
     even = np.linspace(0.0, 1.44, 100, endpoint=False) + 0.007
     random = rng.uniform(0, 1.44, 100)
     clustered = np.concatenate([c + rng.uniform(0, 0.06, 20) for c in (0.1, 0.4, 0.7, 1.0, 1.3)])
-    di = [an.cluster_stats(snap(z)).dispersion_index for z in (even, random, clustered)]
+    di = [an.cluster_stats(snap(z), LAB).dispersion_index for z in (even, random, clustered)]
     assert di[0] < 0.3 and 0.4 < di[1] < 2.0 and di[2] > 4.0
 
 
@@ -60,7 +64,7 @@ def test_phases_and_production_of_a_synthetic_run_match_the_construction():
         v = 0.8 * min(1.0, t / 0.5)
         tables.append(snap(np.linspace(0.01, 1.43, n), w=np.full(n, -v), t=t))
     run = pa.concat_tables(tables)
-    ss = an.steady_state(run, d_p=d, rho_p=rho)
+    ss = an.steady_state(run, LAB, d_p=d, rho_p=rho)
     assert ss.t_start_s == pytest.approx(0.5, abs=0.03)
     assert ss.t_end_s == pytest.approx(2.0, abs=0.05)
     assert ss.mean_speed_m_s == pytest.approx(0.8, rel=1e-3)
@@ -72,13 +76,13 @@ def test_flow_classes_follow_the_documented_thresholds():
     rng = np.random.default_rng(1)
     z = rng.uniform(0, 1.44, 200)
     wall = snap(z)  # all on the lower wall, random along the pipe
-    assert an.classify(wall).classes == "A"
+    assert an.classify(wall, LAB).classes == "A"
     clustered = snap(np.concatenate([c + rng.uniform(0, 0.05, 40) for c in (0.2, 0.6, 1.0, 1.35)]))
-    assert an.classify(clustered).classes == "A,C"
+    assert an.classify(clustered, LAB).classes == "A,C"
     r = 0.045 * np.sqrt(rng.uniform(0, 1, 200))
     th = rng.uniform(0, 2 * np.pi, 200)
     chaos = snap(z, x=r * np.cos(th), y=r * np.sin(th))
-    assert an.classify(chaos).classes == "E"
+    assert an.classify(chaos, LAB).classes == "E"
 
 
 def test_lateral_spread_series_measures_the_cross_section_spread_of_synthetic_snapshots():
@@ -94,7 +98,7 @@ def test_lateral_spread_series_measures_the_cross_section_spread_of_synthetic_sn
     s3 = snap(z, x=0.03 * np.cos(phi), y=0.03 * np.sin(phi), t=0.2)
     # a particle above the test section does not count
     s4 = snap(np.append(z, 2.0), x=np.append(x2, 0.0), t=0.3)
-    ls = an.lateral_spread_series([s1, s2, s3, s4], t_window=(0.0, 0.25))
+    ls = an.lateral_spread_series([s1, s2, s3, s4], LAB, t_window=(0.0, 0.25))
     assert ls.time_s.tolist() == [0.0, 0.1, 0.2, 0.3]
     assert ls.count.tolist() == [8, 8, 8, 8]
     assert ls.off_wall_fraction.tolist() == [0.0, 0.5, 1.0, 0.5]
@@ -112,7 +116,7 @@ def test_lateral_spread_series_measures_the_cross_section_spread_of_synthetic_sn
     assert ls.mean_radial_std_m == pytest.approx((0.5 * (R - 0.5 * d)) / 3)
     # an empty snapshot gives NaN and is left out of the means
     empty = snap([2.0], t=0.05)
-    ls2 = an.lateral_spread_series([s1, empty, s2], t_window=(0.0, 1.0))
+    ls2 = an.lateral_spread_series([s1, empty, s2], LAB, t_window=(0.0, 1.0))
     assert ls2.count.tolist() == [8, 0, 8] and math.isnan(ls2.radial_std_m[1])
     assert ls2.mean_off_wall_fraction == pytest.approx(0.25)
 
@@ -132,18 +136,18 @@ def test_mouth_outflow_counts_the_mass_that_leaves_the_pipe_and_matches_n_u_m_ov
         ids = np.concatenate([np.arange(len(z0)), 1000 + np.arange(len(z0))])[keep]
         tables.append(tb.set_column(0, "id", pa.array(ids.astype(np.uint64))))
     run = pa.concat_tables(tables)
-    out = an.mouth_outflow(run, rho_p=rho)
+    out = an.mouth_outflow(run, LAB, rho_p=rho)
     expected = v / gap * m_p
     assert out.mean_rate() == pytest.approx(expected, rel=0.03)
     assert out.cumulative_kg[-1] == pytest.approx(expected * 0.98, rel=0.05)
-    ss_n = np.mean([an.in_test_section(t).sum() for t in tables])
+    ss_n = np.mean([an.in_test_section(t, LAB).sum() for t in tables])
     assert ss_n * v * m_p / an.TEST_SECTION_M == pytest.approx(expected, rel=0.03)
 
 
 def test_mouth_outflow_counts_a_rock_that_re_enters_the_pipe_back():
     z_series = [0.05, -0.02, 0.01, -0.03]  # out, back in, out again: net one rock out
     tables = [snap([z], w=[-0.5], t=0.1 * k) for k, z in enumerate(z_series)]
-    out = an.mouth_outflow(pa.concat_tables(tables), rho_p=2650.0)
+    out = an.mouth_outflow(pa.concat_tables(tables), LAB)
     m_p = 2650.0 * math.pi / 6 * 0.014**3
     assert out.cumulative_kg.tolist() == pytest.approx([m_p, 0.0, m_p])
 
@@ -164,11 +168,31 @@ def test_the_steady_window_of_a_production_fed_run_starts_after_the_head_has_lef
         else:
             n = int(80 * (1 + rng.uniform(-0.1, 0.1)))
         tables.append(snap(np.linspace(0.01, 1.43, n), w=np.full(n, -0.75), t=round(t, 9)))
-    s = an.time_series(pa.concat_tables(tables))
+    s = an.time_series(pa.concat_tables(tables), LAB)
     t0, t1 = an.detect_phases(s, fed=True)
     assert t0 == pytest.approx(5.2, abs=0.051) and t1 == pytest.approx(8.0)
-    ss = an.steady_state(None, series=s, fed=True)
+    ss = an.steady_state(None, LAB, series=s, fed=True)
     assert ss.n_mean == pytest.approx(80, rel=0.05)
     # a run that ends before the plateau has no window
-    short = an.time_series(pa.concat_tables(tables[:90]))
+    short = an.time_series(pa.concat_tables(tables[:90]), LAB)
     assert an.detect_phases(short, fed=True)[0] is None
+
+
+def test_the_geometry_comes_from_the_runs_scene_and_a_scene_without_a_pipe_is_refused():
+    # another pipe: 200 mm, 1 m long, 10 mm rocks of 2400 kg/m^3, tilted towards +y
+    sc = scenes.inclined_fall_pipe(angle_deg=45, pipe_diameter_m=0.2, pipe_length_m=1.0, d_p=0.01, rho_p=2400.0, n_particles=50)
+    d = sc.to_dict()
+    d["gravity_m_s2"] = [0.0, 9.81 / 2**0.5, -9.81 / 2**0.5]
+    g = an.PipeGeometry.of(Scene(d))
+    assert (g.radius_m, g.mouth_z_m, g.test_length_m) == (0.1, 0.0, 1.0)  # the whole pipe when shorter than 1.44 m
+    assert (g.rock_diameter_m, g.rock_density_kg_m3) == (0.01, 2400.0)
+    assert g.lower_side == pytest.approx((0.0, 1.0))
+    assert an.PipeGeometry.of(scenes.inclined_fall_pipe()).test_length_m == an.TEST_SECTION_M
+    # a rock at r = 0.08 m is inside this pipe, outside the thesis's
+    s = snap([0.5], x=[0.08])
+    assert an.in_pipe(s, g).tolist() == [True] and an.in_pipe(s, LAB).tolist() == [False]
+    # the settling sphere has no pipe: refused, not measured as the thesis's pipe
+    assert not an.has_pipe(scenes.settling_sphere())
+    with pytest.raises(SceneError, match="no pipe wall") as e:
+        an.PipeGeometry.of(scenes.settling_sphere())
+    assert e.value.key == "dem.walls"

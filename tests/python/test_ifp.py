@@ -98,8 +98,9 @@ def _placement_series(placement):
 
     L = 1.44
     n = int(round(0.025 * math.pi * 0.06**2 * L / (math.pi / 6 * 0.014**3)))
-    sim = Simulation(scenes.inclined_fall_pipe(angle_deg=60, n_particles=n, placement=placement, pipe_length_m=L, dx_pipe=0.015, dx_tank=0.045, tank_width_m=0.27, tank_below_m=0.27, tank_above_m=0.09))
-    geom = analysis.PipeGeometry(test_length_m=L)
+    scene = scenes.inclined_fall_pipe(angle_deg=60, n_particles=n, placement=placement, pipe_length_m=L, dx_pipe=0.015, dx_tank=0.045, tank_width_m=0.27, tank_below_m=0.27, tank_above_m=0.09)
+    sim = Simulation(scene)
+    geom = analysis.PipeGeometry.of(scene)
     t, di = [], []
     while sim.time < 1.6 - 1e-9:
         sim.step(50)

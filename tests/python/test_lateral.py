@@ -6,6 +6,8 @@ from __future__ import annotations
 import copy
 
 import numpy as np
+
+import ifprs
 import pytest
 
 from ifprs import SceneError, Simulation
@@ -161,21 +163,23 @@ def _resting(n=4, d=0.01):
 
 
 def test_auto_off_switches_off_the_negligible_terms_keeps_drag_and_the_lift_and_runs_the_pruned_scene():
-    from ifprs.info import BUDGET_FRACTION, probe_budget, prune_scene
+    from ifprs.info import BUDGET_FRACTION, probe_budget, prune
 
     sc = _resting()
     budget = probe_budget(sc, 0.05)
     assert all(budget[t]["p99_share"] < BUDGET_FRACTION for t in ("pressure_viscous", "added_mass", "drag", "lateral"))
     assert not budget["buoyancy"]["negligible"]
-    pruned, notes = prune_scene(sc, 0.05, budget=budget)
+    pruned, notes = prune(sc, 0.05, budget=budget)
     f, given = pruned.to_dict()["forces"], Scene(sc).to_dict()["forces"]
     assert f["fluid_stress"] == "off" and f["added_mass"] is False
     assert f["buoyancy"] is True and f["drag"] == given["drag"] and f["saffman"] is True  # drag and the lift stay
     assert {k: v for k, v in f.items() if k not in ("fluid_stress", "added_mass")} == {k: v for k, v in given.items() if k not in ("fluid_stress", "added_mass")}
     assert [n.split(" (")[0] for n in notes] == ["switched off the pressure viscous force", "switched off the added mass force", "kept the lateral force"]
     assert "forces.saffman" not in notes[2] and "saffman" in notes[2] and "-0.17 and -0.26" in notes[2]  # says why
-    sim = Simulation(sc, auto_off_s=0.05)
-    assert sim.scene.hash() == pruned.hash() and sim.auto_off_notes == notes
+    # the pre-step without a budget takes the same probe itself
+    again, again_notes = ifprs.prune(sc, 0.05)
+    assert again.hash() == pruned.hash() and again_notes == notes
+    sim = Simulation(again)
     a, b = Simulation(pruned), sim
     for s in (a, b):
         s.step(10)
@@ -183,30 +187,30 @@ def test_auto_off_switches_off_the_negligible_terms_keeps_drag_and_the_lift_and_
 
 
 def test_auto_off_keeps_a_negligible_saffman_lift_in_the_pipe_and_says_why():
-    from ifprs.info import prune_scene
+    from ifprs.info import prune
 
     # Saffman lift on rocks in a laminar pipe: 99th percentile 0.06 % of the largest force when written
     sc = _scene({"saffman": True}, turbulence="laminar")
-    pruned, notes = prune_scene(sc, 0.03)
+    pruned, notes = prune(sc, 0.03)
     assert pruned.to_dict()["forces"]["saffman"] is True
     assert len(notes) == 1 and notes[0].startswith("kept the lateral force (saffman)")
 
 
 def test_auto_off_of_a_scene_whose_lift_matters_switches_nothing_off():
-    from ifprs.info import prune_scene
+    from ifprs.info import prune
 
     # a shape lift of coefficient up to 0.3 (the default) is 15 % of the largest force here
     sc = _scene({"shape": True, "shape_lift_max": 0.3}, turbulence="laminar")
-    pruned, notes = prune_scene(sc, 0.03)
+    pruned, notes = prune(sc, 0.03)
     assert notes == [] and pruned.hash() == Scene(sc).hash()
 
 
 def test_auto_off_refuses_a_probe_that_is_not_a_positive_time():
-    from ifprs.info import prune_scene
+    from ifprs.info import prune
 
     for bad in (-1.0, float("nan"), float("inf")):
         with pytest.raises(SceneError, match="auto_off"):
-            prune_scene(_scene(), bad)
+            prune(_scene(), bad)
 
 
 def test_cli_run_auto_off_saves_the_pruned_scene_and_says_what_it_switched_off(tmp_path, capsys):

@@ -40,12 +40,12 @@ def case_series(run_dir: Path, case: str) -> Optional[pa.Table]:
         scene = Scene.load(run_dir / case / "scene.toml")
     except Exception:  # noqa: BLE001 - no snapshots: nothing to add to the record
         return None
-    geom = an.pipe_geometry_of(scene) or an.PipeGeometry()
+    geom = an.PipeGeometry.of(scene)
     s = an.time_series(run, geom)
     key = lambda t: round(float(t), 9)  # noqa: E731
     disp = {key(c.time_s): c.dispersion_index for c in an.cluster_series(run, geom=geom)}
     snaps = {key(t): snap for t, snap in an._snapshots(run)}
-    out = an.mouth_outflow(run, geom, rho_p=scene["materials"][0]["density_kg_m3"])
+    out = an.mouth_outflow(run, geom)
     t_all = sorted(snaps)
     # the outflow of the interval that ends at each snapshot
     rate = dict(zip(t_all[1:], out.rate_kg_s.tolist())) if len(out.rate_kg_s) == len(t_all) - 1 else {}

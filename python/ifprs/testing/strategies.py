@@ -17,7 +17,8 @@ from typing import Any
 from hypothesis import strategies as st
 
 from ..schema import Param, Table, Variant
-from ..scene_schema import FLUID, SCENE
+from ..scene import Scene, diameter_range
+from ..scene_schema import COUPLING, DEM, FLUID, FORCES, MATERIAL, OUTPUT, PARTICLE_GROUP, SCENE, TIME
 
 _FINITE = dict(allow_nan=False, allow_infinity=False)
 
@@ -110,7 +111,6 @@ def distributions(draw) -> dict:
 
 @st.composite
 def materials(draw, n: int) -> list[dict]:
-    from ..scene_schema import MATERIAL
 
     out = []
     for i in range(n):
@@ -123,7 +123,6 @@ def materials(draw, n: int) -> list[dict]:
 def _room_for_one_rock(ins: dict) -> None:
     """Widens an insertion region so it holds the smallest rock its distribution draws
     (a valid scene's rule: ``Scene`` refuses a region that can hold none)."""
-    from ..scene import Scene, diameter_range
 
     # resolve the distribution's defaults through a throw-away scene
     dist = Scene({"materials": [{"name": "m"}], "particles": [{"material": "m", "placement": "explicit", "positions_m": [0.0, 0.0, 0.0], "diameter": ins["diameter"]}]})["particles"][0]["diameter"]
@@ -141,7 +140,6 @@ def _room_for_one_rock(ins: dict) -> None:
 @st.composite
 def valid_scenes(draw) -> dict:
     """A scene dict that must validate."""
-    from ..scene_schema import COUPLING, DEM, FORCES, OUTPUT, PARTICLE_GROUP, TIME
 
     n_mat = draw(st.integers(min_value=1, max_value=3))
     mats = draw(materials(n_mat))

@@ -101,7 +101,6 @@ def write_docs(results: Sequence[CaseResult], path: Path) -> Path:
 
 
 def run(names: Sequence[str] = (), quick: bool = False) -> list[CaseResult]:
-    from . import cases  # noqa: F401  (registers the cases)
 
     names = list(names) or list(CASES)
     unknown = [n for n in names if n not in CASES]
@@ -118,7 +117,6 @@ def run(names: Sequence[str] = (), quick: bool = False) -> list[CaseResult]:
 
 def main(names: Sequence[str] = (), quick: bool = False, write_docs: Optional[Path] = None) -> int:
     """Runs the cases, prints their tables and, with ``write_docs`` (a path), writes them there."""
-    from . import cases  # noqa: F401
 
     if list(names) == ["--list"] or "list" in names:
         for n, fn in CASES.items():
@@ -131,3 +129,8 @@ def main(names: Sequence[str] = (), quick: bool = False, write_docs: Optional[Pa
         p = globals()["write_docs"](results, Path(write_docs))
         print(f"wrote {p}")
     return 0 if all(r.passed for r in results) else 1
+
+
+# The cases register themselves with @case; they import CaseResult from this module, so
+# they are imported once it is complete (the one import not at the top of a module).
+from . import cases  # noqa: E402,F401

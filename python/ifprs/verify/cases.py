@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .. import scenes
+from .. import _core, scenes
 from ..simulation import Simulation
 from . import CaseResult, case, read_csv
 
@@ -78,7 +78,6 @@ def distance_factor(quick: bool = False) -> CaseResult:
     """Distance-factor study (thesis figure 5.10): settling error against gamma d_p / dx at dx = d_p."""
     gammas = [0.5, 0.6] if quick else [0.3, 0.5, 0.6, 0.7, 0.8, 1.0, 3.0]
     rows = []
-    from ifprs import _core
 
     threshold = _core.GAMMA_RATIO_THRESHOLD
     ok = True
