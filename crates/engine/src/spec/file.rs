@@ -12,7 +12,11 @@
 //! ...). An unknown key, a missing key, a value of the wrong type and an
 //! unknown enum value are all refused with [`EngineError::Scene`] naming the
 //! key path and, for enums, the allowed values: a typo never selects a
-//! different model. (Enum keys inside a `shape`/`kind`-tagged table are read
+//! different model.
+//!
+//! Longer than most files on purpose: it is one concern (the scene file), and
+//! each type's two conversions (file to spec, spec to file) sit next to the
+//! type, so that a new key is added in one place. (Enum keys inside a `shape`/`kind`-tagged table are read
 //! as strings and checked by [`named`]: serde's tagged enums lose the path
 //! below the tag.)
 

@@ -39,7 +39,6 @@ use crate::transfer::{
 use crate::CouplingError;
 use rayon::prelude::*;
 
-#[path = "checkpoint.rs"]
 mod checkpoint;
 
 /// How the drag reaction enters the fluid momentum equation.
