@@ -30,7 +30,6 @@ from .plots import plot_run
 from .scene import Scene
 from .simulation import MAX_THREADS, Simulation
 from .sweep import load_sweep, run_sweep
-from .writers import ParquetWriter, VTKWriter
 
 
 def _load(path: Optional[str]):
@@ -118,19 +117,12 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(f"auto-off: {note}")
     sim = Simulation(scene, threads=args.threads)
     scene = sim.scene  # the scene that runs (pruned by --auto-off)
-    scene.save(out / "scene.toml")
-    o = scene["output"]
-    writers = []
-    if "parquet" in o["formats"]:
-        plane = None if o["fields_slice"] == "all" else (o["fields_slice"][0], 0.0)
-        writers.append(ParquetWriter(out / "parquet", particles=o["particles"], fields=o["fields"] and scene["fluid"] is not None, forces=o["forces"], fields_plane=plane))
-    if "vtk" in o["formats"]:
-        writers.append(VTKWriter(out / "vtk", particles=o["particles"], fields=o["fields"] and scene["fluid"] is not None, forces=o["forces"]))
     until = scene["time"]["end_s"] if args.until is None else args.until
     t0 = time.perf_counter()
     interrupted = False
     try:
-        sim.run(until=until, progress=not args.quiet, writers=writers)
+        # the scene's [output] table says what is written (scene.toml, parquet/, vtk/)
+        sim.run(until=until, progress=not args.quiet, out=out)
     except KeyboardInterrupt:
         # Ctrl-C stops between two steps: the snapshots so far are whole; say so in the summary
         interrupted = True
@@ -155,7 +147,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
         print(f"wrote {out}/summary.json (interrupted at t = {sim.time:.4g} s)", file=sys.stderr)
         raise KeyboardInterrupt
-    pictures = _pipe_outputs(scene, out, summary) if "parquet" in o["formats"] else []
+    pictures = _pipe_outputs(scene, out, summary) if "parquet" in scene["output"]["formats"] else []
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
     print(f"wrote {out}/: scene.toml, summary.json" + "".join(f", {p.name}/" for p in out.iterdir() if p.is_dir()))
     print(f"simulated {sim.time:.3g} s in {wall:.3g} s wall ({summary['wall_s_per_simulated_s']:.3g} s per simulated s)")

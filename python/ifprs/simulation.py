@@ -27,6 +27,7 @@ from . import _core
 from .errors import OutputError, SceneError
 from .progress import Progress
 from .scene import Scene, diameter_range
+from .writers import scene_writers
 
 SceneLike = Union[Scene, Mapping[str, Any], str, Path]
 
@@ -285,6 +286,8 @@ class Simulation:
         every: Union[Schedule, float, int, None] = None,
         writers: Iterable[Any] = (),
         exact: bool = False,
+        out: Optional[Union[str, Path]] = None,
+        mode: str = "new",
     ) -> "Simulation":
         """Runs until simulated time ``until`` [s] (default: the scene's ``time.end_s``).
 
@@ -296,6 +299,10 @@ class Simulation:
         ``callbacks`` run on ``every`` (a schedule, a float in seconds, or an int in
         steps; default every step). Ctrl-C stops between two steps and raises
         ``KeyboardInterrupt`` with the simulation in a consistent state.
+        ``out``: a run directory; the scene is saved there (``scene.toml``) and the
+        writers its ``[output]`` table asks for write there on its ``output.every_s``
+        schedule (:func:`ifprs.writers.scene_writers`; ``mode`` as for the writers:
+        ``"new"`` refuses a directory that holds another run's snapshots).
         """
         t_end = float(self.scene["time"]["end_s"] if until is None else until)
         if not math.isfinite(t_end):
@@ -307,6 +314,10 @@ class Simulation:
             raise SceneError(f"run(until={t_end:g}): the simulation is already at t = {self.time:g} s; until must be a later time")
         for cb in callbacks:
             self.add_callback(cb, every)
+        if out is not None:
+            writers = list(writers) + scene_writers(self.scene, out, mode)
+            Path(out).mkdir(parents=True, exist_ok=True)
+            self.scene.save(Path(out) / "scene.toml")
         for w in writers:
             self.add_writer(w)
         bar = Progress(self.time, t_end, steps_start=self.step_count) if progress else None

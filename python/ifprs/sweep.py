@@ -26,7 +26,9 @@ values whose Cartesian product is run, and extra single cases:
 Every case runs as one Dask task: on a local cluster by default (one worker
 per core, one engine thread per worker), or on the cluster whose scheduler
 address is given, so the same command scales to many machines. Each task
-writes its particle snapshots to ``output/<case>/`` (Parquet) and returns a
+writes what its scene's ``[output]`` table asks for to ``output/<case>/``
+(``scene.toml``, ``parquet/``, ``vtk/``; ``snapshot_every_s`` in the sweep sets
+``output.every_s`` of every case) and returns a
 summary row (parameters, wall time, cost per simulated second, and for pipe
 scenes the steady mean speed, production, cluster statistics and flow
 class). Rows are collected into ``output/summary.parquet``, rewritten after
@@ -59,7 +61,6 @@ from . import scenes
 from .errors import SceneError
 from .scene import Scene
 from .simulation import Simulation
-from .writers import ParquetWriter
 
 ALLOWED_KEYS = {"name", "preset", "scene", "output", "until_s", "fixed", "grid", "extra", "snapshot_every_s", "threads_per_case"}
 
@@ -90,7 +91,6 @@ def check_sweep(spec: dict, base: Path = Path(".")) -> dict:
     out.setdefault("fixed", {})
     out.setdefault("grid", {})
     out.setdefault("extra", [])
-    out.setdefault("snapshot_every_s", 0.05)
     out.setdefault("threads_per_case", 1)
     for k, v in out["grid"].items():
         if not isinstance(v, list) or not v:
@@ -190,12 +190,15 @@ def run_case(spec: dict, params: dict) -> dict:
         out = Path(spec["output"]) / name
         if out.exists():  # a case run again (resumed after a failure) starts from an empty directory
             shutil.rmtree(out)
-        out.mkdir(parents=True)
-        scene.save(out / "scene.toml")
+        if spec.get("snapshot_every_s") is not None:  # the sweep's interval for every case
+            d = scene.to_dict()
+            d["output"]["every_s"] = float(spec["snapshot_every_s"])
+            scene = Scene(d)
+            row["scene_hash"] = scene.hash()
         sim = Simulation(scene, threads=spec.get("threads_per_case", 1))
-        sim.add_writer(ParquetWriter(out), every=float(spec["snapshot_every_s"]))
         try:
-            sim.run(until=until, progress=False)
+            # the case scene's [output] table says what is written (scene.toml, parquet/, vtk/)
+            sim.run(until=until, progress=False, out=out)
         finally:
             sim.close()  # the snapshots written so far stay readable after a failure
         wall = time.perf_counter() - t0

@@ -200,8 +200,12 @@ class ParquetWriter:
 
 
 def read_series(directory: PathLike, kind: str = "particles") -> pa.Table:
-    """Every complete snapshot of a run, as one table sorted by time (partial files are ignored)."""
+    """Every complete snapshot of a run, as one table sorted by time (partial files are ignored).
+    ``directory``: a :class:`ParquetWriter`'s directory, or a run directory that holds one
+    as ``parquet/`` (what ``Simulation.run(out=...)``, ``ifprs run`` and ``ifprs sweep`` write)."""
     d = Path(directory) / kind
+    if not d.is_dir() and (Path(directory) / "parquet" / kind).is_dir():
+        d = Path(directory) / "parquet" / kind
     if not d.is_dir():
         raise OutputError(f"no {kind} dataset in {directory}")
     table = ds.dataset(str(d), format="parquet").to_table()
@@ -309,4 +313,23 @@ def fields_mesh(table: pa.Table, sim: Any):
     return meshio.Mesh(pts, [("hexahedron", hexes[keep])], cell_data=data)
 
 
-__all__ = ["ParquetWriter", "VTKWriter", "read_series", "fields_mesh"]
+
+def scene_writers(scene: Any, directory: PathLike, mode: str = "new") -> list:
+    """The writers a scene's ``[output]`` table asks for, under the run directory
+    ``directory``: Parquet snapshots in ``directory/parquet``, ParaView files in
+    ``directory/vtk`` (``output.formats``), with the particles, fields (of a scene with a
+    fluid; ``output.fields_slice``) and force columns ``[output]`` selects. ``mode`` as for
+    :class:`ParquetWriter`. The one place that reads ``[output]``: ``Simulation.run(out=...)``
+    uses it, and so do ``ifprs run`` and ``ifprs sweep`` through it."""
+    o = scene["output"]
+    fields = bool(o["fields"]) and scene["fluid"] is not None
+    out = Path(directory)
+    writers: list = []
+    if "parquet" in o["formats"]:
+        plane = None if o["fields_slice"] == "all" else (o["fields_slice"][0], 0.0)
+        writers.append(ParquetWriter(out / "parquet", particles=o["particles"], fields=fields, forces=o["forces"], fields_plane=plane, mode=mode))
+    if "vtk" in o["formats"]:
+        writers.append(VTKWriter(out / "vtk", particles=o["particles"], fields=fields, forces=o["forces"], mode=mode))
+    return writers
+
+__all__ = ["ParquetWriter", "VTKWriter", "read_series", "fields_mesh", "scene_writers"]

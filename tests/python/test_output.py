@@ -179,3 +179,29 @@ def test_landing_on_an_exact_time_takes_no_step_shorter_than_half_the_nominal_st
         dts.append(eng.last_report()["dt_s"])
     assert eng.time == until
     assert len(dts) == 2 and min(dts) >= 0.5 * dt * (1.0 - 1e-9), dts
+
+
+def test_the_scenes_output_table_is_honoured_alike_by_simulation_run_the_cli_and_a_sweep(tmp_path):
+    from ifprs.cli import main as cli_main
+    from ifprs.sweep import check_sweep, run_sweep
+
+    d = _small_scene(n=12)
+    d["output"].update(every_s=0.02, formats=["parquet", "vtk"], forces=False)
+    scene = ifprs.Scene(d)
+    scene.save(tmp_path / "s.toml")
+    Simulation(scene, threads=1).run(until=0.06, progress=False, out=tmp_path / "py")
+    assert cli_main(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "cli"), "--until", "0.06", "--quiet", "--threads", "1"]) == 0
+    spec = check_sweep({"name": "o", "scene": str(tmp_path / "s.toml"), "output": str(tmp_path / "sw"), "until_s": 0.06, "fixed": {}})
+    run_sweep(spec, n_workers=1)
+    (case,) = [p for p in (tmp_path / "sw").iterdir() if p.is_dir()]
+
+    def files(root):  # what [output] asks for (ifprs run adds its summary.json and pictures/)
+        rel = (str(p.relative_to(root)) for p in root.rglob("*") if p.is_file())
+        return sorted(f for f in rel if f != "summary.json" and not f.startswith("pictures/"))
+
+    want = files(tmp_path / "py")
+    assert "scene.toml" in want and any(f.startswith("vtk/") for f in want)
+    assert len([f for f in want if f.startswith("parquet/particles/")]) == 4  # t = 0, 0.02, 0.04, 0.06
+    assert files(tmp_path / "cli") == want and files(case) == want
+    a, b, c = (read_series(p) for p in (tmp_path / "py", tmp_path / "cli", case))
+    assert a.equals(b) and a.equals(c)

@@ -49,7 +49,7 @@ def test_two_worker_sweep_keeps_good_results_and_reports_the_failed_case(tmp_pat
     assert rows[5]["simulated_s"] == pytest.approx(0.02)
     t = pq.read_table(tmp_path / "out" / "summary.parquet")
     assert t.num_rows == 3
-    assert (tmp_path / "out" / rows[8]["case"] / "particles").is_dir()
+    assert (tmp_path / "out" / rows[8]["case"] / "parquet" / "particles").is_dir()
 
 
 def test_resumed_sweep_reruns_only_the_failed_and_missing_cases(tmp_path):
