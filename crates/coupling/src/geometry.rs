@@ -247,6 +247,105 @@ impl CellGeometry {
     }
 }
 
+// --------------------------------------------------------------------------
+// Vorticity of the cell velocity
+// --------------------------------------------------------------------------
+
+/// Curl of the cell-centred velocity `(u, v, w)` into `out` [1/s], by
+/// central differences between fluid neighbours (one-sided next to solid
+/// cells and non-periodic domain ends; zero in solid cells and, in 2D, for
+/// derivatives along y). Parallel over z-slabs, each cell independent.
+pub fn curl(geom: &CellGeometry, vel: [&[Real]; 3], out: [&mut [Real]; 3]) {
+    use rayon::prelude::*;
+    let [nx, ny, _] = geom.n;
+    let slab = nx * ny;
+    let stride = [1usize, nx, slab];
+    let fluid: Vec<bool> = geom
+        .fluid_fraction
+        .iter()
+        .map(|&k| k > crate::geometry::MIN_FLUID_FRACTION)
+        .collect();
+    // per axis and index: (lower neighbour, its coordinate), (upper neighbour, its coordinate)
+    type Nb = Option<(usize, Real)>;
+    let nbs: Vec<Vec<(Nb, Nb)>> = (0..3)
+        .map(|a| {
+            let n = geom.n[a];
+            let x = &geom.centres[a];
+            let per = geom.periodic[a] && n > 1;
+            (0..n)
+                .map(|i| {
+                    if a == 1 && geom.two_d {
+                        return (None, None);
+                    }
+                    let lo = if i > 0 {
+                        Some((i - 1, x[i - 1]))
+                    } else if per {
+                        Some((n - 1, x[n - 1] - geom.length(a)))
+                    } else {
+                        None
+                    };
+                    let hi = if i + 1 < n {
+                        Some((i + 1, x[i + 1]))
+                    } else if per {
+                        Some((0, x[0] + geom.length(a)))
+                    } else {
+                        None
+                    };
+                    (lo, hi)
+                })
+                .collect()
+        })
+        .collect();
+    let [u, v, w] = vel;
+    let [o0, o1, o2] = out;
+    o0.par_chunks_mut(slab)
+        .zip(o1.par_chunks_mut(slab))
+        .zip(o2.par_chunks_mut(slab))
+        .enumerate()
+        .for_each(|(k, ((a0, a1), a2))| {
+            for j in 0..ny {
+                for i in 0..nx {
+                    let l = i + nx * j;
+                    let c = l + slab * k;
+                    if !fluid[c] {
+                        a0[l] = 0.0;
+                        a1[l] = 0.0;
+                        a2[l] = 0.0;
+                        continue;
+                    }
+                    let idx = [i, j, k];
+                    // d(field)/dx_a for the three fields at once
+                    let deriv = |a: usize| -> [Real; 3] {
+                        let ia = idx[a];
+                        let (lo, hi) = nbs[a][ia];
+                        let x0 = geom.centres[a][ia];
+                        let at = |q: usize| c - ia * stride[a] + q * stride[a];
+                        let lo = lo.map(|(q, x)| (at(q), x)).filter(|&(cc, _)| fluid[cc]);
+                        let hi = hi.map(|(q, x)| (at(q), x)).filter(|&(cc, _)| fluid[cc]);
+                        let (cl, xl, cu, xu) = match (lo, hi) {
+                            (Some((cl, xl)), Some((cu, xu))) => (cl, xl, cu, xu),
+                            (None, Some((cu, xu))) => (c, x0, cu, xu),
+                            (Some((cl, xl)), None) => (cl, xl, c, x0),
+                            (None, None) => return [0.0; 3],
+                        };
+                        let inv = 1.0 / (xu - xl);
+                        [
+                            (u[cu] - u[cl]) * inv,
+                            (v[cu] - v[cl]) * inv,
+                            (w[cu] - w[cl]) * inv,
+                        ]
+                    };
+                    let dx = deriv(0);
+                    let dy = deriv(1);
+                    let dz = deriv(2);
+                    a0[l] = dy[2] - dz[1];
+                    a1[l] = dz[0] - dx[2];
+                    a2[l] = dx[1] - dy[0];
+                }
+            }
+        });
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

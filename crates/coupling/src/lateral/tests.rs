@@ -3,7 +3,7 @@
 
 use super::*;
 use crate::forces::{DragModel, FluidProps};
-use crate::geometry::CellGeometry;
+use crate::geometry::{curl, CellGeometry};
 use ifprs_core::math::vec3;
 
 const WATER: FluidProps = FluidProps {

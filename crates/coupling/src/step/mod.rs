@@ -645,7 +645,7 @@ impl CoupledSystem {
             }
             let f = &self.fluid;
             let [c0, c1, c2] = &mut lat.cell_vorticity;
-            crate::lateral::curl(
+            crate::geometry::curl(
                 &self.geom,
                 [f.u().as_slice(), f.v().as_slice(), f.w().as_slice()],
                 [c0, c1, c2],
