@@ -1,0 +1,204 @@
+//! What a committed velocity gives once per state: LES viscosity, fluxes, the
+//! explicit terms and every cell output.
+
+use super::*;
+
+impl FluidSolver {
+    /// Recomputes LES viscosity, fluxes, explicit terms and all cell outputs
+    /// from the committed velocity (`dt > 0`: Du/Dt uses the previous cell velocity).
+    pub(super) fn refresh(&mut self, dt: Real) {
+        if dt <= 0.0 {
+            // no history: the next step starts with forward Euler
+            self.dt_prev = 0.0;
+        }
+        self.refresh_explicit();
+        self.explicit_valid = true;
+        // outside a step (construction, new initial field): every cell, solid ones included
+        self.outputs(dt, true);
+    }
+
+    /// Ghosts, LES, fluxes and the explicit operator at the current level.
+    pub(crate) fn refresh_explicit(&mut self) {
+        // the velocity (and with it the sub-grid viscosity) has changed
+        self.rates = None;
+        for a in 0..3 {
+            self.fill_velocity_ghosts(a);
+        }
+        self.les();
+        self.compute_kc();
+        for a in 0..3 {
+            self.compute_flux(a);
+        }
+        for a in 0..3 {
+            self.explicit_terms(a);
+        }
+    }
+
+    /// Copies the coupling inputs into padded arrays (with ghosts), checking
+    /// them on fluid cells; computes alpha at the faces.
+    pub(crate) fn load_inputs(&mut self) -> Result<(), FvmError> {
+        let n = self.n;
+        let lc = self.lay_c;
+        let amin = self.params.alpha_min;
+        let grid = &self.grid;
+        let th = &self.th;
+        let cs = &self.cell_spans;
+        let checks: [(&'static str, &[Real], Real, Real); 6] = [
+            ("alpha_c", self.alpha_c.as_slice(), amin, 1.0 + 1e-9),
+            ("alpha_c_prev", self.alpha_prev.as_slice(), amin, 1.0 + 1e-9),
+            ("force_density_x", self.force[0].as_slice(), -Real::MAX, Real::MAX),
+            ("force_density_y", self.force[1].as_slice(), -Real::MAX, Real::MAX),
+            ("force_density_z", self.force[2].as_slice(), -Real::MAX, Real::MAX),
+            ("drag_coeff", self.drag.as_slice(), 0.0, Real::MAX),
+        ];
+        for (name, v, _, _) in checks.iter() {
+            ensure!(
+                v.len() == grid.cells(),
+                FvmError::SizeMismatch { what: name, expected: grid.cells(), got: v.len() }
+            );
+        }
+        // one pass: copy into the padded arrays, remember the first bad cell per slab
+        let (ap, dp) = (SyncPtr(self.alpha_pad.as_mut_ptr()), SyncPtr(self.drag_pad.as_mut_ptr()));
+        let fp = [
+            SyncPtr(self.fpad[0].as_mut_ptr()),
+            SyncPtr(self.fpad[1].as_mut_ptr()),
+            SyncPtr(self.fpad[2].as_mut_ptr()),
+        ];
+        let bad = (0..n[2])
+            .into_par_iter()
+            .with_min_len(cs.min_slabs())
+            .map(|k| {
+                let mut first: Option<(usize, usize)> = None; // (flat cell, check index)
+                for j in 0..n[1] {
+                    let (lo, hi) = cs.row(j, k);
+                    for i in lo..hi {
+                        let cc = lc.at(i, j, k);
+                        if th[cc] <= 0.0 {
+                            continue;
+                        }
+                        let c = grid.index(i, j, k);
+                        for (q, (_, v, lo_, hi_)) in checks.iter().enumerate() {
+                            let x = v[c];
+                            if !(x >= *lo_ && x <= *hi_) && first.is_none() {
+                                first = Some((c, q));
+                            }
+                        }
+                        // SAFETY: slab k of every padded array is written by this task only.
+                        unsafe {
+                            ap.write(cc, checks[0].1[c]);
+                            dp.write(cc, checks[5].1[c]);
+                            for a in 0..3 {
+                                fp[a].write(cc, checks[2 + a].1[c]);
+                            }
+                        }
+                    }
+                }
+                first
+            })
+            .reduce(
+                || None,
+                |x, y| match (x, y) {
+                    (Some(a), Some(b)) => Some(if a.0 <= b.0 { a } else { b }),
+                    (a, b) => a.or(b),
+                },
+            );
+        if let Some((c, q)) = bad {
+            let (name, v, lo, hi) = checks[q];
+            return Err(FvmError::InvalidField { field: name, cell: grid.ijk(c), value: v[c], min: lo, max: hi });
+        }
+        let per = self.per;
+        fill_cell_ghosts(&lc, n, per, &mut self.alpha_pad, |_, _| CellGhost::ZeroGradient);
+        fill_cell_ghosts(&lc, n, per, &mut self.drag_pad, |_, _| CellGhost::ZeroGradient);
+        for a in 0..3 {
+            fill_cell_ghosts(&lc, n, per, &mut self.fpad[a], |_, _| CellGhost::ZeroGradient);
+        }
+        // alpha at faces (solid-aware mean of the two cells)
+        for a in 0..3 {
+            let comp = &mut self.comps[a];
+            if !comp.solved {
+                continue;
+            }
+            let (th, al) = (&self.th, &self.alpha_pad);
+            let afp = SyncPtr(comp.af.as_mut_ptr());
+            let dm = lc.s[a];
+            for_node_rows(&comp.lay, &comp.spans, comp.full_range(), |p0, i0, i1, j, k| {
+                let (n, cp) = (i1 - i0, lc.at(i0, j, k));
+                let (thp, thm, alp, alm) =
+                    (&th[cp..cp + n], &th[cp - dm..cp - dm + n], &al[cp..cp + n], &al[cp - dm..cp - dm + n]);
+                // SAFETY: each row is visited by one task.
+                let out = unsafe { afp.slice(p0, n) };
+                for q in 0..n {
+                    out[q] = face_mean(thm[q], thp[q], alm[q], alp[q], 1.0);
+                }
+            });
+        }
+        Ok(())
+    }
+
+    /// Dynamic-pressure ghosts: the open-boundary value, periodic copies, or zero gradient.
+    pub(crate) fn set_pd_ghosts(&mut self) {
+        let bcs = self.params.boundaries;
+        let is2d = self.is2d;
+        fill_cell_ghosts(&self.lay_c, self.n, self.per, &mut self.pd, |a, s| match bcs.get(a, s) {
+            BoundaryCondition::Open { p_dyn } if !(is2d && a == 1) => CellGhost::Value(p_dyn),
+            _ => CellGhost::ZeroGradient,
+        });
+    }
+
+    /// Boundary nodes: walls 0, open zero-gradient u* (c_f from the boundary cell), periodic copies.
+    pub(crate) fn boundary_predictor(&mut self, dt: Real) {
+        let n = self.n;
+        let inv_rho = 1.0 / self.params.density;
+        let lc = self.lay_c;
+        let bcs = self.params.boundaries;
+        for a in 0..3 {
+            let comp = &mut self.comps[a];
+            if !comp.solved {
+                continue;
+            }
+            let lay = comp.lay;
+            let m = lay.m;
+            let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+            for jc in 0..m[c] {
+                for jb in 0..m[b] {
+                    let mut q = [0usize; 3];
+                    q[b] = jb;
+                    q[c] = jc;
+                    let at = |q: [usize; 3]| lay.at(q[0], q[1], q[2]);
+                    if self.per[a] {
+                        let mut qn = q;
+                        qn[a] = n[a];
+                        let (i0, i1) = (at(q), at(qn));
+                        comp.us[i1] = comp.us[i0];
+                        comp.cf[i1] = comp.cf[i0];
+                        continue;
+                    }
+                    for side in 0..2 {
+                        let mut qb = q;
+                        qb[a] = if side == 0 { 0 } else { n[a] };
+                        let ib = at(qb);
+                        match bcs.get(a, side) {
+                            BoundaryCondition::Open { .. } if comp.ap[ib] > 0.0 => {
+                                let mut qi = qb;
+                                qi[a] = if side == 0 { 1 } else { n[a] - 1 };
+                                let mut qc = qb;
+                                if side == 1 {
+                                    qc[a] -= 1;
+                                }
+                                let cell = lc.at(qc[0], qc[1], qc[2]);
+                                let alpha = comp.af[ib];
+                                let d = alpha / dt + self.drag_pad[cell] * inv_rho;
+                                comp.us[ib] = if n[a] > 1 { comp.us[at(qi)] } else { comp.u[ib] };
+                                comp.cf[ib] = alpha * inv_rho / d;
+                            }
+                            _ => {
+                                comp.us[ib] = 0.0;
+                                comp.cf[ib] = 0.0;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
