@@ -185,7 +185,6 @@ def run_case(spec: dict, params: dict) -> dict:
     t0 = time.perf_counter()
     try:
         scene = build_scene(spec, params)
-        row["scene_hash"] = scene.hash()
         until = float(spec.get("until_s", scene["time"]["end_s"]))
         out = Path(spec["output"]) / name
         if out.exists():  # a case run again (resumed after a failure) starts from an empty directory
@@ -194,7 +193,7 @@ def run_case(spec: dict, params: dict) -> dict:
             d = scene.to_dict()
             d["output"]["every_s"] = float(spec["snapshot_every_s"])
             scene = Scene(d)
-            row["scene_hash"] = scene.hash()
+        row["scene_hash"] = scene.hash()
         sim = Simulation(scene, threads=spec.get("threads_per_case", 1))
         try:
             # the case scene's [output] table says what is written (scene.toml, parquet/, vtk/)

@@ -36,6 +36,16 @@ pub struct ParticleView<'a> {
 }
 
 impl<'a> ParticleView<'a> {
+    /// The positions and diameters of the DEM's particles.
+    pub fn of(p: &'a ifprs_dem::Particles) -> Self {
+        ParticleView {
+            x: p.x.as_slice(),
+            y: p.y.as_slice(),
+            z: p.z.as_slice(),
+            diameter: p.diameter.as_slice(),
+        }
+    }
+
     /// Number of particles.
     pub fn len(&self) -> usize {
         self.x.len()

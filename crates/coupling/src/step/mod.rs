@@ -311,12 +311,7 @@ impl CoupledSystem {
 
     fn check(&self) -> Result<(), CouplingError> {
         let p = self.dem.particles();
-        let view = ParticleView {
-            x: p.x.as_slice(),
-            y: p.y.as_slice(),
-            z: p.z.as_slice(),
-            diameter: p.diameter.as_slice(),
-        };
+        let view = ParticleView::of(p);
         check_particles(&self.geom, &self.params.kernel, &view)?;
         if self.params.strict && self.params.kernel.kind.is_gaussian() {
             for i in 0..p.len() {

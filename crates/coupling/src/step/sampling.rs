@@ -68,12 +68,7 @@ impl CoupledSystem {
         }
         {
             let p = self.dem.particles();
-            let view = ParticleView {
-                x: p.x.as_slice(),
-                y: p.y.as_slice(),
-                z: p.z.as_slice(),
-                diameter: p.diameter.as_slice(),
-            };
+            let view = ParticleView::of(p);
             let f = &self.fluid;
             let pp = &mut self.pp;
             let [u0, u1, u2] = &mut pp.u;

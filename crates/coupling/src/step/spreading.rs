@@ -104,12 +104,7 @@ impl CoupledSystem {
                 self.pp.neg_f[a][i] = -self.pp.f_int[a][i];
             }
         }
-        let view = ParticleView {
-            x: p.x.as_slice(),
-            y: p.y.as_slice(),
-            z: p.z.as_slice(),
-            diameter: p.diameter.as_slice(),
-        };
+        let view = ParticleView::of(p);
         let slab = self.geom.n[0] * self.geom.n[1];
         // the cell fields are non-zero only where the last spread wrote
         {

@@ -1118,7 +1118,6 @@ impl From<&SceneSpec> for SceneFile {
                 .get(i)
                 .map_or_else(|| format!("#{i}"), |m| m.name.clone())
         };
-        let material_of_wall = |i: usize| Some(name(i));
         SceneFile {
             name: s.name.clone(),
             description: String::new(),
@@ -1201,7 +1200,7 @@ impl From<&SceneSpec> for SceneFile {
                     .walls
                     .iter()
                     .map(|w| {
-                        let material = material_of_wall(w.material);
+                        let material = Some(name(w.material));
                         match &w.shape {
                             WallShapeSpec::Plane { point, normal } => WallFile::Plane {
                                 point_m: a3(point),
