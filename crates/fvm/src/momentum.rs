@@ -636,44 +636,8 @@ struct ExplicitRows<'a> {
 unsafe fn explicit_slab<const A: usize, const LL: bool, const FB: bool, const FC: bool>(ctx: &ExplicitRows, k: usize) {
     let b_ = (A + 1) % 3;
     let c_ = (A + 2) % 3;
-    let ExplicitRows {
-        range,
-        spans,
-        la,
-        lc,
-        cb,
-        cc,
-        u,
-        fl,
-        ap,
-        ive,
-        ub,
-        flb,
-        uc,
-        flc,
-        kc,
-        s_a,
-        s_b,
-        s_c,
-        lsa,
-        lsb,
-        lsc,
-        bs_b,
-        bnb_a,
-        cs_c,
-        cnb_a,
-        iw_a,
-        idc_a,
-        idc_b,
-        iw_b,
-        idc_c,
-        iw_c,
-        aop,
-        vop,
-        eop,
-        g,
-        two3,
-    } = *ctx;
+    let ExplicitRows { range, spans, la, lc, cb, cc, iw_a, idc_a, idc_b, iw_b, idc_c, iw_c, aop, vop, eop, g, .. } =
+        *ctx;
     for j in range[1][0]..range[1][1] {
         let (lo, hi) = spans.row(j, k);
         let (lo, hi) = (lo.max(range[0][0]), hi.min(range[0][1]));
@@ -704,81 +668,133 @@ unsafe fn explicit_slab<const A: usize, const LL: bool, const FB: bool, const FC
             let f = q[c_] + g;
             (idc_c[f + 1], idc_c[f], iw_c[f])
         };
+        let len = hi - lo;
         // SAFETY: the row span [pa0 + lo, pa0 + hi) of the outputs belongs to this task (slab k);
         // every stencil offset stays inside the padded arrays (ghost layers).
         unsafe {
-            let len = hi - lo;
-            let ao = aop.slice(pa0 + lo, len);
-            let vo = vop.slice(pa0 + lo, len);
-            let eo = eop.slice(pa0 + lo, len);
-            for i in lo..hi {
-                macro_rules! ld {
-                    ($s:expr, $i:expr) => {
-                        *$s.get_unchecked($i)
-                    };
-                }
-                let p = pa0 + i;
-                let cp = c0 + i;
-                let cm = cp - lsa;
-                let up = ld!(u, p);
-                let (ihp, ihm, icvw) = if A == 0 {
-                    (ld!(iw_a, i + g), ld!(iw_a, i + g - 1), ld!(idc_a, i + g))
-                } else {
-                    (ra_p, ra_m, ra_c)
-                };
-                // advection, direction A
-                let fp = 0.5 * (ld!(fl, p) + ld!(fl, p + s_a));
-                let fm = 0.5 * (ld!(fl, p - s_a) + ld!(fl, p));
-                let ue_p = interp::<LL>(ld!(u, p - s_a), up, ld!(u, p + s_a), ld!(u, p + 2 * s_a), fp);
-                let ue_m = interp::<LL>(ld!(u, p - 2 * s_a), ld!(u, p - s_a), up, ld!(u, p + s_a), fm);
-                let mut nsum = fp * (ue_p - up) - fm * (ue_m - up);
-                // viscous, direction A, and the dilatation of cells cp and cm
-                let (kcp, kcm) = (ld!(kc, cp), ld!(kc, cm));
-                let dua_p = (ld!(u, p + s_a) - up) * ihp;
-                let dua_m = (up - ld!(u, p - s_a)) * ihm;
-                let mut lap = (kcp * dua_p - kcm * dua_m) * icvw;
-                let mut div_p = dua_p;
-                let mut div_m = dua_m;
-                let mut tr_edges = 0.0;
-                // the two transverse directions (same operation order as axis b, then c)
-                macro_rules! transverse {
-                    ($flat:expr, $d:expr, $s_d:expr, $ls:expr, $p0:expr, $us:expr, $fls:expr, $ss:expr, $nba:expr,
-                         $r:expr, $idc:expr, $iw:expr) => {
-                        if !$flat {
-                            let nb0 = $p0 + i;
-                            let cp_m = nb0;
-                            let cp_p = nb0 + $ss;
-                            let cm_m = nb0 - $nba;
-                            let cm_p = cm_m + $ss;
-                            let fpb = 0.5 * (ld!($fls, cm_p) + ld!($fls, cp_p));
-                            let fmb = 0.5 * (ld!($fls, cm_m) + ld!($fls, cp_m));
-                            let (um, upl) = (ld!(u, p - $s_d), ld!(u, p + $s_d));
-                            let e_p = interp::<LL>(um, up, upl, ld!(u, p + 2 * $s_d), fpb);
-                            let e_m = interp::<LL>(ld!(u, p - 2 * $s_d), um, up, upl, fmb);
-                            nsum += fpb * (e_p - up) - fmb * (e_m - up);
-                            let (ihpb, ihmb, icvb) =
-                                if $d == 0 { (ld!($idc, i + g + 1), ld!($idc, i + g), ld!($iw, i + g)) } else { $r };
-                            let kp = 0.25 * (kcm + kcp + ld!(kc, cm + $ls) + ld!(kc, cp + $ls));
-                            let km = 0.25 * (kcm + kcp + ld!(kc, cm - $ls) + ld!(kc, cp - $ls));
-                            lap += (kp * (upl - up) * ihpb - km * (up - um) * ihmb) * icvb;
-                            let (bpp, bmp, bpm, bmm) = (ld!($us, cp_p), ld!($us, cm_p), ld!($us, cp_m), ld!($us, cm_m));
-                            tr_edges += (kp * (bpp - bmp) - km * (bpm - bmm)) * (icvw * icvb);
-                            div_p += (bpp - bpm) * icvb;
-                            div_m += (bmp - bmm) * icvb;
-                        }
-                    };
-                }
-                transverse!(FB, b_, s_b, lsb, pb0, ub, flb, bs_b, bnb_a, (rb_p, rb_m, rb_c), idc_b, iw_b);
-                transverse!(FC, c_, s_c, lsc, pc0, uc, flc, cs_c, cnb_a, (rc_p, rc_m, rc_c), idc_c, iw_c);
-                let tr = (kcp * (dua_p - two3 * div_p) - kcm * (dua_m - two3 * div_m)) * icvw + tr_edges;
-                let active = ld!(ap, p) > 0.0;
-                let av = if active { nsum * ld!(ive, p) } else { 0.0 };
-                let vv = if active { lap + tr } else { 0.0 };
-                *ao.get_unchecked_mut(i - lo) = av;
-                *vo.get_unchecked_mut(i - lo) = vv;
-                *eo.get_unchecked_mut(i - lo) = vv - av;
-            }
+            explicit_row::<A, LL, FB, FC>(
+                ctx,
+                aop.slice(pa0 + lo, len),
+                vop.slice(pa0 + lo, len),
+                eop.slice(pa0 + lo, len),
+                [lo, pa0, c0, pb0, pc0],
+                [(ra_p, ra_m, ra_c), (rb_p, rb_m, rb_c), (rc_p, rc_m, rc_c)],
+            );
         }
+    }
+}
+
+/// One row span of [`explicit_slab`]: the outputs are parameters of their own
+/// (`&mut`, so the compiler knows they alias no input and vectorises the loop).
+///
+/// # Safety
+/// Every stencil offset of the span stays inside the padded arrays.
+#[inline(always)]
+unsafe fn explicit_row<const A: usize, const LL: bool, const FB: bool, const FC: bool>(
+    ctx: &ExplicitRows,
+    ao: &mut [Real],
+    vo: &mut [Real],
+    eo: &mut [Real],
+    [lo, pa0, c0, pb0, pc0]: [usize; 5],
+    [(ra_p, ra_m, ra_c), (rb_p, rb_m, rb_c), (rc_p, rc_m, rc_c)]: [(Real, Real, Real); 3],
+) {
+    let b_ = (A + 1) % 3;
+    let c_ = (A + 2) % 3;
+    let ExplicitRows {
+        u,
+        fl,
+        ap,
+        ive,
+        ub,
+        flb,
+        uc,
+        flc,
+        kc,
+        s_a,
+        s_b,
+        s_c,
+        lsa,
+        lsb,
+        lsc,
+        bs_b,
+        bnb_a,
+        cs_c,
+        cnb_a,
+        iw_a,
+        idc_a,
+        idc_b,
+        iw_b,
+        idc_c,
+        iw_c,
+        g,
+        two3,
+        ..
+    } = *ctx;
+    let len = ao.len().min(vo.len()).min(eo.len());
+    for q in 0..len {
+        let i = lo + q;
+        macro_rules! ld {
+            ($s:expr, $i:expr) => {
+                *$s.get_unchecked($i)
+            };
+        }
+        let p = pa0 + i;
+        let cp = c0 + i;
+        let cm = cp - lsa;
+        let up = ld!(u, p);
+        let (ihp, ihm, icvw) =
+            if A == 0 { (ld!(iw_a, i + g), ld!(iw_a, i + g - 1), ld!(idc_a, i + g)) } else { (ra_p, ra_m, ra_c) };
+        // advection, direction A
+        let fp = 0.5 * (ld!(fl, p) + ld!(fl, p + s_a));
+        let fm = 0.5 * (ld!(fl, p - s_a) + ld!(fl, p));
+        let ue_p = interp::<LL>(ld!(u, p - s_a), up, ld!(u, p + s_a), ld!(u, p + 2 * s_a), fp);
+        let ue_m = interp::<LL>(ld!(u, p - 2 * s_a), ld!(u, p - s_a), up, ld!(u, p + s_a), fm);
+        let mut nsum = fp * (ue_p - up) - fm * (ue_m - up);
+        // viscous, direction A, and the dilatation of cells cp and cm
+        let (kcp, kcm) = (ld!(kc, cp), ld!(kc, cm));
+        let dua_p = (ld!(u, p + s_a) - up) * ihp;
+        let dua_m = (up - ld!(u, p - s_a)) * ihm;
+        let mut lap = (kcp * dua_p - kcm * dua_m) * icvw;
+        let mut div_p = dua_p;
+        let mut div_m = dua_m;
+        let mut tr_edges = 0.0;
+        // the two transverse directions (same operation order as axis b, then c)
+        macro_rules! transverse {
+            ($flat:expr, $d:expr, $s_d:expr, $ls:expr, $p0:expr, $us:expr, $fls:expr, $ss:expr, $nba:expr,
+                     $r:expr, $idc:expr, $iw:expr) => {
+                if !$flat {
+                    let nb0 = $p0 + i;
+                    let cp_m = nb0;
+                    let cp_p = nb0 + $ss;
+                    let cm_m = nb0 - $nba;
+                    let cm_p = cm_m + $ss;
+                    let fpb = 0.5 * (ld!($fls, cm_p) + ld!($fls, cp_p));
+                    let fmb = 0.5 * (ld!($fls, cm_m) + ld!($fls, cp_m));
+                    let (um, upl) = (ld!(u, p - $s_d), ld!(u, p + $s_d));
+                    let e_p = interp::<LL>(um, up, upl, ld!(u, p + 2 * $s_d), fpb);
+                    let e_m = interp::<LL>(ld!(u, p - 2 * $s_d), um, up, upl, fmb);
+                    nsum += fpb * (e_p - up) - fmb * (e_m - up);
+                    let (ihpb, ihmb, icvb) =
+                        if $d == 0 { (ld!($idc, i + g + 1), ld!($idc, i + g), ld!($iw, i + g)) } else { $r };
+                    let kp = 0.25 * (kcm + kcp + ld!(kc, cm + $ls) + ld!(kc, cp + $ls));
+                    let km = 0.25 * (kcm + kcp + ld!(kc, cm - $ls) + ld!(kc, cp - $ls));
+                    lap += (kp * (upl - up) * ihpb - km * (up - um) * ihmb) * icvb;
+                    let (bpp, bmp, bpm, bmm) = (ld!($us, cp_p), ld!($us, cm_p), ld!($us, cp_m), ld!($us, cm_m));
+                    tr_edges += (kp * (bpp - bmp) - km * (bpm - bmm)) * (icvw * icvb);
+                    div_p += (bpp - bpm) * icvb;
+                    div_m += (bmp - bmm) * icvb;
+                }
+            };
+        }
+        transverse!(FB, b_, s_b, lsb, pb0, ub, flb, bs_b, bnb_a, (rb_p, rb_m, rb_c), idc_b, iw_b);
+        transverse!(FC, c_, s_c, lsc, pc0, uc, flc, cs_c, cnb_a, (rc_p, rc_m, rc_c), idc_c, iw_c);
+        let tr = (kcp * (dua_p - two3 * div_p) - kcm * (dua_m - two3 * div_m)) * icvw + tr_edges;
+        let active = ld!(ap, p) > 0.0;
+        let av = if active { nsum * ld!(ive, p) } else { 0.0 };
+        let vv = if active { lap + tr } else { 0.0 };
+        ao[q] = av;
+        vo[q] = vv;
+        eo[q] = vv - av;
     }
 }
 
