@@ -167,12 +167,11 @@ impl FluidSolver {
             let n = i1 - i0;
             let (ap, af, u) = (&ap[p0..p0 + n], &af[p0..p0 + n], &u[p0..p0 + n]);
             // SAFETY: each row is visited by one task.
-            let out = unsafe { fp.slice(p0, n) };
-            for q in 0..n {
+            crate::par::each_out(unsafe { fp.slice(p0, n) }, |q| {
                 let qq = [i0 + q, j, k];
                 let s = wb[qq[b]] * wc[qq[c]];
-                out[q] = ap[q] * s * af[q] * u[q];
-            }
+                ap[q] * s * af[q] * u[q]
+            });
         });
         fill_face_ghosts(&lay, a, n, per, &bcs, &mut comp.flux, true);
     }

@@ -18,6 +18,17 @@ pub(crate) struct SyncPtr(pub *mut Real);
 unsafe impl Send for SyncPtr {}
 unsafe impl Sync for SyncPtr {}
 
+/// `out[q] = f(q)` for every element of `out`. The output is a `&mut` parameter of
+/// its own, so the compiler knows it aliases none of the slices `f` reads (a slice
+/// made from a [`SyncPtr`] inside a loop tells it nothing) and vectorises the loop
+/// without runtime alias checks.
+#[inline(always)]
+pub(crate) fn each_out<F: Fn(usize) -> Real>(out: &mut [Real], f: F) {
+    for (q, o) in out.iter_mut().enumerate() {
+        *o = f(q);
+    }
+}
+
 impl SyncPtr {
     /// # Safety
     /// `i` in bounds; no other task writes element `i` concurrently and no
