@@ -257,6 +257,63 @@ impl Spans {
         }
     }
 
+    /// Two passes over the slabs fused into one wavefront, with the result of
+    /// `first(k)` for every slab followed by `second(k)` for every slab, where either
+    /// pass at slab `k` writes slab `k` only and reads slabs `k - 1 ..= k + 1`, and
+    /// `second(k)` needs `first` done on those three slabs while `first(k)` needs them
+    /// untouched by `second` (a red then a black Gauss-Seidel half-sweep). Inside a
+    /// range of slabs `second(k - 1)` follows `first(k)`, so the slabs' data are still
+    /// in cache; the ranges run as [`Self::par_balanced_two_phase`] does theirs (even
+    /// ones, then odd ones: tasks at the same time never own neighbouring slabs), each
+    /// doing `first` on all its slabs and `second` on its interior ones, then `second`
+    /// on every range's first slab and finally on every range's last slab. No slab
+    /// sees other values than in the two plain passes, so the result is the same bit
+    /// for bit, whatever the ranges.
+    pub fn par_balanced_fused<F1, F2>(&self, first: F1, second: F2)
+    where
+        F1: Fn(usize) + Sync + Send,
+        F2: Fn(usize) + Sync + Send,
+    {
+        let n = self.m[2];
+        let wave = |s: usize, e: usize, edges: bool| {
+            // second on s..e (all of it when `edges`, else the interior s + 1 .. e - 1)
+            let (lo, hi) = if edges { (s, e) } else { (s + 1, e.saturating_sub(1).max(s + 1)) };
+            for k in s..e {
+                first(k);
+                if k >= 1 && k - 1 >= lo && k - 1 < hi {
+                    second(k - 1);
+                }
+            }
+            if e >= 1 && e - 1 >= lo && e - 1 < hi {
+                second(e - 1);
+            }
+        };
+        if self.small() || n < 4 {
+            wave(0, n, true);
+            return;
+        }
+        // about four ranges per thread (balance), each of at least two slabs (a range's first and
+        // last slab differ)
+        let threads = rayon::current_num_threads().max(1);
+        let r = self.ranges((4 * threads).min(n / 2));
+        if (0..r.len()).any(|q| r.get(q).len() < 2) {
+            self.par_balanced_two_phase(first);
+            self.par_balanced_two_phase(second);
+            return;
+        }
+        for phase in 0..2 {
+            (0..r.len().div_ceil(2)).into_par_iter().for_each(|h| {
+                let q = 2 * h + phase;
+                if q < r.len() {
+                    let g = r.get(q);
+                    wave(g.start, g.end, false);
+                }
+            });
+        }
+        (0..r.len()).into_par_iter().for_each(|q| second(r.get(q).start));
+        (0..r.len()).into_par_iter().for_each(|q| second(r.get(q).end - 1));
+    }
+
     /// `partials[k] = f(k)` for every slab, in parallel over work-balanced ranges; the
     /// caller combines the partials in slab order, so results do not depend on the
     /// thread count.
@@ -335,5 +392,56 @@ impl Spans {
             m = m.max(b);
         }
         (s, m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+
+    /// `first(k)` sets `a[k]` from `b[k-1..=k+1]`, `second(k)` sets `b[k]` from
+    /// `a[k-1..=k+1]` (the dependence of a red and a black half-sweep).
+    fn passes(n: usize, fused: bool, spans: &Spans) -> Vec<u64> {
+        let a: Vec<AtomicU64> = (0..n).map(|k| AtomicU64::new((k as f64 * 0.37).to_bits())).collect();
+        let b: Vec<AtomicU64> = (0..n).map(|k| AtomicU64::new((k as f64 * 1.91 + 0.5).to_bits())).collect();
+        let get = |v: &[AtomicU64], k: isize| {
+            if k < 0 || k as usize >= n {
+                0.0
+            } else {
+                f64::from_bits(v[k as usize].load(Relaxed))
+            }
+        };
+        let first = |k: usize| {
+            let k_ = k as isize;
+            let x = 0.25 * get(&b, k_ - 1) + 0.5 * get(&b, k_) - 0.125 * get(&b, k_ + 1) + get(&a, k_).sqrt();
+            a[k].store(x.to_bits(), Relaxed);
+        };
+        let second = |k: usize| {
+            let k_ = k as isize;
+            let x = 0.3 * get(&a, k_ - 1) - 0.7 * get(&a, k_) + 0.2 * get(&a, k_ + 1) + get(&b, k_) * 0.5;
+            b[k].store(x.to_bits(), Relaxed);
+        };
+        if fused {
+            spans.par_balanced_fused(first, second);
+        } else {
+            (0..n).for_each(first);
+            (0..n).for_each(second);
+        }
+        a.iter().chain(b.iter()).map(|x| x.load(Relaxed)).collect()
+    }
+
+    #[test]
+    fn the_fused_pair_of_passes_equals_the_two_passes_bit_for_bit_for_any_thread_count() {
+        for n in [1, 3, 4, 5, 7, 16, 33, 64] {
+            // rows long enough that the spans are not `small` (the parallel path runs)
+            let spans = Spans::new([MIN_LEN / n + 1, 1, n], |i, _, k| (i + k) % 5 != 0 || i > 3);
+            let reference = passes(n, false, &spans);
+            for threads in [1, 2, 3, 4, 8] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let got = pool.install(|| passes(n, true, &spans));
+                assert_eq!(got, reference, "{n} slabs, {threads} threads");
+            }
+        }
     }
 }

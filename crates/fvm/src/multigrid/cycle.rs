@@ -81,12 +81,8 @@ impl<F: Float> Hierarchy<F> {
     fn vcycle(&mut self, fine: &Fine, pre: usize, post: usize) {
         let sm = &mut self.sm;
         for s in 0..pre {
-            if s == 0 {
-                sm.gs_first_red(fine);
-            } else {
-                sm.gs_colour(fine, 0);
-            }
-            sm.gs_colour(fine, 1);
+            // red then black (from the zero guess first)
+            sm.gs_pair(fine, if s == 0 { None } else { Some(0) });
         }
         if !self.coarse.is_empty() {
             sm.residual(fine);
@@ -107,8 +103,7 @@ impl<F: Float> Hierarchy<F> {
         }
         let sm = &mut self.sm;
         for _ in 0..post {
-            sm.gs_colour(fine, 1);
-            sm.gs_colour(fine, 0);
+            sm.gs_pair(fine, Some(1));
         }
     }
 

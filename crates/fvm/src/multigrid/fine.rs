@@ -359,26 +359,10 @@ impl<F: Float> Smoother<F> {
     /// The first red half-sweep from a zero initial guess: `rhs / diag` on red
     /// cells, zero on black ones (the values of a plain sweep from zero).
     pub fn gs_first_red(&mut self, fine: &Fine) {
-        let lay = fine.lay();
         let ptr = SendPtr(self.phi.as_mut_ptr());
         let (rhs, invd) = (&self.rhs[..], &self.inv_diag[..]);
-        let sp = &fine.spans;
-        sp.par_balanced(|k| {
-            for j in 0..sp.m[1] {
-                let (lo, hi) = sp.row(j, k);
-                if hi <= lo {
-                    continue;
-                }
-                let c = lay.at(lo, j, k);
-                let n = hi - lo;
-                // SAFETY: slab k is written by this task only.
-                let out = unsafe { ptr.slice(c, n) };
-                let first = (lo + j + k) % 2; // 0: the row starts on a red cell
-                for (q, (o, (&r, &d))) in out.iter_mut().zip(rhs[c..c + n].iter().zip(&invd[c..c + n])).enumerate() {
-                    *o = if (q + first) % 2 == 0 { r * d } else { F::ZERO };
-                }
-            }
-        });
+        // SAFETY: slab k is written by this task only.
+        fine.spans.par_balanced(|k| unsafe { first_red_slab(fine, ptr, rhs, invd, k) });
         fine.sync(&mut self.phi);
     }
 
@@ -386,25 +370,54 @@ impl<F: Float> Smoother<F> {
     /// and stay at (signed) zero, so the loop needs no branch.
     fn gs_sweep<const A2: bool>(&mut self, fine: &Fine, colour: usize) {
         let lay = fine.lay();
-        let s2 = lay.s[2];
         let ptr = SendPtr(self.phi.as_mut_ptr());
         let len = self.phi.len();
         let st = self.stencil(len, lay);
-        let sp = &fine.spans;
         let wide = wide_simd();
-        sp.par_balanced_two_phase(|k| {
-            for j in 0..sp.m[1] {
-                let (lo, hi) = sp.row(j, k);
-                if lo >= hi {
-                    continue;
-                }
-                let base = lay.at(0, j, k);
-                // every index below is inside the padded arrays (one ghost layer on every axis)
-                assert!(base + hi + s2 <= len && base + lo >= s2);
-                // SAFETY: the slab belongs to this task's range (two-phase ranges); bounds asserted.
-                unsafe { gs_row_dispatch::<F, A2>(wide, ptr, &st, base + lo, hi - lo, (lo + j + k + colour) % 2) };
+        // SAFETY: the slab belongs to this task's range (two-phase ranges).
+        fine.spans.par_balanced_two_phase(|k| unsafe { gs_slab::<F, A2>(fine, wide, ptr, &st, len, k, colour) });
+    }
+
+    /// A whole Gauss-Seidel sweep: colour `first` (`None`: the first red half-sweep
+    /// from a zero guess, [`Self::gs_first_red`]; `Some(c)`: colour `c`), then the other
+    /// colour, fused into one pass over the slabs ([`crate::par::Spans::par_balanced_fused`];
+    /// the same values as the two half-sweeps one after the other). Without a periodic
+    /// axis only: periodic ghosts are copied between the two half-sweeps.
+    pub fn gs_pair(&mut self, fine: &Fine, first: Option<usize>) {
+        if fine.periodic.iter().any(|&p| p) {
+            match first {
+                None => self.gs_first_red(fine),
+                Some(c) => self.gs_colour(fine, c),
             }
-        });
+            let second = first.map_or(1, |c| 1 - c);
+            return self.gs_colour(fine, second);
+        }
+        if fine.axis2 {
+            self.gs_pair_fused::<true>(fine, first);
+        } else {
+            self.gs_pair_fused::<false>(fine, first);
+        }
+    }
+
+    fn gs_pair_fused<const A2: bool>(&mut self, fine: &Fine, first: Option<usize>) {
+        let lay = fine.lay();
+        let ptr = SendPtr(self.phi.as_mut_ptr());
+        let len = self.phi.len();
+        let st = self.stencil(len, lay);
+        let (rhs, invd) = (&self.rhs[..], &self.inv_diag[..]);
+        let wide = wide_simd();
+        let second = first.map_or(1, |c| 1 - c);
+        // SAFETY: `par_balanced_fused` runs each pass on a slab in one task, never next
+        // to a slab another task writes at the same time.
+        fine.spans.par_balanced_fused(
+            |k| unsafe {
+                match first {
+                    None => first_red_slab(fine, ptr, rhs, invd, k),
+                    Some(c) => gs_slab::<F, A2>(fine, wide, ptr, &st, len, k, c),
+                }
+            },
+            |k| unsafe { gs_slab::<F, A2>(fine, wide, ptr, &st, len, k, second) },
+        );
     }
 
     /// `res = rhs - L phi` on the active cells (0 elsewhere in the spans).
@@ -433,5 +446,58 @@ impl<F: Float> Smoother<F> {
                 }
             }
         });
+    }
+}
+
+/// The first red half-sweep on slab `k` (see [`Smoother::gs_first_red`]).
+///
+/// # Safety
+/// No other task reads or writes slab `k` of `phi` meanwhile.
+#[inline(always)]
+unsafe fn first_red_slab<F: Float>(fine: &Fine, ptr: SendPtr<F>, rhs: &[F], invd: &[F], k: usize) {
+    let lay = fine.lay();
+    let sp = &fine.spans;
+    for j in 0..sp.m[1] {
+        let (lo, hi) = sp.row(j, k);
+        if hi <= lo {
+            continue;
+        }
+        let c = lay.at(lo, j, k);
+        let n = hi - lo;
+        let out = ptr.slice(c, n);
+        let first = (lo + j + k) % 2; // 0: the row starts on a red cell
+        for (q, (o, (&r, &d))) in out.iter_mut().zip(rhs[c..c + n].iter().zip(&invd[c..c + n])).enumerate() {
+            *o = if (q + first) % 2 == 0 { r * d } else { F::ZERO };
+        }
+    }
+}
+
+/// One colour's Gauss-Seidel update on slab `k` (see [`Smoother::gs_colour`]).
+///
+/// # Safety
+/// No other task writes slab `k` or its neighbours meanwhile, nor reads slab `k`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn gs_slab<F: Float, const A2: bool>(
+    fine: &Fine,
+    wide: bool,
+    ptr: SendPtr<F>,
+    st: &Stencil<F>,
+    len: usize,
+    k: usize,
+    colour: usize,
+) {
+    let lay = fine.lay();
+    let s2 = lay.s[2];
+    let sp = &fine.spans;
+    for j in 0..sp.m[1] {
+        let (lo, hi) = sp.row(j, k);
+        if lo >= hi {
+            continue;
+        }
+        let base = lay.at(0, j, k);
+        // every index below is inside the padded arrays (one ghost layer on every axis)
+        assert!(base + hi + s2 <= len && base + lo >= s2);
+        gs_row_dispatch::<F, A2>(wide, ptr, st, base + lo, hi - lo, (lo + j + k + colour) % 2);
     }
 }
