@@ -198,7 +198,7 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 def cmd_verify(args: argparse.Namespace) -> int:
 
-    return verify.main(args.cases, quick=args.quick, write_docs=args.write_docs)
+    return verify.main(args.cases, quick=args.quick, write_docs=args.write_docs, list_only=args.list)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -258,6 +258,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     i.set_defaults(fn=cmd_info)
     v = sub.add_parser("verify", help="run verification cases and print their tables")
     v.add_argument("cases", nargs="*", help="case names (default: all); see `ifprs verify --list`")
+    v.add_argument("--list", action="store_true", help="list the cases with their one-line descriptions and exit")
     v.add_argument("--quick", action="store_true", help="coarse, fast variants")
     v.add_argument(
         "--write-docs",

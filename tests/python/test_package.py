@@ -77,3 +77,16 @@ def test_the_package_imports_in_layers_without_a_cycle_or_a_function_level_worka
             if t in layer and layer[t] > layer[name]:
                 problems.append(f"{name}:{line} imports {target}, a later layer")
     assert problems == []
+
+
+def test_verify_list_names_every_case_with_its_description_and_runs_none(capsys, monkeypatch):
+    from ifprs import cli, verify
+
+    ran = []
+    monkeypatch.setattr(verify, "run", lambda *a, **k: ran.append(a) or [])
+    assert cli.main(["verify", "--list"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in out] == list(verify.CASES)
+    for line, fn in zip(out, verify.CASES.values()):
+        assert (fn.__doc__ or "").strip().splitlines()[0] in line
+    assert ran == []

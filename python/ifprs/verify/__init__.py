@@ -115,10 +115,11 @@ def run(names: Sequence[str] = (), quick: bool = False) -> list[CaseResult]:
     return out
 
 
-def main(names: Sequence[str] = (), quick: bool = False, write_docs: Optional[Path] = None) -> int:
-    """Runs the cases, prints their tables and, with ``write_docs`` (a path), writes them there."""
+def main(names: Sequence[str] = (), quick: bool = False, write_docs: Optional[Path] = None, list_only: bool = False) -> int:
+    """Runs the cases, prints their tables and, with ``write_docs`` (a path), writes them there;
+    ``list_only`` (``ifprs verify --list``) prints the case names with their descriptions instead."""
 
-    if list(names) == ["--list"] or "list" in names:
+    if list_only or "list" in names:
         for n, fn in CASES.items():
             print(f"{n:18s} {(fn.__doc__ or '').strip().splitlines()[0]}")
         return 0
