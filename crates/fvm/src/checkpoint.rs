@@ -157,6 +157,8 @@ fn solver_state_mut(
         steps,
         dt_prev,
         explicit_valid,
+        // Set by the coupling when it builds the system, not state.
+        alpha_lagged: _,
         // Scratch of the reductions; timings.
         part_arg: _,
         part_sm: _,

@@ -254,6 +254,9 @@ impl CoupledSystem {
         for c in &mut s.cell {
             c.resize(cells, 0.0);
         }
+        // the spread of a step places the particles where the last DEM advance left
+        // them: the change of alpha_c a step sees happened during the step before it
+        s.fluid.set_alpha_change_lagged(true);
         s.touch_everything();
         s.check()?;
         s.time = s.fluid.time();

@@ -212,6 +212,9 @@ pub struct FluidSolver {
     pub(crate) time: Real,
     pub(crate) steps: u64,
     pub(crate) dt_prev: Real,
+    /// Whether the change `alpha_c - alpha_c_prev` a step sees happened during the
+    /// step before it ([`FluidSolver::set_alpha_change_lagged`]).
+    pub(crate) alpha_lagged: bool,
     pub(crate) explicit_valid: bool,
     pub(crate) part_arg: Vec<(Real, usize)>,
     pub(crate) part_sm: Vec<(Real, Real)>,
@@ -465,6 +468,7 @@ impl FluidSolver {
             time: 0.0,
             steps: 0,
             dt_prev: 0.0,
+            alpha_lagged: false,
             explicit_valid: false,
             part_arg: Vec::with_capacity(nz),
             part_sm: Vec::with_capacity(nz),
@@ -543,6 +547,20 @@ impl FluidSolver {
     /// The pressure solver (levels, history of the last solve).
     pub fn multigrid(&self) -> &Multigrid {
         &self.mg
+    }
+
+    /// Declares when the fluid fraction changes: `false` (the default), `alpha_c`
+    /// is the fraction at the end of the step being taken, so `dalpha/dt =
+    /// (alpha_c - alpha_c_prev) / dt`; `true`, the change between the `alpha_c` of
+    /// two consecutive steps happened during the earlier step (a coupling that
+    /// spreads the particles where the last DEM advance left them), so the rate is
+    /// that change over the earlier step's length. With steps of equal length the two
+    /// are the same; with unequal ones only the second is the particles' rate (a step
+    /// cut a thousandfold would otherwise see a thousand times their rate of change,
+    /// and the projection's pressure would throw them: docs/verification.md,
+    /// "Sliver steps").
+    pub fn set_alpha_change_lagged(&mut self, lagged: bool) {
+        self.alpha_lagged = lagged;
     }
 
     /// Fluid volume fraction alpha_c at the end of the coming step (t^{n+1}), per cell.

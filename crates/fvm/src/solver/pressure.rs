@@ -22,7 +22,7 @@ impl FluidSolver {
         k: usize,
         lo: usize,
         hi: usize,
-        dt: Real,
+        dt_alpha: Real,
         div: &mut [Real],
         src: &mut [Real],
     ) {
@@ -35,7 +35,7 @@ impl FluidSolver {
         let th = &self.th[c0..c0 + n];
         let (div, src) = (&mut div[..n], &mut src[..n]);
         for q in 0..n {
-            let v = th[q] * (wx[q] * wy * wz) * (alpha[q] - alpha0[q]) / dt;
+            let v = th[q] * (wx[q] * wy * wz) * (alpha[q] - alpha0[q]) / dt_alpha;
             src[q] = v;
             div[q] = v;
         }
@@ -72,8 +72,9 @@ impl FluidSolver {
     }
 
     /// Writes b = -(sum_f A S alpha u* + theta V dalpha/dt) into the solver and
-    /// returns (velocity scale, net source of closed regions).
-    pub(super) fn poisson_rhs(&mut self, dt: Real) -> (Real, Real) {
+    /// returns (velocity scale, net source of closed regions); `dt_alpha`: the
+    /// interval of the change `alpha_c - alpha_c_prev` [s].
+    pub(super) fn poisson_rhs(&mut self, dt_alpha: Real) -> (Real, Real) {
         let lc = self.lay_c;
         let mut partials = std::mem::take(&mut self.part_sm);
         // max |u*| over the faces
@@ -117,7 +118,7 @@ impl FluidSolver {
                     let mut i0 = lo;
                     while i0 < hi {
                         let i1 = hi.min(i0 + ROW_CHUNK);
-                        this.divergence_row(j, k, i0, i1, dt, &mut div, &mut src);
+                        this.divergence_row(j, k, i0, i1, dt_alpha, &mut div, &mut src);
                         for i in i0..i1 {
                             let cc = lc.at(i, j, k);
                             let mut val = 0.0;
@@ -196,7 +197,7 @@ impl FluidSolver {
     }
 
     /// max_c |theta V dalpha/dt + sum_f A S alpha u| / S_c with the corrected velocity [m/s].
-    pub(super) fn continuity_residual(&mut self, dt: Real) -> Real {
+    pub(super) fn continuity_residual(&mut self, dt_alpha: Real) -> Real {
         let lc = self.lay_c;
         let mut partials = std::mem::take(&mut self.part_sm);
         let m = {
@@ -211,7 +212,7 @@ impl FluidSolver {
                     let mut i0 = lo;
                     while i0 < hi {
                         let i1 = hi.min(i0 + ROW_CHUNK);
-                        this.divergence_row(j, k, i0, i1, dt, &mut div, &mut src);
+                        this.divergence_row(j, k, i0, i1, dt_alpha, &mut div, &mut src);
                         for i in i0..i1 {
                             let cc = lc.at(i, j, k);
                             if th[cc] > 0.0 {

@@ -41,6 +41,9 @@ impl FluidSolver {
         clock.lap(&mut self.phases[0]);
         self.load_inputs()?;
         clock.lap(&mut self.phases[1]);
+        // the interval over which alpha_c - alpha_c_prev accumulated (before a lost
+        // history resets dt_prev below)
+        let dt_alpha = if self.alpha_lagged && self.dt_prev > 0.0 { self.dt_prev } else { dt };
         if !self.explicit_valid {
             self.refresh_explicit();
             for c in self.comps.iter_mut() {
@@ -63,7 +66,7 @@ impl FluidSolver {
         clock.lap(&mut self.phases[3]);
         self.mg.update_coefficients()?;
         clock.lap(&mut self.phases[4]);
-        let (uref, defect) = self.poisson_rhs(dt);
+        let (uref, defect) = self.poisson_rhs(dt_alpha);
         let tol = self.params.pressure.tolerance;
         if self.capture_next && uref > 0.0 {
             self.captured = Some(self.mg.capture_system(tol * uref, uref));
@@ -78,7 +81,7 @@ impl FluidSolver {
         };
         clock.lap(&mut self.phases[5]);
         self.correct()?;
-        let cont = self.continuity_residual(dt);
+        let cont = self.continuity_residual(dt_alpha);
         let continuity_residual = if uref > 0.0 { cont / uref } else { cont };
         clock.lap(&mut self.phases[6]);
         let t2 = Instant::now();
