@@ -71,6 +71,24 @@ impl FluidSolver {
         }
     }
 
+    /// [`Self::divergence_row`] over the fluid rows of slab `k` in chunks of at most
+    /// `ROW_CHUNK` cells: `f(j, i0, i1, div, src)` per chunk `i0..i1` of row `j`.
+    #[inline(always)]
+    fn divergence_chunks<F: FnMut(usize, usize, usize, &[Real], &[Real])>(&self, k: usize, dt_alpha: Real, mut f: F) {
+        let cs = &self.cell_spans;
+        let (mut div, mut src) = ([0.0 as Real; ROW_CHUNK], [0.0 as Real; ROW_CHUNK]);
+        for j in 0..cs.m[1] {
+            let (lo, hi) = cs.row(j, k);
+            let mut i0 = lo;
+            while i0 < hi {
+                let i1 = hi.min(i0 + ROW_CHUNK);
+                self.divergence_row(j, k, i0, i1, dt_alpha, &mut div, &mut src);
+                f(j, i0, i1, &div, &src);
+                i0 = i1;
+            }
+        }
+    }
+
     /// Writes b = -(sum_f A S alpha u* + theta V dalpha/dt) into the solver and
     /// returns (velocity scale, net source of closed regions); `dt_alpha`: the
     /// interval of the change `alpha_c - alpha_c_prev` [s].
@@ -112,29 +130,21 @@ impl FluidSolver {
             let this = &*self;
             cs.sum_max_k(&mut partials, |k| {
                 let (mut smax, mut sum): (Real, Real) = (0.0, 0.0);
-                let (mut div, mut src) = ([0.0 as Real; ROW_CHUNK], [0.0 as Real; ROW_CHUNK]);
-                for j in 0..cs.m[1] {
-                    let (lo, hi) = cs.row(j, k);
-                    let mut i0 = lo;
-                    while i0 < hi {
-                        let i1 = hi.min(i0 + ROW_CHUNK);
-                        this.divergence_row(j, k, i0, i1, dt_alpha, &mut div, &mut src);
-                        for i in i0..i1 {
-                            let cc = lc.at(i, j, k);
-                            let mut val = 0.0;
-                            if th[cc] > 0.0 {
-                                smax = smax.max(src[i - i0].abs() * inv_area[cc]);
-                                if invd[map.at(i, j, k)] != 0.0 {
-                                    val = -div[i - i0];
-                                }
+                this.divergence_chunks(k, dt_alpha, |j, i0, i1, div, src| {
+                    for i in i0..i1 {
+                        let cc = lc.at(i, j, k);
+                        let mut val = 0.0;
+                        if th[cc] > 0.0 {
+                            smax = smax.max(src[i - i0].abs() * inv_area[cc]);
+                            if invd[map.at(i, j, k)] != 0.0 {
+                                val = -div[i - i0];
                             }
-                            sum += val;
-                            // SAFETY: cell (i, j, k) is written by the task of slab k only.
-                            unsafe { bp.write(map.at(i, j, k), val) };
                         }
-                        i0 = i1;
+                        sum += val;
+                        // SAFETY: cell (i, j, k) is written by the task of slab k only.
+                        unsafe { bp.write(map.at(i, j, k), val) };
                     }
-                }
+                });
                 (sum, smax)
             })
         };
@@ -206,22 +216,14 @@ impl FluidSolver {
             let this = &*self;
             cs.sum_max_k(&mut partials, |k| {
                 let mut mx: Real = 0.0;
-                let (mut div, mut src) = ([0.0 as Real; ROW_CHUNK], [0.0 as Real; ROW_CHUNK]);
-                for j in 0..cs.m[1] {
-                    let (lo, hi) = cs.row(j, k);
-                    let mut i0 = lo;
-                    while i0 < hi {
-                        let i1 = hi.min(i0 + ROW_CHUNK);
-                        this.divergence_row(j, k, i0, i1, dt_alpha, &mut div, &mut src);
-                        for i in i0..i1 {
-                            let cc = lc.at(i, j, k);
-                            if th[cc] > 0.0 {
-                                mx = mx.max(div[i - i0].abs() * inv_area[cc]);
-                            }
+                this.divergence_chunks(k, dt_alpha, |j, i0, i1, div, _| {
+                    for i in i0..i1 {
+                        let cc = lc.at(i, j, k);
+                        if th[cc] > 0.0 {
+                            mx = mx.max(div[i - i0].abs() * inv_area[cc]);
                         }
-                        i0 = i1;
                     }
-                }
+                });
                 (0.0, mx)
             })
             .1
