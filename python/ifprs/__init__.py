@@ -19,7 +19,7 @@ from ._core import __version__
 from .errors import IfprsError, OutputError, SceneError, SolverError, StabilityError
 from .scene import Scene
 from .simulation import IterationInterval, Simulation, TimeInterval, WallTimeInterval
-from .writers import ParquetWriter, VTKWriter, read_series
+from .writers import ParquetWriter, VTKWriter, read_series, read_vtu
 from . import scenes
 from .info import prune
 
@@ -33,6 +33,7 @@ __all__ = [
     "ParquetWriter",
     "VTKWriter",
     "read_series",
+    "read_vtu",
     "scenes",
     "prune",
     "IfprsError",

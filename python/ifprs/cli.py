@@ -1,8 +1,9 @@
 """The ``ifprs`` command line.
 
 - ``ifprs run [SCENE.toml] --out DIR`` runs a scene (the default scene without
-  a file) and writes the resolved scene, a Parquet time series, ParaView files
-  and a summary.
+  a file) and writes the resolved scene, a Parquet time series, ParaView files,
+  its last checkpoint and a summary; ``--resume`` continues the run in DIR from
+  that checkpoint.
 - ``ifprs info SCENE.toml`` prints the resolved parameters, cell and particle
   counts, predicted DEM sub-steps and memory, and warnings.
 - ``ifprs verify [CASE ...]`` runs verification cases and prints their tables.
@@ -83,7 +84,7 @@ def output_directory(path: str, option: str = "--out") -> Path:
 
 
 # what `ifprs run` writes into --out (and --overwrite deletes)
-RUN_OUTPUTS = ("scene.toml", "summary.json", "parquet", "vtk", "pictures")
+RUN_OUTPUTS = ("scene.toml", "summary.json", "parquet", "vtk", "pictures", "checkpoint")
 
 
 def _earlier_run(out: Path, overwrite: bool) -> None:
@@ -95,7 +96,7 @@ def _earlier_run(out: Path, overwrite: bool) -> None:
     if not overwrite:
         raise OutputError(
             f"--out {out}: holds the output of an earlier run ({', '.join(present)}); writing into it would mix two runs. "
-            "Choose another directory, or pass --overwrite to replace it"
+            "Choose another directory, pass --overwrite to replace it, or --resume to continue it from its last checkpoint"
         )
     for name in present:
         p = out / name
@@ -105,19 +106,57 @@ def _earlier_run(out: Path, overwrite: bool) -> None:
             p.unlink()
 
 
+def _without_end(scene) -> dict:
+    d = scene.to_dict()
+    d["time"] = {k: v for k, v in d["time"].items() if k != "end_s"}
+    return d
+
+
+def _resumed(args: argparse.Namespace, out: Path) -> tuple[Simulation, float]:
+    """The simulation ``--resume`` continues (from --out's last checkpoint) and its end time."""
+
+    if args.overwrite:
+        raise OutputError("--resume and --overwrite: choose one (--resume continues the run in --out, --overwrite replaces it)")
+    if args.auto_off:
+        raise OutputError("--resume and --auto-off: a resumed run keeps the scene it started with (the pruned one, if it was started with --auto-off)")
+    sim = Simulation.resume(out, threads=args.threads)
+    end_s = sim.scene["time"]["end_s"]
+    if args.scene is not None:
+        given = Scene.load(args.scene)
+        if _without_end(given) != _without_end(sim.scene):
+            a, b = _without_end(given), _without_end(sim.scene)
+            keys = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+            raise OutputError(
+                f"--resume: {args.scene} is not the scene of the run in {out} (they differ in {', '.join(keys)}; only time.end_s may change): "
+                f"give that run's scene ({out}/scene.toml), or none"
+            )
+        end_s = given["time"]["end_s"]
+    threads = sim._resumed_from[1].get("threads")
+    if threads is not None and threads != sim._engine.threads:
+        print(f"resume: the run used {threads} threads, this one {sim._engine.threads}: the results differ from an uninterrupted run by floating-point reduction order (pass --threads {threads} for the same bits)", file=sys.stderr)
+    print(f"resume: continuing {out} from step {sim.step_count} (t = {sim.time:.6g} s)")
+    return sim, end_s
+
+
 def cmd_run(args: argparse.Namespace) -> int:
 
-    scene = _load(args.scene)
     out = output_directory(args.out)
-    _earlier_run(out, args.overwrite)
     notes: list[str] = []
-    if args.auto_off:
-        scene, notes = prune(scene, args.auto_off, threads=args.threads)
-        for note in notes:
-            print(f"auto-off: {note}")
-    sim = Simulation(scene, threads=args.threads)
+    resumed_from = None
+    if args.resume:
+        sim, end_s = _resumed(args, out)
+        resumed_from = {"step": sim.step_count, "time_s": sim.time}
+    else:
+        scene = _load(args.scene)
+        _earlier_run(out, args.overwrite)
+        if args.auto_off:
+            scene, notes = prune(scene, args.auto_off, threads=args.threads)
+            for note in notes:
+                print(f"auto-off: {note}")
+        sim = Simulation(scene, threads=args.threads)
+        end_s = sim.scene["time"]["end_s"]
     scene = sim.scene  # the scene that runs (pruned by --auto-off)
-    until = scene["time"]["end_s"] if args.until is None else args.until
+    until = end_s if args.until is None else args.until
     t0 = time.perf_counter()
     interrupted = False
     try:
@@ -141,6 +180,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         "last_step": sim.last_report,
         "insertion": sim.insertion_report(),
         "interrupted": interrupted,
+        "stopped": sim.stopped,
+        "resumed_from": resumed_from,
     }
     summary["warnings"] = [r["warning"] for r in summary["insertion"] if r["warning"]]
     if interrupted:
@@ -165,6 +206,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"picture: {p}")
     for w in summary["warnings"]:
         print(f"warning: {w}", file=sys.stderr)
+    if sim.stopped is not None:
+        print(f"stopped at t = {sim.time:.4g} s: {sim.stopped}", file=sys.stderr)
     return 0
 
 
@@ -247,6 +290,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     r.add_argument("--threads", type=_threads, default=None, help="worker threads (default: all cores)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--overwrite", action="store_true", help="replace the output of an earlier run in --out (else such a directory is refused)")
+    r.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint (after Ctrl-C, a kill, or to run it further with --until); SCENE may be left out")
     r.add_argument("--auto-off", type=float, default=0.0, metavar="PROBE_S",
                    help="first probe the scene this many simulated seconds and switch off the fluid-force terms below 1%% of each particle's largest (ifprs.info.prune)")
     r.set_defaults(fn=cmd_run)

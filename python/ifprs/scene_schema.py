@@ -233,6 +233,7 @@ FLUID = Table(
         ),
         "courant_max": Param(F, 0.5, "", "Courant number limit for the adaptive time step", min=0.01, max=1.0),
         "pressure_tolerance": Param(F, 1e-8, "", "relative residual of the pressure solve", min=1e-14, max=1e-2),
+        "particles_leaving": Param(S, "remove", "", "a particle whose centre leaves fluid.grid's box (never coupled to the edge cells): remove (counted with the removed ones) or stop (the run stops before the next step, saying which particle left where)", choices=["remove", "stop"]),
     },
     doc="the fluid (absent: a DEM-only scene)",
     optional=True,
@@ -313,6 +314,8 @@ OUTPUT = Table(
         "fields_slice": Param(S, "all", "", "cells of the field snapshots: all, or the layer of cells nearest to x = 0, y = 0 or z = 0 (a mid-plane slice for pictures)", choices=["all", "x0", "y0", "z0"]),
         "formats": Param(S, ["parquet"], "", "parquet and/or vtk", variable_length=True, choices=["parquet", "vtk"]),
         "forces": Param(B, False, "", "add force columns to particle snapshots"),
+        "checkpoint": Param(B, True, "", "a run into a run directory (ifprs run, Simulation.run(out=...)) keeps its last checkpoint in checkpoint/ (written at the end, on Ctrl-C and every checkpoint_every_s), from which ifprs run --resume continues"),
+        "checkpoint_every_s": Param(F, None, "s", "also write that checkpoint at this interval of simulated time (a killed run then resumes from the last one; each replaces the one before)", min=0.0, min_exclusive=True, optional=True),
     },
     doc="what `ifprs run` writes",
 )

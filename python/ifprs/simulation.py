@@ -23,7 +23,7 @@ from typing import Any, Callable, Iterable, Mapping, Optional, Sequence, Union
 
 import pyarrow as pa
 
-from . import _core
+from . import _core, rundir
 from .errors import OutputError, SceneError
 from .progress import Progress
 from .scene import Scene, diameter_range
@@ -189,6 +189,9 @@ class Simulation:
         self._writers: list[_Hook] = []
         self._last_report: Optional[dict] = None
         self._callback_errors: list[BaseException] = []
+        self._stopped: Optional[str] = None
+        # (run directory, checkpoint record) of a simulation made by resume()
+        self._resumed_from: Optional[tuple[Path, dict]] = None
 
     # -- state ---------------------------------------------------------
     @property
@@ -200,6 +203,13 @@ class Simulation:
     def step_count(self) -> int:
         """Number of fluid (outer) steps taken."""
         return self._engine.step_count
+
+    @property
+    def stopped(self) -> Optional[str]:
+        """Why the run stopped before its end where the scene says so (a particle left the
+        fluid grid with ``fluid.particles_leaving = "stop"``), or None. A stopped
+        simulation takes no more steps: :meth:`run` and :meth:`step` return at once."""
+        return self._stopped
 
     @property
     def last_report(self) -> Optional[dict]:
@@ -273,8 +283,10 @@ class Simulation:
         if n < 1:
             raise SceneError(f"step(n={n}): n must be >= 1")
         rep = self._engine.advance(n, math.inf, math.inf)
-        self._last_report = rep
-        self._run_hooks(force=False)
+        self._stopped = rep.get("stopped")
+        if rep["steps"] > 0:
+            self._last_report = rep
+            self._run_hooks(force=False)
         return StepReport(self.time, self.step_count, rep.get("dt_s", float("nan")), rep)
 
     def run(
@@ -302,7 +314,12 @@ class Simulation:
         ``out``: a run directory; the scene is saved there (``scene.toml``) and the
         writers its ``[output]`` table asks for write there on its ``output.every_s``
         schedule (:func:`ifprs.writers.scene_writers`; ``mode`` as for the writers:
-        ``"new"`` refuses a directory that holds another run's snapshots).
+        ``"new"`` refuses a directory that holds another run's snapshots); unless
+        ``output.checkpoint = false`` the run keeps its last checkpoint there (at the end,
+        on Ctrl-C, every ``output.checkpoint_every_s``), from which :meth:`resume`
+        continues. A scene with ``fluid.particles_leaving = "stop"`` ends the run early when a
+        particle leaves the fluid grid: the run returns at that step boundary and
+        :attr:`stopped` says which particle left where.
         """
         t_end = float(self.scene["time"]["end_s"] if until is None else until)
         if not math.isfinite(t_end):
@@ -314,13 +331,27 @@ class Simulation:
             raise SceneError(f"run(until={t_end:g}): the simulation is already at t = {self.time:g} s; until must be a later time")
         for cb in callbacks:
             self.add_callback(cb, every)
+        checkpoints, checkpoint_hook = None, None
         if out is not None:
-            writers = list(writers) + scene_writers(self.scene, out, mode)
+            here = self._resumed_from is not None and self._resumed_from[0] == Path(out).resolve()
+            own = scene_writers(self.scene, out, "append" if here else mode)
+            if here:
+                rundir.rewind(own, self._resumed_from[1])
+                self._resumed_from = None
+            writers = list(writers) + own
             Path(out).mkdir(parents=True, exist_ok=True)
             self.scene.save(Path(out) / "scene.toml")
+            if self.scene["output"]["checkpoint"]:
+                checkpoints = rundir.RunCheckpoints(out, own)
+                every_s = self.scene["output"].get("checkpoint_every_s")
+                if every_s:
+                    # a callback: runs after the writers of the same step, never on the initial state
+                    checkpoint_hook = _Hook(checkpoints.write, TimeInterval(every_s), "checkpoint")
+                    self._callbacks.append(checkpoint_hook)
         for w in writers:
             self.add_writer(w)
         bar = Progress(self.time, t_end, steps_start=self.step_count) if progress else None
+        failed = False
         try:
             self._run_hooks(force=False, initial=True)
             while self.time < t_end - 1e-12 * max(1.0, abs(t_end)):
@@ -332,13 +363,26 @@ class Simulation:
                 # Compute in slices of ~0.25 s wall time with the GIL released; between
                 # slices Python handles signals (Ctrl-C) at a step boundary.
                 rep = self._engine.advance(steps, target, 0.25, t_end if exact else math.inf)
-                self._last_report = rep
-                self._run_hooks(force=False)
+                self._stopped = rep.get("stopped")
+                if rep["steps"] > 0:
+                    self._last_report = rep
+                    self._run_hooks(force=False)
                 if bar is not None:
                     bar.update(self.time, self.step_count)
+                if self._stopped is not None:
+                    break
+        except KeyboardInterrupt:
+            raise
+        except BaseException:
+            failed = True
+            raise
         finally:
             if bar is not None:
                 bar.close(self.time, self.step_count)
+            if checkpoint_hook is not None:
+                self._callbacks.remove(checkpoint_hook)
+            if checkpoints is not None and not failed:
+                checkpoints.write(self)  # at the end, and on Ctrl-C (the state is between two steps)
         return self
 
     def _run_hooks(self, force: bool, initial: bool = False) -> None:
@@ -417,6 +461,19 @@ class Simulation:
         sim = cls(scene, threads=threads, _engine=engine)
         if engine.step_count > 0:
             sim._last_report = engine.last_report()
+        return sim
+
+    @classmethod
+    def resume(cls, directory: Union[str, Path], *, threads: Optional[int] = None) -> "Simulation":
+        """Continues the run of the run directory ``directory`` from its last checkpoint
+        (what ``ifprs run --resume`` does): the next ``run(out=directory)`` drops the
+        snapshots written after that checkpoint (a killed run's) and appends to the
+        series, so that the series is the uninterrupted run's bit for bit (with the
+        saved run's ``threads``, recorded in the checkpoint). Raises
+        :class:`~ifprs.errors.OutputError` when the directory holds no checkpoint."""
+        path, meta = rundir.latest_checkpoint(directory)
+        sim = cls.restore(path, threads=threads)
+        sim._resumed_from = (Path(directory).resolve(), meta)
         return sim
 
 

@@ -12,7 +12,8 @@ killed (even with SIGKILL) leaves every earlier snapshot readable.
   (``.vtu``, shown with ParaView's *Point Gaussian* representation), fields
   as hexahedral unstructured grids, plus ``.pvd`` collections that ParaView
   opens as a time series. Files are written by ``meshio``; the ``.pvd``
-  collection is built with ``xml.etree``.
+  collection is built with ``xml.etree``. :func:`read_vtu` reads them back (a
+  snapshot without particles too, which ``meshio.read`` cannot).
 """
 
 from __future__ import annotations
@@ -195,6 +196,21 @@ class ParquetWriter:
         _atomic_write_all(items)
         self.count += 1
 
+    def state(self) -> dict:
+        """What :meth:`rewind` needs to bring the directory back to this moment (the
+        snapshot count), kept with a run's checkpoint."""
+        return {"writer": "parquet", "count": self.count}
+
+    def rewind(self, state: dict) -> None:
+        """Deletes the snapshots written after ``state`` (:meth:`state`), e.g. by a run
+        that was killed after its last checkpoint, and continues the numbering there."""
+        count = int(state["count"])
+        for kind in ("particles", "fields"):
+            for f in (self.directory / kind).glob("part-*.parquet"):
+                if int(f.stem.split("-")[1]) >= count:
+                    f.unlink(missing_ok=True)
+        self.count = count
+
     def close(self) -> None:
         pass
 
@@ -218,14 +234,14 @@ class VTKWriter:
     def __init__(self, directory: PathLike, *, particles: bool = True, fields: bool = False, forces: bool = False, mode: str = "new"):
         """``forces``: the particles' fluid-force columns too (``Simulation.particles(forces=True)``).
         ``mode``: ``"new"`` (default) refuses a directory that holds ``.vtu`` / ``.pvd``
-        files of an earlier run, ``"overwrite"`` deletes them first (a VTK series cannot be
-        appended to: ``"append"`` is refused too)."""
+        files of an earlier run, ``"overwrite"`` deletes them first, ``"append"`` continues
+        the series its ``.pvd`` files list (a run restored from a checkpoint of the run
+        that wrote them)."""
         try:
             import meshio  # noqa: F401
         except ImportError as e:  # pragma: no cover
             raise OutputError("VTK output needs the 'meshio' package (pip install meshio)") from e
-        if _check_mode(mode) == "append":
-            raise OutputError("VTKWriter: mode='append' is not supported (the .pvd series would restart); use 'new' or 'overwrite'")
+        _check_mode(mode)
         self.directory = Path(directory)
         if self.directory.exists() and not self.directory.is_dir():
             raise OutputError(f"VTKWriter({str(directory)!r}): is a file, not a directory")
@@ -240,6 +256,37 @@ class VTKWriter:
         self.forces = forces
         self.count = 0
         self._series: dict[str, list[tuple[float, str]]] = {"particles": [], "fields": []}
+        if mode == "append":
+            for kind in self._series:
+                self._series[kind] = self._read_pvd(kind)
+            self.count = max((int(name.rsplit("_", 1)[1].split(".")[0]) + 1 for entries in self._series.values() for _, name in entries), default=0)
+
+    def _read_pvd(self, kind: str) -> list[tuple[float, str]]:
+        path = self.directory / f"{kind}.pvd"
+        if not path.exists():
+            return []
+        try:
+            root = ET.parse(path).getroot()
+        except ET.ParseError as e:
+            raise OutputError(f"VTKWriter: cannot continue the series of {path}: {e}") from e
+        return [(float(d.get("timestep")), d.get("file")) for d in root.iter("DataSet")]
+
+    def state(self) -> dict:
+        """What :meth:`rewind` needs to bring the directory back to this moment (the
+        snapshot count and the series), kept with a run's checkpoint."""
+        return {"writer": "vtk", "count": self.count, "series": {k: [list(e) for e in v] for k, v in self._series.items()}}
+
+    def rewind(self, state: dict) -> None:
+        """Deletes the snapshots written after ``state`` (:meth:`state`) and puts the
+        ``.pvd`` series back as they were then."""
+        count = int(state["count"])
+        for kind in ("particles", "fields"):
+            for f in self.directory.glob(f"{kind}_*.vtu"):
+                if int(f.stem.rsplit("_", 1)[1]) >= count:
+                    f.unlink(missing_ok=True)
+        self._series = {k: [(float(t), str(n)) for t, n in state["series"].get(k, [])] for k in ("particles", "fields")}
+        self.count = count
+        self._write_pvd()
 
     def write(self, sim: Any) -> None:
         import meshio
@@ -274,7 +321,8 @@ class VTKWriter:
 
     def _write_pvd(self) -> None:
         for kind, entries in self._series.items():
-            if not entries:
+            if not entries:  # nothing written yet (or rewound to before the first snapshot)
+                (self.directory / f"{kind}.pvd").unlink(missing_ok=True)
                 continue
             root = ET.Element("VTKFile", type="Collection", version="0.1")
             coll = ET.SubElement(root, "Collection")
@@ -285,6 +333,38 @@ class VTKWriter:
 
     def close(self) -> None:
         self._write_pvd()
+
+
+_VTK_DTYPES = {"Float32": np.float32, "Float64": np.float64, "Int8": np.int8, "Int16": np.int16, "Int32": np.int32, "Int64": np.int64, "UInt8": np.uint8, "UInt16": np.uint16, "UInt32": np.uint32, "UInt64": np.uint64}
+
+
+def read_vtu(path: PathLike):
+    """Reads a ``.vtu`` file that :class:`VTKWriter` wrote, as a ``meshio.Mesh``; a
+    snapshot without particles too.
+
+    A snapshot with no particles is written as VTK writes an empty mesh itself
+    (``NumberOfPoints="0"``, every point-data array present and empty; ParaView opens
+    it and shows nothing), but ``meshio.read`` (5.3) cannot read any file with no cells
+    (meshio issue #1412: its cell reader indexes the first cell type). Such a file is
+    read here into a mesh of zero points, no cell blocks, and the file's point-data
+    arrays (empty, with their types and components); any other file goes to
+    ``meshio.read``."""
+    import meshio
+
+    path = Path(path)
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError) as e:
+        raise OutputError(f"cannot read {path}: {e}") from e
+    pieces = root.findall("./UnstructuredGrid/Piece")
+    if not pieces or any(int(p.get("NumberOfPoints", "-1")) != 0 or int(p.get("NumberOfCells", "-1")) != 0 for p in pieces):
+        return meshio.read(path)
+    point_data = {}
+    for da in pieces[0].findall("./PointData/DataArray"):
+        n = int(da.get("NumberOfComponents", "1"))
+        dtype = _VTK_DTYPES.get(da.get("type", "Float64"), np.float64)
+        point_data[da.get("Name")] = np.zeros((0, n) if n > 1 else (0,), dtype=dtype)
+    return meshio.Mesh(np.zeros((0, 3)), [], point_data=point_data)
 
 
 def fields_mesh(table: pa.Table, sim: Any):
@@ -332,4 +412,4 @@ def scene_writers(scene: Any, directory: PathLike, mode: str = "new") -> list:
         writers.append(VTKWriter(out / "vtk", particles=o["particles"], fields=fields, forces=o["forces"], mode=mode))
     return writers
 
-__all__ = ["ParquetWriter", "VTKWriter", "read_series", "fields_mesh", "scene_writers"]
+__all__ = ["ParquetWriter", "VTKWriter", "read_series", "read_vtu", "fields_mesh", "scene_writers"]

@@ -22,6 +22,7 @@ LAYERS = [
     {"scene"},
     {"scenes", "testing", "testing.strategies"},
     {"writers"},
+    {"rundir"},
     {"simulation"},
     {"analysis"},
     {"verify", "verify.cases"},

@@ -29,7 +29,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ifprs import ParquetWriter, Scene, Simulation, VTKWriter, cli, info, read_series
+from ifprs import ParquetWriter, Scene, Simulation, VTKWriter, cli, info, read_series, read_vtu
 from ifprs import writers as writers_module
 from ifprs.errors import OutputError, SceneError, StabilityError
 from ifprs.progress import Progress
@@ -336,6 +336,69 @@ def test_writers_refuse_a_directory_with_snapshots_unless_told_what_to_do(tmp_pa
     assert fresh.count == 0 and not list((tmp_path / "p" / "particles").glob("part-*.parquet"))
 
 
+def _series_of(out: Path) -> dict:
+    """Every Parquet column of a run directory and its VTK series (times and files)."""
+    t = read_series(out / "parquet")
+    pvd = (out / "vtk" / "particles.pvd").read_text()
+    return {"columns": {c: t.column(c).to_numpy().tobytes() for c in t.column_names}, "pvd": re.findall(r'timestep="([^"]+)".*?file="([^"]+)"', pvd)}
+
+
+def _resumable(tmp_path: Path, **output) -> Path:
+    scene = rocks_in_water(n=7, every_s=0.002)
+    scene["output"].update(formats=["parquet", "vtk"], **output)
+    path = tmp_path / "scene.toml"
+    Scene(scene).save(path)
+    return path
+
+
+def test_resume_continues_the_series_of_a_run_bit_for_bit(tmp_path):
+    """`ifprs run --until 0.01` then `--resume --until 0.02` into the same --out gives the
+    Parquet and VTK series of one run to 0.02 (before, --resume did not exist and a rerun
+    into --out was refused or mixed two runs)."""
+    scene = _resumable(tmp_path)
+    whole, pieces = tmp_path / "whole", tmp_path / "pieces"
+    assert _cli("run", str(scene), "--out", str(whole), "--quiet", "--threads", "1", "--until", "0.02").returncode == 0
+    assert _cli("run", str(scene), "--out", str(pieces), "--quiet", "--threads", "1", "--until", "0.01").returncode == 0
+    r = _cli("run", "--out", str(pieces), "--quiet", "--threads", "1", "--until", "0.02", "--resume")
+    assert r.returncode == 0, r.stderr
+    assert json.loads((pieces / "summary.json").read_text())["resumed_from"]["time_s"] == pytest.approx(0.01)
+    assert _series_of(pieces) == _series_of(whole)
+    assert len(list((pieces / "checkpoint").glob("step-*"))) == 2  # the last pair only
+
+
+def test_a_run_that_died_after_its_checkpoint_resumes_to_the_uninterrupted_series(tmp_path):
+    """A run that died at t = 0.013 s after its periodic checkpoint at 0.012 s: resuming drops
+    the snapshots written after the checkpoint and continues the series bit for bit."""
+    scene = Scene.load(_resumable(tmp_path, checkpoint_every_s=0.006))
+    Simulation(scene, threads=1).run(until=0.02, progress=False, out=tmp_path / "whole")
+
+    def die(sim):
+        if sim.time > 0.013:
+            raise RuntimeError("the machine went down")
+
+    with pytest.raises(RuntimeError):
+        Simulation(scene, threads=1).run(until=0.02, progress=False, out=tmp_path / "died", callbacks=[die])
+    (died,) = [json.loads(f.read_text()) for f in (tmp_path / "died" / "checkpoint").glob("*.json")]
+    assert died["time_s"] == pytest.approx(0.012) and read_series(tmp_path / "died").column("time_s").to_numpy().max() > 0.0135
+    sim = Simulation.resume(tmp_path / "died", threads=1)
+    sim.run(until=0.02, progress=False, out=tmp_path / "died")
+    assert _series_of(tmp_path / "died") == _series_of(tmp_path / "whole")
+
+
+def test_resume_refuses_another_scene_and_a_directory_without_checkpoint(tmp_path):
+    scene = _resumable(tmp_path)
+    out = tmp_path / "o"
+    assert _cli("run", str(scene), "--out", str(out), "--quiet", "--until", "0.004").returncode == 0
+    other = tmp_path / "other.toml"
+    Scene(rocks_in_water(n=5)).save(other)
+    r = _cli("run", str(other), "--out", str(out), "--quiet", "--resume")
+    assert r.returncode == 2 and "not the scene of the run" in r.stderr and "particles" in r.stderr, r.stderr
+    r = _cli("run", str(scene), "--out", str(tmp_path / "empty"), "--quiet", "--resume")
+    assert r.returncode == 2 and "no checkpoint" in r.stderr, r.stderr
+    r = _cli("run", str(scene), "--out", str(out), "--quiet", "--resume", "--overwrite")
+    assert r.returncode == 2 and "choose one" in r.stderr, r.stderr
+
+
 # Item 5: silent oddities -----------------------------------------------------------------
 def test_an_end_time_of_zero_is_refused_naming_the_key():
     scene = rocks_in_water(n=1, fluid=False)
@@ -432,6 +495,24 @@ def test_vtk_particle_files_carry_the_force_columns_when_asked(tmp_path):
     with_f = meshio.read(sorted((tmp_path / "with").glob("particles_*.vtu"))[-1])
     without = meshio.read(sorted((tmp_path / "without").glob("particles_*.vtu"))[-1])
     assert forces <= set(with_f.point_data) and not forces & set(without.point_data)
+
+
+def test_a_snapshot_without_particles_reads_back_with_its_columns(tmp_path):
+    """meshio.read raised on the zero-particle .vtu (IndexError in its cell reader, meshio
+    issue #1412); read_vtu returns zero points and every column, typed as in a full file."""
+    meshio = pytest.importorskip("meshio")
+    scene = _one_rock_leaving_through_x_hi()
+    scene["output"] = {"every_s": 0.005}
+    sim = Simulation(scene, threads=1)
+    sim.run(until=0.04, progress=False, writers=[VTKWriter(tmp_path / "v")])
+    files = sorted((tmp_path / "v").glob("particles_*.vtu"))
+    full, empty = read_vtu(files[0]), read_vtu(files[-1])
+    assert sim.particles().num_rows == 0 and full.points.shape == (1, 3)
+    assert empty.points.shape == (0, 3) and not empty.cells
+    assert set(empty.point_data) == set(full.point_data)
+    for k, v in full.point_data.items():
+        assert empty.point_data[k].dtype == v.dtype and empty.point_data[k].shape[1:] == v.shape[1:], k
+    assert len(meshio.read(files[0]).points) == 1  # a file with particles still goes through meshio
 
 
 # Item 2: a grid too large for the memory is a SceneError, and info's estimate is right -----
@@ -538,11 +619,7 @@ def test_a_particle_that_starts_inside_a_pipe_wall_is_a_scene_error():
 
 
 def test_a_particle_that_leaves_the_fluid_grid_is_removed_and_counted():
-    scene = explicit_rocks([0.09, 0.05, 0.075], diameters_m=[0.01], velocity_m_s=[1.0, 0.0, 0.0])
-    scene["dem"]["walls"] = []
-    scene["gravity_m_s2"] = [0.0, 0.0, 0.0]
-    scene["fluid"] = {"grid": {"lower_m": [0, 0, 0], "upper_m": BOX_M, "spacing_m": 0.01}}
-    sim = Simulation(scene, threads=1)
+    sim = Simulation(_one_rock_leaving_through_x_hi(), threads=1)
     removed = 0
     for _ in range(40):
         sim.step(1)
@@ -550,6 +627,40 @@ def test_a_particle_that_leaves_the_fluid_grid_is_removed_and_counted():
         if sim.particles().num_rows == 0:
             break
     assert sim.particles().num_rows == 0 and removed == 1
+
+
+def _one_rock_leaving_through_x_hi(**fluid):
+    scene = explicit_rocks([0.09, 0.05, 0.075], diameters_m=[0.01], velocity_m_s=[1.0, 0.0, 0.0])
+    scene["dem"]["walls"] = []
+    scene["gravity_m_s2"] = [0.0, 0.0, 0.0]
+    scene["fluid"] = {"grid": {"lower_m": [0, 0, 0], "upper_m": BOX_M, "spacing_m": 0.01}, **fluid}
+    return scene
+
+
+def test_a_particle_leaving_the_fluid_grid_stops_the_run_where_the_scene_says_so(tmp_path):
+    """fluid.particles_leaving = "stop": the run ends at the step boundary after the rock
+    crossed x = 0.1 m, says which rock left through which face, and takes no further step
+    (before, the rock sampled the clamped edge cell and the run went on)."""
+    sim = Simulation(_one_rock_leaving_through_x_hi(particles_leaving="stop"), threads=1)
+    sim.run(until=0.05, progress=False)
+    assert sim.stopped is not None and "id 0" in sim.stopped and "x_hi" in sim.stopped, sim.stopped
+    assert sim.time < 0.05
+    x = sim.particles().column("x").to_numpy()
+    assert x.size == 1 and x[0] > 0.1  # left during the last step, kept for the user to see
+    steps = sim.step_count
+    sim.run(until=0.05, progress=False)
+    sim.step(3)
+    assert sim.step_count == steps  # a stopped run takes no more steps
+    path = tmp_path / "stop.toml"
+    Scene(_one_rock_leaving_through_x_hi(particles_leaving="stop")).save(path)
+    r = _cli("run", str(path), "--out", str(tmp_path / "o"), "--quiet", "--until", "0.05")
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert r.returncode == 0 and "x_hi" in summary["stopped"] and "stopped at t" in r.stderr, r.stderr
+
+
+def test_the_leaving_choice_is_refused_naming_its_values():
+    with pytest.raises(SceneError, match=r"fluid\.particles_leaving"):
+        Scene(_one_rock_leaving_through_x_hi(particles_leaving="bounce"))
 
 
 # Item 8: interrupts and kills leave whole snapshots, a summary and no temporaries ----------

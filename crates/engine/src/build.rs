@@ -673,16 +673,14 @@ fn check_particles_in_fluid(dem: &DemSystem, fluid: &FluidSolver) -> Result<(), 
     let (lo, hi) = (grid.lo(), grid.hi());
     let bounded = bounded_axes(fluid);
     let p = dem.particles();
+    if let Some((i, a)) = particle_outside_grid(dem, fluid) {
+        return Err(EngineError::Scene(format!(
+            "particle {} (id {}) starts at ({:.4}, {:.4}, {:.4}) m, outside fluid.grid's box ({:.4} to {:.4} m along {}); every particle of a coupled scene must start inside the fluid grid: move it, or enlarge fluid.grid.lower_m / upper_m",
+            i, p.id[i], p.x[i], p.y[i], p.z[i], lo[a], hi[a], ["x", "y", "z"][a]
+        )));
+    }
     for i in 0..p.len() {
         let x = Vec3::new(p.x[i], p.y[i], p.z[i]);
-        for a in 0..3 {
-            if bounded[a] && !(x[a] >= lo[a] && x[a] <= hi[a]) {
-                return Err(EngineError::Scene(format!(
-                    "particle {} (id {}) starts at ({:.4}, {:.4}, {:.4}) m, outside fluid.grid's box ({:.4} to {:.4} m along {}); every particle of a coupled scene must start inside the fluid grid: move it, or enlarge fluid.grid.lower_m / upper_m",
-                    i, p.id[i], x[0], x[1], x[2], lo[a], hi[a], ["x", "y", "z"][a]
-                )));
-            }
-        }
         // periodic / flat axes: wrap into the box to find the cell
         let mut q = x;
         for a in 0..3 {
@@ -707,9 +705,43 @@ fn check_particles_in_fluid(dem: &DemSystem, fluid: &FluidSolver) -> Result<(), 
     Ok(())
 }
 
+/// The first particle (index, axis) whose centre lies outside the fluid grid's box along
+/// a bounded axis (periodic and flat axes wrap), or `None`.
+fn particle_outside_grid(dem: &DemSystem, fluid: &FluidSolver) -> Option<(usize, usize)> {
+    let (lo, hi) = (fluid.grid().lo(), fluid.grid().hi());
+    let bounded = bounded_axes(fluid);
+    let p = dem.particles();
+    (0..p.len()).find_map(|i| {
+        let x = [p.x[i], p.y[i], p.z[i]];
+        (0..3)
+            .find(|&a| bounded[a] && !(x[a] >= lo[a] && x[a] <= hi[a]))
+            .map(|a| (i, a))
+    })
+}
+
+/// With `fluid.particles_leaving = "stop"`: why the run must stop before its next step
+/// (a particle outside the fluid grid's box would be coupled to a clamped edge cell), or
+/// `None` while every particle is inside.
+pub(crate) fn leaving_stop_reason(c: &CoupledSystem, time: Real, steps: u64) -> Option<String> {
+    let (i, a) = particle_outside_grid(&c.dem, &c.fluid)?;
+    let p = c.dem.particles();
+    let (lo, hi) = (c.fluid.grid().lo(), c.fluid.grid().hi());
+    let x = [p.x[i], p.y[i], p.z[i]];
+    let face = format!(
+        "{}_{}",
+        ["x", "y", "z"][a],
+        if x[a] < lo[a] { "lo" } else { "hi" }
+    );
+    Some(format!(
+        "particle id {} left fluid.grid through its {face} face during step {steps} (at t = {time:.6} s it is at ({:.4}, {:.4}, {:.4}) m; the box spans {:.4} to {:.4} m along {}): the run stops, as fluid.particles_leaving = \"stop\" says (\"remove\" removes such particles and goes on)",
+        p.id[i], x[0], x[1], x[2], lo[a], hi[a], ["x", "y", "z"][a]
+    ))
+}
+
 /// Particles that leave the fluid grid during a run are removed (and counted with the
 /// removed ones), never coupled to a clamped edge cell: one outlet half-space beyond
-/// each bounded face of the grid's box.
+/// each bounded face of the grid's box (`fluid.particles_leaving = "remove"`; with
+/// `"stop"` the engine stops the run instead, [`leaving_stop_reason`]).
 fn remove_particles_leaving_the_grid(
     dem: &mut DemSystem,
     fluid: &FluidSolver,
@@ -745,7 +777,9 @@ pub fn coupled_system(
 ) -> Result<CoupledSystem, EngineError> {
     let fluid = fluid_solver(spec, f)?;
     check_particles_in_fluid(&dem, &fluid)?;
-    remove_particles_leaving_the_grid(&mut dem, &fluid)?;
+    if f.particles_leaving == LeavingSpec::Remove {
+        remove_particles_leaving_the_grid(&mut dem, &fluid)?;
+    }
     let mut kernel = KernelParams::new(spec.coupling.kernel, spec.coupling.gamma);
     kernel.cutoff_sigmas = spec.coupling.cutoff_sigmas;
     kernel.sampling = spec.coupling.sampling;

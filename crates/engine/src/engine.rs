@@ -40,6 +40,9 @@ pub struct AdvanceReport {
     pub wall_s: f64,
     /// The last step's diagnostics.
     pub last: StepSummary,
+    /// Why the call stopped before `until` where the scene says so (a particle left the
+    /// fluid grid with `fluid.particles_leaving = "stop"`); `None` otherwise.
+    pub stopped: Option<String>,
 }
 
 /// A simulation built from a scene.
@@ -220,7 +223,12 @@ impl Engine {
             }
         };
         let (eps, eps_land) = (tol(until), tol(land_at));
+        let mut stopped = None;
         while steps < max_steps && self.time < until - eps {
+            stopped = self.stop_reason();
+            if stopped.is_some() {
+                break;
+            }
             let dt_max = if land {
                 let remaining = land_at - self.time;
                 // Land on `until` without a sliver step: within 1e-6 of dt the step
@@ -255,7 +263,21 @@ impl Engine {
             steps,
             wall_s: t0.elapsed().as_secs_f64(),
             last: self.last.clone(),
+            stopped,
         })
+    }
+
+    /// Why the run must not take another step, where the scene says so: a particle
+    /// outside the fluid grid with `fluid.particles_leaving = "stop"`.
+    pub fn stop_reason(&self) -> Option<String> {
+        match (&self.physics, &self.spec.fluid) {
+            (Physics::Coupled(c), Some(f))
+                if f.particles_leaving == crate::spec::LeavingSpec::Stop =>
+            {
+                build::leaving_stop_reason(c, self.time, self.steps)
+            }
+            _ => None,
+        }
     }
 
     fn metadata(&self) -> Vec<(String, String)> {

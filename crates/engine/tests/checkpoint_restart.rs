@@ -217,6 +217,7 @@ fn coupled_scene(drag: FluidSideDragSpec, open_top: bool) -> SceneSpec {
         },
         courant_max: 0.5,
         pressure_tolerance: 1e-8,
+        particles_leaving: LeavingSpec::Remove,
     });
     s.coupling.fluid_side_drag = drag;
     s

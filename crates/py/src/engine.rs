@@ -180,7 +180,9 @@ impl PyEngine {
         let rep = py
             .detach(|| pool.install(|| engine.advance(max_steps, until, wall_budget_s, land_at)))
             .py()?;
-        summary_dict(py, &rep.last, rep.steps, rep.wall_s)
+        let d = summary_dict(py, &rep.last, rep.steps, rep.wall_s)?;
+        d.set_item("stopped", rep.stopped)?;
+        Ok(d)
     }
 
     /// Diagnostics of the last step.

@@ -357,6 +357,9 @@ pub struct FluidFile {
     pub les_constant: Option<Real>,
     pub courant_max: Real,
     pub pressure_tolerance: Real,
+    /// Absent in the scenes of older checkpoints: remove.
+    #[serde(default)]
+    pub particles_leaving: LeavingSpec,
     pub grid: GridFile,
     #[serde(default)]
     pub geometry: Vec<GeometryFile>,
@@ -915,6 +918,7 @@ impl FluidFile {
             },
             courant_max: self.courant_max,
             pressure_tolerance: self.pressure_tolerance,
+            particles_leaving: self.particles_leaving,
         })
     }
 
@@ -965,6 +969,7 @@ impl FluidFile {
             les_constant,
             courant_max: f.courant_max,
             pressure_tolerance: f.pressure_tolerance,
+            particles_leaving: f.particles_leaving,
             grid: GridFile {
                 lower_m: a3(&g.lower),
                 upper_m: a3(&g.upper),

@@ -296,6 +296,18 @@ pub enum TurbulenceSpec {
     Wale(Real),
 }
 
+/// What happens to a particle whose centre leaves the fluid grid's box
+/// (`fluid.particles_leaving`); it is never coupled to a clamped edge cell.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LeavingSpec {
+    /// Removed at the end of the DEM advance it left in, and counted with the removed ones.
+    #[default]
+    Remove,
+    /// The run stops before the next step ([`crate::AdvanceReport::stopped`] says why).
+    Stop,
+}
+
 /// The fluid.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FluidSpec {
@@ -306,6 +318,7 @@ pub struct FluidSpec {
     pub grid: GridSpec,
     pub courant_max: Real,
     pub pressure_tolerance: Real,
+    pub particles_leaving: LeavingSpec,
 }
 
 /// Contact model.
