@@ -241,7 +241,7 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 def cmd_verify(args: argparse.Namespace) -> int:
 
-    return verify.main(args.cases, quick=args.quick, write_docs=args.write_docs, list_only=args.list)
+    return verify.main(args.cases, quick=args.quick, write_docs=args.write_docs, list_only=args.list, accept_into=args.accept)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -304,6 +304,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     v.add_argument("cases", nargs="*", help="case names (default: all); see `ifprs verify --list`")
     v.add_argument("--list", action="store_true", help="list the cases with their one-line descriptions and exit")
     v.add_argument("--quick", action="store_true", help="coarse, fast variants")
+    v.add_argument(
+        "--accept",
+        nargs="?",
+        const="python/ifprs/verify/data",
+        default=None,
+        metavar="DATA_DIR",
+        help="make the results the cases' golden outputs (DATA_DIR/<case>/golden-*.json and scenes-*/; default python/ifprs/verify/data under the working directory, i.e. run it from a checkout's root)",
+    )
     v.add_argument(
         "--write-docs",
         nargs="?",

@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import math
 import time as _time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Optional, Sequence, Union
+from typing import Any, Callable, Iterable, Iterator, Mapping, Optional, Sequence, Union
 
 import pyarrow as pa
 
@@ -33,6 +34,21 @@ SceneLike = Union[Scene, Mapping[str, Any], str, Path]
 
 
 MAX_THREADS = 4096
+
+# scene lists that record_scenes() blocks collect into
+_RECORDERS: list[list] = []
+
+
+@contextmanager
+def record_scenes() -> Iterator[list]:
+    """Collects the scene of every :class:`Simulation` built inside the ``with`` block
+    (``ifprs verify`` keeps the scenes each verification case ran with its golden output)."""
+    got: list = []
+    _RECORDERS.append(got)
+    try:
+        yield got
+    finally:
+        _RECORDERS.remove(got)
 
 
 def check_threads(threads: Any) -> Optional[int]:
@@ -185,6 +201,8 @@ class Simulation:
             scene = Scene(scene)
         self.scene: Scene = scene
         self._engine = _engine if _engine is not None else _core.Engine(scene.to_toml(), scene.hash(), threads)
+        for r in _RECORDERS:
+            r.append(scene)
         self._callbacks: list[_Hook] = []
         self._writers: list[_Hook] = []
         self._last_report: Optional[dict] = None

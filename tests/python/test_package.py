@@ -25,6 +25,7 @@ LAYERS = [
     {"rundir"},
     {"simulation"},
     {"analysis"},
+    {"verify.golden"},
     {"verify", "verify.cases"},
     {"stability"},
     {"info"},

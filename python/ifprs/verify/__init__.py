@@ -6,6 +6,9 @@ Each case runs the engine on a set-up with an independent reference
 :class:`CaseResult` whose table goes to ``docs/verification.md``.
 ``quick=True`` runs a coarse subset (used by the default test suite);
 the full cases are run by ``ifprs verify`` and by ``pytest -m slow``.
+Every case has a folder ``verify/data/<case>/`` (:mod:`ifprs.verify.golden`) with
+what it compares against and its last accepted output and scenes; each run is
+compared with them and ``--accept`` rewrites them.
 """
 
 from __future__ import annotations
@@ -17,7 +20,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
-REFERENCE_DIR = Path(__file__).resolve().parents[1] / "reference_data"
+from ..simulation import record_scenes
+from . import golden
+from .golden import REFERENCE_DIR
 
 
 @dataclass
@@ -33,6 +38,10 @@ class CaseResult:
     notes: list[str] = field(default_factory=list)
     wall_s: float = 0.0
     command: str = ""
+    #: the scenes of the simulations the case built, in order (filled by :func:`run`)
+    scenes: list = field(default_factory=list, repr=False)
+    #: how the run compares with the case's golden output (filled by :func:`run`)
+    golden_diff: Optional[golden.GoldenDiff] = None
 
     def markdown(self) -> str:
         def fmt(v):
@@ -109,16 +118,37 @@ def run(names: Sequence[str] = (), quick: bool = False) -> list[CaseResult]:
     out = []
     for n in names:
         t0 = time.perf_counter()
-        r = CASES[n](quick=quick)
+        with record_scenes() as scenes:
+            r = CASES[n](quick=quick)
         r.wall_s = time.perf_counter() - t0
+        r.scenes = list(scenes)
+        r.golden_diff = golden.compare(n, quick, r.columns, r.rows, r.passed, r.scenes)
         out.append(r)
     return out
 
 
-def main(names: Sequence[str] = (), quick: bool = False, write_docs: Optional[Path] = None, list_only: bool = False) -> int:
-    """Runs the cases, prints their tables and, with ``write_docs`` (a path), writes them there;
-    ``list_only`` (``ifprs verify --list``) prints the case names with their descriptions instead."""
+def accept(results: Sequence[CaseResult], quick: bool, data_dir: Path) -> list[Path]:
+    """Writes each result as its case's golden output into the case folders under
+    ``data_dir``; a failing one is recorded as failing (the coarse quick variant of
+    gondret_bounce fails its criterion by design: a run that then passes shows up as
+    ``criterion: fail -> pass``), with a warning."""
+    written = []
+    for r in results:
+        if not r.passed:
+            print(f"warning: {r.name}: accepted although its criterion fails (the golden output records the failure)", file=sys.stderr)
+        written.append(golden.accept(r.name, quick, r.columns, r.rows, r.passed, r.scenes, data_dir))
+    return written
 
+
+def main(names: Sequence[str] = (), quick: bool = False, write_docs: Optional[Path] = None, list_only: bool = False, accept_into: Optional[Path] = None) -> int:
+    """Runs the cases, prints their tables and how each compares with its golden output and,
+    with ``write_docs`` (a path), writes the tables there; ``accept_into`` (``--accept``, a
+    checkout's ``python/ifprs/verify/data``) makes the results the cases' golden outputs
+    there; ``list_only`` (``ifprs verify --list``) prints the case names with their
+    descriptions instead."""
+
+    if accept_into is not None and not Path(accept_into).is_dir():
+        raise SystemExit(f"--accept {accept_into}: no such directory (run from a checkout's root, or give its python/ifprs/verify/data)")
     if list_only or "list" in names:
         for n, fn in CASES.items():
             print(f"{n:18s} {(fn.__doc__ or '').strip().splitlines()[0]}")
@@ -126,9 +156,13 @@ def main(names: Sequence[str] = (), quick: bool = False, write_docs: Optional[Pa
     results = run(names, quick=quick)
     for r in results:
         print(r.markdown())
+        print(r.golden_diff.text() + "\n")
     if write_docs is not None:
         p = globals()["write_docs"](results, Path(write_docs))
         print(f"wrote {p}")
+    if accept_into is not None:
+        for p in accept(results, quick, Path(accept_into)):
+            print(f"accepted: {p}")
     return 0 if all(r.passed for r in results) else 1
 
 
