@@ -113,8 +113,9 @@ fn main() {
 fn force_models() {
     use ifprs_core::Vec3;
     use ifprs_coupling::forces::{assemble, DragLaw, FluidProps, ForceModels, SampledFluid};
+    use ifprs_coupling::geometry::curl;
     use ifprs_coupling::lateral::{
-        curl, evaluate, Dispersion, LateralModels, MagnusCoefficient, ParticleInput, ParticleState,
+        evaluate, Dispersion, LateralModels, MagnusCoefficient, ParticleInput, ParticleState,
         PipeAxis, Shape, Shedding, WallDrag,
     };
     let n = 20_000usize;

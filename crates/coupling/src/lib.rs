@@ -133,25 +133,18 @@ pub enum CouplingError {
     /// saved from a different scene).
     #[error("checkpoint: {0}")]
     Checkpoint(String),
+    /// The DEM failed inside a coupled step (e.g. a non-finite particle state, a
+    /// too-large sub-step).
+    #[error(transparent)]
+    Dem(#[from] ifprs_dem::DemError),
+    /// The fluid failed inside a coupled step (e.g. the Courant limit, a pressure
+    /// solve that did not converge).
+    #[error(transparent)]
+    Fluid(#[from] ifprs_fvm::FvmError),
 }
 
 impl From<ifprs_core::BytesError> for CouplingError {
     fn from(e: ifprs_core::BytesError) -> Self {
         CouplingError::Checkpoint(e.to_string())
     }
-}
-
-/// Errors of a coupled step: from the DEM, the fluid or the coupling itself.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum StepError {
-    /// The DEM failed (e.g. a non-finite particle state, a too-large sub-step).
-    #[error(transparent)]
-    Dem(#[from] ifprs_dem::DemError),
-    /// The fluid failed (e.g. Courant limit, pressure solve not converged).
-    #[error(transparent)]
-    Fluid(#[from] ifprs_fvm::FvmError),
-    /// The coupling failed.
-    #[error(transparent)]
-    Coupling(#[from] CouplingError),
 }

@@ -19,7 +19,7 @@ pub mod spec;
 
 pub use engine::{AdvanceReport, Engine, Physics, StepSummary};
 
-use ifprs_coupling::{CouplingError, StepError};
+use ifprs_coupling::CouplingError;
 use ifprs_dem::DemError;
 use ifprs_fvm::FvmError;
 
@@ -71,9 +71,9 @@ pub enum EngineError {
     /// From the fluid (with the scene keys that remedy it, where there are).
     #[error("{inner}{remedy}", inner = .0, remedy = fluid_remedy(.0))]
     Fluid(#[from] FvmError),
-    /// From the coupling.
+    /// From the coupling (never its `Dem` or `Fluid` variants: those convert to the two above).
     #[error(transparent)]
-    Coupling(#[from] CouplingError),
+    Coupling(CouplingError),
 }
 
 /// `x` rounded down to three significant digits (a bound quoted to a user must still pass).
@@ -103,13 +103,14 @@ fn fluid_remedy(e: &FvmError) -> String {
     }
 }
 
-impl From<StepError> for EngineError {
-    fn from(e: StepError) -> Self {
+/// A coupled step's DEM and fluid failures keep their own variants (with their details,
+/// kinds and the fluid's remedies).
+impl From<CouplingError> for EngineError {
+    fn from(e: CouplingError) -> Self {
         match e {
-            StepError::Dem(e) => EngineError::Dem(e),
-            StepError::Fluid(e) => EngineError::Fluid(e),
-            StepError::Coupling(e) => EngineError::Coupling(e),
-            other => EngineError::Stability(other.to_string()),
+            CouplingError::Dem(e) => EngineError::Dem(e),
+            CouplingError::Fluid(e) => EngineError::Fluid(e),
+            other => EngineError::Coupling(other),
         }
     }
 }

@@ -385,7 +385,7 @@ impl CoupledSystem {
     }
 
     /// One coupled step of length `dt` [s].
-    pub fn step(&mut self, dt: Real) -> Result<CoupledReport, crate::StepError> {
+    pub fn step(&mut self, dt: Real) -> Result<CoupledReport, CouplingError> {
         let t0 = std::time::Instant::now();
         let Spread {
             volume_on_grid: vol_grid,
