@@ -28,7 +28,8 @@ per core, one engine thread per worker), or on the cluster whose scheduler
 address is given, so the same command scales to many machines. Each task
 writes what its scene's ``[output]`` table asks for to ``output/<case>/``
 (``scene.toml``, ``parquet/``, ``vtk/``; ``snapshot_every_s`` in the sweep sets
-``output.every_s`` of every case) and returns a
+``output.every_s`` of every case, and ``checkpoints = true`` keeps each case's last
+checkpoint, which a sweep does not by default) and returns a
 summary row (parameters, wall time, cost per simulated second, and for pipe
 scenes the steady mean speed, production, cluster statistics and flow
 class). Rows are collected into ``output/summary.parquet``, rewritten after
@@ -62,7 +63,7 @@ from .errors import SceneError
 from .scene import Scene
 from .simulation import Simulation
 
-ALLOWED_KEYS = {"name", "preset", "scene", "output", "until_s", "fixed", "grid", "extra", "snapshot_every_s", "threads_per_case"}
+ALLOWED_KEYS = {"name", "preset", "scene", "output", "until_s", "fixed", "grid", "extra", "snapshot_every_s", "threads_per_case", "checkpoints"}
 
 
 def load_sweep(path: str | Path) -> dict:
@@ -189,10 +190,14 @@ def run_case(spec: dict, params: dict) -> dict:
         out = Path(spec["output"]) / name
         if out.exists():  # a case run again (resumed after a failure) starts from an empty directory
             shutil.rmtree(out)
+        d = scene.to_dict()
         if spec.get("snapshot_every_s") is not None:  # the sweep's interval for every case
-            d = scene.to_dict()
             d["output"]["every_s"] = float(spec["snapshot_every_s"])
-            scene = Scene(d)
+        # a sweep resumes by case (--resume), not from checkpoints: a case keeps its last
+        # checkpoint only when the sweep says `checkpoints = true` (one thesis-grid
+        # checkpoint is ~220 MB, a 27-case study ~6 GB)
+        d["output"]["checkpoint"] = bool(spec.get("checkpoints", False))
+        scene = Scene(d)
         row["scene_hash"] = scene.hash()
         sim = Simulation(scene, threads=spec.get("threads_per_case", 1))
         try:

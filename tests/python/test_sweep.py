@@ -50,6 +50,17 @@ def test_two_worker_sweep_keeps_good_results_and_reports_the_failed_case(tmp_pat
     t = pq.read_table(tmp_path / "out" / "summary.parquet")
     assert t.num_rows == 3
     assert (tmp_path / "out" / rows[8]["case"] / "parquet" / "particles").is_dir()
+    # a sweep resumes by case: no case keeps a checkpoint unless the sweep says so
+    assert not (tmp_path / "out" / rows[8]["case"] / "checkpoint").exists()
+
+
+def test_a_sweep_with_checkpoints_keeps_each_cases_last_checkpoint(tmp_path):
+    from ifprs import Simulation
+
+    spec = check_sweep({"name": "ck", "preset": "pipe_pour", "output": str(tmp_path / "out"), "until_s": 0.01, "checkpoints": True, "fixed": {"length_m": 0.3, "end_s": 0.01}, "grid": {"n_particles": [5]}})
+    (row,) = run_sweep(spec, n_workers=1).to_pylist()
+    sim = Simulation.resume(tmp_path / "out" / row["case"], threads=1)
+    assert row["status"] == "ok" and sim.step_count == row["steps"]
 
 
 def test_resumed_sweep_reruns_only_the_failed_and_missing_cases(tmp_path):
