@@ -202,6 +202,8 @@ def test_the_scenes_output_table_is_honoured_alike_by_simulation_run_the_cli_and
     want = files(tmp_path / "py")
     assert "scene.toml" in want and any(f.startswith("vtk/") for f in want)
     assert len([f for f in want if f.startswith("parquet/particles/")]) == 4  # t = 0, 0.02, 0.04, 0.06
-    assert files(tmp_path / "cli") == want and files(case) == want
+    assert any(f.startswith("checkpoint/") for f in want)  # a run directory keeps its last checkpoint
+    # ... except a sweep's case (a sweep resumes by case and keeps none unless it says checkpoints = true)
+    assert files(tmp_path / "cli") == want and files(case) == [f for f in want if not f.startswith("checkpoint/")]
     a, b, c = (read_series(p) for p in (tmp_path / "py", tmp_path / "cli", case))
     assert a.equals(b) and a.equals(c)
