@@ -123,8 +123,8 @@ def _resumed(args: argparse.Namespace, out: Path) -> tuple[Simulation, float]:
     end_s = sim.scene["time"]["end_s"]
     if args.scene is not None:
         given = Scene.load(args.scene)
-        if _without_end(given) != _without_end(sim.scene):
-            a, b = _without_end(given), _without_end(sim.scene)
+        a, b = _without_end(given), _without_end(sim.scene)
+        if a != b:
             keys = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
             raise OutputError(
                 f"--resume: {args.scene} is not the scene of the run in {out} (they differ in {', '.join(keys)}; only time.end_s may change): "

@@ -108,6 +108,10 @@ class GoldenDiff:
         return "\n".join([head] + [f"  {c}" for c in self.changes])
 
 
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
 def _relative(a: float, b: float) -> float:
     if a == b:
         return 0.0
@@ -131,8 +135,7 @@ def compare(name: str, quick: bool, columns: Sequence[str], rows: Sequence[Seque
     for r, (new, old) in enumerate(zip(rows, g["rows"])):
         for c, (a, b) in enumerate(zip((_plain(v) for v in new), old)):
             col = columns[c] if c < len(columns) else c
-            num = lambda v: isinstance(v, (int, float)) and not isinstance(v, bool)  # noqa: E731
-            if num(a) and num(b):
+            if _is_number(a) and _is_number(b):
                 rel = _relative(float(a), float(b))
                 if rel > MOVED and max(abs(a), abs(b)) > ROUNDOFF_ABS:
                     moved.append(f"row {r + 1}, {col}: {b:.6g} -> {a:.6g} ({100 * (a - b) / b if b else math.inf:+.3g} %)")
