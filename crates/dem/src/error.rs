@@ -223,6 +223,19 @@ pub(crate) fn positive(v: Real) -> bool {
     v.is_finite() && v > 0.0
 }
 
+/// The error maker of inserter (or remover) `index`'s checks:
+/// `bad(field, value, allowed)`.
+pub(crate) fn inserter_error(
+    index: usize,
+) -> impl Fn(&'static str, Real, &'static str) -> DemError {
+    move |field, value, allowed| DemError::InvalidInserter {
+        index,
+        field,
+        value,
+        allowed,
+    }
+}
+
 /// True when `v` is finite and non-negative.
 #[inline]
 pub(crate) fn non_negative(v: Real) -> bool {

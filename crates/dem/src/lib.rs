@@ -8,7 +8,8 @@
 //! rolling resistance, Legendre's wet restitution), wall geometry ([`walls`],
 //! [`mesh`]: planes, boxes, pipes, triangle meshes and STL), time integration
 //! with sub-cycling ([`system`]: velocity Verlet with implicit drag) and
-//! insertion/removal of particles ([`insert`]). [`scenes`] builds the
+//! insertion/removal of particles ([`insert`], in a [`region`], with diameters
+//! from [`sizes`]). [`scenes`] builds the
 //! reference scenes of the benchmarks.
 //!
 //! It must not know about the fluid: fluid forces arrive through the
@@ -39,7 +40,9 @@ pub mod mesh;
 pub mod neighbor;
 mod par;
 pub mod particles;
+pub mod region;
 pub mod scenes;
+pub mod sizes;
 pub mod system;
 pub mod walls;
 
@@ -48,9 +51,11 @@ pub use contact::{
     WetRestitution, MIN_RESTITUTION,
 };
 pub use error::DemError;
-pub use insert::{Inserter, Region, RemovalRegion, Remover, SizeDistribution};
+pub use insert::{Inserter, Remover};
 pub use material::{pair_properties, Material, PairProperties};
 pub use mesh::TriMeshWall;
 pub use particles::{ParticleInit, Particles, Removed};
+pub use region::Region;
+pub use sizes::SizeDistribution;
 pub use system::{CouplingSlots, DemParams, DemSystem, PhaseTimes, StepReport};
 pub use walls::{Wall, WallDef};

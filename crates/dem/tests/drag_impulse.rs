@@ -183,7 +183,7 @@ fn impulse_follows_removal_and_insertion_and_is_zero_without_drag() {
         DemSystem::new(p, vec![Material::default()], vec![], DemParams::default()).unwrap();
     // Remove the middle particle at the end of the advance, insert one.
     sys.add_remover(Remover {
-        region: RemovalRegion::Box {
+        region: Region::Box {
             min: Vec3::new(0.05, -1.0, -1.0),
             max: Vec3::new(0.15, 1.0, 1.0),
         },

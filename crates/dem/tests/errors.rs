@@ -398,12 +398,32 @@ fn bad_inserters_and_removers_are_rejected() {
         })
     ));
     let rem = Remover {
-        region: RemovalRegion::HalfSpace {
+        region: Region::HalfSpace {
             point: Vec3::zeros(),
             normal: Vec3::zeros(),
         },
     };
     assert!(s.add_remover(rem).is_err());
+    // a half-space removes particles but cannot be filled
+    let ins = Inserter::new(
+        Region::HalfSpace {
+            point: Vec3::zeros(),
+            normal: Vec3::z(),
+        },
+        1.0,
+        SizeDistribution::Constant(0.01),
+        2650.0,
+        0,
+        Vec3::zeros(),
+        1,
+    );
+    assert!(matches!(
+        s.add_inserter(ins),
+        Err(DemError::InvalidInserter {
+            field: "region",
+            ..
+        })
+    ));
 }
 
 #[test]

@@ -66,7 +66,7 @@ fn mass_rate_case(sizes: SizeDistribution, rate: Real, d_max: Real) {
     );
     let k = sys.add_inserter(ins).unwrap();
     sys.add_remover(Remover {
-        region: RemovalRegion::HalfSpace {
+        region: Region::HalfSpace {
             point: Vec3::zeros(),
             normal: -Vec3::z(),
         },
@@ -136,7 +136,7 @@ fn the_insertion_window_is_honoured_and_removal_by_box_works() {
     ins.end_time = Some(0.2);
     let k = sys.add_inserter(ins).unwrap();
     sys.add_remover(Remover {
-        region: RemovalRegion::Box {
+        region: Region::Box {
             min: Vec3::new(-1.0, -1.0, 0.0),
             max: Vec3::new(1.0, 1.0, 0.3),
         },

@@ -7,8 +7,8 @@ use ifprs_coupling::kernel::KernelParams;
 use ifprs_coupling::step::{CoupledSystem, CouplingParams, FluidSideDrag};
 use ifprs_dem::contact::{ContactModel, WetRestitution};
 use ifprs_dem::{
-    DemParams, DemSystem, Inserter, Material, ParticleInit, Particles, Region, RemovalRegion,
-    Remover, SizeDistribution, TriMeshWall, Wall, WallDef,
+    DemParams, DemSystem, Inserter, Material, ParticleInit, Particles, Remover, TriMeshWall, Wall,
+    WallDef,
 };
 use ifprs_fvm::sdf::{BoxShape, PipeInterior, Sdf};
 use ifprs_fvm::{
@@ -16,82 +16,18 @@ use ifprs_fvm::{
     Turbulence,
 };
 
-use crate::placement::{
-    draw_diameter, lattice_placement, max_diameter, mean_volume, random_placement,
-};
+use crate::placement::{lattice_placement, random_placement};
 use crate::spec::*;
 use crate::EngineError;
 
-/// Converts a size spec to the DEM's distribution.
-pub fn size_distribution(s: &SizeSpec) -> SizeDistribution {
-    match s {
-        SizeSpec::Constant(d) => SizeDistribution::Constant(*d),
-        SizeSpec::Uniform { min, max } => SizeDistribution::Uniform {
-            min: *min,
-            max: *max,
-        },
-        SizeSpec::Normal {
-            mean,
-            std,
-            min,
-            max,
-        } => SizeDistribution::Normal {
-            mean: *mean,
-            std_dev: *std,
-            min: *min,
-            max: *max,
-        },
-        SizeSpec::LogNormal {
-            median,
-            sigma_ln,
-            min,
-            max,
-        } => SizeDistribution::LogNormal {
-            median: *median,
-            sigma: *sigma_ln,
-            min: *min,
-            max: *max,
-        },
-        SizeSpec::Sieve { diameters, passing } => SizeDistribution::SieveCurve(
-            diameters
-                .iter()
-                .cloned()
-                .zip(passing.iter().cloned())
-                .collect(),
-        ),
-    }
-}
-
-fn dem_region(r: &RegionSpec, what: &str) -> Result<Region, EngineError> {
-    match r {
-        RegionSpec::Box { lower, upper } => Ok(Region::Box {
-            min: *lower,
-            max: *upper,
-        }),
-        RegionSpec::Cylinder { start, end, radius } => Ok(Region::Cylinder {
-            a: *start,
-            b: *end,
-            radius: *radius,
-        }),
-        RegionSpec::HalfSpace { .. } => Err(EngineError::Scene(format!(
+/// `r` as an insertion region: a half-space is refused with `what` named.
+fn bounded_region(r: &Region, what: &str) -> Result<Region, EngineError> {
+    if r.is_bounded() {
+        Ok(r.clone())
+    } else {
+        Err(EngineError::Scene(format!(
             "{what}: a half-space is unbounded; use a box or cylinder"
-        ))),
-    }
-}
-
-fn removal_region(r: &RegionSpec, what: &str) -> Result<RemovalRegion, EngineError> {
-    match r {
-        RegionSpec::Box { lower, upper } => Ok(RemovalRegion::Box {
-            min: *lower,
-            max: *upper,
-        }),
-        RegionSpec::HalfSpace { point, normal } => Ok(RemovalRegion::HalfSpace {
-            point: *point,
-            normal: *normal,
-        }),
-        RegionSpec::Cylinder { .. } => Err(EngineError::Scene(format!(
-            "{what}: removal regions are boxes or half-spaces"
-        ))),
+        )))
     }
 }
 
@@ -127,10 +63,7 @@ pub fn initial_particles(spec: &SceneSpec) -> Result<Particles, EngineError> {
             } => {
                 let d = match diameters {
                     Some(d) => d.clone(),
-                    None => positions
-                        .iter()
-                        .map(|_| draw_diameter(&g.size, &mut rng))
-                        .collect(),
+                    None => positions.iter().map(|_| g.size.sample(&mut rng)).collect(),
                 };
                 (positions.clone(), d)
             }
@@ -142,7 +75,7 @@ pub fn initial_particles(spec: &SceneSpec) -> Result<Particles, EngineError> {
                 let n = match (g.count, g.volume_fraction) {
                     (Some(n), _) => n,
                     (None, Some(phi)) => {
-                        (phi * region.volume() / mean_volume(&g.size)).round() as usize
+                        (phi * region.volume() / g.size.mean_volume()).round() as usize
                     }
                     (None, None) => {
                         return Err(EngineError::Scene(format!(
@@ -162,17 +95,17 @@ pub fn initial_particles(spec: &SceneSpec) -> Result<Particles, EngineError> {
                     )?
                 } else {
                     let d = match g.size {
-                        SizeSpec::Constant(d) => d,
-                        _ => max_diameter(&g.size),
+                        SizeDistribution::Constant(d) => d,
+                        _ => g.size.max_diameter(),
                     };
                     let pos = lattice_placement(region, n, d, g.wall_clearance, &what)?;
                     let diam = pos
                         .iter()
                         .map(|_| {
-                            if matches!(g.size, SizeSpec::Constant(_)) {
+                            if matches!(g.size, SizeDistribution::Constant(_)) {
                                 d
                             } else {
-                                draw_diameter(&g.size, &mut rng)
+                                g.size.sample(&mut rng)
                             }
                         })
                         .collect();
@@ -267,9 +200,9 @@ pub fn dem_system(spec: &SceneSpec) -> Result<DemSystem, EngineError> {
     for (i, ins) in spec.insertion.iter().enumerate() {
         let what = format!("insertion[{i}].region");
         let mut inserter = Inserter::new(
-            dem_region(&ins.region, &what)?,
+            bounded_region(&ins.region, &what)?,
             ins.mass_rate,
-            size_distribution(&ins.size),
+            ins.size.clone(),
             spec.materials[ins.material].density,
             ins.material as u32,
             ins.velocity,
@@ -279,10 +212,8 @@ pub fn dem_system(spec: &SceneSpec) -> Result<DemSystem, EngineError> {
         inserter.end_time = if ins.end >= 1e29 { None } else { Some(ins.end) };
         dem.add_inserter(inserter)?;
     }
-    for (i, r) in spec.removal.iter().enumerate() {
-        dem.add_remover(Remover {
-            region: removal_region(r, &format!("removal[{i}].region"))?,
-        })?;
+    for r in &spec.removal {
+        dem.add_remover(Remover { region: r.clone() })?;
     }
     Ok(dem)
 }
@@ -755,13 +686,13 @@ fn remove_particles_leaving_the_grid(
         let mut e = Vec3::zeros();
         e[a] = 1.0;
         dem.add_remover(Remover {
-            region: RemovalRegion::HalfSpace {
+            region: Region::HalfSpace {
                 point: lo,
                 normal: -e,
             },
         })?;
         dem.add_remover(Remover {
-            region: RemovalRegion::HalfSpace {
+            region: Region::HalfSpace {
                 point: hi,
                 normal: e,
             },

@@ -1,6 +1,7 @@
 //! Initial particle placement: random without overlap (seeded) and even
-//! lattices, inside a box or a cylinder, and size draws from a
-//! distribution. Particles are placed entirely inside the region (their
+//! lattices, inside a box or a cylinder. Points and diameters are drawn by the
+//! DEM's own samplers ([`Region::sample`], [`SizeDistribution::sample`]), the
+//! same ones its inserters use. Particles are placed entirely inside the region (their
 //! centre at least a radius plus the clearance from its boundary).
 
 use std::collections::HashMap;
@@ -8,121 +9,8 @@ use std::collections::HashMap;
 use ifprs_core::rng::Rng;
 use ifprs_core::{Real, Vec3};
 
-use crate::spec::{RegionSpec, SizeSpec};
+use crate::spec::{Region, SizeDistribution};
 use crate::EngineError;
-
-/// Draws one diameter [m] from a size distribution.
-pub fn draw_diameter(size: &SizeSpec, rng: &mut Rng) -> Real {
-    match size {
-        SizeSpec::Constant(d) => *d,
-        SizeSpec::Uniform { min, max } => rng.uniform_in(*min, *max),
-        SizeSpec::Normal {
-            mean,
-            std,
-            min,
-            max,
-        } => loop {
-            let d = mean + std * rng.normal();
-            if d >= *min && d <= *max {
-                break d;
-            }
-        },
-        SizeSpec::LogNormal {
-            median,
-            sigma_ln,
-            min,
-            max,
-        } => loop {
-            let d = (median.ln() + sigma_ln * rng.normal()).exp();
-            if d >= *min && d <= *max {
-                break d;
-            }
-        },
-        SizeSpec::Sieve { diameters, passing } => {
-            // inverse of the mass-passing curve, linear between sieves; the
-            // draw is by mass, so convert to a number draw by rejection with
-            // weight d^-3 relative to the smallest size.
-            loop {
-                let q = rng.uniform();
-                let mut d = diameters[diameters.len() - 1];
-                for k in 1..diameters.len() {
-                    if q <= passing[k] {
-                        let span = passing[k] - passing[k - 1];
-                        let t = if span > 0.0 {
-                            (q - passing[k - 1]) / span
-                        } else {
-                            0.0
-                        };
-                        d = diameters[k - 1] + t * (diameters[k] - diameters[k - 1]);
-                        break;
-                    }
-                }
-                let accept = (diameters[0] / d).powi(3);
-                if rng.uniform() <= accept {
-                    break d;
-                }
-            }
-        }
-    }
-}
-
-/// Largest diameter a distribution can produce [m].
-pub fn max_diameter(size: &SizeSpec) -> Real {
-    match size {
-        SizeSpec::Constant(d) => *d,
-        SizeSpec::Uniform { max, .. }
-        | SizeSpec::Normal { max, .. }
-        | SizeSpec::LogNormal { max, .. } => *max,
-        SizeSpec::Sieve { diameters, .. } => *diameters.last().unwrap_or(&0.0),
-    }
-}
-
-/// Mean particle volume of a distribution [m^3] (by sampling with a fixed seed).
-pub fn mean_volume(size: &SizeSpec) -> Real {
-    if let SizeSpec::Constant(d) = size {
-        return ifprs_core::math::sphere_volume(*d);
-    }
-    let mut rng = Rng::new(0x5EED);
-    let n = 20_000;
-    (0..n)
-        .map(|_| ifprs_core::math::sphere_volume(draw_diameter(size, &mut rng)))
-        .sum::<Real>()
-        / n as Real
-}
-
-/// A point-in-region sampler with the region shrunk by `margin`.
-fn sample_point(region: &RegionSpec, margin: Real, rng: &mut Rng) -> Option<Vec3> {
-    match region {
-        RegionSpec::Box { lower, upper } => {
-            let mut p = Vec3::zeros();
-            for a in 0..3 {
-                let (lo, hi) = (lower[a] + margin, upper[a] - margin);
-                if lo > hi {
-                    return None;
-                }
-                p[a] = rng.uniform_in(lo, hi);
-            }
-            Some(p)
-        }
-        RegionSpec::Cylinder { start, end, radius } => {
-            let axis = end - start;
-            let len = axis.norm();
-            let r = radius - margin;
-            if r < 0.0 || len < 2.0 * margin {
-                return None;
-            }
-            let e = axis / len;
-            let t = ifprs_core::math::any_perpendicular(e);
-            let b = e.cross(&t);
-            let s = rng.uniform_in(margin, len - margin);
-            // uniform in the disc
-            let rr = r * rng.uniform().sqrt();
-            let th = 2.0 * std::f64::consts::PI * rng.uniform();
-            Some(start + s * e + rr * (th.cos() * t + th.sin() * b))
-        }
-        RegionSpec::HalfSpace { .. } => None,
-    }
-}
 
 /// Spatial hash of placed spheres for overlap checks.
 struct Hash {
@@ -166,15 +54,17 @@ impl Hash {
 /// (also not with `existing`), each entirely inside `region` shrunk by
 /// `clearance`. Returns (positions, diameters).
 pub fn random_placement(
-    region: &RegionSpec,
+    region: &Region,
     n: usize,
-    size: &SizeSpec,
+    size: &SizeDistribution,
     clearance: Real,
     existing: (&[Vec3], &[Real]),
     rng: &mut Rng,
     what: &str,
 ) -> Result<(Vec<Vec3>, Vec<Real>), EngineError> {
-    let d_max = max_diameter(size).max(existing.1.iter().cloned().fold(0.0, Real::max));
+    let d_max = size
+        .max_diameter()
+        .max(existing.1.iter().cloned().fold(0.0, Real::max));
     let mut hash = Hash {
         h: d_max.max(1e-12),
         cells: HashMap::new(),
@@ -187,11 +77,11 @@ pub fn random_placement(
     let first_new = pos.len();
     let attempts_per = 2000usize;
     for k in 0..n {
-        let d = draw_diameter(size, rng);
+        let d = size.sample(rng);
         let r = 0.5 * d;
         let mut placed = false;
         for _ in 0..attempts_per {
-            let Some(p) = sample_point(region, r + clearance, rng) else {
+            let Some(p) = region.sample(rng, r + clearance) else {
                 break;
             };
             if !hash.overlaps(p, r, &pos, &rad) {
@@ -218,7 +108,7 @@ pub fn random_placement(
 /// (box: a rectangular lattice with the same spacing on all axes; cylinder:
 /// layers along the axis with a square lattice in each cross-section).
 pub fn lattice_placement(
-    region: &RegionSpec,
+    region: &Region,
     n: usize,
     d: Real,
     clearance: Real,
@@ -232,9 +122,9 @@ pub fn lattice_placement(
     let sites = |s: Real| -> Vec<Vec3> {
         let mut out = Vec::new();
         match region {
-            RegionSpec::Box { lower, upper } => {
-                let lo = lower.add_scalar(margin);
-                let hi = upper.add_scalar(-margin);
+            Region::Box { min, max } => {
+                let lo = min.add_scalar(margin);
+                let hi = max.add_scalar(-margin);
                 let m: Vec<usize> = (0..3)
                     .map(|a| (((hi[a] - lo[a]) / s).floor().max(-1.0) + 1.0) as usize)
                     .collect();
@@ -257,7 +147,11 @@ pub fn lattice_placement(
                     }
                 }
             }
-            RegionSpec::Cylinder { start, end, radius } => {
+            Region::Cylinder {
+                a: start,
+                b: end,
+                radius,
+            } => {
                 let axis = end - start;
                 let len = axis.norm();
                 let e = axis / len;
@@ -286,7 +180,7 @@ pub fn lattice_placement(
                     }
                 }
             }
-            RegionSpec::HalfSpace { .. } => {}
+            Region::HalfSpace { .. } => {}
         }
         out
     };
@@ -325,16 +219,16 @@ mod tests {
 
     #[test]
     fn random_placement_in_a_cylinder_has_no_overlap_and_stays_inside() {
-        let region = RegionSpec::Cylinder {
-            start: Vec3::zeros(),
-            end: Vec3::new(0.0, 0.0, 1.0),
+        let region = Region::Cylinder {
+            a: Vec3::zeros(),
+            b: Vec3::new(0.0, 0.0, 1.0),
             radius: 0.06,
         };
         let mut rng = Rng::new(1);
         let (p, d) = random_placement(
             &region,
             300,
-            &SizeSpec::Uniform {
+            &SizeDistribution::Uniform {
                 min: 0.012,
                 max: 0.016,
             },
@@ -357,14 +251,14 @@ mod tests {
 
     #[test]
     fn same_seed_gives_same_placement() {
-        let region = RegionSpec::Box {
-            lower: Vec3::zeros(),
-            upper: Vec3::new(0.2, 0.2, 0.2),
+        let region = Region::Box {
+            min: Vec3::zeros(),
+            max: Vec3::new(0.2, 0.2, 0.2),
         };
         let a = random_placement(
             &region,
             50,
-            &SizeSpec::Constant(0.01),
+            &SizeDistribution::Constant(0.01),
             0.0,
             (&[], &[]),
             &mut Rng::new(7),
@@ -374,7 +268,7 @@ mod tests {
         let b = random_placement(
             &region,
             50,
-            &SizeSpec::Constant(0.01),
+            &SizeDistribution::Constant(0.01),
             0.0,
             (&[], &[]),
             &mut Rng::new(7),
@@ -386,14 +280,14 @@ mod tests {
 
     #[test]
     fn overfull_random_placement_is_an_error_not_a_hang() {
-        let region = RegionSpec::Box {
-            lower: Vec3::zeros(),
-            upper: Vec3::new(0.05, 0.05, 0.05),
+        let region = Region::Box {
+            min: Vec3::zeros(),
+            max: Vec3::new(0.05, 0.05, 0.05),
         };
         let e = random_placement(
             &region,
             1000,
-            &SizeSpec::Constant(0.01),
+            &SizeDistribution::Constant(0.01),
             0.0,
             (&[], &[]),
             &mut Rng::new(1),
@@ -404,9 +298,9 @@ mod tests {
 
     #[test]
     fn lattice_fills_a_pipe_evenly_without_overlap() {
-        let region = RegionSpec::Cylinder {
-            start: Vec3::zeros(),
-            end: Vec3::new(0.0, 0.0, 2.88),
+        let region = Region::Cylinder {
+            a: Vec3::zeros(),
+            b: Vec3::new(0.0, 0.0, 2.88),
             radius: 0.06,
         };
         let p = lattice_placement(&region, 550, 0.014, 0.0, "t").unwrap();
@@ -416,25 +310,5 @@ mod tests {
                 assert!((p[i] - p[j]).norm() >= 0.014 * (1.0 - 1e-9));
             }
         }
-    }
-
-    #[test]
-    fn sieve_draws_respect_the_mass_passing_curve() {
-        // 50% of the mass below the middle sieve
-        let size = SizeSpec::Sieve {
-            diameters: vec![0.012, 0.014, 0.016],
-            passing: vec![0.0, 0.5, 1.0],
-        };
-        let mut rng = Rng::new(3);
-        let ds: Vec<Real> = (0..40_000)
-            .map(|_| draw_diameter(&size, &mut rng))
-            .collect();
-        let m_total: Real = ds.iter().map(|d| d * d * d).sum();
-        let m_below: Real = ds.iter().filter(|&&d| d <= 0.014).map(|d| d * d * d).sum();
-        assert!(
-            (m_below / m_total - 0.5).abs() < 0.01,
-            "{}",
-            m_below / m_total
-        );
     }
 }

@@ -77,13 +77,13 @@ fn base_scene(name: &str) -> SceneSpec {
 /// pour from an inserter.
 fn dem_scene(insert_from: Real) -> SceneSpec {
     let mut s = base_scene("checkpoint-dem");
-    let size = SizeSpec::Uniform {
+    let size = SizeDistribution::Uniform {
         min: 0.008,
         max: 0.012,
     };
-    let cloud = Some(RegionSpec::Box {
-        lower: v(0.0, 0.0, 0.03),
-        upper: v(0.1, 0.1, 0.14),
+    let cloud = Some(Region::Box {
+        min: v(0.0, 0.0, 0.03),
+        max: v(0.1, 0.1, 0.14),
     });
     // Falling.
     s.particles.push(ParticleGroupSpec {
@@ -113,19 +113,19 @@ fn dem_scene(insert_from: Real) -> SceneSpec {
         placement: PlacementSpec::Lattice,
         count: Some(81),
         volume_fraction: None,
-        region: Some(RegionSpec::Box {
-            lower: v(0.0, 0.0, 0.0),
-            upper: v(0.1, 0.1, 0.02),
+        region: Some(Region::Box {
+            min: v(0.0, 0.0, 0.0),
+            max: v(0.1, 0.1, 0.02),
         }),
-        size: SizeSpec::Constant(0.01),
+        size: SizeDistribution::Constant(0.01),
         velocity: v(0.0, 0.0, 0.0),
         wall_clearance: 0.0,
     });
     s.insertion.push(InsertionSpec {
         material: 0,
-        region: RegionSpec::Box {
-            lower: v(0.01, 0.01, 0.15),
-            upper: v(0.09, 0.09, 0.19),
+        region: Region::Box {
+            min: v(0.01, 0.01, 0.15),
+            max: v(0.09, 0.09, 0.19),
         },
         mass_rate: 0.6,
         size,
@@ -133,9 +133,9 @@ fn dem_scene(insert_from: Real) -> SceneSpec {
         start: insert_from,
         end: 1e30,
     });
-    s.removal.push(RegionSpec::Box {
-        lower: v(0.0, 0.0, 0.2),
-        upper: v(0.1, 0.1, 0.3),
+    s.removal.push(Region::Box {
+        min: v(0.0, 0.0, 0.2),
+        max: v(0.1, 0.1, 0.3),
     });
     s.dem.walls.push(WallSpec {
         shape: WallShapeSpec::Box {
@@ -157,11 +157,11 @@ fn coupled_scene(drag: FluidSideDragSpec, open_top: bool) -> SceneSpec {
         placement: PlacementSpec::Random,
         count: Some(12),
         volume_fraction: None,
-        region: Some(RegionSpec::Box {
-            lower: v(0.005, 0.005, 0.02),
-            upper: v(0.095, 0.095, 0.1),
+        region: Some(Region::Box {
+            min: v(0.005, 0.005, 0.02),
+            max: v(0.095, 0.095, 0.1),
         }),
-        size: SizeSpec::Uniform {
+        size: SizeDistribution::Uniform {
             min: 0.008,
             max: 0.012,
         },
@@ -182,7 +182,7 @@ fn coupled_scene(drag: FluidSideDragSpec, open_top: bool) -> SceneSpec {
         count: None,
         volume_fraction: None,
         region: None,
-        size: SizeSpec::Constant(0.01),
+        size: SizeDistribution::Constant(0.01),
         velocity: v(0.0, 0.0, -0.05),
         wall_clearance: 0.0,
     });
@@ -539,11 +539,11 @@ fn dem_rocks_on_a_mesh_ramp_restart_bit_for_bit() {
         placement: PlacementSpec::Random,
         count: Some(50),
         volume_fraction: None,
-        region: Some(RegionSpec::Box {
-            lower: v(0.0, 0.0, 0.04),
-            upper: v(0.1, 0.1, 0.1),
+        region: Some(Region::Box {
+            min: v(0.0, 0.0, 0.04),
+            max: v(0.1, 0.1, 0.1),
         }),
-        size: SizeSpec::Uniform {
+        size: SizeDistribution::Uniform {
             min: 0.008,
             max: 0.012,
         },

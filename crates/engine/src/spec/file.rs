@@ -487,40 +487,40 @@ fn material_index(names: &[String], name: &str, key: &str) -> Result<usize, Engi
 }
 
 impl RegionFile {
-    fn spec(&self) -> RegionSpec {
+    fn spec(&self) -> Region {
         match *self {
-            RegionFile::Box { lower_m, upper_m } => RegionSpec::Box {
-                lower: v3(lower_m),
-                upper: v3(upper_m),
+            RegionFile::Box { lower_m, upper_m } => Region::Box {
+                min: v3(lower_m),
+                max: v3(upper_m),
             },
             RegionFile::Cylinder {
                 start_m,
                 end_m,
                 radius_m,
-            } => RegionSpec::Cylinder {
-                start: v3(start_m),
-                end: v3(end_m),
+            } => Region::Cylinder {
+                a: v3(start_m),
+                b: v3(end_m),
                 radius: radius_m,
             },
-            RegionFile::HalfSpace { point_m, normal } => RegionSpec::HalfSpace {
+            RegionFile::HalfSpace { point_m, normal } => Region::HalfSpace {
                 point: v3(point_m),
                 normal: v3(normal),
             },
         }
     }
 
-    fn of(r: &RegionSpec) -> RegionFile {
+    fn of(r: &Region) -> RegionFile {
         match r {
-            RegionSpec::Box { lower, upper } => RegionFile::Box {
-                lower_m: a3(lower),
-                upper_m: a3(upper),
+            Region::Box { min, max } => RegionFile::Box {
+                lower_m: a3(min),
+                upper_m: a3(max),
             },
-            RegionSpec::Cylinder { start, end, radius } => RegionFile::Cylinder {
-                start_m: a3(start),
-                end_m: a3(end),
+            Region::Cylinder { a, b, radius } => RegionFile::Cylinder {
+                start_m: a3(a),
+                end_m: a3(b),
                 radius_m: *radius,
             },
-            RegionSpec::HalfSpace { point, normal } => RegionFile::HalfSpace {
+            Region::HalfSpace { point, normal } => RegionFile::HalfSpace {
                 point_m: a3(point),
                 normal: a3(normal),
             },
@@ -529,10 +529,10 @@ impl RegionFile {
 }
 
 impl SizeFile {
-    fn spec(&self, key: &str) -> Result<SizeSpec, EngineError> {
+    fn spec(&self, key: &str) -> Result<SizeDistribution, EngineError> {
         Ok(match self {
-            SizeFile::Constant { diameter_m } => SizeSpec::Constant(*diameter_m),
-            SizeFile::Uniform { min_m, max_m } => SizeSpec::Uniform {
+            SizeFile::Constant { diameter_m } => SizeDistribution::Constant(*diameter_m),
+            SizeFile::Uniform { min_m, max_m } => SizeDistribution::Uniform {
                 min: *min_m,
                 max: *max_m,
             },
@@ -541,9 +541,9 @@ impl SizeFile {
                 std_m,
                 min_m,
                 max_m,
-            } => SizeSpec::Normal {
+            } => SizeDistribution::Normal {
                 mean: *mean_m,
-                std: *std_m,
+                std_dev: *std_m,
                 min: *min_m,
                 max: *max_m,
             },
@@ -552,9 +552,9 @@ impl SizeFile {
                 sigma_ln,
                 min_m,
                 max_m,
-            } => SizeSpec::LogNormal {
+            } => SizeDistribution::LogNormal {
                 median: *median_m,
-                sigma_ln: *sigma_ln,
+                sigma: *sigma_ln,
                 min: *min_m,
                 max: *max_m,
             },
@@ -563,7 +563,7 @@ impl SizeFile {
                 sieve_max_m,
                 spread,
                 sieve_to_sphere,
-            } => SizeSpec::gradation(
+            } => gradation(
                 *sieve_min_m,
                 *sieve_max_m,
                 named(
@@ -577,46 +577,63 @@ impl SizeFile {
             SizeFile::Sieve {
                 diameters_m,
                 passing,
-            } => SizeSpec::Sieve {
-                diameters: diameters_m.clone(),
-                passing: passing.clone(),
-            },
+            } => {
+                if diameters_m.len() != passing.len() || passing.len() < 2 {
+                    return Err(key_error(
+                        &format!("{key}.passing"),
+                        Some(&passing.len().to_string()),
+                        Some("as many values as diameters_m, at least 2"),
+                        &format!(
+                            "diameters_m and passing need the same length (>= 2), got {} and {}",
+                            diameters_m.len(),
+                            passing.len()
+                        ),
+                    ));
+                }
+                SizeDistribution::SieveCurve(
+                    diameters_m
+                        .iter()
+                        .copied()
+                        .zip(passing.iter().copied())
+                        .collect(),
+                )
+            }
         })
     }
 
     /// A gradation is written as the distribution it resolves to.
-    fn of(s: &SizeSpec) -> SizeFile {
+    fn of(s: &SizeDistribution) -> SizeFile {
         match s {
-            SizeSpec::Constant(d) => SizeFile::Constant { diameter_m: *d },
-            SizeSpec::Uniform { min, max } => SizeFile::Uniform {
+            SizeDistribution::Constant(d) => SizeFile::Constant { diameter_m: *d },
+            SizeDistribution::Uniform { min, max } => SizeFile::Uniform {
                 min_m: *min,
                 max_m: *max,
             },
-            SizeSpec::Normal {
+            SizeDistribution::Normal {
                 mean,
-                std,
+                std_dev,
                 min,
                 max,
             } => SizeFile::Normal {
                 mean_m: *mean,
-                std_m: *std,
+                std_m: *std_dev,
                 min_m: *min,
                 max_m: *max,
             },
-            SizeSpec::LogNormal {
+            SizeDistribution::LogNormal {
                 median,
-                sigma_ln,
+                sigma,
                 min,
                 max,
             } => SizeFile::Lognormal {
                 median_m: *median,
-                sigma_ln: *sigma_ln,
+                sigma_ln: *sigma,
                 min_m: *min,
                 max_m: *max,
             },
-            SizeSpec::Sieve { diameters, passing } => SizeFile::Sieve {
-                diameters_m: diameters.clone(),
-                passing: passing.clone(),
+            SizeDistribution::SieveCurve(t) => SizeFile::Sieve {
+                diameters_m: t.iter().map(|p| p.0).collect(),
+                passing: t.iter().map(|p| p.1).collect(),
             },
         }
     }

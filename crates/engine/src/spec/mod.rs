@@ -13,81 +13,10 @@ use serde::{Deserialize, Serialize};
 
 pub mod file;
 
-/// A region of space.
-#[derive(Clone, Debug, PartialEq)]
-pub enum RegionSpec {
-    /// Axis-aligned box.
-    Box { lower: Vec3, upper: Vec3 },
-    /// Finite cylinder from `start` to `end` with `radius`.
-    Cylinder {
-        start: Vec3,
-        end: Vec3,
-        radius: Real,
-    },
-    /// Half-space `(x - point) . normal > 0`.
-    HalfSpace { point: Vec3, normal: Vec3 },
-}
-
-impl RegionSpec {
-    /// True when `p` lies in the region.
-    pub fn contains(&self, p: Vec3) -> bool {
-        match self {
-            RegionSpec::Box { lower, upper } => {
-                (0..3).all(|a| p[a] >= lower[a] && p[a] <= upper[a])
-            }
-            RegionSpec::Cylinder { start, end, radius } => {
-                let axis = end - start;
-                let l2 = axis.norm_squared();
-                let t = (p - start).dot(&axis) / l2;
-                if !(0.0..=1.0).contains(&t) {
-                    return false;
-                }
-                let radial = (p - start) - t * axis;
-                radial.norm_squared() <= radius * radius
-            }
-            RegionSpec::HalfSpace { point, normal } => (p - point).dot(normal) > 0.0,
-        }
-    }
-
-    /// Volume [m^3] (infinite for a half-space).
-    pub fn volume(&self) -> Real {
-        match self {
-            RegionSpec::Box { lower, upper } => (upper - lower).iter().product(),
-            RegionSpec::Cylinder { start, end, radius } => {
-                std::f64::consts::PI * radius * radius * (end - start).norm()
-            }
-            RegionSpec::HalfSpace { .. } => Real::INFINITY,
-        }
-    }
-}
-
-/// A particle-size distribution (diameters in m).
-#[derive(Clone, Debug, PartialEq)]
-pub enum SizeSpec {
-    /// One diameter.
-    Constant(Real),
-    /// Uniform in [min, max].
-    Uniform { min: Real, max: Real },
-    /// Normal, truncated to [min, max].
-    Normal {
-        mean: Real,
-        std: Real,
-        min: Real,
-        max: Real,
-    },
-    /// Log-normal with median and sigma of ln d, truncated.
-    LogNormal {
-        median: Real,
-        sigma_ln: Real,
-        min: Real,
-        max: Real,
-    },
-    /// Sieve curve: mass fraction passing each sieve diameter.
-    Sieve {
-        diameters: Vec<Real>,
-        passing: Vec<Real>,
-    },
-}
+/// Regions and size distributions are the DEM's own types: a scene's region
+/// or distribution means the same for placement at the start, insertion and
+/// removal, and one sampler draws every diameter.
+pub use ifprs_dem::{Region, SizeDistribution};
 
 /// Rock Manual (CIRIA/CUR/CETMEF 2007) factor from the sieve size to the
 /// equivalent-sphere diameter, thesis eq. 5.1-5.3:
@@ -121,27 +50,25 @@ impl GradationSpread {
     }
 }
 
-impl SizeSpec {
-    /// A sieve gradation `sieve_min`-`sieve_max` [m] (e.g. 12-16 mm) as a
-    /// distribution of equivalent-sphere diameters: every size times
-    /// `sieve_to_sphere` ([`rock_manual_sieve_to_sphere`] for the Rock
-    /// Manual relation, 1 to use sieve sizes directly).
-    pub fn gradation(
-        sieve_min: Real,
-        sieve_max: Real,
-        spread: GradationSpread,
-        sieve_to_sphere: Real,
-    ) -> SizeSpec {
-        let (lo, hi) = (sieve_min * sieve_to_sphere, sieve_max * sieve_to_sphere);
-        match spread {
-            GradationSpread::Normal => SizeSpec::Normal {
-                mean: 0.5 * (lo + hi),
-                std: 0.25 * (hi - lo),
-                min: lo,
-                max: hi,
-            },
-            GradationSpread::Uniform => SizeSpec::Uniform { min: lo, max: hi },
-        }
+/// A sieve gradation `sieve_min`-`sieve_max` [m] (e.g. 12-16 mm) as a
+/// distribution of equivalent-sphere diameters: every size times
+/// `sieve_to_sphere` ([`rock_manual_sieve_to_sphere`] for the Rock
+/// Manual relation, 1 to use sieve sizes directly).
+pub fn gradation(
+    sieve_min: Real,
+    sieve_max: Real,
+    spread: GradationSpread,
+    sieve_to_sphere: Real,
+) -> SizeDistribution {
+    let (lo, hi) = (sieve_min * sieve_to_sphere, sieve_max * sieve_to_sphere);
+    match spread {
+        GradationSpread::Normal => SizeDistribution::Normal {
+            mean: 0.5 * (lo + hi),
+            std_dev: 0.25 * (hi - lo),
+            min: lo,
+            max: hi,
+        },
+        GradationSpread::Uniform => SizeDistribution::Uniform { min: lo, max: hi },
     }
 }
 
@@ -180,8 +107,8 @@ pub struct ParticleGroupSpec {
     pub placement: PlacementSpec,
     pub count: Option<usize>,
     pub volume_fraction: Option<Real>,
-    pub region: Option<RegionSpec>,
-    pub size: SizeSpec,
+    pub region: Option<Region>,
+    pub size: SizeDistribution,
     pub velocity: Vec3,
     pub wall_clearance: Real,
 }
@@ -190,9 +117,9 @@ pub struct ParticleGroupSpec {
 #[derive(Clone, Debug, PartialEq)]
 pub struct InsertionSpec {
     pub material: usize,
-    pub region: RegionSpec,
+    pub region: Region,
     pub mass_rate: Real,
-    pub size: SizeSpec,
+    pub size: SizeDistribution,
     pub velocity: Vec3,
     pub start: Real,
     pub end: Real,
@@ -403,7 +330,7 @@ pub struct SceneSpec {
     pub materials: Vec<MaterialSpec>,
     pub particles: Vec<ParticleGroupSpec>,
     pub insertion: Vec<InsertionSpec>,
-    pub removal: Vec<RegionSpec>,
+    pub removal: Vec<Region>,
     pub fluid: Option<FluidSpec>,
     pub dem: DemSpec,
     pub coupling: CouplingSpec,
@@ -426,22 +353,22 @@ mod tests {
     #[test]
     fn a_12_16_mm_gradation_has_its_d50_at_the_mid_sieve_size_times_the_factor() {
         let f = rock_manual_sieve_to_sphere();
-        match SizeSpec::gradation(0.012, 0.016, GradationSpread::Normal, f) {
-            SizeSpec::Normal {
+        match gradation(0.012, 0.016, GradationSpread::Normal, f) {
+            SizeDistribution::Normal {
                 mean,
-                std,
+                std_dev,
                 min,
                 max,
             } => {
                 assert!((mean - 0.014 * f).abs() < 1e-15);
-                assert!((std - 0.001 * f).abs() < 1e-15);
+                assert!((std_dev - 0.001 * f).abs() < 1e-15);
                 assert!((min - 0.012 * f).abs() < 1e-15 && (max - 0.016 * f).abs() < 1e-15);
             }
             other => panic!("{other:?}"),
         }
         assert_eq!(
-            SizeSpec::gradation(0.012, 0.016, GradationSpread::Uniform, 1.0),
-            SizeSpec::Uniform {
+            gradation(0.012, 0.016, GradationSpread::Uniform, 1.0),
+            SizeDistribution::Uniform {
                 min: 0.012,
                 max: 0.016
             }
