@@ -504,6 +504,25 @@ mod tests {
         (x, y, z, d)
     }
 
+    /// The build input of a wall-free cloud.
+    fn cloud_input<'a>(
+        x: &'a [Real],
+        y: &'a [Real],
+        z: &'a [Real],
+        diameter: &'a [Real],
+        skin: Real,
+    ) -> BuildInput<'a> {
+        BuildInput {
+            x,
+            y,
+            z,
+            diameter,
+            walls: &[],
+            geoms: &[],
+            skin,
+        }
+    }
+
     fn brute(x: &[Real], y: &[Real], z: &[Real], d: &[Real], skin: Real) -> Vec<(u32, u32)> {
         let mut v = Vec::new();
         for i in 0..x.len() {
@@ -523,15 +542,7 @@ mod tests {
         for (n, spread, seed) in [(1500, 1.0, 1), (700, 0.4, 2), (50, 3.0, 3)] {
             let (x, y, z, d) = random_cloud(n, seed, spread);
             let mut l = PairList::default();
-            let inp = BuildInput {
-                x: &x,
-                y: &y,
-                z: &z,
-                diameter: &d,
-                walls: &[],
-                geoms: &[],
-                skin: 0.01,
-            };
+            let inp = cloud_input(&x, &y, &z, &d, 0.01);
             l.build(&inp, None);
             let got: Vec<(u32, u32)> = l.pi.iter().copied().zip(l.pj.iter().copied()).collect();
             assert_eq!(got, brute(&x, &y, &z, &d, 0.01), "n {n}");
@@ -543,15 +554,7 @@ mod tests {
         let (mut x, y, z, d) = random_cloud(600, 9, 0.5);
         x[17] = 1.0e7; // one escapee makes the dense grid far too large
         let mut l = PairList::default();
-        let inp = BuildInput {
-            x: &x,
-            y: &y,
-            z: &z,
-            diameter: &d,
-            walls: &[],
-            geoms: &[],
-            skin: 0.0,
-        };
+        let inp = cloud_input(&x, &y, &z, &d, 0.0);
         l.build(&inp, None);
         assert!(!l.grid.dense);
         let got: Vec<(u32, u32)> = l.pi.iter().copied().zip(l.pj.iter().copied()).collect();
@@ -562,18 +565,7 @@ mod tests {
     fn transposed_index_lists_each_pair_once_in_pair_order() {
         let (x, y, z, d) = random_cloud(800, 4, 0.6);
         let mut l = PairList::default();
-        l.build(
-            &BuildInput {
-                x: &x,
-                y: &y,
-                z: &z,
-                diameter: &d,
-                walls: &[],
-                geoms: &[],
-                skin: 0.0,
-            },
-            None,
-        );
+        l.build(&cloud_input(&x, &y, &z, &d, 0.0), None);
         let mut seen = vec![0u32; l.len()];
         for k in 0..x.len() {
             let t = &l.t_list[l.t_start[k] as usize..l.t_start[k + 1] as usize];
@@ -594,18 +586,7 @@ mod tests {
     fn history_survives_a_rebuild_with_an_index_map() {
         let (x, y, z, d) = random_cloud(300, 5, 0.3);
         let mut l = PairList::default();
-        l.build(
-            &BuildInput {
-                x: &x,
-                y: &y,
-                z: &z,
-                diameter: &d,
-                walls: &[],
-                geoms: &[],
-                skin: 0.0,
-            },
-            None,
-        );
+        l.build(&cloud_input(&x, &y, &z, &d, 0.0), None);
         for (p, h) in l.hist.iter_mut().enumerate() {
             h.damp = p as Real;
         }
@@ -615,18 +596,7 @@ mod tests {
         // Remove particle 0: new index k is old index k + 1.
         let map: Vec<u32> = (1..x.len() as u32).collect();
         let (x2, y2, z2, d2) = (&x[1..], &y[1..], &z[1..], &d[1..]);
-        l.build(
-            &BuildInput {
-                x: x2,
-                y: y2,
-                z: z2,
-                diameter: d2,
-                walls: &[],
-                geoms: &[],
-                skin: 0.0,
-            },
-            Some(&map),
-        );
+        l.build(&cloud_input(x2, y2, z2, d2, 0.0), Some(&map));
         for p in 0..l.len() {
             let (i, j) = (l.pi[p] + 1, l.pj[p] + 1);
             let old = before.iter().find(|b| b.0 == i && b.1 == j).unwrap();
