@@ -142,6 +142,15 @@ def test_the_rust_test_scenes_are_the_presets_as_written_today(name):
     assert path.read_text() == getattr(scenes, name)().to_toml()
 
 
+@pytest.mark.parametrize("name", ["checkpoint_dem", "checkpoint_coupled", "checkpoint_mesh"])
+def test_the_rust_checkpoint_scenes_pass_the_python_schema_and_resolve_to_themselves(name):
+    # crates/engine/tests/checkpoint_restart.rs loads these files (written by the engine's SceneSpec::to_toml);
+    # the schema accepts every key and value in them, and resolving adds nothing the engine reads differently
+    text = (ROOT / "crates" / "engine" / "tests" / "scenes" / f"{name}.toml").read_text()
+    resolved = Scene.from_toml(text).to_toml()
+    assert _core.check_scene(resolved) == _core.check_scene(text)
+
+
 def test_scene_errors_carry_the_key_the_value_and_the_limit_as_attributes():
     # from the schema (Python)
     with pytest.raises(SceneError) as e:

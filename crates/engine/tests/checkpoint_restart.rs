@@ -1,225 +1,48 @@
 //! Checkpoint and restart, bit for bit: 2N steps uninterrupted against N
 //! steps, checkpoint, restore, N steps, with the same seed and thread count;
 //! every particle column and every fluid field compared through `to_bits`.
+//! The scenes are the resolved scene files `tests/scenes/checkpoint_*.toml`.
 
-use ifprs_core::{Real, Vec3};
-use ifprs_coupling::forces::{DragLaw, StressForm};
-use ifprs_coupling::kernel::{KernelKind, SamplingKind};
+use ifprs_core::Real;
 use ifprs_engine::spec::*;
 use ifprs_engine::{Engine, EngineError};
 
-fn v(x: Real, y: Real, z: Real) -> Vec3 {
-    Vec3::new(x, y, z)
-}
-
-fn rock() -> MaterialSpec {
-    MaterialSpec {
-        name: "rock".into(),
-        density: 2650.0,
-        youngs_modulus: 6.0e7,
-        poisson_ratio: 0.25,
-        restitution: 0.5,
-        sliding_friction: 0.5,
-        rolling_friction: 0.1,
-        normal_stiffness: None,
-        cd_factor: 1.0,
+/// A scene of `tests/scenes/` (resolved scene files, read by the engine
+/// itself) with each `(from, to)` edit applied once; every `from` must occur.
+fn scene_file(name: &str, edits: &[(&str, &str)]) -> SceneSpec {
+    let path = format!("{}/tests/scenes/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+    let mut text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    for (from, to) in edits {
+        assert!(text.contains(from), "{from:?} not in {path}");
+        text = text.replacen(from, to, 1);
     }
-}
-
-fn base_scene(name: &str) -> SceneSpec {
-    SceneSpec {
-        name: name.into(),
-        seed: 7,
-        gravity: v(0.0, 0.0, -9.81),
-        materials: vec![rock()],
-        particles: Vec::new(),
-        insertion: Vec::new(),
-        removal: Vec::new(),
-        fluid: None,
-        dem: DemSpec {
-            contact_model: ContactModelSpec::Hertz,
-            collision_resolution_steps: 12,
-            impact_velocity: 1.0,
-            wet_restitution: WetRestitutionSpec::Auto,
-            dt: None,
-            walls: Vec::new(),
-        },
-        coupling: CouplingSpec {
-            kernel: KernelKind::GaussianPolynomial,
-            gamma: 1.0,
-            cutoff_sigmas: 3.0,
-            sampling: SamplingKind::UndisturbedQuadratic,
-            strict: false,
-            fluid_side_drag: FluidSideDragSpec::Auto,
-        },
-        forces: ForcesSpec {
-            buoyancy: true,
-            fluid_stress: Some(StressForm::PressureAndViscous),
-            drag: true,
-            drag_law: DragLaw::BrownLawler,
-            hindered_settling: true,
-            added_mass: true,
-            added_mass_coefficient: 0.5,
-            lateral: Default::default(),
-        },
-        time: TimeSpec {
-            end: 1.0,
-            dt: 2e-3,
-            adaptive: true,
-            dt_min: 1e-6,
-        },
-        scene_hash: "test".into(),
-    }
+    SceneSpec::from_toml(&text, "test").unwrap_or_else(|e| panic!("{path}: {e}"))
 }
 
 /// A bed of rocks at the bottom of a box (lasting contacts), rocks falling
 /// onto it and rocks thrown up through an outlet at the top (removal), and a
-/// pour from an inserter.
+/// pour from an inserter that starts at `insert_from` [s].
 fn dem_scene(insert_from: Real) -> SceneSpec {
-    let mut s = base_scene("checkpoint-dem");
-    let size = SizeDistribution::Uniform {
-        min: 0.008,
-        max: 0.012,
-    };
-    let cloud = Some(Region::Box {
-        min: v(0.0, 0.0, 0.03),
-        max: v(0.1, 0.1, 0.14),
-    });
-    // Falling.
-    s.particles.push(ParticleGroupSpec {
-        material: 0,
-        placement: PlacementSpec::Random,
-        count: Some(40),
-        volume_fraction: None,
-        region: cloud.clone(),
-        size: size.clone(),
-        velocity: v(0.1, 0.0, -0.8),
-        wall_clearance: 0.0,
-    });
-    // Thrown up into the outlet (removed at different steps).
-    s.particles.push(ParticleGroupSpec {
-        material: 0,
-        placement: PlacementSpec::Random,
-        count: Some(30),
-        volume_fraction: None,
-        region: cloud,
-        size: size.clone(),
-        velocity: v(-0.3, 0.2, 2.2),
-        wall_clearance: 0.0,
-    });
-    // The bed: one layer of touching rocks on the floor.
-    s.particles.push(ParticleGroupSpec {
-        material: 0,
-        placement: PlacementSpec::Lattice,
-        count: Some(81),
-        volume_fraction: None,
-        region: Some(Region::Box {
-            min: v(0.0, 0.0, 0.0),
-            max: v(0.1, 0.1, 0.02),
-        }),
-        size: SizeDistribution::Constant(0.01),
-        velocity: v(0.0, 0.0, 0.0),
-        wall_clearance: 0.0,
-    });
-    s.insertion.push(InsertionSpec {
-        material: 0,
-        region: Region::Box {
-            min: v(0.01, 0.01, 0.15),
-            max: v(0.09, 0.09, 0.19),
-        },
-        mass_rate: 0.6,
-        size,
-        velocity: v(0.0, 0.0, -1.0),
-        start: insert_from,
-        end: 1e30,
-    });
-    s.removal.push(Region::Box {
-        min: v(0.0, 0.0, 0.2),
-        max: v(0.1, 0.1, 0.3),
-    });
-    s.dem.walls.push(WallSpec {
-        shape: WallShapeSpec::Box {
-            lower: v(0.0, 0.0, 0.0),
-            upper: v(0.1, 0.1, 0.3),
-            inside: true,
-        },
-        material: 0,
-    });
-    s
+    let start = format!("start_s = {insert_from:?}");
+    scene_file("checkpoint_dem", &[("start_s = 0.0", &start)])
 }
 
 /// A few rocks settling in a small box of water, some on the floor from the
 /// start (contacts), with the drag reaction `drag` and optionally an open top.
 fn coupled_scene(drag: FluidSideDragSpec, open_top: bool) -> SceneSpec {
-    let mut s = base_scene("checkpoint-coupled");
-    s.particles.push(ParticleGroupSpec {
-        material: 0,
-        placement: PlacementSpec::Random,
-        count: Some(12),
-        volume_fraction: None,
-        region: Some(Region::Box {
-            min: v(0.005, 0.005, 0.02),
-            max: v(0.095, 0.095, 0.1),
-        }),
-        size: SizeDistribution::Uniform {
-            min: 0.008,
-            max: 0.012,
-        },
-        velocity: v(0.0, 0.0, -0.3),
-        wall_clearance: 0.0,
-    });
-    // Three rocks just above the floor, two of them side by side.
-    s.particles.push(ParticleGroupSpec {
-        material: 0,
-        placement: PlacementSpec::Explicit {
-            positions: vec![
-                v(0.03, 0.05, 0.0051),
-                v(0.0401, 0.05, 0.0051),
-                v(0.07, 0.03, 0.0051),
-            ],
-            diameters: Some(vec![0.01, 0.01, 0.01]),
-        },
-        count: None,
-        volume_fraction: None,
-        region: None,
-        size: SizeDistribution::Constant(0.01),
-        velocity: v(0.0, 0.0, -0.05),
-        wall_clearance: 0.0,
-    });
-    s.dem.walls.push(WallSpec {
-        shape: WallShapeSpec::Box {
-            lower: v(0.0, 0.0, 0.0),
-            upper: v(0.1, 0.1, 0.12),
-            inside: true,
-        },
-        material: 0,
-    });
-    s.fluid = Some(FluidSpec {
-        density: 998.2,
-        kinematic_viscosity: 1.0035e-6,
-        turbulence: TurbulenceSpec::Smagorinsky(0.17),
-        geometry: Vec::new(),
-        grid: GridSpec {
-            lower: v(0.0, 0.0, 0.0),
-            upper: v(0.1, 0.1, 0.12),
-            cells: Some([8, 8, 10]),
-            spacing: None,
-            refine: Vec::new(),
-            two_d: false,
-            boundaries: {
-                let mut b = [BoundarySpec::NoSlip; 6];
-                if open_top {
-                    b[5] = BoundarySpec::Open;
-                    b[0] = BoundarySpec::FreeSlip;
-                }
-                b
-            },
-        },
-        courant_max: 0.5,
-        pressure_tolerance: 1e-8,
-        particles_leaving: LeavingSpec::Remove,
-    });
-    s.coupling.fluid_side_drag = drag;
+    let mut edits = vec![];
+    if drag == FluidSideDragSpec::SemiImplicit {
+        edits.push((
+            "fluid_side_drag = \"auto\"",
+            "fluid_side_drag = \"semi_implicit\"",
+        ));
+    }
+    if open_top {
+        edits.push(("z_hi = \"no_slip\"", "z_hi = \"open\""));
+        edits.push(("x_lo = \"no_slip\"", "x_lo = \"free_slip\""));
+    }
+    let s = scene_file("checkpoint_coupled", &edits);
+    assert_eq!(s.coupling.fluid_side_drag, drag);
     s
 }
 
@@ -533,38 +356,10 @@ fn dem_rocks_on_a_mesh_ramp_restart_bit_for_bit() {
     std::fs::create_dir_all(&dir).unwrap();
     let stl = dir.join("ramp.stl");
     ramp_stl(&stl, 4, 0.0, 0.03);
-    let mut s = base_scene("checkpoint-mesh");
-    s.particles.push(ParticleGroupSpec {
-        material: 0,
-        placement: PlacementSpec::Random,
-        count: Some(50),
-        volume_fraction: None,
-        region: Some(Region::Box {
-            min: v(0.0, 0.0, 0.04),
-            max: v(0.1, 0.1, 0.1),
-        }),
-        size: SizeDistribution::Uniform {
-            min: 0.008,
-            max: 0.012,
-        },
-        velocity: v(0.0, 0.0, -0.8),
-        wall_clearance: 0.0,
-    });
-    s.dem.walls.push(WallSpec {
-        shape: WallShapeSpec::Box {
-            lower: v(0.0, 0.0, 0.0),
-            upper: v(0.1, 0.1, 0.3),
-            inside: true,
-        },
-        material: 0,
-    });
-    s.dem.walls.push(WallSpec {
-        shape: WallShapeSpec::Mesh {
-            stl_path: stl.to_string_lossy().into_owned(),
-            scale: 1.0,
-        },
-        material: 0,
-    });
+    let s = scene_file(
+        "checkpoint_mesh",
+        &[("RAMP_STL", &stl.to_string_lossy().replace('\\', "/"))],
+    );
     let (straight, _) = restart_is_bit_identical(s.clone(), 25);
     assert!(
         straight.last().dem.n_wall_contacts > 0,
