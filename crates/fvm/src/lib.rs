@@ -54,6 +54,7 @@ pub mod cases;
 mod checkpoint;
 pub mod error;
 pub mod geometry;
+pub(crate) mod ghosts;
 pub mod grid;
 pub(crate) mod momentum;
 pub mod multigrid;

@@ -35,8 +35,9 @@
 
 use crate::error::{ensure, FvmError};
 use crate::geometry::{face_index, Geometry};
+use crate::ghosts::{fill_cell_ghosts, CellGhost};
 use crate::grid::{Grid, Layout, Spacing};
-use crate::momentum::{fill_cell_ghosts, CellGhost, CutNode};
+use crate::momentum::CutNode;
 use crate::multigrid::{FineMap, MgReport, Multigrid};
 use crate::par::{argmax_slabs, Spans, SyncPtr};
 use crate::params::{BoundaryCondition, FluidParams};
