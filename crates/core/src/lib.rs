@@ -7,7 +7,9 @@
 //!   seed gives the same run on every machine and every thread count;
 //! - [`bytes`]: the dependency-free little-endian checkpoint format
 //!   ([`bytes::ByteWriter`], [`bytes::ByteReader`], [`bytes::Checkpoint`]);
-//! - [`consts`]: physical constants and the reference fluids used in verification.
+//! - [`consts`]: physical constants and the reference fluids used in verification;
+//! - [`ellipse`]: the elliptic cross-section and its closest point (shared by the
+//!   fluid's cut cells and the DEM's walls).
 //!
 //! It must not know about particles, grids or coupling: those belong to
 //! `ifprs-dem`, `ifprs-fvm` and `ifprs-coupling`.
@@ -15,6 +17,7 @@
 pub mod bytes;
 pub mod column;
 pub mod consts;
+pub mod ellipse;
 pub mod math;
 pub mod rng;
 

@@ -1,6 +1,6 @@
 //! Wall geometry: infinite planes, axis-aligned boxes (particles kept inside,
-//! or a solid block), the inside of a finite circular pipe with optional flat
-//! end caps, and triangle meshes ([`crate::TriMeshWall`]). Each wall carries
+//! or a solid block), the inside of a finite circular or elliptic pipe with
+//! optional flat end caps, and triangle meshes ([`crate::TriMeshWall`]). Each wall carries
 //! its own material index ([`WallDef`]).
 //!
 //! Analytic walls are exact shapes. For a particle centre `p` they produce
@@ -12,8 +12,11 @@
 //! contact per face, as it should.
 //!
 //! Pipe features: 0 the cylinder, 1 the cap at `a`, 2 the cap at `b`, 3 and
-//! 4 the circular rim edges of an open end at `a` and `b` (a thin-walled pipe
-//! mouth).
+//! 4 the rim edges of an open end at `a` and `b` (a thin-walled pipe mouth).
+//! An elliptic pipe has the same features; its wall point closest to a centre
+//! is the exact closest point of the ellipse in the centre's cross-section
+//! ([`ifprs_core::ellipse`]), and a rim's closest point is that point on the
+//! end's plane (the axial offset is the same for every point of the rim).
 //!
 //! # The pipe is a thin wall seen from inside
 //! The cylinder acts only on particles whose centre is inside it (radial
@@ -30,6 +33,7 @@
 
 use crate::error::{ensure, DemError};
 use crate::mesh::TriMeshWall;
+use ifprs_core::ellipse::Ellipse;
 use ifprs_core::math::any_perpendicular;
 use ifprs_core::{Real, Vec3};
 
@@ -71,8 +75,36 @@ pub enum Wall {
         /// Closed at `b`.
         cap_b: bool,
     },
+    /// Inside of a finite pipe of elliptic cross-section: axis from `a` to
+    /// `b`, semi-axis `semi_axes[0]` along `major` (its part perpendicular to
+    /// the axis) and `semi_axes[1]` across it, optional flat end caps. The
+    /// same thin wall seen from inside as [`Wall::Pipe`] (features, rims);
+    /// distances to the ellipse are exact ([`ifprs_core::ellipse`]).
+    EllipticPipe {
+        /// Axis start [m].
+        a: Vec3,
+        /// Axis end [m].
+        b: Vec3,
+        /// Semi-axes [m]: along `major`, and across.
+        semi_axes: [Real; 2],
+        /// Direction of the first semi-axis (not parallel to the axis).
+        major: Vec3,
+        /// Closed at `a`.
+        cap_a: bool,
+        /// Closed at `b`.
+        cap_b: bool,
+    },
     /// Triangle mesh (e.g. from STL), contacts on either side of each triangle.
     Mesh(TriMeshWall),
+}
+
+/// The cross-section of a pipe that is not circular: the ellipse in the
+/// plane spanned by the unit vectors `u` (its first semi-axis) and `v`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Section {
+    u: Vec3,
+    v: Vec3,
+    ellipse: Ellipse,
 }
 
 /// A wall with its material index.
@@ -133,10 +165,13 @@ pub(crate) enum Geom {
         a: Vec3,
         e: Vec3,
         len: Real,
+        /// Circle radius; for an elliptic section the larger semi-axis.
         radius: Real,
         cap_a: bool,
         cap_b: bool,
         perp: Vec3,
+        /// `None`: the circle of `radius`.
+        section: Option<Section>,
     },
     Mesh,
 }
@@ -209,6 +244,48 @@ impl Geom {
                     cap_a: *cap_a,
                     cap_b: *cap_b,
                     perp: any_perpendicular(e),
+                    section: None,
+                }
+            }
+            Wall::EllipticPipe {
+                a,
+                b,
+                semi_axes,
+                major,
+                cap_a,
+                cap_b,
+            } => {
+                ensure!(finite(a), bad("a", a.norm(), "finite"));
+                ensure!(finite(b), bad("b", b.norm(), "finite"));
+                for &r in semi_axes {
+                    ensure!(
+                        r.is_finite() && r > 0.0,
+                        bad("semi_axes", r, "finite and > 0 m")
+                    );
+                }
+                let len = (b - a).norm();
+                ensure!(len > 0.0, bad("|b - a|", len, "> 0 m"));
+                let e = (b - a) / len;
+                let along = major - e * major.dot(&e);
+                let l = along.norm();
+                ensure!(
+                    finite(major) && l > 1e-9 * major.norm(),
+                    bad("major", l, "finite and not parallel to the axis b - a")
+                );
+                let u = along / l;
+                Geom::Pipe {
+                    a: *a,
+                    e,
+                    len,
+                    radius: semi_axes[0].max(semi_axes[1]),
+                    cap_a: *cap_a,
+                    cap_b: *cap_b,
+                    perp: u,
+                    section: Some(Section {
+                        u,
+                        v: e.cross(&u),
+                        ellipse: Ellipse::new(semi_axes[0], semi_axes[1]),
+                    }),
                 }
             }
             Wall::Mesh(_) => Geom::Mesh,
@@ -302,23 +379,50 @@ impl Geom {
                 cap_a,
                 cap_b,
                 perp,
+                section,
             } => {
                 let ap = p - a;
                 let s = ap.dot(&e);
                 let radial = ap - s * e;
-                let r = radial.norm();
-                let rho = if r > 0.0 { radial / r } else { perp };
-                let inside = r <= radius;
+                // The section seen from the centre's projection: inside or
+                // not, the distance to the wall and the unit normal towards
+                // it, and the wall's point closest to it (from the axis).
+                let (inside, wall_dist, wall_n, rim) = match section {
+                    None => {
+                        let r = radial.norm();
+                        let rho = if r > 0.0 { radial / r } else { perp };
+                        (r <= radius, radius - r, rho, radius * rho)
+                    }
+                    Some(Section { u, v, ellipse }) => {
+                        let (x, y) = (radial.dot(&u), radial.dot(&v));
+                        let (qx, qy) = ellipse.closest(x, y);
+                        let inside = ellipse.contains(x, y);
+                        let (dx, dy) = (qx - x, qy - y);
+                        let d = dx.hypot(dy);
+                        let (nx, ny) = if d > 0.0 {
+                            let sign = if inside { 1.0 } else { -1.0 };
+                            (sign * dx / d, sign * dy / d)
+                        } else {
+                            ellipse.normal_at(qx, qy)
+                        };
+                        (
+                            inside,
+                            if inside { d } else { -d },
+                            nx * u + ny * v,
+                            qx * u + qy * v,
+                        )
+                    }
+                };
                 let within = (0.0..=len).contains(&s);
                 // The cylinder and the caps are seen from inside only: the
                 // pipe is a thin wall, and a centre outside the radius (or
                 // beyond a cap) is in the space around the pipe.
                 if within && inside {
-                    let dist = radius - r;
+                    let dist = wall_dist;
                     if dist < reach {
                         f(WallHit {
                             key: 0,
-                            n: rho,
+                            n: wall_n,
                             dist,
                         });
                     }
@@ -334,7 +438,7 @@ impl Geom {
                         (!cap_b, a + len * e, 4)
                     };
                     if open {
-                        let dv = end + radius * rho - p;
+                        let dv = end + rim - p;
                         let dist = dv.norm();
                         if dist < reach && dist > 0.0 {
                             f(WallHit {
@@ -470,6 +574,7 @@ mod tests {
             cap_a,
             cap_b,
             perp,
+            section: None,
         } = *g
         else {
             unreachable!()

@@ -15,6 +15,7 @@
 //! SDFs and their min/max combinations satisfy that; a user closure must too.
 //! It must not know about grids or cells.
 
+use ifprs_core::ellipse::Ellipse;
 use ifprs_core::{Real, Vec3};
 use std::sync::Arc;
 
@@ -91,19 +92,86 @@ impl Sdf for PipeInterior {
         let q = p - self.start;
         let t = q.dot(&self.axis);
         let r = (q - self.axis * t).norm();
-        let dr = r - self.radius;
-        let mut da = Real::NEG_INFINITY;
-        if self.closed_start {
-            da = da.max(-t);
+        capped(r - self.radius, t, self.length, self.closed_start, self.closed_end)
+    }
+}
+
+/// The signed distance of a prism (pipe) from its cross-section's signed
+/// distance `dr` at axial position `t` in `[0, length]`, with closed ends as flat discs.
+#[inline]
+fn capped(dr: Real, t: Real, length: Real, closed_start: bool, closed_end: bool) -> Real {
+    let mut da = Real::NEG_INFINITY;
+    if closed_start {
+        da = da.max(-t);
+    }
+    if closed_end {
+        da = da.max(t - length);
+    }
+    if da == Real::NEG_INFINITY {
+        return dr;
+    }
+    let outside = (dr.max(0.0).powi(2) + da.max(0.0).powi(2)).sqrt();
+    outside + dr.max(da).min(0.0)
+}
+
+/// The fluid inside a straight pipe of elliptic cross-section: semi-axis
+/// `a` along `major` (made perpendicular to the axis), `b` across it; ends as
+/// in [`PipeInterior`]. The in-plane distance is exact (the closest point of
+/// [`Ellipse`], shared with the DEM's elliptic pipe wall).
+#[derive(Clone, Debug)]
+pub struct EllipticPipeInterior {
+    start: Vec3,
+    axis: Vec3,
+    u: Vec3,
+    v: Vec3,
+    length: Real,
+    ellipse: Ellipse,
+    closed_start: bool,
+    closed_end: bool,
+}
+
+impl EllipticPipeInterior {
+    /// Pipe from `start` to `end` [m] with semi-axes `a` along `major` and
+    /// `b` across [m], both ends closed. `None` when `major` is (nearly)
+    /// parallel to the axis or a length is not positive.
+    pub fn new(start: Vec3, end: Vec3, a: Real, b: Real, major: Vec3) -> Option<EllipticPipeInterior> {
+        let d = end - start;
+        let length = d.norm();
+        if !(length > 0.0 && a > 0.0 && b > 0.0) {
+            return None;
         }
-        if self.closed_end {
-            da = da.max(t - self.length);
+        let axis = d / length;
+        let along = major - axis * major.dot(&axis);
+        if !(along.norm() > 1e-9 * major.norm()) {
+            return None;
         }
-        if da == Real::NEG_INFINITY {
-            return dr;
-        }
-        let outside = (dr.max(0.0).powi(2) + da.max(0.0).powi(2)).sqrt();
-        outside + dr.max(da).min(0.0)
+        let u = along.normalize();
+        let v = axis.cross(&u);
+        Some(EllipticPipeInterior {
+            start,
+            axis,
+            u,
+            v,
+            length,
+            ellipse: Ellipse::new(a, b),
+            closed_start: true,
+            closed_end: true,
+        })
+    }
+    /// Chooses which ends are closed (capped).
+    pub fn closed_ends(mut self, start: bool, end: bool) -> EllipticPipeInterior {
+        self.closed_start = start;
+        self.closed_end = end;
+        self
+    }
+}
+
+impl Sdf for EllipticPipeInterior {
+    fn distance(&self, p: Vec3) -> Real {
+        let q = p - self.start;
+        let t = q.dot(&self.axis);
+        let dr = self.ellipse.signed_distance(q.dot(&self.u), q.dot(&self.v));
+        capped(dr, t, self.length, self.closed_start, self.closed_end)
     }
 }
 

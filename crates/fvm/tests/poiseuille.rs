@@ -2,9 +2,12 @@
 //! the pipe (axis along z, periodic, driven by a uniform body force G) must
 //! carry Q = pi G R^4 / (8 mu) within 2 % at 16 cells across the diameter;
 //! the observed order of the flow-rate error is reported over 8-64 cells.
+//! The same for a pipe of elliptic cross-section (semi-axes a, b): laminar
+//! flow rate Q = pi G a^3 b^3 / (4 mu (a^2 + b^2)) (Boussinesq 1868; White,
+//! *Viscous Fluid Flow*, 3rd ed., eq. 3-47).
 
 mod common;
-use ifprs_fvm::sdf::PipeInterior;
+use ifprs_fvm::sdf::{EllipticPipeInterior, PipeInterior};
 use ifprs_fvm::*;
 
 pub struct PipeRun {
@@ -108,6 +111,53 @@ fn poiseuille_convergence_table() {
     common::write_case("Hagen-Poiseuille flow in a circular pipe (cut cells)", &body);
     let e16 = runs[1].q / runs[1].q_exact - 1.0;
     assert!(e16.abs() < 0.02);
+}
+
+/// Steady laminar flow in an elliptic pipe along z (semi-axes `a` along
+/// `(cos th, sin th)` and `b`; nu = 1, rho = 1, G = 16) at `d` cells across
+/// the minor axis, from rest to t = 3 a^2 / nu (the slowest mode decays at
+/// least as fast as in the circle of radius a). Returns (Q, Q_exact).
+fn elliptic_flow(d: usize, a: Real, b: Real, th: Real) -> (Real, Real) {
+    let h = 2.0 * b / d as Real;
+    let nx = (2.0 * a / h).ceil() as usize + 4;
+    let half = nx as Real * h / 2.0;
+    let grid = Grid::uniform([nx, nx, 1], Vec3::new(-half, -half, 0.0), Vec3::new(half, half, h)).unwrap();
+    let major = Vec3::new(th.cos(), th.sin(), 0.0);
+    let pipe = EllipticPipeInterior::new(Vec3::new(0.0, 0.0, -1.0), Vec3::new(0.0, 0.0, 1.0), a, b, major)
+        .unwrap()
+        .closed_ends(false, false);
+    let geo = Geometry::from_sdf(&grid, &pipe, CutCellOptions::default()).unwrap();
+    let mut p = FluidParams::default();
+    p.density = 1.0;
+    p.kinematic_viscosity = 1.0;
+    p.gravity = Vec3::zeros();
+    p.boundaries = Boundaries::default().periodic(2);
+    p.max_dt = 1.0;
+    p.viscous_number_max = 0.9;
+    let g = 16.0;
+    let mut s = FluidSolver::new(grid.clone(), geo, p).unwrap();
+    s.force_density_z_mut().fill(g);
+    let t_end = 3.0 * a * a;
+    while s.time() < t_end {
+        let dt = s.stable_dt().min(t_end - s.time() + 1e-15);
+        s.step(dt).unwrap();
+    }
+    let w = s.face_velocity(2);
+    let ap = s.geometry().face_aperture(2);
+    let q: Real = (0..nx * nx).map(|c| ap[c] * h * h * w[c]).sum();
+    let q_exact = std::f64::consts::PI * g * (a * b).powi(3) / (4.0 * (a * a + b * b));
+    (q, q_exact)
+}
+
+#[test]
+fn an_elliptic_pipe_carries_the_laminar_flow_rate_within_2_percent_at_16_cells_across_its_minor_axis() {
+    // 2:1 aspect ratio aligned with the grid, and 1.5:1 at 30 degrees (another cut pattern)
+    for (a, b, th) in [(0.5, 0.25, 0.0), (0.45, 0.3, 30f64.to_radians())] {
+        let (q, q_exact) = elliptic_flow(16, a, b, th);
+        let err = q / q_exact - 1.0;
+        eprintln!("ellipse a {a} b {b} th {th:.3}: Q {q:.6e} exact {q_exact:.6e} err {err:+.3e}");
+        assert!(err.abs() < 0.02, "flow-rate error {err} (a {a}, b {b}, th {th})");
+    }
 }
 
 /// Free-slip walls (embedded pipe wall, and domain walls) exert no shear: a
