@@ -154,6 +154,24 @@ class Scene(Mapping[str, Any]):
         raise SceneError(f"unknown material {name!r}; defined: {', '.join(m['name'] for m in self._data['materials'])}")
 
 
+def _check_major_axis(key: str, shape: dict) -> None:
+    """An elliptic shape's major_axis must have a part across its axis (end_m - start_m)."""
+    ax = [e - s for s, e in zip(shape["start_m"], shape["end_m"])]
+    m = shape["major_axis"]
+    l2 = sum(a * a for a in ax)
+    if l2 == 0.0:
+        raise SceneError(f"{key}: start_m and end_m must differ", key=key)
+    t = sum(a * b for a, b in zip(m, ax)) / l2
+    across = math.sqrt(sum((b - t * a) ** 2 for a, b in zip(ax, m)))
+    if not across > 1e-9 * math.sqrt(sum(b * b for b in m)):
+        raise SceneError(
+            f"{key}.major_axis {m} is parallel to the pipe's axis {ax}: give a direction across it",
+            key=f"{key}.major_axis",
+            value=m,
+            limit="a direction not parallel to end_m - start_m",
+        )
+
+
 def _cross_checks(s: dict) -> None:
     names = [m["name"] for m in s["materials"]]
     if len(set(names)) != len(names):
@@ -242,8 +260,10 @@ def _cross_checks(s: dict) -> None:
         check_material(f"dem.walls[{i}].material", w.get("material"))
         if w["shape"] == "box" and not all(a < b for a, b in zip(w["lower_m"], w["upper_m"])):
             raise SceneError(f"dem.walls[{i}]: lower_m must be below upper_m on every axis", key=f"dem.walls[{i}]")
-        if w["shape"] == "pipe" and w["start_m"] == w["end_m"]:
+        if w["shape"] in ("pipe", "elliptic_pipe") and w["start_m"] == w["end_m"]:
             raise SceneError(f"dem.walls[{i}]: start_m and end_m must differ", key=f"dem.walls[{i}]")
+        if w["shape"] == "elliptic_pipe":
+            _check_major_axis(f"dem.walls[{i}]", w)
         if w["shape"] == "plane" and math.hypot(*w["normal"]) == 0.0:
             raise SceneError(f"dem.walls[{i}].normal must not be zero", key=f"dem.walls[{i}].normal")
     f = s["fluid"]
@@ -265,6 +285,15 @@ def _cross_checks(s: dict) -> None:
         for i, sh in enumerate(f["geometry"]):
             if sh["shape"] == "tube_wall" and not sh["inner_radius_m"] < sh["outer_radius_m"]:
                 raise SceneError(f"fluid.geometry[{i}]: inner_radius_m must be below outer_radius_m", key=f"fluid.geometry[{i}]")
+            if sh["shape"] == "elliptic_tube_wall" and not all(a < b for a, b in zip(sh["inner_semi_axes_m"], sh["outer_semi_axes_m"])):
+                raise SceneError(
+                    f"fluid.geometry[{i}].inner_semi_axes_m {sh['inner_semi_axes_m']}: each must be below outer_semi_axes_m {sh['outer_semi_axes_m']}",
+                    key=f"fluid.geometry[{i}].inner_semi_axes_m",
+                    value=sh["inner_semi_axes_m"],
+                    limit=sh["outer_semi_axes_m"],
+                )
+            if sh["shape"] in ("elliptic_cylinder", "elliptic_tube_wall"):
+                _check_major_axis(f"fluid.geometry[{i}]", sh)
             if sh["shape"] == "box" and not all(a < b for a, b in zip(sh["lower_m"], sh["upper_m"])):
                 raise SceneError(f"fluid.geometry[{i}]: lower_m must be below upper_m on every axis", key=f"fluid.geometry[{i}]")
     if s["time"]["dt_min_s"] > s["time"]["dt_s"]:

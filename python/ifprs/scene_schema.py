@@ -147,6 +147,14 @@ REMOVAL = Table(
     doc="an outlet region",
 )
 
+def _semi_axes(doc: str) -> Param:
+    return Param(F, None, "m", doc, length=2, min=0.0, min_exclusive=True, required=True)
+
+
+def _major_axis() -> Param:
+    return Param(F, None, "", "direction of the first semi-axis (its part across the pipe's axis is used; not parallel to the axis)", length=3, required=True)
+
+
 _wall_material = {"material": Param(S, None, "", "wall material name (default: the first material)", optional=True)}
 
 WALL = Variant(
@@ -166,6 +174,17 @@ WALL = Variant(
                 "start_m": _vec3("centre of the first end", required=True),
                 "end_m": _vec3("centre of the second end", required=True),
                 "radius_m": Param(F, None, "m", "inner radius", min=0.0, min_exclusive=True, required=True),
+                "cap_start": Param(B, False, "", "closed end at start_m"),
+                "cap_end": Param(B, False, "", "closed end at end_m"),
+                **_wall_material,
+            }
+        ),
+        "elliptic_pipe": Table(
+            {
+                "start_m": _vec3("centre of the first end", required=True),
+                "end_m": _vec3("centre of the second end", required=True),
+                "semi_axes_m": _semi_axes("inner semi-axes: along major_axis, and across it"),
+                "major_axis": _major_axis(),
                 "cap_start": Param(B, False, "", "closed end at start_m"),
                 "cap_end": Param(B, False, "", "closed end at end_m"),
                 **_wall_material,
@@ -194,6 +213,25 @@ SOLID = Variant(
                 "end_m": _vec3("centre of the second end", required=True),
                 "inner_radius_m": Param(F, None, "m", "inner radius", min=0.0, min_exclusive=True, required=True),
                 "outer_radius_m": Param(F, None, "m", "outer radius", min=0.0, min_exclusive=True, required=True),
+                "role": Param(S, "solid", "", "a pipe wall is solid", choices=["solid"]),
+            }
+        ),
+        "elliptic_cylinder": Table(
+            {
+                "start_m": _vec3("centre of the first end", required=True),
+                "end_m": _vec3("centre of the second end", required=True),
+                "semi_axes_m": _semi_axes("semi-axes: along major_axis, and across it"),
+                "major_axis": _major_axis(),
+                "role": Param(S, "fluid", "", "fluid: part of the fluid domain; solid: blocks the flow", choices=["fluid", "solid"]),
+            }
+        ),
+        "elliptic_tube_wall": Table(
+            {
+                "start_m": _vec3("centre of the first end", required=True),
+                "end_m": _vec3("centre of the second end", required=True),
+                "inner_semi_axes_m": _semi_axes("inner semi-axes: along major_axis, and across it"),
+                "outer_semi_axes_m": _semi_axes("outer semi-axes (each above the inner one)"),
+                "major_axis": _major_axis(),
                 "role": Param(S, "solid", "", "a pipe wall is solid", choices=["solid"]),
             }
         ),

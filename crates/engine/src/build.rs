@@ -10,7 +10,7 @@ use ifprs_dem::{
     DemParams, DemSystem, Inserter, Material, ParticleInit, Particles, Remover, TriMeshWall, Wall,
     WallDef,
 };
-use ifprs_fvm::sdf::{BoxShape, PipeInterior, Sdf};
+use ifprs_fvm::sdf::{BoxShape, EllipticPipeInterior, PipeInterior, Sdf};
 use ifprs_fvm::{
     Boundaries, BoundaryCondition, CutCellOptions, FluidParams, FluidSolver, Geometry, Grid, Side,
     Turbulence,
@@ -154,6 +154,21 @@ pub fn dem_system(spec: &SceneSpec) -> Result<DemSystem, EngineError> {
                 a: *start,
                 b: *end,
                 radius: *radius,
+                cap_a: *cap_start,
+                cap_b: *cap_end,
+            },
+            WallShapeSpec::EllipticPipe {
+                start,
+                end,
+                semi_axes,
+                major,
+                cap_start,
+                cap_end,
+            } => Wall::EllipticPipe {
+                a: *start,
+                b: *end,
+                semi_axes: *semi_axes,
+                major: *major,
                 cap_a: *cap_start,
                 cap_b: *cap_end,
             },
@@ -437,7 +452,7 @@ pub fn fluid_grid(g: &GridSpec) -> Result<Grid, EngineError> {
 
 /// The fluid-domain signed distance of a scene: the union of the fluid
 /// shapes (everything if there are none) minus the solid shapes.
-pub fn fluid_sdf(geometry: &[FluidGeometrySpec]) -> Box<dyn Sdf> {
+pub fn fluid_sdf(geometry: &[FluidGeometrySpec]) -> Result<Box<dyn Sdf>, EngineError> {
     struct SceneSdf {
         fluid: Vec<Box<dyn Sdf>>,
         solid: Vec<Box<dyn Sdf>>,
@@ -458,15 +473,23 @@ pub fn fluid_sdf(geometry: &[FluidGeometrySpec]) -> Box<dyn Sdf> {
             d
         }
     }
-    struct Annulus {
-        outer: PipeInterior,
-        inner: PipeInterior,
+    /// The solid between an outer pipe and an inner one open at both ends.
+    struct Annulus<S> {
+        outer: S,
+        inner: S,
     }
-    impl Sdf for Annulus {
+    impl<S: Sdf> Sdf for Annulus<S> {
         fn distance(&self, p: Vec3) -> Real {
             self.outer.distance(p).max(-self.inner.distance(p))
         }
     }
+    let elliptic = |start: &Vec3, end: &Vec3, sa: &[Real; 2], major: &Vec3| {
+        EllipticPipeInterior::new(*start, *end, sa[0], sa[1], *major).ok_or_else(|| {
+            EngineError::Scene(format!(
+                "an elliptic fluid shape from {start:?} to {end:?} with semi-axes {sa:?}: major axis {major:?} is parallel to the pipe's axis"
+            ))
+        })
+    };
     let mut s = SceneSdf {
         fluid: Vec::new(),
         solid: Vec::new(),
@@ -486,6 +509,22 @@ pub fn fluid_sdf(geometry: &[FluidGeometrySpec]) -> Box<dyn Sdf> {
                 outer: PipeInterior::new(*start, *end, *outer_radius),
                 inner: PipeInterior::new(*start, *end, *inner_radius).closed_ends(false, false),
             }),
+            FluidShapeSpec::EllipticCylinder {
+                start,
+                end,
+                semi_axes,
+                major,
+            } => Box::new(elliptic(start, end, semi_axes, major)?),
+            FluidShapeSpec::EllipticTubeWall {
+                start,
+                end,
+                inner_semi_axes,
+                outer_semi_axes,
+                major,
+            } => Box::new(Annulus {
+                outer: elliptic(start, end, outer_semi_axes, major)?,
+                inner: elliptic(start, end, inner_semi_axes, major)?.closed_ends(false, false),
+            }),
         };
         if g.is_fluid {
             s.fluid.push(shape);
@@ -493,7 +532,7 @@ pub fn fluid_sdf(geometry: &[FluidGeometrySpec]) -> Box<dyn Sdf> {
             s.solid.push(shape);
         }
     }
-    Box::new(s)
+    Ok(Box::new(s))
 }
 
 fn boundary(b: BoundarySpec) -> BoundaryCondition {
@@ -510,7 +549,7 @@ fn boundary(b: BoundarySpec) -> BoundaryCondition {
 /// The fluid solver of a scene.
 pub fn fluid_solver(spec: &SceneSpec, f: &FluidSpec) -> Result<FluidSolver, EngineError> {
     let grid = fluid_grid(&f.grid)?;
-    let sdf = fluid_sdf(&f.geometry);
+    let sdf = fluid_sdf(&f.geometry)?;
     let geometry = Geometry::from_sdf(&grid, sdf.as_ref(), CutCellOptions::default())?;
     let sides = [
         Side::XMin,

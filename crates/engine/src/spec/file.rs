@@ -239,6 +239,16 @@ pub enum WallFile {
         #[serde(default, skip_serializing_if = "Option::is_none")]
         material: Option<String>,
     },
+    EllipticPipe {
+        start_m: V3,
+        end_m: V3,
+        semi_axes_m: [Real; 2],
+        major_axis: V3,
+        cap_start: bool,
+        cap_end: bool,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        material: Option<String>,
+    },
     Mesh {
         stl_path: String,
         scale: Real,
@@ -271,6 +281,43 @@ pub enum Turbulence {
 }
 
 /// `fluid.geometry[].role`: `"fluid"` or `"solid"`.
+/// The `major_axis` of an elliptic shape at `key`, checked: every semi-axis
+/// finite and > 0 and `major_axis` not parallel to the axis `end - start`
+/// (its part across the axis names the first semi-axis).
+fn elliptic_major(
+    key: &str,
+    start: &V3,
+    end: &V3,
+    semi_axes: &[[Real; 2]],
+    major: &V3,
+) -> Result<Vec3, EngineError> {
+    for sa in semi_axes {
+        if !sa.iter().all(|r| r.is_finite() && *r > 0.0) {
+            return Err(key_error(
+                &format!("{key}.semi_axes_m"),
+                Some(&format!("{sa:?}")),
+                Some("(0, inf) m each"),
+                "semi-axes must be finite and > 0 m",
+            ));
+        }
+    }
+    let axis = v3(*end) - v3(*start);
+    let m = v3(*major);
+    // a zero-length axis is the builders' to refuse, as for a circular pipe
+    if axis.norm_squared() > 0.0 {
+        let across = m - axis * (m.dot(&axis) / axis.norm_squared());
+        if !(m.iter().all(|c| c.is_finite()) && across.norm() > 1e-9 * m.norm()) {
+            return Err(key_error(
+                &format!("{key}.major_axis"),
+                Some(&format!("{major:?}")),
+                Some("a direction not parallel to end_m - start_m"),
+                "major_axis must have a part across the pipe's axis",
+            ));
+        }
+    }
+    Ok(m)
+}
+
 fn is_fluid(role: &str, key: &str) -> Result<bool, EngineError> {
     named(
         key,
@@ -304,6 +351,21 @@ pub enum GeometryFile {
         end_m: V3,
         inner_radius_m: Real,
         outer_radius_m: Real,
+        role: String,
+    },
+    EllipticCylinder {
+        start_m: V3,
+        end_m: V3,
+        semi_axes_m: [Real; 2],
+        major_axis: V3,
+        role: String,
+    },
+    EllipticTubeWall {
+        start_m: V3,
+        end_m: V3,
+        inner_semi_axes_m: [Real; 2],
+        outer_semi_axes_m: [Real; 2],
+        major_axis: V3,
         role: String,
     },
 }
@@ -779,6 +841,31 @@ impl SceneFile {
                         },
                         material,
                     ),
+                    WallFile::EllipticPipe {
+                        start_m,
+                        end_m,
+                        semi_axes_m,
+                        major_axis,
+                        cap_start,
+                        cap_end,
+                        material,
+                    } => (
+                        WallShapeSpec::EllipticPipe {
+                            start: v3(*start_m),
+                            end: v3(*end_m),
+                            semi_axes: *semi_axes_m,
+                            major: elliptic_major(
+                                &format!("dem.walls[{i}]"),
+                                start_m,
+                                end_m,
+                                &[*semi_axes_m],
+                                major_axis,
+                            )?,
+                            cap_start: *cap_start,
+                            cap_end: *cap_end,
+                        },
+                        material,
+                    ),
                     WallFile::Mesh {
                         stl_path,
                         scale,
@@ -898,6 +985,54 @@ impl FluidFile {
                         },
                         role,
                     ),
+                    &GeometryFile::EllipticCylinder {
+                        start_m,
+                        end_m,
+                        semi_axes_m,
+                        major_axis,
+                        ref role,
+                    } => (
+                        FluidShapeSpec::EllipticCylinder {
+                            start: v3(start_m),
+                            end: v3(end_m),
+                            semi_axes: semi_axes_m,
+                            major: elliptic_major(
+                                &format!("fluid.geometry[{i}]"),
+                                &start_m,
+                                &end_m,
+                                &[semi_axes_m],
+                                &major_axis,
+                            )?,
+                        },
+                        role,
+                    ),
+                    &GeometryFile::EllipticTubeWall {
+                        start_m,
+                        end_m,
+                        inner_semi_axes_m,
+                        outer_semi_axes_m,
+                        major_axis,
+                        ref role,
+                    } => {
+                        // inner below outer: checked by the schema, as for tube_wall
+                        let key = format!("fluid.geometry[{i}]");
+                        (
+                            FluidShapeSpec::EllipticTubeWall {
+                                start: v3(start_m),
+                                end: v3(end_m),
+                                inner_semi_axes: inner_semi_axes_m,
+                                outer_semi_axes: outer_semi_axes_m,
+                                major: elliptic_major(
+                                    &key,
+                                    &start_m,
+                                    &end_m,
+                                    &[inner_semi_axes_m, outer_semi_axes_m],
+                                    &major_axis,
+                                )?,
+                            },
+                            role,
+                        )
+                    }
                 };
                 Ok(FluidGeometrySpec {
                     shape,
@@ -974,6 +1109,32 @@ impl FluidFile {
                         end_m: a3(end),
                         inner_radius_m: *inner_radius,
                         outer_radius_m: *outer_radius,
+                        role,
+                    },
+                    FluidShapeSpec::EllipticCylinder {
+                        start,
+                        end,
+                        semi_axes,
+                        major,
+                    } => GeometryFile::EllipticCylinder {
+                        start_m: a3(start),
+                        end_m: a3(end),
+                        semi_axes_m: *semi_axes,
+                        major_axis: a3(major),
+                        role,
+                    },
+                    FluidShapeSpec::EllipticTubeWall {
+                        start,
+                        end,
+                        inner_semi_axes,
+                        outer_semi_axes,
+                        major,
+                    } => GeometryFile::EllipticTubeWall {
+                        start_m: a3(start),
+                        end_m: a3(end),
+                        inner_semi_axes_m: *inner_semi_axes,
+                        outer_semi_axes_m: *outer_semi_axes,
+                        major_axis: a3(major),
                         role,
                     },
                 }
@@ -1249,6 +1410,22 @@ impl From<&SceneSpec> for SceneFile {
                                 start_m: a3(start),
                                 end_m: a3(end),
                                 radius_m: *radius,
+                                cap_start: *cap_start,
+                                cap_end: *cap_end,
+                                material,
+                            },
+                            WallShapeSpec::EllipticPipe {
+                                start,
+                                end,
+                                semi_axes,
+                                major,
+                                cap_start,
+                                cap_end,
+                            } => WallFile::EllipticPipe {
+                                start_m: a3(start),
+                                end_m: a3(end),
+                                semi_axes_m: *semi_axes,
+                                major_axis: a3(major),
                                 cap_start: *cap_start,
                                 cap_end: *cap_end,
                                 material,

@@ -144,6 +144,15 @@ pub enum WallShapeSpec {
         cap_start: bool,
         cap_end: bool,
     },
+    /// Semi-axes `[along major, across]` [m]; `major` not parallel to the axis.
+    EllipticPipe {
+        start: Vec3,
+        end: Vec3,
+        semi_axes: [Real; 2],
+        major: Vec3,
+        cap_start: bool,
+        cap_end: bool,
+    },
     Mesh {
         stl_path: String,
         scale: Real,
@@ -174,6 +183,21 @@ pub enum FluidShapeSpec {
         end: Vec3,
         inner_radius: Real,
         outer_radius: Real,
+    },
+    /// Semi-axes `[along major, across]` [m]; `major` not parallel to the axis.
+    EllipticCylinder {
+        start: Vec3,
+        end: Vec3,
+        semi_axes: [Real; 2],
+        major: Vec3,
+    },
+    /// The solid between two coaxial elliptic pipes (inner semi-axes below the outer ones).
+    EllipticTubeWall {
+        start: Vec3,
+        end: Vec3,
+        inner_semi_axes: [Real; 2],
+        outer_semi_axes: [Real; 2],
+        major: Vec3,
     },
 }
 

@@ -1,0 +1,93 @@
+"""Elliptic pipes in a scene (issue 20, an oval cross-section of the same area):
+the fluid's elliptic_cylinder / elliptic_tube_wall and the DEM's elliptic_pipe
+wall. The physics is verified in Rust (crates/fvm/tests/poiseuille.rs: the
+laminar flow rate of an elliptic duct; crates/dem/tests/elliptic_pipe.rs: wall
+normals and the resting height); here: a scene with them builds and runs, the
+rocks stay inside the ellipse, and bad values are refused with the key named."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ifprs import Scene, Simulation
+from ifprs.errors import SceneError
+
+A, B = 0.07, 0.045  # semi-axes [m]: along y, along x (the pipe runs along z)
+
+
+def elliptic_scene() -> dict:
+    """A closed elliptic pipe of water along z, 0.3 m long, and rocks dropped in it."""
+    L = 0.3
+    ends = {"start_m": [0.0, 0.0, 0.0], "end_m": [0.0, 0.0, L]}
+    return {
+        "seed": 2,
+        "materials": [{"name": "rock", "youngs_modulus_pa": 6e7, "restitution": 0.5}],
+        "particles": [
+            {
+                "material": "rock",
+                "count": 12,
+                # the inscribed circle of the ellipse, so every rock starts inside it
+                "region": {"shape": "cylinder", **ends, "radius_m": B},
+                "diameter": {"kind": "constant", "diameter_m": 0.012},
+                "velocity_m_s": [0.3, 0.4, 0.0],
+            }
+        ],
+        "fluid": {
+            "grid": {"lower_m": [-0.06, -0.085, -0.0075], "upper_m": [0.06, 0.085, L + 0.0075], "spacing_m": 0.0075},
+            "geometry": [{"shape": "elliptic_cylinder", **ends, "semi_axes_m": [A, B], "major_axis": [0.0, 1.0, 0.0]}],
+        },
+        "dem": {"walls": [{"shape": "elliptic_pipe", **ends, "semi_axes_m": [A, B], "major_axis": [0.0, 1.0, 0.0], "cap_start": True, "cap_end": True}]},
+        "time": {"dt_s": 2e-3},
+        # gravity across the pipe, along x: the rocks fall onto the flat side of the oval
+        "gravity_m_s2": [-9.81, 0.0, 0.0],
+    }
+
+
+def test_rocks_in_an_elliptic_pipe_of_water_stay_inside_the_ellipse():
+    sim = Simulation(elliptic_scene(), threads=2)
+    sim.run(until=0.3, progress=False)
+    t = sim.particles()
+    x, y, r = t.column("x").to_numpy(), t.column("y").to_numpy(), 0.5 * t.column("diameter").to_numpy()
+    assert len(x) == 12
+    # the centre at least a radius inside the ellipse, less a small contact overlap
+    # (a point at distance r inside lies within the ellipse of semi-axes (A - r, B - r) to first order)
+    inside = (y / (A - r + 5e-4)) ** 2 + (x / (B - r + 5e-4)) ** 2
+    assert inside.max() <= 1.0, inside.max()
+    # they fell along -x onto the wall: most are near the wall's lowest line x = -B
+    assert np.median(x) < -B + 0.03, np.median(x)
+
+
+def test_the_oval_of_the_same_area_as_a_120_mm_pipe_is_written_and_read_back():
+    sc = elliptic_scene()
+    r_c = 0.06
+    a = 0.075
+    sc["dem"]["walls"][0]["semi_axes_m"] = [a, r_c * r_c / a]
+    text = Scene(sc).to_toml()
+    assert "elliptic_pipe" in text and "elliptic_cylinder" in text
+    back = Scene.from_toml(text)
+    w = back["dem"]["walls"][0]
+    assert math.isclose(math.pi * w["semi_axes_m"][0] * w["semi_axes_m"][1], math.pi * r_c * r_c, rel_tol=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("edit", "key"),
+    [
+        (lambda s: s["dem"]["walls"][0].update(major_axis=[0.0, 0.0, 2.0]), r"dem\.walls\[0\]\.major_axis"),
+        (lambda s: s["fluid"]["geometry"][0].update(major_axis=[0.0, 0.0, -1.0]), r"fluid\.geometry\[0\]\.major_axis"),
+        (lambda s: s["dem"]["walls"][0].update(semi_axes_m=[0.07, 0.0]), r"dem\.walls\[0\]\.semi_axes_m"),
+        (
+            lambda s: s["fluid"]["geometry"].append(
+                {"shape": "elliptic_tube_wall", "start_m": [0, 0, 0], "end_m": [0, 0, 0.3], "inner_semi_axes_m": [A, B], "outer_semi_axes_m": [A + 0.005, B - 0.001], "major_axis": [0, 1, 0]}
+            ),
+            r"fluid\.geometry\[1\]\.inner_semi_axes_m",
+        ),
+    ],
+)
+def test_bad_elliptic_shapes_are_refused_with_the_key(edit, key):
+    sc = elliptic_scene()
+    edit(sc)
+    with pytest.raises(SceneError, match=key):
+        Simulation(sc, threads=1)
