@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from typing import Optional
 
+from .errors import SceneError
 from .scene import Scene
 
 WATER = {"density_kg_m3": 998.2, "kinematic_viscosity_m2_s": 1.0035e-6}
@@ -144,6 +145,7 @@ def inclined_fall_pipe(
     seed: int = 1,
     kernel: str = "gaussian_polynomial",
     youngs_modulus_pa: float = 6e7,
+    oval_aspect: float = 1.0,
 ) -> Scene:
     """The thesis's inclined fall pipe (table 5.6, figures 5.7-5.8).
 
@@ -160,17 +162,27 @@ def inclined_fall_pipe(
     0.16-0.64 kg/s): particles inserted near the top at that mass rate and
     removed once they have fallen below the mouth, so the pipe reaches a
     steady state.
+
+    ``oval_aspect`` > 1 makes the pipe an oval of the same area (issue 20's
+    lever against clusters): semi-axes ``R sqrt(k)`` across the inclination
+    plane (along y, so the lower side is wide and flat) and ``R / sqrt(k)`` in
+    it, for the fluid (``elliptic_cylinder``, ``elliptic_tube_wall``) and the
+    DEM (``elliptic_pipe``). Rocks are then placed and inserted in the
+    inscribed circle of the oval; ``ifprs.analysis`` measures circular pipes only.
     """
+    if not (isinstance(oval_aspect, (int, float)) and 1.0 <= oval_aspect <= 4.0):
+        raise SceneError(f"oval_aspect = {oval_aspect!r} is outside the allowed range [1, 4]", key="oval_aspect", value=oval_aspect, limit="[1, 4]")
     L, R = pipe_length_m, 0.5 * pipe_diameter_m
     half = 0.5 * tank_width_m
     r_out = R + wall_thickness_m
+    semi = [R * math.sqrt(oval_aspect), R / math.sqrt(oval_aspect)]  # along y, along x
     lower = [-half, -half, -tank_below_m]
     upper = [half, half, L]
     pipe_vol = math.pi * R * R * L
     v_p = math.pi / 6 * d_p**3
     if production_kg_s is None and concentration is not None:
         n_particles = int(round(concentration * pipe_vol / v_p))
-    band = r_out + 2 * dx_pipe
+    band = max(semi) + wall_thickness_m + 2 * dx_pipe
     grid = {
         "lower_m": lower,
         "upper_m": upper,
@@ -186,8 +198,23 @@ def inclined_fall_pipe(
         {"shape": "box", "lower_m": lower, "upper_m": [half, half, tank_above_m], "role": "fluid"},
         {"shape": "tube_wall", "start_m": [0.0, 0.0, 0.0], "end_m": [0.0, 0.0, L], "inner_radius_m": R, "outer_radius_m": r_out, "role": "solid"},
     ]
+    pipe_wall = {"shape": "pipe", "start_m": [0.0, 0.0, 0.0], "end_m": [0.0, 0.0, L], "radius_m": R, "cap_start": False, "cap_end": True}
+    if oval_aspect != 1.0:
+        oval = {"semi_axes_m": semi, "major_axis": [0.0, 1.0, 0.0]}
+        geometry[0] = {"shape": "elliptic_cylinder", "start_m": [0.0, 0.0, -1e-9], "end_m": [0.0, 0.0, L], **oval, "role": "fluid"}
+        geometry[2] = {
+            "shape": "elliptic_tube_wall",
+            "start_m": [0.0, 0.0, 0.0],
+            "end_m": [0.0, 0.0, L],
+            "inner_semi_axes_m": semi,
+            "outer_semi_axes_m": [r + wall_thickness_m for r in semi],
+            "major_axis": [0.0, 1.0, 0.0],
+            "role": "solid",
+        }
+        pipe_wall = {"shape": "elliptic_pipe", "start_m": [0.0, 0.0, 0.0], "end_m": [0.0, 0.0, L], **oval, "cap_start": False, "cap_end": True}
+        R = min(semi)  # rocks placed and inserted in the inscribed circle
     walls = [
-        {"shape": "pipe", "start_m": [0.0, 0.0, 0.0], "end_m": [0.0, 0.0, L], "radius_m": R, "cap_start": False, "cap_end": True},
+        pipe_wall,
         # the tank as five planes (infinite planes never touch particles inside the pipe)
         {"shape": "plane", "point_m": [-half, 0.0, 0.0], "normal": [1.0, 0.0, 0.0]},
         {"shape": "plane", "point_m": [half, 0.0, 0.0], "normal": [-1.0, 0.0, 0.0]},
@@ -219,6 +246,8 @@ def inclined_fall_pipe(
     # particles that have fallen well below the mouth leave the simulation
     removal.append({"region": {"shape": "half_space", "point_m": [0.0, 0.0, -0.5 * tank_below_m], "normal": [0.0, 0.0, -1.0]}})
     what = f"{n_particles} particles" if production_kg_s is None else f"{production_kg_s} kg/s"
+    if oval_aspect != 1.0:
+        what += f" oval {oval_aspect:g}"
     return Scene(
         {
             "name": f"ifp_{angle_deg:g}deg_{what.replace(' ', '_')}",

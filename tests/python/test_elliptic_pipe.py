@@ -91,3 +91,22 @@ def test_bad_elliptic_shapes_are_refused_with_the_key(edit, key):
     edit(sc)
     with pytest.raises(SceneError, match=key):
         Simulation(sc, threads=1)
+
+
+def test_the_fall_pipe_preset_as_an_oval_of_the_same_area():
+    from ifprs import scenes
+
+    assert scenes.inclined_fall_pipe(oval_aspect=1.0).hash() == scenes.inclined_fall_pipe().hash()
+    sc = scenes.inclined_fall_pipe(oval_aspect=1.5, n_particles=60, dx_pipe=0.015, dx_tank=0.03)
+    (wall,) = [w for w in sc["dem"]["walls"] if w["shape"] == "elliptic_pipe"]
+    a, b = wall["semi_axes_m"]
+    assert math.isclose(a * b, 0.06**2, rel_tol=1e-12) and math.isclose(a / b, 1.5, rel_tol=1e-12)
+    kinds = [g["shape"] for g in sc["fluid"]["geometry"]]
+    assert kinds == ["elliptic_cylinder", "box", "elliptic_tube_wall"]
+    sim = Simulation(sc, threads=2)
+    sim.step(3)
+    t = sim.particles()
+    x, y = t.column("x").to_numpy(), t.column("y").to_numpy()
+    assert len(x) == 60 and np.all(np.hypot(x, y) <= b)  # placed in the inscribed circle
+    with pytest.raises(SceneError, match="oval_aspect"):
+        scenes.inclined_fall_pipe(oval_aspect=0.5)
