@@ -256,6 +256,9 @@ def _cross_checks(s: dict) -> None:
             )
     for i, r in enumerate(s["removal"]):
         check_region(f"removal[{i}].region", r["region"])
+    for i, pr in enumerate(s["dem"]["pairs"]):
+        for k, m in enumerate(pr["materials"]):
+            check_material(f"dem.pairs[{i}].materials[{k}]", m)
     for i, w in enumerate(s["dem"]["walls"]):
         check_material(f"dem.walls[{i}].material", w.get("material"))
         if w["shape"] == "box" and not all(a < b for a, b in zip(w["lower_m"], w["upper_m"])):

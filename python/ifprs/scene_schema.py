@@ -277,6 +277,16 @@ FLUID = Table(
     optional=True,
 )
 
+PAIR = Table(
+    {
+        "materials": Param(S, None, "", "the two material names (the same name twice: a like-like pair)", length=2, required=True),
+        "sliding_friction": Param(F, None, "", "sliding friction coefficient of the pair (default: the mean of the two)", min=0.0, max=10.0, optional=True),
+        "rolling_friction": Param(F, None, "", "rolling friction coefficient of the pair (default: the mean of the two)", min=0.0, max=10.0, optional=True),
+        "restitution": Param(F, None, "", "dry restitution of the pair (default: the smaller of the two)", min=0.01, max=1.0, optional=True),
+    },
+    doc="a material pair's contact properties",
+)
+
 DEM = Table(
     {
         "contact_model": Param(S, "hertz", "", "normal contact law", choices=["hertz", "linear"]),
@@ -285,6 +295,7 @@ DEM = Table(
         "wet_restitution": Param(S, "auto", "", "Legendre wet restitution: auto = on when a fluid is present", choices=["auto", "on", "off"]),
         "dt_s": Param(F, None, "s", "fixed DEM sub-step (default: derived from the stiffest contact)", min=0.0, min_exclusive=True, optional=True),
         "walls": ListOf(WALL, doc="DEM walls"),
+        "pairs": ListOf(PAIR, doc="contact properties set for material pairs instead of mixed from the two materials (e.g. a raised rock-wall friction)"),
     },
     doc="discrete element settings",
 )

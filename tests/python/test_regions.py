@@ -55,3 +55,4 @@ def test_an_insertion_region_must_be_bounded():
     scene["insertion"] = [{"material": "rock", "region": {"shape": "half_space", "point_m": [0, 0, 0], "normal": [0, 0, 1]}, "mass_rate_kg_s": 0.1, "diameter": {"kind": "constant", "diameter_m": 0.01}}]
     with pytest.raises(IfprsError, match=r"insertion\[0\]\.region.*bounded"):
         Simulation(scene, threads=1)
+

@@ -52,7 +52,7 @@ pub use contact::{
 };
 pub use error::DemError;
 pub use insert::{Inserter, Remover};
-pub use material::{pair_properties, Material, PairProperties};
+pub use material::{pair_properties, Material, PairOverride, PairProperties};
 pub use mesh::TriMeshWall;
 pub use particles::{ParticleInit, Particles, Removed};
 pub use region::Region;

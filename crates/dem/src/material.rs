@@ -214,8 +214,29 @@ pub fn linear_stiffness_from_modulus(
     16.0 / 15.0 * sr * e_star * (15.0 * m_star * v_ref * v_ref / (16.0 * sr * e_star)).powf(0.2)
 }
 
-/// The pair table of a material list: entry `a * n + b`.
-pub(crate) fn pair_table(materials: &[Material]) -> Vec<PairProperties> {
+/// Contact properties of one material pair set directly instead of mixed
+/// (a rock-on-steel friction measured for that pair, a raised wall friction):
+/// each field that is `Some` replaces the mixed value for the pair, both ways
+/// round; the damping follows a set restitution. The moduli stay mixed.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PairOverride {
+    /// The two material indices (equal for a like-like pair).
+    pub materials: [u32; 2],
+    /// Sliding friction coefficient, >= 0.
+    pub sliding_friction: Option<Real>,
+    /// Rolling friction coefficient, >= 0.
+    pub rolling_friction: Option<Real>,
+    /// Dry restitution, in [`crate::MIN_RESTITUTION`], 1].
+    pub restitution: Option<Real>,
+}
+
+/// The pair table of a material list: entry `a * n + b`, with `overrides`
+/// applied in order (a later one wins for a field both set). An override
+/// naming a material beyond the list is an error.
+pub(crate) fn pair_table(
+    materials: &[Material],
+    overrides: &[PairOverride],
+) -> Result<Vec<PairProperties>, DemError> {
     let n = materials.len();
     let mut t = Vec::with_capacity(n * n);
     for a in materials {
@@ -223,7 +244,35 @@ pub(crate) fn pair_table(materials: &[Material]) -> Vec<PairProperties> {
             t.push(pair_properties(a, b));
         }
     }
-    t
+    for (k, o) in overrides.iter().enumerate() {
+        for &m in &o.materials {
+            ensure!(
+                (m as usize) < n,
+                DemError::InvalidMaterial {
+                    index: k,
+                    field: "pair_overrides.materials",
+                    value: m as Real,
+                    allowed: "an index into the material table",
+                }
+            );
+        }
+        let [a, b] = o.materials.map(|m| m as usize);
+        for idx in [a * n + b, b * n + a] {
+            let p = &mut t[idx];
+            if let Some(f) = o.sliding_friction {
+                p.sliding_friction = f;
+            }
+            if let Some(f) = o.rolling_friction {
+                p.rolling_friction = f;
+            }
+            if let Some(e) = o.restitution {
+                p.restitution = e;
+                p.linear_damping_ratio = linear_damping_ratio(e);
+                p.hertz_damping = hertz_damping_coefficient(e);
+            }
+        }
+    }
+    Ok(t)
 }
 
 #[cfg(test)]

@@ -7,8 +7,8 @@ use ifprs_coupling::kernel::KernelParams;
 use ifprs_coupling::step::{CoupledSystem, CouplingParams, FluidSideDrag};
 use ifprs_dem::contact::{ContactModel, WetRestitution};
 use ifprs_dem::{
-    DemParams, DemSystem, Inserter, Material, ParticleInit, Particles, Remover, TriMeshWall, Wall,
-    WallDef,
+    DemParams, DemSystem, Inserter, Material, PairOverride, ParticleInit, Particles, Remover,
+    TriMeshWall, Wall, WallDef,
 };
 use ifprs_fvm::sdf::{BoxShape, EllipticPipeInterior, PipeInterior, Sdf};
 use ifprs_fvm::{
@@ -210,6 +210,17 @@ pub fn dem_system(spec: &SceneSpec) -> Result<DemSystem, EngineError> {
     params.dt_fixed = spec.dem.dt;
     params.impact_velocity_ref_m_s = spec.dem.impact_velocity;
     params.wet_restitution = wet;
+    params.pair_overrides = spec
+        .dem
+        .pairs
+        .iter()
+        .map(|p| PairOverride {
+            materials: p.materials.map(|m| m as u32),
+            sliding_friction: p.sliding_friction,
+            rolling_friction: p.rolling_friction,
+            restitution: p.restitution,
+        })
+        .collect();
     let particles = initial_particles(spec)?;
     let mut dem = DemSystem::new(particles, materials, walls, params)?;
     for (i, ins) in spec.insertion.iter().enumerate() {

@@ -72,7 +72,9 @@ use crate::contact::{
 };
 use crate::error::{ensure, non_negative, positive, DemError};
 use crate::insert::{Inserter, InserterState, Remover};
-use crate::material::{linear_stiffness_from_modulus, pair_table, Material, PairProperties};
+use crate::material::{
+    linear_stiffness_from_modulus, pair_table, Material, PairOverride, PairProperties,
+};
 use crate::neighbor::{BuildInput, PairList, PairOut, NO_INDEX, WHOLE_WALL};
 use crate::par::{chunk_range, n_chunks, SharedMut, PARTICLE_CHUNK};
 use crate::particles::Particles;
@@ -218,7 +220,7 @@ impl DemSystem {
         }
         particles.validate(materials.len())?;
         particles.bump_next_id();
-        let table = pair_table(&materials);
+        let table = pair_table(&materials, &params.pair_overrides)?;
         let mut wall_materials: Vec<u32> = walls.iter().map(|w| w.material).collect();
         wall_materials.sort_unstable();
         wall_materials.dedup();

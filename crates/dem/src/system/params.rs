@@ -36,6 +36,9 @@ pub struct DemParams {
     /// Largest overlap accepted in the initial state, as a fraction of the
     /// smaller diameter (particles) or of the diameter (walls) (default 0.01).
     pub initial_overlap_tolerance: Real,
+    /// Contact properties set for a material pair instead of mixed from the
+    /// two materials (default none); see [`PairOverride`].
+    pub pair_overrides: Vec<PairOverride>,
 }
 
 impl Default for DemParams {
@@ -54,6 +57,7 @@ impl Default for DemParams {
             rotation: true,
             skin_ratio: 0.1,
             initial_overlap_tolerance: 0.01,
+            pair_overrides: Vec::new(),
         }
     }
 }
@@ -147,6 +151,22 @@ impl DemParams {
                 non_negative(w.beta_l),
                 bad("wet_restitution.beta_l", w.beta_l, "finite and >= 0")
             );
+        }
+        for o in &self.pair_overrides {
+            for (field, v) in [
+                ("pair_overrides.sliding_friction", o.sliding_friction),
+                ("pair_overrides.rolling_friction", o.rolling_friction),
+            ] {
+                if let Some(v) = v {
+                    ensure!(non_negative(v), bad(field, v, "finite and >= 0"));
+                }
+            }
+            if let Some(e) = o.restitution {
+                ensure!(
+                    e.is_finite() && (crate::MIN_RESTITUTION..=1.0).contains(&e),
+                    bad("pair_overrides.restitution", e, "in [MIN_RESTITUTION, 1]")
+                );
+            }
         }
         Ok(())
     }

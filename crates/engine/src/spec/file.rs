@@ -269,6 +269,21 @@ pub struct DemFile {
     pub dt_s: Option<Real>,
     #[serde(default)]
     pub walls: Vec<WallFile>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub pairs: Vec<PairFile>,
+}
+
+/// `[[dem.pairs]]`.
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PairFile {
+    pub materials: [String; 2],
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sliding_friction: Option<Real>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rolling_friction: Option<Real>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub restitution: Option<Real>,
 }
 
 /// `fluid.turbulence`.
@@ -886,6 +901,26 @@ impl SceneFile {
             })
             .collect::<Result<Vec<_>, EngineError>>()?;
         let d = &self.dem;
+        let pairs = d
+            .pairs
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let m = |k: usize| {
+                    material_index(
+                        &names,
+                        &p.materials[k],
+                        &format!("dem.pairs[{i}].materials[{k}]"),
+                    )
+                };
+                Ok(PairSpec {
+                    materials: [m(0)?, m(1)?],
+                    sliding_friction: p.sliding_friction,
+                    rolling_friction: p.rolling_friction,
+                    restitution: p.restitution,
+                })
+            })
+            .collect::<Result<Vec<_>, EngineError>>()?;
         let dem = DemSpec {
             contact_model: d.contact_model,
             collision_resolution_steps: d.collision_resolution_steps,
@@ -893,6 +928,7 @@ impl SceneFile {
             wet_restitution: d.wet_restitution,
             dt: d.dt_s,
             walls,
+            pairs,
         };
         let fluid = self.fluid.as_ref().map(FluidFile::spec).transpose()?;
         let c = &self.coupling;
@@ -1378,6 +1414,17 @@ impl From<&SceneSpec> for SceneFile {
                 impact_velocity_m_s: s.dem.impact_velocity,
                 wet_restitution: s.dem.wet_restitution,
                 dt_s: s.dem.dt,
+                pairs: s
+                    .dem
+                    .pairs
+                    .iter()
+                    .map(|p| PairFile {
+                        materials: p.materials.map(name),
+                        sliding_friction: p.sliding_friction,
+                        rolling_friction: p.rolling_friction,
+                        restitution: p.restitution,
+                    })
+                    .collect(),
                 walls: s
                     .dem
                     .walls

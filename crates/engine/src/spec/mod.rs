@@ -298,6 +298,18 @@ pub struct DemSpec {
     pub wet_restitution: WetRestitutionSpec,
     pub dt: Option<Real>,
     pub walls: Vec<WallSpec>,
+    /// Contact properties set for material pairs instead of mixed.
+    pub pairs: Vec<PairSpec>,
+}
+
+/// `[[dem.pairs]]`: contact properties of one material pair (indices into
+/// the materials), each `Some` replacing the mixed value.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PairSpec {
+    pub materials: [usize; 2],
+    pub sliding_friction: Option<Real>,
+    pub rolling_friction: Option<Real>,
+    pub restitution: Option<Real>,
 }
 
 /// Drag reaction on the fluid.
