@@ -63,3 +63,33 @@ def test_a_moved_value_or_a_changed_scene_shows_up_as_a_diff(tmp_path, monkeypat
     assert d.status == "moved" and "scene 0 differs" in d.text(), d.text()
     failed = golden.compare("probe", True, r.columns, r.rows, False, [scene])
     assert failed.status == "moved" and "criterion: pass -> fail" in failed.text()
+
+
+def test_a_scene_recorded_before_a_key_was_added_at_its_default_is_not_a_changed_scene(tmp_path, monkeypatch):
+    """The golden stores each scene's hash and file; a key the schema gained since (dem.pairs = [] here)
+    changes the hash but not the scene: the recorded file, read by today's schema, is today's scene."""
+    import json
+
+    from ifprs import scenes
+
+    monkeypatch.setattr(golden, "DATA_DIR", tmp_path)
+    scene = scenes.settling_sphere(dx=0.02)
+    r = _result(0.7301)
+    (tmp_path / "probe").mkdir()
+    (tmp_path / "probe" / "case.toml").write_text('name = "probe"\n')
+    golden.accept("probe", True, r.columns, r.rows, r.passed, [scene], tmp_path)
+    # as an older schema wrote it: without the key, and with the hash of that dict
+    f = tmp_path / "probe" / "scenes-quick" / "000.toml"
+    text = f.read_text()
+    assert "pairs = []\n" in text
+    f.write_text(text.replace("pairs = []\n", "", 1))
+    g = tmp_path / "probe" / "golden-quick.json"
+    rec = json.loads(g.read_text())
+    rec["scenes"][0]["hash"] = "0" * 64
+    g.write_text(json.dumps(rec))
+    d = golden.compare("probe", True, r.columns, r.rows, r.passed, [scene])
+    assert d.status == "unchanged" and "older schema" in d.text(), d.text()
+    # a real change in the recorded file still is one
+    f.write_text(text.replace("dt_s = 0.001", "dt_s = 0.002", 1))
+    d = golden.compare("probe", True, r.columns, r.rows, r.passed, [scene])
+    assert d.status == "moved" and "scene 0 differs" in d.text(), d.text()

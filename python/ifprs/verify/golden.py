@@ -27,7 +27,10 @@ import shutil
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Optional, Sequence
+
+from ..errors import IfprsError
+from ..scene import Scene
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 REFERENCE_DIR = Path(__file__).resolve().parents[1] / "reference_data"
@@ -149,11 +152,25 @@ def compare(name: str, quick: bool, columns: Sequence[str], rows: Sequence[Seque
     old_hashes = [s["hash"] for s in g["scenes"]]
     if len(hashes) != len(old_hashes):
         moved.append(f"ran {len(hashes)} scenes, the golden run {len(old_hashes)}")
+    notes: list[str] = []
     for i, (h, s) in enumerate(zip(hashes, g["scenes"])):
-        if h != s["hash"]:
+        if h == s["hash"]:
+            continue
+        if _recorded_hash(case_dir(name) / s["file"]) == h:
+            # the recorded file, read by today's schema, is today's scene: keys added since at their defaults
+            notes.append(f"scene {i}: {s['file']} was written by an older schema; read today it is the scene run (keys added since, at their defaults)")
+        else:
             moved.append(f"scene {i} differs from {s['file']} (diff it against the scene the run saves with --accept)")
     status = "moved" if moved else ("round-off" if roundoff else "unchanged")
-    return GoldenDiff(name, variant, status, moved + roundoff)
+    return GoldenDiff(name, variant, status, moved + roundoff + notes)
+
+
+def _recorded_hash(path: Path) -> Optional[str]:
+    """The hash of a recorded scene file as today's schema reads it (None: missing or refused)."""
+    try:
+        return Scene.from_toml(path.read_text()).hash()
+    except (OSError, IfprsError):
+        return None
 
 
 def check_case_folder(name: str) -> list[str]:
