@@ -9,8 +9,11 @@
 //! `x_i = r_i y_i / (s + r_i)` with `r_0 = (e0/e1)^2`, `r_1 = 1`, where `s` is
 //! the one root of `F(s) = (r_0 z_0 / (s + r_0))^2 + (z_1 / (s + 1))^2 - 1`
 //! (`z_i = y_i / e_i`) in `[z_1 - 1, |(r_0 z_0, z_1)| - 1]`. `F` is convex and
-//! decreasing there, so Newton's method from the left end of the bracket
-//! rises monotonically to the root; each step is kept inside the bracket (a
+//! decreasing there, so Newton's method from a point left of the root rises
+//! monotonically to it: outside (`F(0) > 0`) from `max(0, |(r_0 z_0, z_1)| - r_0)`,
+//! a lower bound of the root within `r_0 - 1` of it however far the point; from one Newton
+//! step off `s = 0` inside (that step lands left of the root), so a point near
+//! the wall needs a few steps; each step is kept inside the bracket (a
 //! bisection where rounding would leave it), and a point on an axis has the
 //! closed forms of the paper.
 
@@ -56,7 +59,7 @@ impl Ellipse {
     /// Signed distance of `(x, y)` from the ellipse [m]: negative inside.
     pub fn signed_distance(&self, x: Real, y: Real) -> Real {
         let (qx, qy) = self.closest(x, y);
-        let d = (x - qx).hypot(y - qy);
+        let d = ((x - qx) * (x - qx) + (y - qy) * (y - qy)).sqrt();
         if self.contains(x, y) {
             -d
         } else {
@@ -103,16 +106,30 @@ fn first_quadrant(e0: Real, e1: Real, y0: Real, y1: Real) -> (Real, Real) {
 fn root(r0: Real, z0: Real, z1: Real, g: Real) -> Real {
     let n0 = r0 * z0;
     let f = |s: Real| {
-        let (a, b) = (n0 / (s + r0), z1 / (s + 1.0));
-        (
-            a * a + b * b - 1.0,
-            -2.0 * (a * a / (s + r0) + b * b / (s + 1.0)),
-        )
+        let (i0, i1) = (1.0 / (s + r0), 1.0 / (s + 1.0));
+        let (a, b) = (n0 * i0, z1 * i1);
+        let (a2, b2) = (a * a, b * b);
+        (a2 + b2 - 1.0, -2.0 * (a2 * i0 + b2 * i1))
     };
-    // F(z1 - 1) >= 0 >= F(|(n0, z1)| - 1); the root is below 0 inside (g < 0)
+    // F(z1 - 1) >= 0 >= F(|(n0, z1)| - 1); F(0) = g, so the root is below 0
+    // inside (g < 0) and above it outside. Start left of the root and near
+    // it: at 0 outside; inside, one Newton step from 0 (the tangent of a convex
+    // decreasing function meets zero left of the root).
+    // Outside, also F(s) >= (n0^2 + z1^2) / (s + r0)^2 - 1 (r0 >= 1), so the root
+    // is at least |(n0, z1)| - r0: a bracket of width r0 - 1 however far the point.
     let mut lo = z1 - 1.0;
-    let mut hi = if g < 0.0 { 0.0 } else { n0.hypot(z1) - 1.0 };
-    let mut s = lo;
+    let mut hi = if g < 0.0 {
+        0.0
+    } else {
+        (n0 * n0 + z1 * z1).sqrt() - 1.0
+    };
+    let mut s = if g > 0.0 {
+        lo = ((n0 * n0 + z1 * z1).sqrt() - r0).max(0.0);
+        lo
+    } else {
+        let (f0, d0) = f(0.0);
+        (-f0 / d0).max(lo)
+    };
     for _ in 0..200 {
         let (fs, ds) = f(s);
         if fs == 0.0 {
