@@ -66,6 +66,27 @@ class PipeGeometry:
     rock_density_kg_m3: float
     #: Nominal rock diameter (the middle of the scene's size range) [m].
     rock_diameter_m: float
+    #: An elliptic pipe's semi-axes (along ``major_axis``, across it) [m]; None for a
+    #: circular pipe. ``radius_m`` is then the radius of the circle of the same area.
+    semi_axes_m: Optional[tuple] = None
+    #: Unit vector (x, y) of an elliptic pipe's first semi-axis.
+    major_axis: tuple = (1.0, 0.0)
+
+    def wall_distance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Distance [m] of cross-section points from the pipe wall, positive inside
+        (``radius - hypot(x, y)`` for a circular pipe)."""
+        if self.semi_axes_m is None:
+            return self.radius_m - np.hypot(x, y)
+        ux, uy = self.major_axis
+        return -ellipse_signed_distance(self.semi_axes_m[0], self.semi_axes_m[1], x * ux + y * uy, -x * uy + y * ux)
+
+    def inside(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Mask of cross-section points inside the pipe (on the wall included)."""
+        if self.semi_axes_m is None:
+            return np.hypot(x, y) <= self.radius_m
+        a, b = self.semi_axes_m
+        ux, uy = self.major_axis
+        return ((x * ux + y * uy) / a) ** 2 + ((-x * uy + y * ux) / b) ** 2 <= 1.0
 
     @classmethod
     def of(cls, scene: Any, test_length_m: Optional[float] = None) -> "PipeGeometry":
@@ -92,8 +113,14 @@ class PipeGeometry:
         g = scene["gravity_m_s2"]
         cross = math.hypot(g[0], g[1])
         length = e[2] - s[2]
+        section: dict = {"radius_m": float(pipe["radius_m"])} if pipe["shape"] == "pipe" else {}
+        if pipe["shape"] == "elliptic_pipe":
+            a, b = (float(v) for v in pipe["semi_axes_m"])
+            mx, my = pipe["major_axis"][0], pipe["major_axis"][1]  # its part across the z axis
+            n = math.hypot(mx, my)
+            section = {"radius_m": math.sqrt(a * b), "semi_axes_m": (a, b), "major_axis": (mx / n, my / n)}
         return cls(
-            radius_m=float(pipe["radius_m"]),
+            **section,
             mouth_z_m=float(s[2]),
             test_length_m=float(min(TEST_SECTION_M, length) if test_length_m is None else test_length_m),
             lower_side=(g[0] / cross, g[1] / cross) if cross > 0 else (-1.0, 0.0),
@@ -108,8 +135,38 @@ class PipeGeometry:
         return cls(0.06, 0.0, test_length_m, (-1.0, 0.0), 2650.0, 0.014)
 
 
+def ellipse_signed_distance(a: float, b: float, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Signed distance [m] of points (x, y) from the ellipse (x/a)^2 + (y/b)^2 = 1,
+    negative inside. Written independently of the engine's (Rust, Newton) one: in the
+    first quadrant with the major semi-axis e0 first, the foot of the normal is
+    x_i = e_i^2 y_i / (t + e_i^2) with t the root of
+    F(t) = sum (e_i y_i / (t + e_i^2))^2 - 1 in [-e1^2 + e1 y1, |(e0 y0, e1 y1)|]
+    (Eberly 2013), found by 100 bisections, vectorised over the points; a point on
+    the major axis inside the evolute's cusp (|y0| < (e0^2 - e1^2) / e0) has the
+    closed form of the paper."""
+    swap = b > a
+    e0, e1 = (float(b), float(a)) if swap else (float(a), float(b))
+    y0, y1 = (np.abs(np.asarray(y, float)), np.abs(np.asarray(x, float))) if swap else (np.abs(np.asarray(x, float)), np.abs(np.asarray(y, float)))
+    lo = -(e1 * e1) + e1 * y1
+    hi = np.hypot(e0 * y0, e1 * y1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for _ in range(100):
+            t = 0.5 * (lo + hi)
+            f = (e0 * y0 / (t + e0 * e0)) ** 2 + (e1 * y1 / (t + e1 * e1)) ** 2 - 1.0
+            lo, hi = np.where(f > 0, t, lo), np.where(f > 0, hi, t)
+        t = 0.5 * (lo + hi)
+        q0 = e0 * e0 * y0 / (t + e0 * e0)
+        q1 = e1 * e1 * y1 / (t + e1 * e1)
+    cusp = (y1 == 0.0) & (e0 * y0 < e0 * e0 - e1 * e1)  # never for a circle
+    u = np.where(cusp, e0 * y0 / max(e0 * e0 - e1 * e1, np.finfo(float).tiny), 0.0)
+    q0 = np.where(cusp, e0 * u, q0)
+    q1 = np.where(cusp, e1 * np.sqrt(np.maximum(1.0 - u * u, 0.0)), q1)
+    d = np.hypot(y0 - q0, y1 - q1)
+    return np.where((y0 / e0) ** 2 + (y1 / e1) ** 2 <= 1.0, -d, d)
+
+
 def _is_axial_pipe(w: dict) -> bool:
-    if w.get("shape") != "pipe":
+    if w.get("shape") not in ("pipe", "elliptic_pipe"):
         return False
     s, e = w["start_m"], w["end_m"]
     return s[0] == 0.0 and s[1] == 0.0 and e[0] == 0.0 and e[1] == 0.0 and e[2] > s[2]
@@ -133,14 +190,13 @@ def _snapshots(run: Union[pa.Table, Sequence[pa.Table]]) -> list[tuple[float, pa
 def in_test_section(snap: pa.Table, geom: PipeGeometry) -> np.ndarray:
     """Mask of particles inside the pipe within the test section (the lower ``test_length_m``)."""
     x, y, z = (snap.column(c).to_numpy() for c in "xyz")
-    r = np.hypot(x, y)
-    return (z >= geom.mouth_z_m) & (z <= geom.mouth_z_m + geom.test_length_m) & (r <= geom.radius_m)
+    return (z >= geom.mouth_z_m) & (z <= geom.mouth_z_m + geom.test_length_m) & geom.inside(x, y)
 
 
 def in_pipe(snap: pa.Table, geom: PipeGeometry) -> np.ndarray:
     """Mask of particles inside the pipe: above the mouth and within the radius."""
     x, y, z = (snap.column(c).to_numpy() for c in "xyz")
-    return (z > geom.mouth_z_m) & (np.hypot(x, y) <= geom.radius_m)
+    return (z > geom.mouth_z_m) & geom.inside(x, y)
 
 
 def speed(snap: pa.Table) -> np.ndarray:
@@ -361,7 +417,7 @@ def occupied_dispersion_index(snap: pa.Table, geom: PipeGeometry, bin_d: float =
     from the top or the front leaving the mouth does not read as clustering.
     1 = Poisson (random), < 1 even (a lattice), > 1 clustered. NaN below 20 particles."""
     x, y, z = (snap.column(c).to_numpy() for c in "xyz")
-    m = (np.hypot(x, y) < geom.radius_m) & (z > geom.mouth_z_m)
+    m = (geom.wall_distance(x, y) > 0) & (z > geom.mouth_z_m)
     z = z[m]
     if len(z) < 20:
         return math.nan
@@ -449,8 +505,7 @@ def lateral_spread(snap: pa.Table, geom: PipeGeometry) -> tuple[float, float, fl
     d = snap.column("diameter").to_numpy()[m]
     if len(x) == 0:
         return math.nan, math.nan, math.nan
-    r = np.hypot(x, y)
-    wall_gap = geom.radius_m - r - 0.5 * d
+    wall_gap = geom.wall_distance(x, y) - 0.5 * d
     lx, ly = geom.lower_side
     along = x * lx + y * ly
     across = -x * ly + y * lx
@@ -467,7 +522,8 @@ class LateralSpread:
     radius ``r = hypot(x, y)``. Standard deviations are population standard
     deviations over the particles of one snapshot (NaN when it has none); the
     off-wall fraction counts particles whose surface is more than one own
-    diameter from the pipe wall (``R - r - d/2 > d``).
+    diameter from the pipe wall (``R - r - d/2 > d``; for an elliptic pipe the
+    distance to the ellipse in place of ``R - r``).
     """
 
     time_s: np.ndarray
@@ -502,7 +558,7 @@ def lateral_spread_series(run, geom: PipeGeometry, t_window: Optional[tuple] = N
         r = np.hypot(x, y)
         along = x * lx + y * ly
         across = -x * ly + y * lx
-        off = float(np.mean(geom.radius_m - r - 0.5 * d > d))
+        off = float(np.mean(geom.wall_distance(x, y) - 0.5 * d > d))
         rows.append((t, len(x), float(np.std(r)), float(np.std(along)), float(np.std(across)), off))
     a = np.array(rows, dtype=float).reshape(-1, 6)
     window = t_window

@@ -110,3 +110,45 @@ def test_the_fall_pipe_preset_as_an_oval_of_the_same_area():
     assert len(x) == 60 and np.all(np.hypot(x, y) <= b)  # placed in the inscribed circle
     with pytest.raises(SceneError, match="oval_aspect"):
         scenes.inclined_fall_pipe(oval_aspect=0.5)
+
+
+def test_the_analysis_distance_to_an_ellipse_matches_brute_force_and_the_circle():
+    from ifprs.analysis import ellipse_signed_distance
+
+    rng = np.random.default_rng(3)
+    for a, b in [(0.0735, 0.049), (0.04, 0.07)]:
+        x = rng.uniform(-1.5 * a, 1.5 * a, 150)
+        y = rng.uniform(-1.5 * b, 1.5 * b, 150)
+        x[:3], y[:3] = [0.0, 0.3 * a, 0.0], [0.0, 0.0, 0.2 * b]  # the centre and points on the axes
+        t = np.linspace(0, 2 * np.pi, 100_001)
+        brute = np.min(np.hypot(x[:, None] - a * np.cos(t), y[:, None] - b * np.sin(t)), axis=1)
+        inside = (x / a) ** 2 + (y / b) ** 2 <= 1
+        d = ellipse_signed_distance(a, b, x, y)
+        # no sampled point of the ellipse is nearer (the brute force is never below the true distance),
+        # and none is much farther (a wrong foot of the normal would be off by millimetres)
+        assert np.all(np.abs(d) <= brute + 1e-12) and np.all(np.abs(d) >= brute - 1e-6)
+        assert np.array_equal(d < 0, inside)
+    r = rng.uniform(0, 0.1, 100)
+    th = rng.uniform(0, 2 * np.pi, 100)
+    assert np.allclose(ellipse_signed_distance(0.06, 0.06, r * np.cos(th), r * np.sin(th)), r - 0.06, atol=1e-13)
+
+
+def test_the_pipe_analysis_measures_an_oval_pipe_by_its_own_section():
+    import pyarrow as pa
+
+    from ifprs import analysis, scenes
+
+    sc = scenes.inclined_fall_pipe(oval_aspect=1.5)
+    assert analysis.has_pipe(sc)
+    geom = analysis.PipeGeometry.of(sc)
+    a, b = geom.semi_axes_m
+    assert math.isclose(geom.radius_m, 0.06, rel_tol=1e-12) and geom.major_axis == (0.0, 1.0)
+    # a rock near the end of the long semi-axis (along y) is in the pipe, one as far along x is not
+    d = 0.014
+    snap = pa.table({"x": [0.0, 0.9 * a, -b + 0.5 * d + 0.001, 0.0], "y": [0.9 * a, 0.0, 0.0, 0.0], "z": [0.5, 0.5, 0.5, 0.5], "diameter": [d] * 4, "id": [0, 1, 2, 3]})
+    assert analysis.in_pipe(snap, geom).tolist() == [True, False, True, True]
+    wall = geom.wall_distance(np.array([0.0, -b + 0.008]), np.array([0.0, 0.0]))
+    assert np.allclose(wall, [b, 0.008], atol=1e-12)
+    off, _, _ = analysis.lateral_spread(snap, geom)
+    # of the three inside only the centre is more than d off the wall (0.9 a along y is 0.1 a = 7.4 mm from it)
+    assert math.isclose(off, 1 / 3)
