@@ -75,8 +75,9 @@ pub(crate) fn fill_cell_ghosts<F: Fn(usize, usize) -> CellGhost>(
 /// Fills the ghost layers of a face array of component `a` (velocity, or with
 /// `flux` the volume flux, whose ghosts are zero except on periodic axes) from
 /// the boundary conditions: walls mirror about the wall with the wall velocity
-/// (and zero the boundary node), free slip mirrors, open copies the edge value,
-/// periodic wraps. Axis by axis (x, y, z), each over the ghost layers of the
+/// (and zero the boundary node), an inflow sets the boundary node to its
+/// normal velocity and mirrors about it, free slip mirrors, open copies the
+/// edge value, periodic wraps. Axis by axis (x, y, z), each over the ghost layers of the
 /// axes before it, so edges and corners are filled too.
 ///
 /// The zero ghosts of a flux are never written by anything else (the arrays
@@ -99,6 +100,9 @@ pub(crate) fn fill_face_ghosts(
         Copy,
         /// Ghost = 2 w - mirror (no-slip wall with velocity component `w`).
         Wall(Real),
+        /// The boundary node of the normal component = `w` (inflow), ghosts
+        /// mirrored about it: 2 w - mirror.
+        Inflow(Real),
         /// Ghost = mirror (free slip).
         Mirror,
         /// A periodic condition on an axis not treated as periodic: the edge value
@@ -126,6 +130,8 @@ pub(crate) fn fill_face_ghosts(
                 BoundaryCondition::FreeSlipWall => Rule::Mirror,
                 BoundaryCondition::Open { .. } => Rule::Copy,
                 BoundaryCondition::Periodic => Rule::PeriodicFace,
+                BoundaryCondition::Inflow { velocity } if a == b => Rule::Inflow(velocity[a]),
+                BoundaryCondition::Inflow { velocity } => Rule::Wall(velocity[a]),
             }
         });
         for t2 in r2.clone() {
@@ -166,6 +172,12 @@ pub(crate) fn fill_face_ghosts(
                                     v[at(node + dir * s)] = -v[at(node - dir * s)];
                                 }
                             }
+                            Rule::Inflow(w) => {
+                                v[at(node)] = w;
+                                for s in 1..=g {
+                                    v[at(node + dir * s)] = 2.0 * w - v[at(node - dir * s)];
+                                }
+                            }
                         }
                     }
                 } else {
@@ -183,7 +195,7 @@ pub(crate) fn fill_face_ghosts(
                                 if side == 0 { (-s, s - 1, 0) } else { (nb - 1 + s, nb - s, nb - 1) };
                             let val = match rules[side] {
                                 Rule::Zero => 0.0,
-                                Rule::Wall(w) => 2.0 * w - v[at(mirror.clamp(0, nb - 1))],
+                                Rule::Wall(w) | Rule::Inflow(w) => 2.0 * w - v[at(mirror.clamp(0, nb - 1))],
                                 Rule::Mirror => v[at(mirror.clamp(0, nb - 1))],
                                 Rule::Copy | Rule::PeriodicFace => v[at(edge)],
                             };

@@ -31,6 +31,15 @@ pub enum BoundaryCondition {
     },
     /// Periodic: the opposite face must be periodic too.
     Periodic,
+    /// Inflow: the water's velocity on the face is set, `velocity` [m/s]
+    /// (its normal component is the inflow, `A alpha u_n` per face; its
+    /// tangential components act as a moving wall's); the pressure is
+    /// zero-gradient there. The volume it brings leaves through an open face:
+    /// a domain with an inflow needs one.
+    Inflow {
+        /// Velocity of the water entering [m/s].
+        velocity: Vec3,
+    },
 }
 
 impl BoundaryCondition {
@@ -45,6 +54,10 @@ impl BoundaryCondition {
     /// True for [`BoundaryCondition::Open`].
     pub fn is_open(&self) -> bool {
         matches!(self, BoundaryCondition::Open { .. })
+    }
+    /// True for [`BoundaryCondition::Inflow`].
+    pub fn is_inflow(&self) -> bool {
+        matches!(self, BoundaryCondition::Inflow { .. })
     }
 }
 
@@ -118,6 +131,10 @@ impl Boundaries {
                     velocity.iter().all(|v| v.is_finite()),
                     FvmError::InvalidBoundaries { reason: "wall velocity must be finite" }
                 ),
+                BoundaryCondition::Inflow { velocity } => ensure!(
+                    velocity.iter().all(|v| v.is_finite()),
+                    FvmError::InvalidBoundaries { reason: "inflow velocity must be finite" }
+                ),
                 BoundaryCondition::Open { p_dyn } => {
                     ensure!(
                         p_dyn.is_finite(),
@@ -127,6 +144,12 @@ impl Boundaries {
                 _ => {}
             }
         }
+        ensure!(
+            !self.faces.iter().any(|f| f.is_inflow()) || self.faces.iter().any(|f| f.is_open()),
+            FvmError::InvalidBoundaries {
+                reason: "an inflow face needs an open face for the water to leave by (the volume must balance)"
+            }
+        );
         Ok(())
     }
 }

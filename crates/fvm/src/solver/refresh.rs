@@ -145,7 +145,8 @@ impl FluidSolver {
         });
     }
 
-    /// Boundary nodes: walls 0, open zero-gradient u* (c_f from the boundary cell), periodic copies.
+    /// Boundary nodes: walls 0, inflow its normal velocity, open zero-gradient u* (c_f from the
+    /// boundary cell), periodic copies.
     pub(crate) fn boundary_predictor(&mut self, dt: Real) {
         let n = self.n;
         let inv_rho = 1.0 / self.params.density;
@@ -190,6 +191,11 @@ impl FluidSolver {
                                 let d = alpha / dt + self.drag_pad[cell] * inv_rho;
                                 comp.us[ib] = if n[a] > 1 { comp.us[at(qi)] } else { comp.u[ib] };
                                 comp.cf[ib] = alpha * inv_rho / d;
+                            }
+                            // the inflow's normal velocity, no pressure coupling
+                            BoundaryCondition::Inflow { velocity } => {
+                                comp.us[ib] = velocity[a];
+                                comp.cf[ib] = 0.0;
                             }
                             _ => {
                                 comp.us[ib] = 0.0;
