@@ -278,6 +278,18 @@ def _cross_checks(s: dict) -> None:
             raise SceneError("fluid.grid: give exactly one of cells or spacing_m", key="fluid.grid")
         if g["two_d"] and g["cells"] is not None and g["cells"][1] != 1:
             raise SceneError(f"fluid.grid.cells[1] = {g['cells'][1]}: 2D mode needs exactly one cell in y", key="fluid.grid.cells[1]")
+        bnd, inflow = g["boundaries"], g["inflow_m_s"]
+        for face, kind in bnd.items():
+            if (kind == "inflow") != (inflow.get(face) is not None):
+                what = "give the velocity of the water entering" if kind == "inflow" else f"the boundary of that face is {kind!r}, not 'inflow'"
+                raise SceneError(f"fluid.grid.inflow_m_s.{face}: {what}", key=f"fluid.grid.inflow_m_s.{face}", value=inflow.get(face), limit="a velocity exactly for the inflow faces")
+        if "inflow" in bnd.values() and "open" not in bnd.values():
+            raise SceneError(
+                "fluid.grid.boundaries: an inflow face needs an open face for the water to leave by (the volume must balance)",
+                key="fluid.grid.boundaries",
+                value=dict(bnd),
+                limit="at least one 'open' face with an 'inflow'",
+            )
         for a in "xyz":
             lo, hi = g["boundaries"][f"{a}_lo"], g["boundaries"][f"{a}_hi"]
             if (lo == "periodic") != (hi == "periodic"):

@@ -13,7 +13,7 @@ from .schema import ListOf, Param, Table, Variant, reference_markdown
 
 F, I, B, S = float, int, bool, str
 
-BOUNDARY = ["no_slip", "free_slip", "open", "periodic"]
+BOUNDARY = ["no_slip", "free_slip", "open", "periodic", "inflow"]
 
 
 def _vec3(doc: str, default=None, unit: str = "m", required: bool = False, **kw) -> Param:
@@ -264,7 +264,14 @@ FLUID = Table(
                 ),
                 "two_d": Param(B, False, "", "2D mode: one cell in y, no flow in y"),
                 "boundaries": Table(
-                    {f"{a}_{s}": Param(S, "no_slip", "", f"boundary at the {s} {a} face", choices=BOUNDARY) for a in "xyz" for s in ("lo", "hi")}
+                    {f"{a}_{s}": Param(S, "no_slip", "", f"boundary at the {s} {a} face (inflow: water enters at fluid.grid.inflow_m_s; needs an open face elsewhere)", choices=BOUNDARY) for a in "xyz" for s in ("lo", "hi")}
+                ),
+                "inflow_m_s": Table(
+                    {
+                        f"{a}_{s}": Param(F, None, "m/s", f"velocity of the water entering through the {s} {a} face (only where its boundary is inflow; the volume rate is its normal part times the face's open area)", length=3, optional=True)
+                        for a in "xyz"
+                        for s in ("lo", "hi")
+                    }
                 ),
             },
             doc="the structured grid",

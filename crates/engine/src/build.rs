@@ -546,15 +546,27 @@ pub fn fluid_sdf(geometry: &[FluidGeometrySpec]) -> Result<Box<dyn Sdf>, EngineE
     Ok(Box::new(s))
 }
 
-fn boundary(b: BoundarySpec) -> BoundaryCondition {
-    match b {
+/// Face `face`'s condition; an inflow face without a velocity is refused.
+fn boundary(
+    b: BoundarySpec,
+    inflow: Option<Vec3>,
+    face: &str,
+) -> Result<BoundaryCondition, EngineError> {
+    Ok(match b {
+        BoundarySpec::Inflow => BoundaryCondition::Inflow {
+            velocity: inflow.ok_or_else(|| {
+                EngineError::Scene(format!(
+                    "fluid.grid.inflow_m_s.{face}: the inflow face needs the velocity of the water entering"
+                ))
+            })?,
+        },
         BoundarySpec::NoSlip => BoundaryCondition::NoSlipWall {
             velocity: Vec3::zeros(),
         },
         BoundarySpec::FreeSlip => BoundaryCondition::FreeSlipWall,
         BoundarySpec::Open => BoundaryCondition::Open { p_dyn: 0.0 },
         BoundarySpec::Periodic => BoundaryCondition::Periodic,
-    }
+    })
 }
 
 /// The fluid solver of a scene.
@@ -571,8 +583,12 @@ pub fn fluid_solver(spec: &SceneSpec, f: &FluidSpec) -> Result<FluidSolver, Engi
         Side::ZMax,
     ];
     let mut bcs = Boundaries::default();
-    for (s, b) in sides.iter().zip(f.grid.boundaries.iter()) {
-        bcs = bcs.with(*s, boundary(*b));
+    const FACES: [&str; 6] = ["x_lo", "x_hi", "y_lo", "y_hi", "z_lo", "z_hi"];
+    for (k, s) in sides.iter().enumerate() {
+        bcs = bcs.with(
+            *s,
+            boundary(f.grid.boundaries[k], f.grid.inflow[k], FACES[k])?,
+        );
     }
     if f.grid.two_d {
         bcs = bcs

@@ -5,7 +5,8 @@
 //! * an embedded pipe (cut cells) fed through the part of the bottom face inside
 //!   it: the volume flux through every cross-section equals the inflow
 //!   `sum A_f U` to round-off, and no water crosses the pipe wall;
-//! * a domain with an inflow and no open face is refused (its volume cannot balance).
+//! * a domain with an inflow and no open face, or whose open face the inflow
+//!   cannot reach, is refused (its volume cannot balance).
 
 use ifprs_fvm::sdf::{AllFluid, PipeInterior};
 use ifprs_fvm::*;
@@ -95,5 +96,25 @@ fn an_inflow_without_an_open_face_is_refused() {
         Err(e @ FvmError::InvalidBoundaries { .. }) => assert!(e.to_string().contains("open face"), "{e}"),
         Err(e) => panic!("wrong error: {e}"),
         Ok(_) => panic!("accepted an inflow into a closed box"),
+    }
+}
+
+#[test]
+fn an_inflow_into_fluid_sealed_off_from_the_open_face_is_refused() {
+    // a pipe fed at the bottom whose top end is closed below the open top face:
+    // the open face has no open area the pipe's water can reach
+    let (nx, nz, h) = (16, 32, 0.00625);
+    let half = nx as Real * h / 2.0;
+    let grid =
+        Grid::uniform([nx, nx, nz], Vec3::new(-half, -half, 0.0), Vec3::new(half, half, nz as Real * h)).unwrap();
+    let pipe = PipeInterior::new(Vec3::new(0.0, 0.0, -1.0), Vec3::new(0.0, 0.0, 0.15), 0.04).closed_ends(false, true);
+    let geo = Geometry::from_sdf(&grid, &pipe, CutCellOptions::default()).unwrap();
+    let b = Boundaries::default()
+        .with(Side::ZMin, BoundaryCondition::Inflow { velocity: Vec3::new(0.0, 0.0, U) })
+        .with(Side::ZMax, BoundaryCondition::OPEN);
+    match FluidSolver::new(grid, geo, params(b)) {
+        Err(e @ FvmError::InvalidBoundaries { .. }) => assert!(e.to_string().contains("cannot leave"), "{e}"),
+        Err(e) => panic!("wrong error: {e}"),
+        Ok(_) => panic!("accepted an inflow the open face cannot drain"),
     }
 }

@@ -418,8 +418,59 @@ pub struct GridFile {
     pub spacing_m: Option<Real>,
     pub two_d: bool,
     pub boundaries: BoundariesFile,
+    #[serde(default, skip_serializing_if = "InflowFile::is_empty")]
+    pub inflow_m_s: InflowFile,
     #[serde(default)]
     pub refine: Vec<RefineFile>,
+}
+
+/// `[fluid.grid.inflow_m_s]`: the velocity of the water entering through each
+/// face whose boundary is `"inflow"`.
+#[derive(Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InflowFile {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub x_lo: Option<V3>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub x_hi: Option<V3>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub y_lo: Option<V3>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub y_hi: Option<V3>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub z_lo: Option<V3>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub z_hi: Option<V3>,
+}
+
+impl InflowFile {
+    fn faces(&self) -> [Option<V3>; 6] {
+        [
+            self.x_lo, self.x_hi, self.y_lo, self.y_hi, self.z_lo, self.z_hi,
+        ]
+    }
+
+    fn is_empty(&self) -> bool {
+        self.faces().iter().all(Option::is_none)
+    }
+
+    /// The inflow velocities as given (which faces need one is the schema's
+    /// check; the builder refuses an inflow face without one).
+    fn spec(&self) -> [Option<Vec3>; 6] {
+        self.faces().map(|v| v.map(v3))
+    }
+
+    fn of(inflow: &[Option<Vec3>; 6]) -> InflowFile {
+        let f = |k: usize| inflow[k].as_ref().map(a3);
+        InflowFile {
+            x_lo: f(0),
+            x_hi: f(1),
+            y_lo: f(2),
+            y_hi: f(3),
+            z_lo: f(4),
+            z_hi: f(5),
+        }
+    }
 }
 
 /// `[fluid]`.
@@ -1103,6 +1154,7 @@ impl FluidFile {
                     .collect(),
                 two_d: g.two_d,
                 boundaries: [b.x_lo, b.x_hi, b.y_lo, b.y_hi, b.z_lo, b.z_hi],
+                inflow: g.inflow_m_s.spec(),
             },
             courant_max: self.courant_max,
             pressure_tolerance: self.pressure_tolerance,
@@ -1198,6 +1250,7 @@ impl FluidFile {
                     z_lo: b[4],
                     z_hi: b[5],
                 },
+                inflow_m_s: InflowFile::of(&g.inflow),
                 refine: g
                     .refine
                     .iter()

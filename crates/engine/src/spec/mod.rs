@@ -216,6 +216,8 @@ pub enum BoundarySpec {
     FreeSlip,
     Open,
     Periodic,
+    /// Water entering at the velocity of `GridSpec::inflow`.
+    Inflow,
 }
 
 /// A refinement band.
@@ -237,6 +239,10 @@ pub struct GridSpec {
     pub two_d: bool,
     /// x_lo, x_hi, y_lo, y_hi, z_lo, z_hi
     pub boundaries: [BoundarySpec; 6],
+    /// The velocity [m/s] of the water entering through each inflow face
+    /// (read where `boundaries` is [`BoundarySpec::Inflow`]; the schema gives
+    /// one exactly there).
+    pub inflow: [Option<Vec3>; 6],
 }
 
 /// LES closure.

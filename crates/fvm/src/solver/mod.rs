@@ -158,6 +158,102 @@ pub(crate) fn for_node_rows<F: Fn(usize, usize, usize, usize, usize) + Sync + Se
     }
 }
 
+/// Every fluid cell an inflow face opens into must connect, through open
+/// faces, to a cell of an open boundary face with open area: otherwise the
+/// closed region's pressure solve (pure Neumann, made compatible by removing
+/// the net source) would silently delete the water the inflow brings.
+fn check_inflow_reaches_an_outlet(
+    geometry: &Geometry,
+    bcs: &crate::params::Boundaries,
+    n: [usize; 3],
+    per: [bool; 3],
+) -> Result<(), FvmError> {
+    if !(0..3).any(|a| (0..2).any(|s| bcs.get(a, s).is_inflow())) {
+        return Ok(());
+    }
+    let cell = |q: [usize; 3]| q[0] + n[0] * (q[1] + n[1] * q[2]);
+    let ap = |a: usize, q: [usize; 3]| geometry.face_aperture(a)[face_index(n, a, q[0], q[1], q[2])];
+    // the cells behind the open area of the faces of one kind
+    let behind = |want: fn(&BoundaryCondition) -> bool| {
+        let mut out = Vec::new();
+        for a in 0..3 {
+            if per[a] {
+                continue;
+            }
+            let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+            for side in 0..2 {
+                if !want(&bcs.get(a, side)) {
+                    continue;
+                }
+                for jc in 0..n[c] {
+                    for jb in 0..n[b] {
+                        let mut q = [0; 3];
+                        q[b] = jb;
+                        q[c] = jc;
+                        q[a] = if side == 0 { 0 } else { n[a] };
+                        if ap(a, q) > 0.0 {
+                            if side == 1 {
+                                q[a] -= 1;
+                            }
+                            out.push(cell(q));
+                        }
+                    }
+                }
+            }
+        }
+        out
+    };
+    let outlet = behind(BoundaryCondition::is_open);
+    let mut reached = vec![false; n[0] * n[1] * n[2]];
+    let mut queue = outlet.clone();
+    for &c in &outlet {
+        reached[c] = true;
+    }
+    while let Some(c) = queue.pop() {
+        let q = [c % n[0], (c / n[0]) % n[1], c / (n[0] * n[1])];
+        for a in 0..3 {
+            for up in [false, true] {
+                // the face between q and its neighbour along a, and the neighbour
+                let (face, nb) = if up {
+                    let mut f = q;
+                    f[a] += 1;
+                    let mut nb = q;
+                    nb[a] = if q[a] + 1 < n[a] {
+                        q[a] + 1
+                    } else if per[a] {
+                        0
+                    } else {
+                        continue;
+                    };
+                    (f, nb)
+                } else {
+                    let mut nb = q;
+                    nb[a] = if q[a] > 0 {
+                        q[a] - 1
+                    } else if per[a] {
+                        n[a] - 1
+                    } else {
+                        continue;
+                    };
+                    (q, nb)
+                };
+                let k = cell(nb);
+                if !reached[k] && ap(a, face) > 0.0 {
+                    reached[k] = true;
+                    queue.push(k);
+                }
+            }
+        }
+    }
+    ensure!(
+        behind(BoundaryCondition::is_inflow).iter().all(|&c| reached[c]),
+        FvmError::InvalidBoundaries {
+            reason: "an inflow face opens into fluid that no open face with open area drains (the volume it brings cannot leave)"
+        }
+    );
+    Ok(())
+}
+
 /// Deterministic arg-max over the slabs of `spans`.
 fn argmax_spans<F: Fn(usize) -> (Real, usize) + Sync + Send>(
     spans: &Spans,
@@ -275,6 +371,7 @@ impl FluidSolver {
         if is2d {
             per[1] = true;
         }
+        check_inflow_reaches_an_outlet(&geometry, &params.boundaries, n, per)?;
         let flat = [n[0] == 1 && per[0], n[1] == 1 && per[1], n[2] == 1 && per[2]];
         let lay_c = Layout::new(n, 1);
         let sv = Spacing::new(&grid, per, GV, false);
