@@ -146,6 +146,7 @@ def inclined_fall_pipe(
     kernel: str = "gaussian_polynomial",
     youngs_modulus_pa: float = 6e7,
     oval_aspect: float = 1.0,
+    top_inflow_m_s: float = 0.0,
 ) -> Scene:
     """The thesis's inclined fall pipe (table 5.6, figures 5.7-5.8).
 
@@ -168,8 +169,17 @@ def inclined_fall_pipe(
     plane (along y, so the lower side is wide and flat) and ``R / sqrt(k)`` in
     it, for the fluid (``elliptic_cylinder``, ``elliptic_tube_wall``) and the
     DEM (``elliptic_pipe``). Rocks are then placed and inserted in the
-    inscribed circle of the oval; ``ifprs.analysis`` measures circular pipes only.
+    inscribed circle of the oval.
+
+    ``top_inflow_m_s`` > 0 pumps water into the top of the pipe (issue 20's
+    first lever): the grid's top face is an inflow at that speed down the
+    pipe's axis, open where the pipe meets it (the fluid pipe runs through the
+    top face; the rocks' cap stays), and the tank's +x side is an open face the
+    water leaves by. The volume rate is the speed times the open area the grid
+    resolves of the pipe's section.
     """
+    if not (isinstance(top_inflow_m_s, (int, float)) and 0.0 <= top_inflow_m_s <= 5.0):
+        raise SceneError(f"top_inflow_m_s = {top_inflow_m_s!r} is outside the allowed range [0, 5] m/s", key="top_inflow_m_s", value=top_inflow_m_s, limit="[0, 5] m/s")
     if not (isinstance(oval_aspect, (int, float)) and 1.0 <= oval_aspect <= 4.0):
         raise SceneError(f"oval_aspect = {oval_aspect!r} is outside the allowed range [1, 4]", key="oval_aspect", value=oval_aspect, limit="[1, 4]")
     L, R = pipe_length_m, 0.5 * pipe_diameter_m
@@ -198,10 +208,17 @@ def inclined_fall_pipe(
         {"shape": "box", "lower_m": lower, "upper_m": [half, half, tank_above_m], "role": "fluid"},
         {"shape": "tube_wall", "start_m": [0.0, 0.0, 0.0], "end_m": [0.0, 0.0, L], "inner_radius_m": R, "outer_radius_m": r_out, "role": "solid"},
     ]
+    if top_inflow_m_s > 0.0:
+        # the fluid pipe continues through the top face, so that face is open inside the pipe
+        geometry[0] = {**geometry[0], "end_m": [0.0, 0.0, L + 1.0]}
+        # and the tank through its +x side, so that face has open area
+        geometry[1] = {**geometry[1], "upper_m": [half + 1.0, half, tank_above_m]}
+        grid["boundaries"] = {**grid["boundaries"], "z_hi": "inflow", "x_hi": "open"}
+        grid["inflow_m_s"] = {"z_hi": [0.0, 0.0, -float(top_inflow_m_s)]}
     pipe_wall = {"shape": "pipe", "start_m": [0.0, 0.0, 0.0], "end_m": [0.0, 0.0, L], "radius_m": R, "cap_start": False, "cap_end": True}
     if oval_aspect != 1.0:
         oval = {"semi_axes_m": semi, "major_axis": [0.0, 1.0, 0.0]}
-        geometry[0] = {"shape": "elliptic_cylinder", "start_m": [0.0, 0.0, -1e-9], "end_m": [0.0, 0.0, L], **oval, "role": "fluid"}
+        geometry[0] = {"shape": "elliptic_cylinder", "start_m": [0.0, 0.0, -1e-9], "end_m": geometry[0]["end_m"], **oval, "role": "fluid"}
         geometry[2] = {
             "shape": "elliptic_tube_wall",
             "start_m": [0.0, 0.0, 0.0],
@@ -248,6 +265,8 @@ def inclined_fall_pipe(
     what = f"{n_particles} particles" if production_kg_s is None else f"{production_kg_s} kg/s"
     if oval_aspect != 1.0:
         what += f" oval {oval_aspect:g}"
+    if top_inflow_m_s > 0.0:
+        what += f" inflow {top_inflow_m_s:g} m/s"
     return Scene(
         {
             "name": f"ifp_{angle_deg:g}deg_{what.replace(' ', '_')}",
