@@ -19,6 +19,26 @@ pub struct PipeRun {
     pub wall_s: Real,
 }
 
+/// A duct along z (periodic, one cell long) of the fluid `duct` on `grid`
+/// (nu = 1, rho = 1), driven by the body force `g` from rest to `t_end`.
+fn steady_duct(grid: &Grid, duct: &dyn ifprs_fvm::sdf::Sdf, g: Real, t_end: Real) -> FluidSolver {
+    let geo = Geometry::from_sdf(grid, duct, CutCellOptions::default()).unwrap();
+    let mut p = FluidParams::default();
+    p.density = 1.0;
+    p.kinematic_viscosity = 1.0;
+    p.gravity = Vec3::zeros();
+    p.boundaries = Boundaries::default().periodic(2);
+    p.max_dt = 1.0;
+    p.viscous_number_max = 0.9;
+    let mut s = FluidSolver::new(grid.clone(), geo, p).unwrap();
+    s.force_density_z_mut().fill(g);
+    while s.time() < t_end {
+        let dt = s.stable_dt().min(t_end - s.time() + 1e-15);
+        s.step(dt).unwrap();
+    }
+    s
+}
+
 /// Steady pipe flow at `d` cells across the diameter (R = 0.5, nu = 1, rho = 1,
 /// G = 16 so that u_max = 1), pipe axis through `offset` (fractions of a cell).
 pub fn pipe_flow(d: usize, offset: (Real, Real)) -> PipeRun {
@@ -31,23 +51,9 @@ pub fn pipe_flow(d: usize, offset: (Real, Real)) -> PipeRun {
     let c = Vec3::new(offset.0 * h, offset.1 * h, 0.0);
     let pipe =
         PipeInterior::new(c - Vec3::new(0.0, 0.0, 1.0), c + Vec3::new(0.0, 0.0, 1.0), r).closed_ends(false, false);
-    let geo = Geometry::from_sdf(&grid, &pipe, CutCellOptions::default()).unwrap();
-    let mut p = FluidParams::default();
-    p.density = 1.0;
-    p.kinematic_viscosity = 1.0;
-    p.gravity = Vec3::zeros();
-    p.boundaries = Boundaries::default().periodic(2);
-    p.max_dt = 1.0;
-    p.viscous_number_max = 0.9;
     let g = 16.0;
-    let mut s = FluidSolver::new(grid.clone(), geo, p).unwrap();
-    s.force_density_z_mut().fill(g);
-    let t_end = 3.0 * r * r;
     let t0 = std::time::Instant::now();
-    while s.time() < t_end {
-        let dt = s.stable_dt().min(t_end - s.time() + 1e-15);
-        s.step(dt).unwrap();
-    }
+    let s = steady_duct(&grid, &pipe, g, 3.0 * r * r);
     let wall_s = t0.elapsed().as_secs_f64();
     let w = s.face_velocity(2);
     let ap = s.geometry().face_aperture(2);
@@ -126,22 +132,8 @@ fn elliptic_flow(d: usize, a: Real, b: Real, th: Real) -> (Real, Real) {
     let pipe = EllipticPipeInterior::new(Vec3::new(0.0, 0.0, -1.0), Vec3::new(0.0, 0.0, 1.0), a, b, major)
         .unwrap()
         .closed_ends(false, false);
-    let geo = Geometry::from_sdf(&grid, &pipe, CutCellOptions::default()).unwrap();
-    let mut p = FluidParams::default();
-    p.density = 1.0;
-    p.kinematic_viscosity = 1.0;
-    p.gravity = Vec3::zeros();
-    p.boundaries = Boundaries::default().periodic(2);
-    p.max_dt = 1.0;
-    p.viscous_number_max = 0.9;
     let g = 16.0;
-    let mut s = FluidSolver::new(grid.clone(), geo, p).unwrap();
-    s.force_density_z_mut().fill(g);
-    let t_end = 3.0 * a * a;
-    while s.time() < t_end {
-        let dt = s.stable_dt().min(t_end - s.time() + 1e-15);
-        s.step(dt).unwrap();
-    }
+    let s = steady_duct(&grid, &pipe, g, 3.0 * a * a);
     let w = s.face_velocity(2);
     let ap = s.geometry().face_aperture(2);
     let q: Real = (0..nx * nx).map(|c| ap[c] * h * h * w[c]).sum();
