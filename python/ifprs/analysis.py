@@ -157,10 +157,15 @@ def ellipse_signed_distance(a: float, b: float, x: np.ndarray, y: np.ndarray) ->
         t = 0.5 * (lo + hi)
         q0 = e0 * e0 * y0 / (t + e0 * e0)
         q1 = e1 * e1 * y1 / (t + e1 * e1)
-    cusp = (y1 == 0.0) & (e0 * y0 < e0 * e0 - e1 * e1)  # never for a circle
+    # on or a rounding error off the major axis inside the cusp, t + e1^2 cancels: the
+    # closed form of the axis (x on the evolute's side of the cusp, y from the ellipse)
+    cusp = (e1 * y1 < 1e-9 * e1 * e1) & (e0 * y0 < e0 * e0 - e1 * e1)  # never for a circle
     u = np.where(cusp, e0 * y0 / max(e0 * e0 - e1 * e1, np.finfo(float).tiny), 0.0)
     q0 = np.where(cusp, e0 * u, q0)
     q1 = np.where(cusp, e1 * np.sqrt(np.maximum(1.0 - u * u, 0.0)), q1)
+    # the centre of a circle: every point of it is nearest
+    centre = (y0 == 0.0) & (y1 == 0.0)
+    q0, q1 = np.where(centre, 0.0, q0), np.where(centre, e1, q1)
     d = np.hypot(y0 - q0, y1 - q1)
     return np.where((y0 / e0) ** 2 + (y1 / e1) ** 2 <= 1.0, -d, d)
 

@@ -131,6 +131,11 @@ def test_the_analysis_distance_to_an_ellipse_matches_brute_force_and_the_circle(
     r = rng.uniform(0, 0.1, 100)
     th = rng.uniform(0, 2 * np.pi, 100)
     assert np.allclose(ellipse_signed_distance(0.06, 0.06, r * np.cos(th), r * np.sin(th)), r - 0.06, atol=1e-13)
+    assert ellipse_signed_distance(0.06, 0.06, np.array([0.0]), np.array([0.0]))[0] == -0.06  # the centre
+    # a rounding error off the major axis inside the cusp: no cancellation (the distance of the axis point)
+    on_axis = ellipse_signed_distance(0.08, 0.045, np.array([0.04]), np.array([0.0]))[0]
+    off = ellipse_signed_distance(0.08, 0.045, np.full(4, 0.04), np.array([1e-12, 1e-17, 1e-20, -1e-17]))
+    assert np.allclose(off, on_axis, rtol=0, atol=1e-9), (off, on_axis)
 
 
 def test_the_pipe_analysis_measures_an_oval_pipe_by_its_own_section():

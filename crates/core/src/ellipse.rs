@@ -86,7 +86,15 @@ fn first_quadrant(e0: Real, e1: Real, y0: Real, y1: Real) -> (Real, Real) {
             }
             let r0 = (e0 / e1) * (e0 / e1);
             let s = root(r0, z0, z1, g);
-            (r0 * y0 / (s + r0), y1 / (s + 1.0))
+            let x0 = r0 * y0 / (s + r0);
+            // Near the major axis inside the cusp s -> -1 and y1 / (s + 1) loses every
+            // digit to cancellation: there the point of the ellipse above x0 is exact.
+            let x1 = if s + 1.0 < 1e-3 {
+                e1 * (1.0 - (x0 / e0) * (x0 / e0)).max(0.0).sqrt()
+            } else {
+                y1 / (s + 1.0)
+            };
+            (x0, x1)
         } else {
             (0.0, e1)
         }
@@ -141,6 +149,9 @@ fn root(r0: Real, z0: Real, z1: Real, g: Real) -> Real {
             hi = s;
         }
         let newton = s - fs / ds;
+        if newton == s {
+            return s; // converged: the step is below the last bit
+        }
         let next = if newton > lo && newton < hi {
             newton
         } else {
@@ -194,6 +205,23 @@ mod tests {
                 let d = dx.hypot(dy);
                 assert!(d <= brute(&e, x, y) + 1e-12, "{x} {y}");
             }
+        }
+    }
+
+    #[test]
+    fn points_a_rounding_error_off_the_major_axis_get_the_closed_form_of_the_axis() {
+        // inside the cusp (x < (a^2 - b^2) / a): the foot is off the axis, where y1 / (s + 1)
+        // would cancel; the distance must not jump between y = 0 and y = 1e-30
+        let e = Ellipse::new(0.08, 0.045);
+        let on_axis = e.signed_distance(0.04, 0.0);
+        for y in [1e-12, 1e-16, 1e-17, 1e-18, 1e-30, -1e-17] {
+            let d = e.signed_distance(0.04, y);
+            assert!(
+                (d - on_axis).abs() < 1e-9,
+                "y = {y:e}: {d} against {on_axis}"
+            );
+            let (qx, qy) = e.closest(0.04, y);
+            assert!(((qx / e.a).powi(2) + (qy / e.b).powi(2) - 1.0).abs() < 1e-12);
         }
     }
 

@@ -497,7 +497,7 @@ pub fn fluid_sdf(geometry: &[FluidGeometrySpec]) -> Result<Box<dyn Sdf>, EngineE
     let elliptic = |start: &Vec3, end: &Vec3, sa: &[Real; 2], major: &Vec3| {
         EllipticPipeInterior::new(*start, *end, sa[0], sa[1], *major).ok_or_else(|| {
             EngineError::Scene(format!(
-                "an elliptic fluid shape from {start:?} to {end:?} with semi-axes {sa:?}: major axis {major:?} is parallel to the pipe's axis"
+                "an elliptic fluid shape from {start:?} to {end:?} with semi-axes {sa:?} and major axis {major:?}: the axis has zero length, a semi-axis is not > 0, or the major axis is parallel to the pipe's axis"
             ))
         })
     };

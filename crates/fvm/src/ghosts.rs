@@ -76,7 +76,7 @@ pub(crate) fn fill_cell_ghosts<F: Fn(usize, usize) -> CellGhost>(
 /// `flux` the volume flux, whose ghosts are zero except on periodic axes) from
 /// the boundary conditions: walls mirror about the wall with the wall velocity
 /// (and zero the boundary node), an inflow sets the boundary node to its
-/// normal velocity and mirrors about it, free slip mirrors, open copies the
+/// normal velocity where the face is open (aperture `ap` > 0) and mirrors about it, free slip mirrors, open copies the
 /// edge value, periodic wraps. Axis by axis (x, y, z), each over the ghost layers of the
 /// axes before it, so edges and corners are filled too.
 ///
@@ -90,6 +90,7 @@ pub(crate) fn fill_face_ghosts(
     per: [bool; 3],
     bcs: &crate::params::Boundaries,
     v: &mut [Real],
+    ap: &[Real],
     flux: bool,
 ) {
     /// What one side of one axis writes into its ghosts.
@@ -173,6 +174,8 @@ pub(crate) fn fill_face_ghosts(
                                 }
                             }
                             Rule::Inflow(w) => {
+                                // water enters through open area only (a closed node is a wall's)
+                                let w = if ap[at(node)] > 0.0 { w } else { 0.0 };
                                 v[at(node)] = w;
                                 for s in 1..=g {
                                     v[at(node + dir * s)] = 2.0 * w - v[at(node - dir * s)];

@@ -85,7 +85,7 @@ impl FluidSolver {
         if !comp.solved {
             return;
         }
-        fill_face_ghosts(&comp.lay, a, n, per, &bcs, &mut comp.u, false);
+        fill_face_ghosts(&comp.lay, a, n, per, &bcs, &mut comp.u, &comp.ap, false);
     }
 
     /// Volume fluxes A S alpha u of component `a` (with periodic ghosts).
@@ -113,7 +113,7 @@ impl FluidSolver {
                 ap[q] * s * af[q] * u[q]
             });
         });
-        fill_face_ghosts(&lay, a, n, per, &bcs, &mut comp.flux, true);
+        fill_face_ghosts(&lay, a, n, per, &bcs, &mut comp.flux, &comp.ap, true);
     }
 
     /// alpha * (nu + nu_sgs) at cell centres (solid cells: nu), ghosts zero-gradient.

@@ -194,7 +194,7 @@ impl FluidSolver {
                             }
                             // the inflow's normal velocity, no pressure coupling
                             BoundaryCondition::Inflow { velocity } => {
-                                comp.us[ib] = velocity[a];
+                                comp.us[ib] = if comp.ap[ib] > 0.0 { velocity[a] } else { 0.0 };
                                 comp.cf[ib] = 0.0;
                             }
                             _ => {
