@@ -90,29 +90,13 @@ impl SizeDistribution {
                 std_dev,
                 min,
                 max,
-            } => {
-                for _ in 0..10_000 {
-                    let d = mean + std_dev * rng.normal();
-                    if d >= *min && d <= *max {
-                        return d;
-                    }
-                }
-                mean.clamp(*min, *max)
-            }
+            } => truncated(rng, *min, *max, *mean, |n| mean + std_dev * n),
             SizeDistribution::LogNormal {
                 median,
                 sigma,
                 min,
                 max,
-            } => {
-                for _ in 0..10_000 {
-                    let d = median * (sigma * rng.normal()).exp();
-                    if d >= *min && d <= *max {
-                        return d;
-                    }
-                }
-                median.clamp(*min, *max)
-            }
+            } => truncated(rng, *min, *max, *median, |n| median * (sigma * n).exp()),
             SizeDistribution::SieveCurve(t) => {
                 // Number weight of segment k: dF/dd * integral d^-3 dd.
                 let seg = |k: usize| -> Real {
@@ -218,6 +202,18 @@ impl SizeDistribution {
         }
         Ok(())
     }
+}
+
+/// A draw `of(n)` of a standard normal `n`, truncated to `[min, max]` by rejection
+/// (after 10,000 rejections: `centre` clamped to the range).
+fn truncated(rng: &mut Rng, min: Real, max: Real, centre: Real, of: impl Fn(Real) -> Real) -> Real {
+    for _ in 0..10_000 {
+        let d = of(rng.normal());
+        if d >= min && d <= max {
+            return d;
+        }
+    }
+    centre.clamp(min, max)
 }
 
 #[cfg(test)]

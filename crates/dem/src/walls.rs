@@ -386,12 +386,13 @@ impl Geom {
                 let radial = ap - s * e;
                 // The section seen from the centre's projection: inside or
                 // not, the distance to the wall and the unit normal towards
-                // it, and the wall's point closest to it (from the axis).
+                // it, and (elliptic) the wall's point closest to it from the axis.
                 let (inside, wall_dist, wall_n, rim) = match section {
                     None => {
                         let r = radial.norm();
                         let rho = if r > 0.0 { radial / r } else { perp };
-                        (r <= radius, radius - r, rho, radius * rho)
+                        // the rim point `radius * rho` is formed only where an open end needs it
+                        (r <= radius, radius - r, rho, None)
                     }
                     Some(Section { u, v, ellipse }) => {
                         let (x, y) = (radial.dot(&u), radial.dot(&v));
@@ -409,7 +410,7 @@ impl Geom {
                             inside,
                             if inside { d } else { -d },
                             nx * u + ny * v,
-                            qx * u + qy * v,
+                            Some(qx * u + qy * v),
                         )
                     }
                 };
@@ -438,7 +439,7 @@ impl Geom {
                         (!cap_b, a + len * e, 4)
                     };
                     if open {
-                        let dv = end + rim - p;
+                        let dv = end + rim.unwrap_or_else(|| radius * wall_n) - p;
                         let dist = dv.norm();
                         if dist < reach && dist > 0.0 {
                             f(WallHit {

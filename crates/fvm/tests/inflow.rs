@@ -29,6 +29,27 @@ fn plane_flux(s: &FluidSolver, nx: usize, ny: usize, h: Real, k: usize) -> Real 
     (0..nx * ny).map(|c| ap[c + nx * ny * k] * h * h * w[c + nx * ny * k]).sum()
 }
 
+const NX: usize = 16;
+const NZ: usize = 32;
+const H: Real = 0.00625;
+
+/// A pipe of radius 0.04 m along z in a 0.1 x 0.1 x 0.2 m box, fed at U through
+/// the bottom face, the top face open; `closed_at`: the pipe ends closed at that
+/// height [m] instead of running through the top face.
+fn fed_pipe(closed_at: Option<Real>) -> Result<FluidSolver, FvmError> {
+    let half = NX as Real * H / 2.0;
+    let grid =
+        Grid::uniform([NX, NX, NZ], Vec3::new(-half, -half, 0.0), Vec3::new(half, half, NZ as Real * H)).unwrap();
+    let top = closed_at.unwrap_or(1.0);
+    let pipe = PipeInterior::new(Vec3::new(0.0, 0.0, -1.0), Vec3::new(0.0, 0.0, top), 0.04)
+        .closed_ends(false, closed_at.is_some());
+    let geo = Geometry::from_sdf(&grid, &pipe, CutCellOptions::default()).unwrap();
+    let b = Boundaries::default()
+        .with(Side::ZMin, BoundaryCondition::Inflow { velocity: Vec3::new(0.0, 0.0, U) })
+        .with(Side::ZMax, BoundaryCondition::OPEN);
+    FluidSolver::new(grid, geo, params(b))
+}
+
 #[test]
 fn water_entering_a_free_slip_box_leaves_it_as_a_uniform_plug() {
     let (nx, ny, nz, h) = (8, 8, 24, 0.0125);
@@ -60,17 +81,9 @@ fn water_entering_a_free_slip_box_leaves_it_as_a_uniform_plug() {
 
 #[test]
 fn a_pipe_fed_through_its_end_carries_the_inflow_through_every_cross_section() {
-    // pipe of radius 0.04 m along z through a 0.1 x 0.1 x 0.2 m box, both ends on the domain faces
-    let (nx, nz, h) = (16, 32, 0.00625);
-    let half = nx as Real * h / 2.0;
-    let grid =
-        Grid::uniform([nx, nx, nz], Vec3::new(-half, -half, 0.0), Vec3::new(half, half, nz as Real * h)).unwrap();
-    let pipe = PipeInterior::new(Vec3::new(0.0, 0.0, -1.0), Vec3::new(0.0, 0.0, 1.0), 0.04).closed_ends(false, false);
-    let geo = Geometry::from_sdf(&grid, &pipe, CutCellOptions::default()).unwrap();
-    let b = Boundaries::default()
-        .with(Side::ZMin, BoundaryCondition::Inflow { velocity: Vec3::new(0.0, 0.0, U) })
-        .with(Side::ZMax, BoundaryCondition::OPEN);
-    let mut s = FluidSolver::new(grid, geo, params(b)).unwrap();
+    // both ends of the pipe on the domain faces
+    let (nx, nz, h) = (NX, NZ, H);
+    let mut s = fed_pipe(None).unwrap();
     for _ in 0..30 {
         let dt = s.stable_dt().min(2e-3);
         s.step(dt).unwrap();
@@ -103,16 +116,7 @@ fn an_inflow_without_an_open_face_is_refused() {
 fn an_inflow_into_fluid_sealed_off_from_the_open_face_is_refused() {
     // a pipe fed at the bottom whose top end is closed below the open top face:
     // the open face has no open area the pipe's water can reach
-    let (nx, nz, h) = (16, 32, 0.00625);
-    let half = nx as Real * h / 2.0;
-    let grid =
-        Grid::uniform([nx, nx, nz], Vec3::new(-half, -half, 0.0), Vec3::new(half, half, nz as Real * h)).unwrap();
-    let pipe = PipeInterior::new(Vec3::new(0.0, 0.0, -1.0), Vec3::new(0.0, 0.0, 0.15), 0.04).closed_ends(false, true);
-    let geo = Geometry::from_sdf(&grid, &pipe, CutCellOptions::default()).unwrap();
-    let b = Boundaries::default()
-        .with(Side::ZMin, BoundaryCondition::Inflow { velocity: Vec3::new(0.0, 0.0, U) })
-        .with(Side::ZMax, BoundaryCondition::OPEN);
-    match FluidSolver::new(grid, geo, params(b)) {
+    match fed_pipe(Some(0.15)) {
         Err(e @ FvmError::InvalidBoundaries { .. }) => assert!(e.to_string().contains("cannot leave"), "{e}"),
         Err(e) => panic!("wrong error: {e}"),
         Ok(_) => panic!("accepted an inflow the open face cannot drain"),
