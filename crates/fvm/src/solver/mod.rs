@@ -57,6 +57,29 @@ use pressure::write_conductances;
 /// Ghost layers of the face (velocity) arrays.
 pub(crate) const GV: usize = 2;
 
+/// `max(m, max_q value(q))` over the `q < mask.len()` with `mask[q] > 0` (`m` where
+/// none), for values `>= 0` (or NaN), in four lanes so the loop vectorises. A maximum is
+/// exact and does not depend on the order it visits the values in, so this equals the
+/// scalar left-to-right loop bit for bit (`f64::max` skips a NaN either way; a masked-out
+/// value counts as 0, which never exceeds `m >= 0`).
+#[inline(always)]
+pub(crate) fn masked_max<V: Fn(usize) -> Real>(m: Real, mask: &[Real], value: V) -> Real {
+    let n = mask.len();
+    let mut acc = [m; 4];
+    let body = n - n % 4;
+    for q in (0..body).step_by(4) {
+        for l in 0..4 {
+            let a = if mask[q + l] > 0.0 { value(q + l) } else { 0.0 };
+            acc[l] = acc[l].max(a);
+        }
+    }
+    for q in body..n {
+        let a = if mask[q] > 0.0 { value(q) } else { 0.0 };
+        acc[0] = acc[0].max(a);
+    }
+    (acc[0].max(acc[1])).max(acc[2].max(acc[3]))
+}
+
 /// Cells per chunk of the row kernels' stack buffers.
 const ROW_CHUNK: usize = 64;
 

@@ -109,11 +109,8 @@ impl FluidSolver {
                     for j in 0..c.lay.m[1] {
                         let (lo, hi) = c.spans.row(j, k);
                         let row = c.lay.at(0, j, k);
-                        for p in row + lo..row + hi {
-                            if ap[p] > 0.0 {
-                                m = m.max(us[p].abs());
-                            }
-                        }
+                        let u = &us[row + lo..row + hi];
+                        m = masked_max(m, &ap[row + lo..row + hi], |q| u[q].abs());
                     }
                     (0.0, m)
                 })
@@ -128,21 +125,21 @@ impl FluidSolver {
             let (inv_area, th) = (&self.inv_area, &self.th);
             let cs = &self.cell_spans;
             let this = &*self;
+            let sx = map.stride(0);
             cs.sum_max_k(&mut partials, |k| {
                 let (mut smax, mut sum): (Real, Real) = (0.0, 0.0);
                 this.divergence_chunks(k, dt_alpha, |j, i0, i1, div, src| {
-                    for i in i0..i1 {
-                        let cc = lc.at(i, j, k);
-                        let mut val = 0.0;
-                        if th[cc] > 0.0 {
-                            smax = smax.max(src[i - i0].abs() * inv_area[cc]);
-                            if invd[map.at(i, j, k)] != 0.0 {
-                                val = -div[i - i0];
-                            }
-                        }
+                    let (c0, n) = (lc.at(i0, j, k), i1 - i0);
+                    let (thr, ia) = (&th[c0..c0 + n], &inv_area[c0..c0 + n]);
+                    smax = masked_max(smax, thr, |q| src[q].abs() * ia[q]);
+                    // the multigrid's layout: consecutive x are `sx` apart
+                    let mut m = map.at(i0, j, k);
+                    for q in 0..n {
+                        let val = if thr[q] > 0.0 && invd[m] != 0.0 { -div[q] } else { 0.0 };
                         sum += val;
-                        // SAFETY: cell (i, j, k) is written by the task of slab k only.
-                        unsafe { bp.write(map.at(i, j, k), val) };
+                        // SAFETY: cell (i0 + q, j, k) is written by the task of slab k only.
+                        unsafe { bp.write(m, val) };
+                        m += sx;
                     }
                 });
                 (sum, smax)
@@ -173,27 +170,40 @@ impl FluidSolver {
             let sp_ = &comp.spans;
             let lay = comp.lay;
             let range = comp.full_range();
+            let sx = map.stride(0);
             let bad = (0..lay.m[2])
                 .into_par_iter()
                 .with_min_len(sp_.min_slabs())
                 .map(|k| {
+                    let (mut dphi, mut dc) = ([0.0 as Real; ROW_CHUNK], [0.0 as Real; ROW_CHUNK]);
                     for j in range[1][0]..range[1][1] {
                         let (lo, hi) = sp_.row(j, k);
-                        for i in lo.max(range[0][0])..hi.min(range[0][1]) {
-                            let p = lay.at(i, j, k);
-                            let c = cf[p];
+                        let (lo, hi) = (lo.max(range[0][0]), hi.min(range[0][1]));
+                        let mut i0 = lo;
+                        while i0 < hi {
+                            let i1 = hi.min(i0 + ROW_CHUNK);
+                            let n = i1 - i0;
+                            let p0 = lay.at(i0, j, k);
                             // SAFETY: slab k is written by this task only.
-                            unsafe {
-                                if c > 0.0 && !flat_axis {
-                                    let cp = map.at(i, j, k);
-                                    let cm = cp - dm;
-                                    let fa = [i, j, k][a] as isize;
-                                    up.write(p, up.read(p) - c * (phi[cp] - phi[cm]) / sp.dc(a, fa));
+                            let u = unsafe { up.slice(p0, n) };
+                            if !flat_axis {
+                                // phi along the row (strided in the multigrid's layout), then the
+                                // update over contiguous slices: the same operations per face
+                                let mut cp = map.at(i0, j, k);
+                                for q in 0..n {
+                                    dphi[q] = phi[cp] - phi[cp - dm];
+                                    cp += sx;
                                 }
-                                if !up.read(p).is_finite() {
-                                    return Some([i, j, k]);
+                                for (q, d) in dc[..n].iter_mut().enumerate() {
+                                    *d = sp.dc(a, [i0 + q, j, k][a] as isize);
                                 }
+                                correct_row(u, &cf[p0..p0 + n], &dphi[..n], &dc[..n]);
                             }
+                            if !u.iter().fold(true, |ok, x| ok & x.is_finite()) {
+                                let q = u.iter().position(|x| !x.is_finite()).unwrap_or(0);
+                                return Some([i0 + q, j, k]);
+                            }
+                            i0 = i1;
                         }
                     }
                     None
@@ -217,12 +227,9 @@ impl FluidSolver {
             cs.sum_max_k(&mut partials, |k| {
                 let mut mx: Real = 0.0;
                 this.divergence_chunks(k, dt_alpha, |j, i0, i1, div, _| {
-                    for i in i0..i1 {
-                        let cc = lc.at(i, j, k);
-                        if th[cc] > 0.0 {
-                            mx = mx.max(div[i - i0].abs() * inv_area[cc]);
-                        }
-                    }
+                    let (c0, n) = (lc.at(i0, j, k), i1 - i0);
+                    let ia = &inv_area[c0..c0 + n];
+                    mx = masked_max(mx, &th[c0..c0 + n], |q| div[q].abs() * ia[q]);
                 });
                 (0.0, mx)
             })
@@ -230,6 +237,15 @@ impl FluidSolver {
         };
         self.part_sm = partials;
         m
+    }
+}
+
+/// `u -= c dphi / dc` on the faces with `c > 0` (`u` a `&mut` parameter of its own, so
+/// the loop vectorises without alias checks; see `par::each_out`).
+#[inline(always)]
+fn correct_row(u: &mut [Real], c: &[Real], dphi: &[Real], dc: &[Real]) {
+    for (((u, &c), &dp), &d) in u.iter_mut().zip(c).zip(dphi).zip(dc) {
+        *u = if c > 0.0 { *u - c * dp / d } else { *u };
     }
 }
 
@@ -262,20 +278,33 @@ pub(super) fn write_conductances(
         let stride_x = map.stride(0);
         for_node_rows(&comp.lay, &comp.spans, comp.full_range(), |p0, i0, i1, j, k| {
             let mut out = map.at(i0, j, k);
-            for (q, i) in (i0..i1).enumerate() {
-                let p = p0 + q;
-                let qq = [i, j, k];
-                let fa = qq[a];
-                let v = if (fa == 0 || fa == n[a]) && (!per[a] || n[a] == 1) {
-                    0.0
-                } else {
-                    let s = wb[qq[b]] * wc[qq[c]];
-                    comp.ap[p] * s * coef(p) / sp.dc(a, fa as isize)
-                };
-                // SAFETY: each face is visited by one task (the multigrid layout is a
-                // permutation of the cells: consecutive x are `stride_x` apart).
-                unsafe { tp.write(out, v) };
-                out += stride_x;
+            let mut vals = [0.0 as Real; ROW_CHUNK];
+            let mut c0 = i0;
+            while c0 < i1 {
+                // a chunk of the row: the values over contiguous slices (the same operations per
+                // face), then the strided writes
+                let c1 = i1.min(c0 + ROW_CHUNK);
+                let m = c1 - c0;
+                let (ap, af, cf) =
+                    (&comp.ap[p0 + c0 - i0..][..m], &comp.af[p0 + c0 - i0..][..m], &comp.cf[p0 + c0 - i0..][..m]);
+                crate::par::each_out(&mut vals[..m], |q| {
+                    let qq = [c0 + q, j, k];
+                    let fa = qq[a];
+                    if (fa == 0 || fa == n[a]) && (!per[a] || n[a] == 1) {
+                        0.0
+                    } else {
+                        let s = wb[qq[b]] * wc[qq[c]];
+                        let coef = if geometric { 1.0 } else { af[q] * cf[q] };
+                        ap[q] * s * coef / sp.dc(a, fa as isize)
+                    }
+                });
+                for &v in &vals[..m] {
+                    // SAFETY: each face is visited by one task (the multigrid layout is a
+                    // permutation of the cells: consecutive x are `stride_x` apart).
+                    unsafe { tp.write(out, v) };
+                    out += stride_x;
+                }
+                c0 = c1;
             }
         });
         if per[a] {

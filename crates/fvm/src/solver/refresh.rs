@@ -71,26 +71,37 @@ impl FluidSolver {
                 let mut first: Option<(usize, usize)> = None; // (flat cell, check index)
                 for j in 0..n[1] {
                     let (lo, hi) = cs.row(j, k);
-                    for i in lo..hi {
-                        let cc = lc.at(i, j, k);
-                        if th[cc] <= 0.0 {
-                            continue;
+                    if hi <= lo {
+                        continue;
+                    }
+                    let (c0, cc0, m) = (grid.index(lo, j, k), lc.at(lo, j, k), hi - lo);
+                    let thr = &th[cc0..cc0 + m];
+                    if first.is_none() {
+                        // the row's fluid cells in range (a branch-free pass), and only if one
+                        // is not, the first bad cell and check in the cell-by-cell order
+                        let ok = checks.iter().fold(true, |ok, (_, v, lo_, hi_)| {
+                            v[c0..c0 + m]
+                                .iter()
+                                .zip(thr)
+                                .fold(ok, |ok, (&x, &t)| ok & (t <= 0.0 || (x >= *lo_ && x <= *hi_)))
+                        });
+                        if !ok {
+                            first = (0..m).filter(|&q| thr[q] > 0.0).find_map(|q| {
+                                checks
+                                    .iter()
+                                    .position(|(_, v, lo_, hi_)| !(v[c0 + q] >= *lo_ && v[c0 + q] <= *hi_))
+                                    .map(|ch| (c0 + q, ch))
+                            });
                         }
-                        let c = grid.index(i, j, k);
-                        for (q, (_, v, lo_, hi_)) in checks.iter().enumerate() {
-                            let x = v[c];
-                            if !(x >= *lo_ && x <= *hi_) && first.is_none() {
-                                first = Some((c, q));
-                            }
-                        }
+                    }
+                    let copy = |dst: SyncPtr, src: &[Real]| {
                         // SAFETY: slab k of every padded array is written by this task only.
-                        unsafe {
-                            ap.write(cc, checks[0].1[c]);
-                            dp.write(cc, checks[5].1[c]);
-                            for a in 0..3 {
-                                fp[a].write(cc, checks[2 + a].1[c]);
-                            }
-                        }
+                        masked_copy(unsafe { dst.slice(cc0, m) }, &src[c0..c0 + m], thr);
+                    };
+                    copy(ap, checks[0].1);
+                    copy(dp, checks[5].1);
+                    for a in 0..3 {
+                        copy(fp[a], checks[2 + a].1);
                     }
                 }
                 first
@@ -206,5 +217,14 @@ impl FluidSolver {
                 }
             }
         }
+    }
+}
+
+/// `dst[q] = src[q]` where `mask[q] > 0` (the rest of `dst` kept). `dst` is a `&mut`
+/// parameter of its own, so the loop vectorises without alias checks (see `par::each_out`).
+#[inline(always)]
+fn masked_copy(dst: &mut [Real], src: &[Real], mask: &[Real]) {
+    for ((d, &x), &t) in dst.iter_mut().zip(src).zip(mask) {
+        *d = if t > 0.0 { x } else { *d };
     }
 }
