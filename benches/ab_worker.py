@@ -5,7 +5,9 @@ or a cached build of another commit, ``benches/against.py``), so it uses only AP
 that every compared commit has. Reads one JSON request per line on stdin and writes
 one JSON reply per line on stdout:
 
-- ``{"cmd": "build", "scene": {...}, "threads": 2}`` -> ``{"info": {...}}``
+- ``{"cmd": "build", "scene": {...}, "threads": 2}`` -> ``{"info": {...}, "dropped": [...]}``: a key
+  that an older engine's schema does not know (added after it, e.g. ``fluid.particles_leaving``) is
+  dropped and named in ``dropped``, so the caller can check that the scene it times is the same
 - ``{"cmd": "step", "n": 5}`` -> ``{"steps": [{"wall": s, "dt": s, "cycles": n, "phases": {name: s}}, ...]}``
 - ``{"cmd": "quit"}``
 """
@@ -17,6 +19,29 @@ import sys
 import time
 
 
+def buildable(ifprs, data: dict):
+    """The scene of ``data`` as this engine reads it, and the keys (``fluid.x = value``) it had to
+    drop because its schema does not know them (the error names one key at a time)."""
+    import copy
+    import re
+
+    data = copy.deepcopy(data)
+    dropped = []
+    for _ in range(32):
+        try:
+            return ifprs.Scene(data), dropped
+        except ifprs.SceneError as e:
+            m = re.search(r"unknown key '([\w.]+)'", str(e))
+            if not m:
+                raise
+            *parents, leaf = m.group(1).split(".")
+            node = data
+            for k in parents:
+                node = node[k]
+            dropped.append(f"{m.group(1)} = {node.pop(leaf)!r}")
+    raise RuntimeError(f"scene still not readable after dropping {dropped}")
+
+
 def main() -> None:
     import ifprs
 
@@ -25,9 +50,10 @@ def main() -> None:
     for line in sys.stdin:
         req = json.loads(line)
         if req["cmd"] == "build":
-            sim = ifprs.Simulation(ifprs.Scene(req["scene"]), threads=req["threads"])
+            scene, dropped = buildable(ifprs, req["scene"])
+            sim = ifprs.Simulation(scene, threads=req["threads"])
             info = {k: v for k, v in sim.info().items() if isinstance(v, (int, float, str, list))}
-            reply = {"info": info, "version": getattr(ifprs, "__version__", "?")}
+            reply = {"info": info, "version": getattr(ifprs, "__version__", "?"), "dropped": dropped}
         elif req["cmd"] == "step":
             steps = []
             for _ in range(req["n"]):

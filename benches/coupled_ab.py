@@ -106,10 +106,13 @@ def main(argv=None) -> int:
     scene = scene_dict(a)
     load0 = os.getloadavg()
     workers = []
+    dropped: set[str] = set()
     for t in a.threads:
         for label, py in (("old", old_py), ("new", new_py)):
             w = Worker(py, label, t)
-            w.ask({"cmd": "build", "scene": scene, "threads": t})
+            rep = w.ask({"cmd": "build", "scene": scene, "threads": t})
+            for k in rep.get("dropped", []):
+                dropped.add(f"{k} (unknown to the {label} engine)")
             w.ask({"cmd": "step", "n": a.warmup})
             workers.append(w)
     for r in range(a.rounds):
@@ -132,6 +135,8 @@ def main(argv=None) -> int:
         "| threads | engine | step [ms] | wall s per simulated s | MG-PCG cycles | " + " | ".join(f"{g} [ms]" for g in GROUPS) + " |",
         "|---:|---|---:|---:|---:|" + "---:|" * len(GROUPS),
     ]
+    if dropped:
+        lines[0] += f" Scene keys dropped where an engine does not know them (their values are that engine's fixed behaviour): {', '.join(sorted(dropped))}."
     for t in a.threads:
         for label in ("old", "new"):
             s = res[(label, t)]
