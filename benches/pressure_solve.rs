@@ -17,7 +17,7 @@
 //! rows of one run.
 
 use ifprs_benches::{threads, time};
-use ifprs_fvm::{MultigridMode, MultigridParams, PressureSystem};
+use ifprs_fvm::{MultigridMode, MultigridParams, PressureSystem, VCYCLE_PARTS};
 
 fn main() {
     let files: Vec<String> = std::env::args()
@@ -44,6 +44,7 @@ fn main() {
     } else {
         &[true, false]
     };
+    let mut parts_rows = Vec::new();
     for f in files {
         let data = std::fs::read(&f).unwrap_or_else(|e| panic!("{f}: {e}"));
         let sys = PressureSystem::from_bytes(&data).unwrap_or_else(|e| panic!("{f}: {e}"));
@@ -55,8 +56,17 @@ fn main() {
             let build_s = t_build.elapsed().as_secs_f64();
             let setup = time(1, reps, || mg.update_coefficients().expect("setup"));
             let mut rep = None;
+            let parts0 = mg.vcycle_parts();
             let solve = time(1, reps, || rep = Some(sys.solve(&mut mg).expect("solve").0));
             let rep = rep.unwrap();
+            // the V-cycle's parts: their mean over every cycle of the 1 + reps solves
+            let cycles_run = ((1 + reps) * rep.cycles).max(1) as f64;
+            let per_cycle: Vec<f64> = mg
+                .vcycle_parts()
+                .iter()
+                .zip(parts0)
+                .map(|(a, b)| (a - b) / cycles_run)
+                .collect();
             // standalone V-cycle: plain cycles to a tight tolerance, factor over cycles 2..=9
             let mut vp = params;
             vp.mode = MultigridMode::VCycle;
@@ -74,8 +84,9 @@ fn main() {
                     .map(|w| format!("{:.3}", w[1] / w[0]))
                     .collect();
                 eprintln!(
-                    "{f}: V-cycle factors {}; levels {:?}, non-zeros {:?}, colours {:?}",
+                    "{f}: V-cycle factors {}; fine cells swept {}; levels {:?}, non-zeros {:?}, colours {:?}",
                     fs.join(" "),
+                    mg.swept_cells(),
                     mg.level_sizes(),
                     mg.level_nonzeros(),
                     mg.level_colours()
@@ -104,6 +115,26 @@ fn main() {
                 rep.mean_factor,
                 vfac
             );
+            parts_rows.push((name, single, per_cycle));
         }
+    }
+    println!("\nWhere a V-cycle's time goes (mean over every cycle of the timed solves) [ms], and the share of the cycle:\n");
+    println!(
+        "| system | V-cycle precision | {} | V-cycle [ms] |",
+        VCYCLE_PARTS.join(" | ")
+    );
+    println!("|---|---|{}---:|", "---:|".repeat(VCYCLE_PARTS.len()));
+    for (name, single, p) in parts_rows {
+        let total: f64 = p.iter().sum();
+        let cells: Vec<String> = p
+            .iter()
+            .map(|x| format!("{:.3} ({:.0} %)", 1e3 * x, 100.0 * x / total.max(1e-300)))
+            .collect();
+        println!(
+            "| {name} | {} | {} | {:.3} |",
+            if single { "single" } else { "double" },
+            cells.join(" | "),
+            1e3 * total
+        );
     }
 }

@@ -70,7 +70,7 @@ pub use error::FvmError;
 pub use geometry::{CutCellOptions, Geometry};
 pub use grid::Grid;
 pub use ifprs_core::{Real, Vec3};
-pub use multigrid::{MgReport, Multigrid};
+pub use multigrid::{MgReport, Multigrid, VCYCLE_PARTS};
 pub use params::{
     AdvectionScheme, Boundaries, BoundaryCondition, EmbeddedWall, FluidParams, MultigridMode, MultigridParams, Side,
     Turbulence,

@@ -28,14 +28,24 @@ pub(crate) struct Hierarchy<F: Float> {
     /// Aggregate on level 1 of each padded fine cell (`u32::MAX`: no unknown).
     fine_agg: Vec<u32>,
     direct: Option<Direct>,
+    /// Wall time of the V-cycles' parts since the hierarchy was built [s]
+    /// (see [`VCYCLE_PARTS`]).
+    pub parts: [Real; 5],
 }
+
+/// The parts of a V-cycle that [`Hierarchy::parts`] times: the fine level's
+/// pre-smoothing, its residual and the restriction to level 1, every coarse level
+/// (smoothing, residuals, transfers, the direct solve), the prolongation to the fine
+/// level, and the fine level's post-smoothing.
+pub const VCYCLE_PARTS: [&str; 5] =
+    ["fine pre-smoothing", "fine residual + restriction", "coarse levels", "prolongation", "fine post-smoothing"];
 
 impl<F: Float> Hierarchy<F> {
     /// The hierarchy of `fine` built from the strength conductances of `fg`.
     pub fn build(fine: &Fine, fg: &FineGraph, max_coarse: usize) -> Hierarchy<F> {
         let (coarse, fine_agg) = aggregate::build::<F>(fg, max_coarse);
         let direct = coarse.last().map(|c| Direct::new(c.n));
-        Hierarchy { sm: Smoother::new(fine.len()), coarse, fine_agg, direct }
+        Hierarchy { sm: Smoother::new(fine.len()), coarse, fine_agg, direct, parts: [0.0; 5] }
     }
 
     /// Recomputes every level's operator from the fine one and refactors the coarsest.
@@ -79,15 +89,24 @@ impl<F: Float> Hierarchy<F> {
     }
 
     fn vcycle(&mut self, fine: &Fine, pre: usize, post: usize) {
+        let mut t = std::time::Instant::now();
+        let mut lap = |parts: &mut [Real; 5], q: usize| {
+            let now = std::time::Instant::now();
+            parts[q] += (now - t).as_secs_f64();
+            t = now;
+        };
         let sm = &mut self.sm;
         for s in 0..pre {
             // red then black (from the zero guess first)
             sm.gs_pair(fine, if s == 0 { None } else { Some(0) });
         }
+        lap(&mut self.parts, 0);
         if !self.coarse.is_empty() {
             sm.residual(fine);
             self.coarse[0].restrict_from(&self.sm.res);
+            lap(&mut self.parts, 1);
             self.coarse_cycle(0, pre, post);
+            lap(&mut self.parts, 2);
             let sm = &mut self.sm;
             let (agg, cphi) = (&self.fine_agg, &self.coarse[0].phi);
             let pp = SendPtr(sm.phi.as_mut_ptr());
@@ -100,11 +119,13 @@ impl<F: Float> Hierarchy<F> {
                 }
             });
             fine.sync(&mut sm.phi);
+            lap(&mut self.parts, 3);
         }
         let sm = &mut self.sm;
         for _ in 0..post {
             sm.gs_pair(fine, Some(1));
         }
+        lap(&mut self.parts, 4);
     }
 
     fn coarse_cycle(&mut self, l: usize, pre: usize, post: usize) {

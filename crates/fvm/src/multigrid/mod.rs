@@ -41,6 +41,7 @@
 pub(crate) mod aggregate;
 pub(crate) mod coarse;
 pub(crate) mod cycle;
+pub use cycle::VCYCLE_PARTS;
 pub(crate) mod direct;
 pub(crate) mod fine;
 pub(crate) mod pcg;
@@ -327,6 +328,15 @@ impl Multigrid {
     /// Smoother colours of each coarse level.
     pub fn level_colours(&self) -> Vec<usize> {
         self.coarse_stats().iter().map(|c| c.2).collect()
+    }
+    /// Wall time of the V-cycles' parts ([`VCYCLE_PARTS`], in that order) summed
+    /// over every V-cycle since the hierarchy was built [s] (zeros before the first
+    /// coefficient update): where a cycle's time goes, for benchmarks.
+    pub fn vcycle_parts(&self) -> [Real; 5] {
+        match &self.prec {
+            None => [0.0; 5],
+            Some(p) => with_hierarchy!(p, h => h.parts),
+        }
     }
     /// Fine cells inside the per-row active ranges the smoother sweeps.
     pub fn swept_cells(&self) -> usize {

@@ -143,3 +143,29 @@ fn anisotropic_cells_are_aggregated_along_the_strong_axis() {
     // 64 cells in 8 blocks; each block splits into 4 z-pairs
     assert_eq!(mg.level_sizes()[1], 32, "{:?}", mg.level_sizes());
 }
+
+#[test]
+fn vcycle_parts_account_for_the_cycles_of_a_solve_and_no_more() {
+    let grid = Grid::uniform([24, 20, 18], Vec3::zeros(), Vec3::new(1.2, 1.0, 0.9)).unwrap();
+    let geo = Geometry::all_fluid(&grid);
+    let open = Boundaries::default().with(crate::params::Side::ZMax, BoundaryCondition::OPEN);
+    let mut p = MultigridParams::default();
+    p.tolerance = 1e-10;
+    p.max_coarse_cells = 8;
+    let mut mg = Multigrid::for_geometry(&grid, &geo, &open, p).unwrap();
+    let before = mg.vcycle_parts();
+    assert!(before.iter().all(|&t| t == 0.0), "no cycle yet: {before:?}");
+    let b = random_rhs(grid.cells(), 11);
+    let mut phi = vec![0.0; grid.cells()];
+    let t0 = std::time::Instant::now();
+    let rep = mg.solve(&b, &mut phi).unwrap();
+    let wall = t0.elapsed().as_secs_f64();
+    let parts = mg.vcycle_parts();
+    assert!(rep.cycles > 0 && mg.levels() > 2, "{rep:?} levels {}", mg.levels());
+    // every part ran (coarse levels exist), and the parts lie inside the solve's wall time
+    assert!(parts.iter().all(|&t| t > 0.0), "{parts:?}");
+    assert!(parts.iter().sum::<Real>() <= wall, "{parts:?} against the solve's {wall} s");
+    // a second solve adds to the sums
+    let _ = mg.solve(&b, &mut phi).unwrap();
+    assert!(mg.vcycle_parts().iter().zip(&parts).all(|(a, b)| a > b));
+}
