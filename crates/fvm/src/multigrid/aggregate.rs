@@ -29,7 +29,7 @@
 //! fewer unknowns), it is rebuilt by connectivity alone, then by blocks alone.
 //! It must not know about velocities or the Krylov iteration.
 
-use super::coarse::{Coarse, Sums};
+use super::coarse::{Coarse, Ell, Sums};
 use super::simd::Float;
 use ifprs_core::Real;
 
@@ -440,6 +440,7 @@ fn coarsen<F: Float>(
     let (row, col, edge_pos) = compressed_rows(nc, &cg.eu, &cg.ev);
     let nnz = col.len();
     let nd = dir_unknown.len();
+    let ell = Ell::build(&row, &col, &colour_ptr);
     let level = Coarse {
         n: nc,
         row,
@@ -463,6 +464,7 @@ fn coarsen<F: Float>(
         phi: vec![F::ZERO; nc],
         rhs: vec![F::ZERO; nc],
         res: vec![F::ZERO; nc],
+        ell,
     };
     (cg, level, newof)
 }

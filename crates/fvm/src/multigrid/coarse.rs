@@ -4,8 +4,8 @@
 //! Owns [`Coarse`]: one level below the fine grid, whose unknowns are the
 //! aggregates built by [`super::aggregate`], with its symmetric operator in
 //! compressed rows, the recipe that recomputes the operator from the level below
-//! each time the fine conductances change, a multi-colour Gauss-Seidel smoother,
-//! the residual, and the transfers to and from the level below (restriction sums
+//! each time the fine conductances change, a multi-colour Gauss-Seidel smoother
+//! and the residual (both over a sliced-ELL copy of the rows, [`Ell`]), and the transfers to and from the level below (restriction sums
 //! the children's residuals, prolongation adds the aggregate's correction to
 //! each child: piecewise constant, transposes of each other).
 //!
@@ -42,6 +42,77 @@ impl Sums {
     }
     pub fn len(&self) -> usize {
         self.ptr.len().saturating_sub(1)
+    }
+}
+
+/// Rows of the smoother in a sliced-ELL form: each colour's rows in chunks of
+/// [`LANES`] consecutive rows, a chunk's entries stored entry by entry (the `e`-th
+/// off-diagonal of its `LANES` rows side by side, `width` = the chunk's longest row).
+/// The smoother advances the rows of a chunk together, each row adding its own terms
+/// in its compressed-row order (a lane past its row's end keeps its sum by a select),
+/// so a sweep gives the bits of the row-by-row loop without its per-row loop exits.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Ell<F> {
+    /// Per chunk: first row, rows (at most [`LANES`]), offset into `col` / `val`, width.
+    pub chunks: Vec<[u32; 4]>,
+    /// Chunks of colour `c`: `colour_chunk[c]..colour_chunk[c + 1]`.
+    pub colour_chunk: Vec<u32>,
+    /// Entries of each row per lane (0 for the missing rows of a last chunk).
+    pub len: Vec<u32>,
+    pub col: Vec<u32>,
+    pub val: Vec<F>,
+}
+
+/// Rows per sliced-ELL chunk.
+pub(crate) const LANES: usize = 8;
+
+impl<F: Float> Ell<F> {
+    /// The chunks of the rows `row` (compressed row pointers) numbered colour by
+    /// colour (`colour_ptr`), columns from `col`; values are set by [`Ell::fill`].
+    pub fn build(row: &[u32], col: &[u32], colour_ptr: &[u32]) -> Ell<F> {
+        let mut e = Ell { colour_chunk: vec![0], ..Ell::default() };
+        for c in 0..colour_ptr.len().saturating_sub(1) {
+            let (lo, hi) = (colour_ptr[c] as usize, colour_ptr[c + 1] as usize);
+            let mut r0 = lo;
+            while r0 < hi {
+                let rows = LANES.min(hi - r0);
+                let lens: Vec<usize> = (r0..r0 + rows).map(|r| (row[r + 1] - row[r]) as usize).collect();
+                let width = lens.iter().copied().max().unwrap_or(0);
+                let base = e.col.len();
+                e.chunks.push([r0 as u32, rows as u32, base as u32, width as u32]);
+                for q in 0..LANES {
+                    e.len.push(if q < rows { lens[q] as u32 } else { 0 });
+                }
+                for k in 0..width {
+                    for q in 0..LANES {
+                        // a lane past its row's end reads its own row's unknown (discarded)
+                        let c = if q < rows && k < lens[q] {
+                            col[row[r0 + q] as usize + k]
+                        } else {
+                            (r0 + q.min(rows - 1)) as u32
+                        };
+                        e.col.push(c);
+                    }
+                }
+                r0 += rows;
+            }
+            e.colour_chunk.push(e.chunks.len() as u32);
+        }
+        e.val = vec![F::ZERO; e.col.len()];
+        e
+    }
+
+    /// The values of the compressed rows `val` in the chunks (padding: zero).
+    pub fn fill(&mut self, row: &[u32], val: &[F]) {
+        for (g, &[r0, _, base, width]) in self.chunks.iter().enumerate() {
+            for k in 0..width as usize {
+                for q in 0..LANES {
+                    let len = self.len[g * LANES + q] as usize;
+                    self.val[base as usize + k * LANES + q] =
+                        if k < len { val[row[r0 as usize + q] as usize + k] } else { F::ZERO };
+                }
+            }
+        }
     }
 }
 
@@ -82,24 +153,27 @@ pub(crate) struct Coarse<F: Float> {
     pub phi: Vec<F>,
     pub rhs: Vec<F>,
     pub res: Vec<F>,
+    /// The smoother's rows in sliced-ELL form ([`Ell`]; built with the level, values
+    /// refreshed by [`Coarse::update`]).
+    pub ell: Ell<F>,
 }
 
 /// Calls `f(r0, r1)` for chunks `r0..r1` covering the rows `lo..hi`, in parallel.
 #[inline]
-fn par_chunks<F: Fn(usize, usize) + Sync + Send>(lo: usize, hi: usize, f: F) {
+fn par_chunks<F: Fn(usize, usize) + Sync + Send>(lo: usize, hi: usize, min: usize, f: F) {
     let n = hi - lo;
-    if n <= MIN_ROWS {
+    if n <= min {
         f(lo, hi);
     } else {
-        let chunks = n.div_ceil(MIN_ROWS);
-        (0..chunks).into_par_iter().for_each(|q| f(lo + q * MIN_ROWS, (lo + (q + 1) * MIN_ROWS).min(hi)));
+        let chunks = n.div_ceil(min);
+        (0..chunks).into_par_iter().for_each(|q| f(lo + q * min, (lo + (q + 1) * min).min(hi)));
     }
 }
 
 /// Calls `f(r)` for every row of `0..n`, in parallel over chunks of rows.
 #[inline]
 fn par_range<F: Fn(usize) + Sync + Send>(n: usize, f: F) {
-    par_chunks(0, n, |r0, r1| (r0..r1).for_each(&f))
+    par_chunks(0, n, MIN_ROWS, |r0, r1| (r0..r1).for_each(&f))
 }
 
 impl<F: Float> Coarse<F> {
@@ -149,55 +223,43 @@ impl<F: Float> Coarse<F> {
                 ip.write(r, F::from_f64(if d > 0.0 { 1.0 / d } else { 0.0 }));
             }
         });
+        self.ell.fill(&self.row, &self.val);
     }
 
     /// `phi = 0`, then `sweeps` symmetric-order multi-colour Gauss-Seidel sweeps
-    /// (colours ascending when `forward`, descending otherwise).
+    /// (colours ascending when `forward`, descending otherwise), over the rows'
+    /// sliced-ELL chunks ([`Ell`]: the bits of the row-by-row order).
     pub fn smooth(&mut self, sweeps: usize, forward: bool, zero_start: bool) {
         if zero_start {
             self.phi.iter_mut().for_each(|p| *p = F::ZERO);
         }
         let nc = self.colour_ptr.len() - 1;
+        let wide = super::simd::wide_simd();
         for _ in 0..sweeps {
             for q in 0..nc {
                 let c = if forward { q } else { nc - 1 - q };
-                let (lo, hi) = (self.colour_ptr[c] as usize, self.colour_ptr[c + 1] as usize);
-                let (row, col, val, rhs, invd) = (&self.row, &self.col, &self.val, &self.rhs, &self.inv_diag);
+                let ell = &self.ell;
+                let (g0, g1) = (ell.colour_chunk[c] as usize, ell.colour_chunk[c + 1] as usize);
+                let (rhs, invd) = (&self.rhs, &self.inv_diag);
                 let pp = SendPtr(self.phi.as_mut_ptr());
-                par_chunks(lo, hi, |r0, r1| {
-                    let (rows, rh, iv) = (&row[r0..=r1], &rhs[r0..r1], &invd[r0..r1]);
-                    for q in 0..r1 - r0 {
-                        let (a, b) = (rows[q] as usize, rows[q + 1] as usize);
-                        let mut s = rh[q];
-                        for (&v, &c) in val[a..b].iter().zip(&col[a..b]) {
-                            // SAFETY: rows of other colours are not written during this colour;
-                            // every column is < n (built so).
-                            s += v * unsafe { pp.read(c as usize) };
-                        }
-                        // SAFETY: row r0 + q is written by this task only and read by no other task now.
-                        unsafe { pp.write(r0 + q, s * iv[q]) };
-                    }
+                par_chunks(g0, g1, MIN_ROWS / LANES, |a, b| {
+                    // SAFETY: the chunks of one colour write their own rows only and read
+                    // rows of other colours (not written now); every column is < n.
+                    unsafe { super::simd::ell_rows_dispatch::<F, false>(wide, ell, a, b, rhs, invd, pp, pp) }
                 });
             }
         }
     }
 
-    /// `res = rhs - A phi`.
+    /// `res = rhs - A phi` (over the sliced-ELL chunks: the bits of the row-by-row loop).
     pub fn residual(&mut self) {
-        let (row, col, val, rhs, diag, phi) = (&self.row, &self.col, &self.val, &self.rhs, &self.diag, &self.phi);
+        let (ell, rhs, diag) = (&self.ell, &self.rhs, &self.diag);
+        let xp = SendPtr(self.phi.as_mut_ptr());
         let rp = SendPtr(self.res.as_mut_ptr());
-        par_chunks(0, self.n, |r0, r1| {
-            // SAFETY: rows r0..r1 are written by this task only.
-            let out = unsafe { rp.slice(r0, r1 - r0) };
-            let (rows, rh, dg, ph) = (&row[r0..=r1], &rhs[r0..r1], &diag[r0..r1], &phi[r0..r1]);
-            for q in 0..r1 - r0 {
-                let (a, b) = (rows[q] as usize, rows[q + 1] as usize);
-                let mut s = dg[q] * ph[q];
-                for (&v, &c) in val[a..b].iter().zip(&col[a..b]) {
-                    s -= v * phi[c as usize];
-                }
-                out[q] = rh[q] - s;
-            }
+        let wide = super::simd::wide_simd();
+        par_chunks(0, ell.chunks.len(), MIN_ROWS / LANES, |a, b| {
+            // SAFETY: the chunks a..b write their own rows of `res` only; `phi` is only read.
+            unsafe { super::simd::ell_rows_dispatch::<F, true>(wide, ell, a, b, rhs, diag, xp, rp) }
         });
     }
 
@@ -205,7 +267,7 @@ impl<F: Float> Coarse<F> {
     pub fn restrict_from(&mut self, from: &[F]) {
         let (cp, ch) = (&self.child_ptr, &self.child);
         let rp = SendPtr(self.rhs.as_mut_ptr());
-        par_chunks(0, self.n, |r0, r1| {
+        par_chunks(0, self.n, MIN_ROWS, |r0, r1| {
             // SAFETY: rows r0..r1 are written by this task only.
             let out = unsafe { rp.slice(r0, r1 - r0) };
             let ptr = &cp[r0..=r1];
@@ -223,12 +285,126 @@ impl<F: Float> Coarse<F> {
     pub fn prolong_from(&mut self, next_phi: &[F]) {
         let agg = &self.agg;
         let pp = SendPtr(self.phi.as_mut_ptr());
-        par_chunks(0, self.n, |r0, r1| {
+        par_chunks(0, self.n, MIN_ROWS, |r0, r1| {
             // SAFETY: rows r0..r1 are written by this task only.
             let out = unsafe { pp.slice(r0, r1 - r0) };
             for (p, &a) in out.iter_mut().zip(&agg[r0..r1]) {
                 *p += next_phi[a as usize];
             }
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ifprs_core::rng::Rng;
+
+    /// A level on a `nx x ny` grid with a randomly thinned 9-point stencil (rows of 0
+    /// to 8 entries), numbered colour by colour in the four colours (i % 2, j % 2).
+    fn random_level<F: Float>(nx: usize, ny: usize, seed: u64) -> Coarse<F> {
+        let mut rng = Rng::new(seed);
+        let colour = |i: usize, j: usize| (i % 2) + 2 * (j % 2);
+        let mut order: Vec<(usize, usize)> = (0..nx * ny).map(|c| (colour(c % nx, c / nx), c)).collect();
+        order.sort_unstable();
+        let mut num = vec![0usize; nx * ny];
+        for (r, &(_, c)) in order.iter().enumerate() {
+            num[c] = r;
+        }
+        // symmetric edge weights (absent edges: weight 0)
+        let mut w = std::collections::BTreeMap::new();
+        for j in 0..ny {
+            for i in 0..nx {
+                for (di, dj) in [(1isize, 0isize), (0, 1), (1, 1), (1, -1)] {
+                    let (i2, j2) = (i as isize + di, j as isize + dj);
+                    if i2 < 0 || j2 < 0 || i2 >= nx as isize || j2 >= ny as isize || rng.uniform_in(0.0, 1.0) < 0.3 {
+                        continue;
+                    }
+                    let (a, b) = (num[i + nx * j], num[i2 as usize + nx * j2 as usize]);
+                    let v = rng.uniform_in(0.1, 2.0);
+                    w.insert((a.min(b), a.max(b)), v);
+                }
+            }
+        }
+        let n = nx * ny;
+        let mut rows: Vec<Vec<(u32, Real)>> = vec![Vec::new(); n];
+        for (&(a, b), &v) in &w {
+            rows[a].push((b as u32, v));
+            rows[b].push((a as u32, v));
+        }
+        let mut lv = Coarse::<F> { n, ..Coarse::default() };
+        lv.row.push(0);
+        for r in &rows {
+            for &(c, v) in r {
+                lv.col.push(c);
+                lv.val.push(F::from_f64(v));
+            }
+            lv.row.push(lv.col.len() as u32);
+        }
+        lv.colour_ptr = vec![0];
+        for c in 0..4 {
+            lv.colour_ptr.push(order.iter().filter(|o| o.0 <= c).count() as u32);
+        }
+        for r in 0..n {
+            let d: Real = rows[r].iter().map(|x| x.1).sum::<Real>() + rng.uniform_in(0.0, 0.5);
+            lv.diag.push(F::from_f64(d));
+            lv.inv_diag.push(F::from_f64(1.0 / d));
+            lv.rhs.push(F::from_f64(rng.uniform_in(-1.0, 1.0)));
+            lv.phi.push(F::from_f64(rng.uniform_in(-1.0, 1.0)));
+        }
+        lv.res = vec![F::ZERO; n];
+        lv.ell = Ell::build(&lv.row, &lv.col, &lv.colour_ptr);
+        lv.ell.fill(&lv.row, &lv.val);
+        lv
+    }
+
+    /// The row-by-row sweep and residual the chunked kernels must reproduce.
+    fn reference_sweep<F: Float>(lv: &Coarse<F>, phi: &mut [F], forward: bool) {
+        let nc = lv.colour_ptr.len() - 1;
+        for q in 0..nc {
+            let c = if forward { q } else { nc - 1 - q };
+            for r in lv.colour_ptr[c] as usize..lv.colour_ptr[c + 1] as usize {
+                let mut s = lv.rhs[r];
+                for e in lv.row[r] as usize..lv.row[r + 1] as usize {
+                    s += lv.val[e] * phi[lv.col[e] as usize];
+                }
+                phi[r] = s * lv.inv_diag[r];
+            }
+        }
+    }
+
+    fn reference_residual<F: Float>(lv: &Coarse<F>) -> Vec<F> {
+        (0..lv.n)
+            .map(|r| {
+                let mut s = lv.diag[r] * lv.phi[r];
+                for e in lv.row[r] as usize..lv.row[r + 1] as usize {
+                    s -= lv.val[e] * lv.phi[lv.col[e] as usize];
+                }
+                lv.rhs[r] - s
+            })
+            .collect()
+    }
+
+    fn chunked_kernels_match<F: Float>(nx: usize, ny: usize) {
+        let bits = |v: &[F]| v.iter().map(|x| x.to_f64().to_bits()).collect::<Vec<_>>();
+        let mut lv = random_level::<F>(nx, ny, 5 + nx as u64);
+        let mut phi = lv.phi.clone();
+        for forward in [true, false, true] {
+            reference_sweep(&lv, &mut phi, forward);
+            lv.smooth(1, forward, false);
+            assert_eq!(bits(&phi), bits(&lv.phi), "sweep {forward} ({nx} x {ny})");
+        }
+        let want = reference_residual(&lv);
+        lv.residual();
+        assert_eq!(bits(&want), bits(&lv.res), "residual ({nx} x {ny})");
+    }
+
+    #[test]
+    fn chunked_smoother_and_residual_give_the_bits_of_the_row_by_row_loops() {
+        // small (one task, partial chunks) and large enough for several parallel tasks
+        for (nx, ny) in [(7, 5), (37, 23), (203, 180)] {
+            chunked_kernels_match::<f32>(nx, ny);
+            chunked_kernels_match::<f64>(nx, ny);
+        }
     }
 }

@@ -12,6 +12,7 @@
 //! multiply-add), so the choice never changes a result. It must not know about
 //! levels, hierarchies or Krylov.
 
+use super::coarse::{Ell, LANES};
 use crate::par::SendPtr;
 use std::ops::{Add, AddAssign, Mul, Sub, SubAssign};
 
@@ -231,4 +232,84 @@ pub(crate) unsafe fn gs_row_dispatch<F: Float, const A2: bool>(
     }
     let _ = wide;
     gs_row::<F, A2>(phi, st, c0, len, skip)
+}
+
+/// The rows of the sliced-ELL chunks `a..b` of a coarse level
+/// ([`super::coarse::Ell`]), each row's terms taken in its compressed-row order (the
+/// bits of the row-by-row loops), the rows of a chunk advancing together:
+/// `RES == false`: a Gauss-Seidel update, `x_r = (rhs_r + sum_e T_e x_col(e)) * w_r`
+/// (`w`: the inverse diagonal; `out` is `x`); `RES == true`: the residual,
+/// `out_r = rhs_r - (w_r x_r - sum_e T_e x_col(e))` (`w`: the diagonal).
+///
+/// # Safety
+/// The chunks' rows of `out` are written by the calling task only, and no task
+/// writes a row of `x` they read meanwhile; every column is inside `x`.
+#[inline(always)]
+unsafe fn ell_rows<F: Float, const RES: bool>(
+    ell: &Ell<F>,
+    a: usize,
+    b: usize,
+    rhs: &[F],
+    w: &[F],
+    x: SendPtr<F>,
+    out: SendPtr<F>,
+) {
+    for g in a..b {
+        let [r0, rows, base, width] = ell.chunks[g].map(|v| v as usize);
+        let len = &ell.len[g * LANES..g * LANES + LANES];
+        let mut s = [F::ZERO; LANES];
+        for q in 0..rows {
+            s[q] = if RES { w[r0 + q] * x.read(r0 + q) } else { rhs[r0 + q] };
+        }
+        for k in 0..width {
+            let o = base + k * LANES;
+            let (cols, vals) = (&ell.col[o..o + LANES], &ell.val[o..o + LANES]);
+            for q in 0..LANES {
+                let tx = vals[q] * x.read(cols[q] as usize);
+                let t = if RES { s[q] - tx } else { s[q] + tx };
+                s[q] = if (k as u32) < len[q] { t } else { s[q] };
+            }
+        }
+        for q in 0..rows {
+            out.write(r0 + q, if RES { rhs[r0 + q] - s[q] } else { s[q] * w[r0 + q] });
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn ell_rows_avx2<F: Float, const RES: bool>(
+    ell: &Ell<F>,
+    a: usize,
+    b: usize,
+    rhs: &[F],
+    w: &[F],
+    x: SendPtr<F>,
+    out: SendPtr<F>,
+) {
+    ell_rows::<F, RES>(ell, a, b, rhs, w, x, out)
+}
+
+/// [`ell_rows`] with 256-bit vectors where `wide`.
+///
+/// # Safety
+/// As [`ell_rows`].
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) unsafe fn ell_rows_dispatch<F: Float, const RES: bool>(
+    wide: bool,
+    ell: &Ell<F>,
+    a: usize,
+    b: usize,
+    rhs: &[F],
+    w: &[F],
+    x: SendPtr<F>,
+    out: SendPtr<F>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if wide {
+        return ell_rows_avx2::<F, RES>(ell, a, b, rhs, w, x, out);
+    }
+    let _ = wide;
+    ell_rows::<F, RES>(ell, a, b, rhs, w, x, out)
 }
