@@ -102,17 +102,24 @@ impl<F: Float> Ell<F> {
         e
     }
 
-    /// The values of the compressed rows `val` in the chunks (padding: zero).
+    /// The values of the compressed rows `val` in the chunks (padding: zero), in
+    /// parallel over the chunks.
     pub fn fill(&mut self, row: &[u32], val: &[F]) {
-        for (g, &[r0, _, base, width]) in self.chunks.iter().enumerate() {
-            for k in 0..width as usize {
-                for q in 0..LANES {
-                    let len = self.len[g * LANES + q] as usize;
-                    self.val[base as usize + k * LANES + q] =
-                        if k < len { val[row[r0 as usize + q] as usize + k] } else { F::ZERO };
+        let (chunks, len) = (&self.chunks, &self.len);
+        let vp = SendPtr(self.val.as_mut_ptr());
+        par_chunks(0, chunks.len(), MIN_ROWS / LANES, |a, b| {
+            for g in a..b {
+                let [r0, _, base, width] = chunks[g].map(|v| v as usize);
+                for k in 0..width {
+                    for q in 0..LANES {
+                        let n = len[g * LANES + q] as usize;
+                        let v = if k < n { val[row[r0 + q] as usize + k] } else { F::ZERO };
+                        // SAFETY: chunk g's slots are written by this task only.
+                        unsafe { vp.write(base + k * LANES + q, v) };
+                    }
                 }
             }
-        }
+        });
     }
 }
 
