@@ -440,14 +440,13 @@ fn coarsen<F: Float>(
     let (row, col, edge_pos) = compressed_rows(nc, &cg.eu, &cg.ev);
     let nnz = col.len();
     let nd = dir_unknown.len();
-    let ell = Ell::build(&row, &col, &colour_ptr);
+    let ell = Ell::build(&row, &col, &colour_ptr, &edge_pos);
     let level = Coarse {
         n: nc,
         row,
         col,
         val64: vec![0.0; nnz],
         diag64: vec![0.0; nc],
-        val: vec![F::ZERO; nnz],
         diag: vec![F::ZERO; nc],
         inv_diag: vec![F::ZERO; nc],
         tdir: vec![0.0; nc],

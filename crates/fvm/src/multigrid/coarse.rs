@@ -60,7 +60,11 @@ pub(crate) struct Ell<F> {
     /// Entries of each row per lane (0 for the missing rows of a last chunk).
     pub len: Vec<u32>,
     pub col: Vec<u32>,
+    /// Values (padding: zero), written by [`Coarse::update`] through `slot`.
     pub val: Vec<F>,
+    /// The undirected edge (index into [`Coarse::edge_val`]) of each slot, `u32::MAX`
+    /// for padding: [`Coarse::update`] fills `val` slot by slot from it.
+    pub edge: Vec<u32>,
 }
 
 /// Rows per sliced-ELL chunk.
@@ -68,8 +72,14 @@ pub(crate) const LANES: usize = 8;
 
 impl<F: Float> Ell<F> {
     /// The chunks of the rows `row` (compressed row pointers) numbered colour by
-    /// colour (`colour_ptr`), columns from `col`; values are set by [`Ell::fill`].
-    pub fn build(row: &[u32], col: &[u32], colour_ptr: &[u32]) -> Ell<F> {
+    /// colour (`colour_ptr`), columns from `col`; values zero until set through `slot`.
+    /// `edge_pos`: each undirected edge's two positions in the compressed rows.
+    pub fn build(row: &[u32], col: &[u32], colour_ptr: &[u32], edge_pos: &[(u32, u32)]) -> Ell<F> {
+        let mut edge_at = vec![u32::MAX; col.len()];
+        for (ed, &(p, q)) in edge_pos.iter().enumerate() {
+            edge_at[p as usize] = ed as u32;
+            edge_at[q as usize] = ed as u32;
+        }
         let mut e = Ell { colour_chunk: vec![0], ..Ell::default() };
         for c in 0..colour_ptr.len().saturating_sub(1) {
             let (lo, hi) = (colour_ptr[c] as usize, colour_ptr[c + 1] as usize);
@@ -87,8 +97,11 @@ impl<F: Float> Ell<F> {
                     for q in 0..LANES {
                         // a lane past its row's end reads its own row's unknown (discarded)
                         let c = if q < rows && k < lens[q] {
-                            col[row[r0 + q] as usize + k]
+                            let at = row[r0 + q] as usize + k;
+                            e.edge.push(edge_at[at]);
+                            col[at]
                         } else {
+                            e.edge.push(u32::MAX);
                             (r0 + q.min(rows - 1)) as u32
                         };
                         e.col.push(c);
@@ -101,26 +114,6 @@ impl<F: Float> Ell<F> {
         e.val = vec![F::ZERO; e.col.len()];
         e
     }
-
-    /// The values of the compressed rows `val` in the chunks (padding: zero), in
-    /// parallel over the chunks.
-    pub fn fill(&mut self, row: &[u32], val: &[F]) {
-        let (chunks, len) = (&self.chunks, &self.len);
-        let vp = SendPtr(self.val.as_mut_ptr());
-        par_chunks(0, chunks.len(), MIN_ROWS / LANES, |a, b| {
-            for g in a..b {
-                let [r0, _, base, width] = chunks[g].map(|v| v as usize);
-                for k in 0..width {
-                    for q in 0..LANES {
-                        let n = len[g * LANES + q] as usize;
-                        let v = if k < n { val[row[r0 + q] as usize + k] } else { F::ZERO };
-                        // SAFETY: chunk g's slots are written by this task only.
-                        unsafe { vp.write(base + k * LANES + q, v) };
-                    }
-                }
-            }
-        });
-    }
 }
 
 /// One coarse level (see the module documentation), smoothed in precision `F`
@@ -130,12 +123,12 @@ pub(crate) struct Coarse<F: Float> {
     /// Unknowns.
     pub n: usize,
     /// Compressed rows of the off-diagonal conductances `T_ij > 0` (`A_ij = -T_ij`),
-    /// in double precision (`val64`, `diag64`: the direct solve) and in `F`.
+    /// in double precision (`val64`, `diag64`: the direct solve); in `F` the values
+    /// live in the smoother's sliced-ELL copy (`ell`).
     pub row: Vec<u32>,
     pub col: Vec<u32>,
     pub val64: Vec<Real>,
     pub diag64: Vec<Real>,
-    pub val: Vec<F>,
     pub diag: Vec<F>,
     pub inv_diag: Vec<F>,
     /// Dirichlet conductance of each unknown (all axes).
@@ -191,10 +184,9 @@ impl<F: Float> Coarse<F> {
         {
             let ev = SendPtr(self.edge_val.as_mut_ptr());
             let v64 = SendPtr(self.val64.as_mut_ptr());
-            let vp = SendPtr(self.val.as_mut_ptr());
             let (sums, pos) = (&self.edge_sums, &self.edge_pos);
             par_range(sums.len(), |e| {
-                let (ev, v64, vp) = (ev, v64, vp);
+                let (ev, v64) = (ev, v64);
                 let v = sums.eval(e, edge_from);
                 let (p, q) = pos[e];
                 // SAFETY: edge e and its two row positions are written by this task only.
@@ -202,8 +194,18 @@ impl<F: Float> Coarse<F> {
                     *ev.0.add(e) = v;
                     *v64.0.add(p as usize) = v;
                     *v64.0.add(q as usize) = v;
-                    *vp.0.add(p as usize) = F::from_f64(v);
-                    *vp.0.add(q as usize) = F::from_f64(v);
+                }
+            });
+        }
+        {
+            // the smoother's copy, slot by slot (sequential writes)
+            let (edge, ev) = (&self.ell.edge, &self.edge_val);
+            let vp = SendPtr(self.ell.val.as_mut_ptr());
+            par_chunks(0, edge.len(), 8 * MIN_ROWS, |a, b| {
+                // SAFETY: slots a..b are written by this task only.
+                let out = unsafe { vp.slice(a, b - a) };
+                for (o, &ed) in out.iter_mut().zip(&edge[a..b]) {
+                    *o = if ed == u32::MAX { F::ZERO } else { F::from_f64(ev[ed as usize]) };
                 }
             });
         }
@@ -230,7 +232,6 @@ impl<F: Float> Coarse<F> {
                 ip.write(r, F::from_f64(if d > 0.0 { 1.0 / d } else { 0.0 }));
             }
         });
-        self.ell.fill(&self.row, &self.val);
     }
 
     /// `phi = 0`, then `sweeps` symmetric-order multi-colour Gauss-Seidel sweeps
@@ -309,7 +310,7 @@ mod tests {
 
     /// A level on a `nx x ny` grid with a randomly thinned 9-point stencil (rows of 0
     /// to 8 entries), numbered colour by colour in the four colours (i % 2, j % 2).
-    fn random_level<F: Float>(nx: usize, ny: usize, seed: u64) -> Coarse<F> {
+    fn random_level<F: Float>(nx: usize, ny: usize, seed: u64) -> (Coarse<F>, Vec<F>) {
         let mut rng = Rng::new(seed);
         let colour = |i: usize, j: usize| (i % 2) + 2 * (j % 2);
         let mut order: Vec<(usize, usize)> = (0..nx * ny).map(|c| (colour(c % nx, c / nx), c)).collect();
@@ -340,11 +341,12 @@ mod tests {
             rows[b].push((a as u32, v));
         }
         let mut lv = Coarse::<F> { n, ..Coarse::default() };
+        let mut val = Vec::new();
         lv.row.push(0);
         for r in &rows {
             for &(c, v) in r {
                 lv.col.push(c);
-                lv.val.push(F::from_f64(v));
+                val.push(F::from_f64(v));
             }
             lv.row.push(lv.col.len() as u32);
         }
@@ -360,32 +362,36 @@ mod tests {
             lv.phi.push(F::from_f64(rng.uniform_in(-1.0, 1.0)));
         }
         lv.res = vec![F::ZERO; n];
-        lv.ell = Ell::build(&lv.row, &lv.col, &lv.colour_ptr);
-        lv.ell.fill(&lv.row, &lv.val);
-        lv
+        // each entry its own "edge" (the values need not be symmetric for the kernels)
+        let pos: Vec<(u32, u32)> = (0..val.len() as u32).map(|e| (e, e)).collect();
+        lv.ell = Ell::build(&lv.row, &lv.col, &lv.colour_ptr, &pos);
+        for (v, &ed) in lv.ell.val.iter_mut().zip(&lv.ell.edge) {
+            *v = if ed == u32::MAX { F::ZERO } else { val[ed as usize] };
+        }
+        (lv, val)
     }
 
     /// The row-by-row sweep and residual the chunked kernels must reproduce.
-    fn reference_sweep<F: Float>(lv: &Coarse<F>, phi: &mut [F], forward: bool) {
+    fn reference_sweep<F: Float>(lv: &Coarse<F>, val: &[F], phi: &mut [F], forward: bool) {
         let nc = lv.colour_ptr.len() - 1;
         for q in 0..nc {
             let c = if forward { q } else { nc - 1 - q };
             for r in lv.colour_ptr[c] as usize..lv.colour_ptr[c + 1] as usize {
                 let mut s = lv.rhs[r];
                 for e in lv.row[r] as usize..lv.row[r + 1] as usize {
-                    s += lv.val[e] * phi[lv.col[e] as usize];
+                    s += val[e] * phi[lv.col[e] as usize];
                 }
                 phi[r] = s * lv.inv_diag[r];
             }
         }
     }
 
-    fn reference_residual<F: Float>(lv: &Coarse<F>) -> Vec<F> {
+    fn reference_residual<F: Float>(lv: &Coarse<F>, val: &[F]) -> Vec<F> {
         (0..lv.n)
             .map(|r| {
                 let mut s = lv.diag[r] * lv.phi[r];
                 for e in lv.row[r] as usize..lv.row[r + 1] as usize {
-                    s -= lv.val[e] * lv.phi[lv.col[e] as usize];
+                    s -= val[e] * lv.phi[lv.col[e] as usize];
                 }
                 lv.rhs[r] - s
             })
@@ -394,14 +400,14 @@ mod tests {
 
     fn chunked_kernels_match<F: Float>(nx: usize, ny: usize) {
         let bits = |v: &[F]| v.iter().map(|x| x.to_f64().to_bits()).collect::<Vec<_>>();
-        let mut lv = random_level::<F>(nx, ny, 5 + nx as u64);
+        let (mut lv, val) = random_level::<F>(nx, ny, 5 + nx as u64);
         let mut phi = lv.phi.clone();
         for forward in [true, false, true] {
-            reference_sweep(&lv, &mut phi, forward);
+            reference_sweep(&lv, &val, &mut phi, forward);
             lv.smooth(1, forward, false);
             assert_eq!(bits(&phi), bits(&lv.phi), "sweep {forward} ({nx} x {ny})");
         }
-        let want = reference_residual(&lv);
+        let want = reference_residual(&lv, &val);
         lv.residual();
         assert_eq!(bits(&want), bits(&lv.res), "residual ({nx} x {ny})");
     }
