@@ -14,7 +14,7 @@
 //! hierarchy, so results do not depend on the thread count. It must not know
 //! about the grid, velocities or the Krylov iteration.
 
-use super::simd::Float;
+use super::simd::{ell_rows_dispatch, EllPass, Float};
 use crate::par::SendPtr;
 use ifprs_core::Real;
 use rayon::prelude::*;
@@ -253,7 +253,12 @@ impl<F: Float> Coarse<F> {
                 par_chunks(g0, g1, MIN_ROWS / LANES, |a, b| {
                     // SAFETY: the chunks of one colour write their own rows only and read
                     // rows of other colours (not written now); every column is < n.
-                    unsafe { super::simd::ell_rows_dispatch::<F, false>(wide, ell, a, b, rhs, invd, pp, pp) }
+                    unsafe {
+                        ell_rows_dispatch::<F, false>(
+                            wide,
+                            EllPass { ell, chunks: (a, b), rhs, w: invd, x: pp, out: pp },
+                        )
+                    }
                 });
             }
         }
@@ -267,7 +272,7 @@ impl<F: Float> Coarse<F> {
         let wide = super::simd::wide_simd();
         par_chunks(0, ell.chunks.len(), MIN_ROWS / LANES, |a, b| {
             // SAFETY: the chunks a..b write their own rows of `res` only; `phi` is only read.
-            unsafe { super::simd::ell_rows_dispatch::<F, true>(wide, ell, a, b, rhs, diag, xp, rp) }
+            unsafe { ell_rows_dispatch::<F, true>(wide, EllPass { ell, chunks: (a, b), rhs, w: diag, x: xp, out: rp }) }
         });
     }
 

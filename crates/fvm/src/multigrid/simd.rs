@@ -234,26 +234,31 @@ pub(crate) unsafe fn gs_row_dispatch<F: Float, const A2: bool>(
     gs_row::<F, A2>(phi, st, c0, len, skip)
 }
 
-/// The rows of the sliced-ELL chunks `a..b` of a coarse level
-/// ([`super::coarse::Ell`]), each row's terms taken in its compressed-row order (the
-/// bits of the row-by-row loops), the rows of a chunk advancing together:
-/// `RES == false`: a Gauss-Seidel update, `x_r = (rhs_r + sum_e T_e x_col(e)) * w_r`
-/// (`w`: the inverse diagonal; `out` is `x`); `RES == true`: the residual,
-/// `out_r = rhs_r - (w_r x_r - sum_e T_e x_col(e))` (`w`: the diagonal).
+/// One pass of [`ell_rows`]: the chunks `chunks` of `ell`, the right-hand side, the
+/// per-row factor `w` (inverse diagonal or diagonal), the iterate `x` and the output.
+#[derive(Clone, Copy)]
+pub(crate) struct EllPass<'a, F> {
+    pub ell: &'a Ell<F>,
+    pub chunks: (usize, usize),
+    pub rhs: &'a [F],
+    pub w: &'a [F],
+    pub x: SendPtr<F>,
+    pub out: SendPtr<F>,
+}
+
+/// The rows of the sliced-ELL chunks of a coarse level ([`super::coarse::Ell`]),
+/// each row's terms taken in its compressed-row order (the bits of the row-by-row
+/// loops), the rows of a chunk advancing together: `RES == false`: a Gauss-Seidel
+/// update, `x_r = (rhs_r + sum_e T_e x_col(e)) * w_r` (`w`: the inverse diagonal;
+/// `out` is `x`); `RES == true`: the residual, `out_r = rhs_r - (w_r x_r - sum_e T_e
+/// x_col(e))` (`w`: the diagonal).
 ///
 /// # Safety
 /// The chunks' rows of `out` are written by the calling task only, and no task
 /// writes a row of `x` they read meanwhile; every column is inside `x`.
 #[inline(always)]
-unsafe fn ell_rows<F: Float, const RES: bool>(
-    ell: &Ell<F>,
-    a: usize,
-    b: usize,
-    rhs: &[F],
-    w: &[F],
-    x: SendPtr<F>,
-    out: SendPtr<F>,
-) {
+unsafe fn ell_rows<F: Float, const RES: bool>(p: EllPass<F>) {
+    let EllPass { ell, chunks: (a, b), rhs, w, x, out } = p;
     for g in a..b {
         let [r0, rows, base, width] = ell.chunks[g].map(|v| v as usize);
         let len = &ell.len[g * LANES..g * LANES + LANES];
@@ -278,38 +283,20 @@ unsafe fn ell_rows<F: Float, const RES: bool>(
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn ell_rows_avx2<F: Float, const RES: bool>(
-    ell: &Ell<F>,
-    a: usize,
-    b: usize,
-    rhs: &[F],
-    w: &[F],
-    x: SendPtr<F>,
-    out: SendPtr<F>,
-) {
-    ell_rows::<F, RES>(ell, a, b, rhs, w, x, out)
+unsafe fn ell_rows_avx2<F: Float, const RES: bool>(p: EllPass<F>) {
+    ell_rows::<F, RES>(p)
 }
 
 /// [`ell_rows`] with 256-bit vectors where `wide`.
 ///
 /// # Safety
 /// As [`ell_rows`].
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(crate) unsafe fn ell_rows_dispatch<F: Float, const RES: bool>(
-    wide: bool,
-    ell: &Ell<F>,
-    a: usize,
-    b: usize,
-    rhs: &[F],
-    w: &[F],
-    x: SendPtr<F>,
-    out: SendPtr<F>,
-) {
+pub(crate) unsafe fn ell_rows_dispatch<F: Float, const RES: bool>(wide: bool, p: EllPass<F>) {
     #[cfg(target_arch = "x86_64")]
     if wide {
-        return ell_rows_avx2::<F, RES>(ell, a, b, rhs, w, x, out);
+        return ell_rows_avx2::<F, RES>(p);
     }
     let _ = wide;
-    ell_rows::<F, RES>(ell, a, b, rhs, w, x, out)
+    ell_rows::<F, RES>(p)
 }
