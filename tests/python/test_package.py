@@ -16,7 +16,7 @@ def test_version_matches_the_workspace_version():
 # The package's modules in dependency order: a module imports only modules of an
 # earlier layer (or its own package's __init__), at the top of the module.
 LAYERS = [
-    {"errors", "_core", "progress"},
+    {"errors", "_core", "progress", "stats"},
     {"schema"},
     {"scene_schema"},
     {"scene"},
