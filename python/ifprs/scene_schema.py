@@ -157,6 +157,15 @@ def _major_axis() -> Param:
 
 _wall_material = {"material": Param(S, None, "", "wall material name (default: the first material)", optional=True)}
 
+OPENING = Table(
+    {
+        "along_m": Param(F, None, "m", "axial range of the window, measured from start_m along the axis (inside the pipe's length, start before end)", min=0.0, length=2, required=True),
+        "toward": Param(F, None, "", "direction from the axis to the window's centre (its part along the axis is ignored)", length=3, required=True),
+        "half_angle_deg": Param(F, None, "deg", "half the window's angular width about that direction (180: a full ring)", min=0.0, max=180.0, min_exclusive=True, required=True),
+    },
+    doc="a window cut out of a pipe wall",
+)
+
 WALL = Variant(
     "shape",
     {
@@ -176,6 +185,7 @@ WALL = Variant(
                 "radius_m": Param(F, None, "m", "inner radius", min=0.0, min_exclusive=True, required=True),
                 "cap_start": Param(B, False, "", "closed end at start_m"),
                 "cap_end": Param(B, False, "", "closed end at end_m"),
+                "openings": ListOf(OPENING, doc="windows cut out of the wall: no wall there, contacts with their rims instead"),
                 **_wall_material,
             }
         ),
@@ -198,13 +208,13 @@ WALL = Variant(
 SOLID = Variant(
     "shape",
     {
-        "box": Table({"lower_m": _vec3("lower corner", required=True), "upper_m": _vec3("upper corner", required=True), "role": Param(S, "fluid", "", "fluid: part of the fluid domain; solid: blocks the flow", choices=["fluid", "solid"])}),
+        "box": Table({"lower_m": _vec3("lower corner", required=True), "upper_m": _vec3("upper corner", required=True), "role": Param(S, "fluid", "", "fluid: part of the fluid domain; solid: blocks the flow; opening: fluid even inside a solid shape (a hole through a pipe wall)", choices=["fluid", "solid", "opening"])}),
         "cylinder": Table(
             {
                 "start_m": _vec3("centre of the first end", required=True),
                 "end_m": _vec3("centre of the second end", required=True),
                 "radius_m": Param(F, None, "m", "radius", min=0.0, min_exclusive=True, required=True),
-                "role": Param(S, "fluid", "", "fluid: part of the fluid domain; solid: blocks the flow", choices=["fluid", "solid"]),
+                "role": Param(S, "fluid", "", "fluid: part of the fluid domain; solid: blocks the flow; opening: fluid even inside a solid shape (a hole through a pipe wall)", choices=["fluid", "solid", "opening"]),
             }
         ),
         "tube_wall": Table(
@@ -222,7 +232,7 @@ SOLID = Variant(
                 "end_m": _vec3("centre of the second end", required=True),
                 "semi_axes_m": _semi_axes("semi-axes: along major_axis, and across it"),
                 "major_axis": _major_axis(),
-                "role": Param(S, "fluid", "", "fluid: part of the fluid domain; solid: blocks the flow", choices=["fluid", "solid"]),
+                "role": Param(S, "fluid", "", "fluid: part of the fluid domain; solid: blocks the flow; opening: fluid even inside a solid shape (a hole through a pipe wall)", choices=["fluid", "solid", "opening"]),
             }
         ),
         "elliptic_tube_wall": Table(
@@ -236,7 +246,7 @@ SOLID = Variant(
             }
         ),
     },
-    doc="fluid-domain geometry: the fluid is the union of 'fluid' shapes (the whole box if there are none) minus the 'solid' shapes",
+    doc="fluid-domain geometry: the fluid is the union of 'fluid' shapes (the whole box if there are none) minus the 'solid' shapes, plus the 'opening' shapes",
 )
 
 FLUID = Table(

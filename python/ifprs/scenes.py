@@ -7,7 +7,7 @@ it, or call ``.to_dict()`` and edit.
 from __future__ import annotations
 
 import math
-from typing import Optional
+from typing import Optional, Sequence
 
 from .errors import SceneError
 from .scene import Scene
@@ -147,6 +147,8 @@ def inclined_fall_pipe(
     youngs_modulus_pa: float = 6e7,
     oval_aspect: float = 1.0,
     top_inflow_m_s: float = 0.0,
+    opening_along_m: Optional[Sequence[float]] = None,
+    opening_half_angle_deg: float = 30.0,
 ) -> Scene:
     """The thesis's inclined fall pipe (table 5.6, figures 5.7-5.8).
 
@@ -177,9 +179,37 @@ def inclined_fall_pipe(
     top face; the rocks' cap stays), and the tank's +x side is an open face the
     water leaves by. The volume rate is the speed times the open area the grid
     resolves of the pipe's section.
+
+    ``opening_along_m = (z0, z1)`` cuts a hole in the pipe wall (issue 20's
+    second lever): the wall between ``z0`` and ``z1`` metres above the mouth,
+    within ``opening_half_angle_deg`` of the upper side (+x, away from the side
+    the rocks slide on), is gone for the water and for the rocks. Outside the
+    hole the water of a channel across the grid stands for the sea around the
+    pipe: the channel reaches the grid's +x face, which is open (still water at
+    its hydrostatic pressure), and so does the tank's +x side, so the water
+    the rocks draw in through the hole can leave at the mouth. A rock that
+    leaves through the hole is removed where it leaves the grid.
     """
     if not (isinstance(top_inflow_m_s, (int, float)) and 0.0 <= top_inflow_m_s <= 5.0):
         raise SceneError(f"top_inflow_m_s = {top_inflow_m_s!r} is outside the allowed range [0, 5] m/s", key="top_inflow_m_s", value=top_inflow_m_s, limit="[0, 5] m/s")
+    if opening_along_m is not None:
+        ok = isinstance(opening_along_m, Sequence) and len(opening_along_m) == 2 and all(isinstance(v, (int, float)) for v in opening_along_m)
+        if not (ok and 0.0 <= opening_along_m[0] < opening_along_m[1] <= pipe_length_m):
+            raise SceneError(
+                f"opening_along_m = {opening_along_m!r}: expected (z0, z1) with 0 <= z0 < z1 <= pipe_length_m = {pipe_length_m} m",
+                key="opening_along_m",
+                value=opening_along_m,
+                limit=f"0 <= z0 < z1 <= {pipe_length_m} m",
+            )
+        if oval_aspect != 1.0:
+            raise SceneError("opening_along_m: an opening is cut in a circular pipe only (oval_aspect must be 1)", key="opening_along_m", value=opening_along_m, limit="oval_aspect = 1")
+        if not (isinstance(opening_half_angle_deg, (int, float)) and 0.0 < opening_half_angle_deg <= 90.0):
+            raise SceneError(
+                f"opening_half_angle_deg = {opening_half_angle_deg!r} is outside the allowed range (0, 90] degrees",
+                key="opening_half_angle_deg",
+                value=opening_half_angle_deg,
+                limit="(0, 90] deg",
+            )
     if not (isinstance(oval_aspect, (int, float)) and 1.0 <= oval_aspect <= 4.0):
         raise SceneError(f"oval_aspect = {oval_aspect!r} is outside the allowed range [1, 4]", key="oval_aspect", value=oval_aspect, limit="[1, 4]")
     L, R = pipe_length_m, 0.5 * pipe_diameter_m
@@ -216,6 +246,14 @@ def inclined_fall_pipe(
         grid["boundaries"] = {**grid["boundaries"], "z_hi": "inflow", "x_hi": "open"}
         grid["inflow_m_s"] = {"z_hi": [0.0, 0.0, -float(top_inflow_m_s)]}
     pipe_wall = {"shape": "pipe", "start_m": [0.0, 0.0, 0.0], "end_m": [0.0, 0.0, L], "radius_m": R, "cap_start": False, "cap_end": True}
+    if opening_along_m is not None:
+        z0, z1 = float(opening_along_m[0]), float(opening_along_m[1])
+        # the hole's chord at the inner radius, and the channel from it through the wall to the open +x face
+        chord = R * math.sin(math.radians(opening_half_angle_deg))
+        geometry.append({"shape": "box", "lower_m": [0.0, -chord, z0], "upper_m": [half + 1.0, chord, z1], "role": "opening"})
+        geometry[1] = {**geometry[1], "upper_m": [half + 1.0, half, tank_above_m]}
+        grid["boundaries"] = {**grid["boundaries"], "x_hi": "open"}
+        pipe_wall["openings"] = [{"along_m": [z0, z1], "toward": [1.0, 0.0, 0.0], "half_angle_deg": float(opening_half_angle_deg)}]
     if oval_aspect != 1.0:
         oval = {"semi_axes_m": semi, "major_axis": [0.0, 1.0, 0.0]}
         geometry[0] = {"shape": "elliptic_cylinder", "start_m": [0.0, 0.0, -1e-9], "end_m": geometry[0]["end_m"], **oval, "role": "fluid"}
@@ -267,6 +305,8 @@ def inclined_fall_pipe(
         what += f" oval {oval_aspect:g}"
     if top_inflow_m_s > 0.0:
         what += f" inflow {top_inflow_m_s:g} m/s"
+    if opening_along_m is not None:
+        what += f" opening {opening_along_m[0]:g}-{opening_along_m[1]:g} m"
     return Scene(
         {
             "name": f"ifp_{angle_deg:g}deg_{what.replace(' ', '_')}",

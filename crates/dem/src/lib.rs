@@ -58,4 +58,4 @@ pub use particles::{ParticleInit, Particles, Removed};
 pub use region::Region;
 pub use sizes::SizeDistribution;
 pub use system::{CouplingSlots, DemParams, DemSystem, PhaseTimes, StepReport};
-pub use walls::{Wall, WallDef};
+pub use walls::{PipeOpening, Wall, WallDef};

@@ -166,6 +166,7 @@ pub fn pipe(walls: PipeWalls, skin_ratio: Real) -> Result<DemSystem, DemError> {
             radius: PIPE_RADIUS,
             cap_a: true,
             cap_b: true,
+            openings: Vec::new(),
         }
         .with_material(0),
         PipeWalls::Mesh(m) => Wall::Mesh(m).with_material(0),

@@ -12,7 +12,10 @@
 //! contact per face, as it should.
 //!
 //! Pipe features: 0 the cylinder, 1 the cap at `a`, 2 the cap at `b`, 3 and
-//! 4 the rim edges of an open end at `a` and `b` (a thin-walled pipe mouth).
+//! 4 the rim edges of an open end at `a` and `b` (a thin-walled pipe mouth),
+//! and `5 + 4 j + k` the four rim edges of the circular pipe's opening `j`
+//! ([`PipeOpening`]: a window in the wall, `k` = 0 / 1 its arcs at the lower
+//! and upper axial end, 2 / 3 its straight edges at the two azimuths).
 //! An elliptic pipe has the same features; its wall point closest to a centre
 //! is the exact closest point of the ellipse in the centre's cross-section
 //! ([`ifprs_core::ellipse`]), and a rim's closest point is that point on the
@@ -30,6 +33,19 @@
 //! (closest point on the nearer rim), so a particle in the tank that touches
 //! the lip bounces off it. A solid outer surface, where one is needed, is
 //! another wall (a triangle mesh of the outer surface: meshes are two-sided).
+//!
+//! # Openings in a pipe wall
+//! A [`PipeOpening`] removes the window `s0 <= s <= s1`, `|phi| <= beta` of the
+//! cylinder (`s` along the axis from `a`, `phi` the azimuth from the window's
+//! centre direction). A centre whose wall point (the closest point of the
+//! cylinder) lies in the window feels no cylinder there but the window's rim:
+//! the closest point of each of its four edges within reach, one contact per
+//! edge (a rock wider than the hole rests on the edges it touches). A corner
+//! belongs to the arcs only, so no contact is counted twice. A centre outside
+//! the radius feels the rims too, from outside (a rock that left through the
+//! hole bounces off its lip). Where the wall point leaves the window the rim
+//! contact and the cylinder contact coincide (same point, normal and
+//! distance), so the force is continuous across the edge.
 
 use crate::error::{ensure, DemError};
 use crate::mesh::TriMeshWall;
@@ -74,6 +90,8 @@ pub enum Wall {
         cap_a: bool,
         /// Closed at `b`.
         cap_b: bool,
+        /// Windows cut out of the wall (none: a closed wall).
+        openings: Vec<PipeOpening>,
     },
     /// Inside of a finite pipe of elliptic cross-section: axis from `a` to
     /// `b`, semi-axis `semi_axes[0]` along `major` (its part perpendicular to
@@ -96,6 +114,98 @@ pub enum Wall {
     },
     /// Triangle mesh (e.g. from STL), contacts on either side of each triangle.
     Mesh(TriMeshWall),
+}
+
+/// A window cut out of a circular pipe's wall: the part of the cylinder
+/// between `along[0]` and `along[1]` metres from the axis start `a`
+/// (`0 <= along[0] < along[1] <= |b - a|`) within `half_angle` radians
+/// (`0 < half_angle <= pi`) of the azimuth of `toward` (a direction across
+/// the axis; its part along the axis is ignored). See the module docs for
+/// the contacts at its rim.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PipeOpening {
+    /// Axial range from the axis start [m].
+    pub along: [Real; 2],
+    /// Direction of the window's centre from the axis (not parallel to it).
+    pub toward: Vec3,
+    /// Half the window's angular width [rad].
+    pub half_angle: Real,
+}
+
+/// A window of a pipe wall, precomputed: axial range, the centre direction `d`
+/// and `w = e x d` (unit, across the axis), the half-angle and its cosine and sine.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Window {
+    s0: Real,
+    s1: Real,
+    d: Vec3,
+    w: Vec3,
+    beta: Real,
+    cos_b: Real,
+    sin_b: Real,
+}
+
+impl Window {
+    /// Whether the wall point at axial position `s` in the unit direction
+    /// `rho` from the axis lies in the window.
+    #[inline]
+    fn contains(&self, s: Real, rho: Vec3) -> bool {
+        (self.s0..=self.s1).contains(&s) && rho.dot(&self.d) >= self.cos_b
+    }
+
+    /// The contacts of the centre `p` (axial position `s`, unit direction
+    /// `rho` from the axis) with the window's four edges on the cylinder of
+    /// radius `radius` about the axis `a + s e`: the closest point of each
+    /// edge within `reach`, keys `key0 + 0..4` (arcs at `s0`, `s1`; straight
+    /// edges at `-beta`, `+beta`; a corner belongs to the arcs).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn rim_hits(
+        &self,
+        a: Vec3,
+        e: Vec3,
+        radius: Real,
+        p: Vec3,
+        s: Real,
+        rho: Vec3,
+        reach: Real,
+        key0: u32,
+        f: &mut impl FnMut(WallHit),
+    ) {
+        let mut hit = |q: Vec3, key: u32| {
+            let dv = q - p;
+            let dist = dv.norm();
+            if dist < reach && dist > 0.0 {
+                f(WallHit {
+                    key,
+                    n: dv / dist,
+                    dist,
+                });
+            }
+        };
+        // the arcs: the azimuth of `rho` clamped to [-beta, beta]
+        let (cd, cw) = (rho.dot(&self.d), rho.dot(&self.w));
+        let arc_dir = if cd >= self.cos_b {
+            rho
+        } else {
+            self.cos_b * self.d + self.sin_b.copysign(cw) * self.w
+        };
+        hit(a + self.s0 * e + radius * arc_dir, key0);
+        hit(a + self.s1 * e + radius * arc_dir, key0 + 1);
+        // the straight edges along the axis, strictly between the arcs (a full
+        // ring, beta = pi, has none)
+        if self.beta < std::f64::consts::PI && self.s0 < s && s < self.s1 {
+            let on_axis = a + s * e;
+            hit(
+                on_axis + radius * (self.cos_b * self.d - self.sin_b * self.w),
+                key0 + 2,
+            );
+            hit(
+                on_axis + radius * (self.cos_b * self.d + self.sin_b * self.w),
+                key0 + 3,
+            );
+        }
+    }
 }
 
 /// The cross-section of a pipe that is not circular: the ellipse in the
@@ -172,6 +282,8 @@ pub(crate) enum Geom {
         perp: Vec3,
         /// `None`: the circle of `radius`.
         section: Option<Section>,
+        /// Windows cut out of a circular wall.
+        windows: Vec<Window>,
     },
     Mesh,
 }
@@ -226,6 +338,7 @@ impl Geom {
                 radius,
                 cap_a,
                 cap_b,
+                openings,
             } => {
                 ensure!(finite(a), bad("a", a.norm(), "finite"));
                 ensure!(finite(b), bad("b", b.norm(), "finite"));
@@ -236,6 +349,44 @@ impl Geom {
                 let len = (b - a).norm();
                 ensure!(len > 0.0, bad("|b - a|", len, "> 0 m"));
                 let e = (b - a) / len;
+                let mut windows = Vec::with_capacity(openings.len());
+                for o in openings {
+                    let [s0, s1] = o.along;
+                    ensure!(
+                        s0.is_finite() && s1.is_finite() && 0.0 <= s0 && s0 < s1 && s1 <= len,
+                        bad(
+                            "openings[].along",
+                            s1 - s0,
+                            "0 <= along[0] < along[1] <= the pipe's length |b - a|"
+                        )
+                    );
+                    ensure!(
+                        o.half_angle.is_finite()
+                            && o.half_angle > 0.0
+                            && o.half_angle <= std::f64::consts::PI,
+                        bad("openings[].half_angle", o.half_angle, "(0, pi] rad")
+                    );
+                    let across = o.toward - e * o.toward.dot(&e);
+                    let l = across.norm();
+                    ensure!(
+                        finite(&o.toward) && l > 1e-9 * o.toward.norm(),
+                        bad(
+                            "openings[].toward",
+                            l,
+                            "finite and not parallel to the axis b - a"
+                        )
+                    );
+                    let d = across / l;
+                    windows.push(Window {
+                        s0,
+                        s1,
+                        d,
+                        w: e.cross(&d),
+                        beta: o.half_angle,
+                        cos_b: o.half_angle.cos(),
+                        sin_b: o.half_angle.sin(),
+                    });
+                }
                 Geom::Pipe {
                     a: *a,
                     e,
@@ -245,6 +396,7 @@ impl Geom {
                     cap_b: *cap_b,
                     perp: any_perpendicular(e),
                     section: None,
+                    windows,
                 }
             }
             Wall::EllipticPipe {
@@ -286,6 +438,7 @@ impl Geom {
                         v: e.cross(&u),
                         ellipse: Ellipse::new(semi_axes[0], semi_axes[1]),
                     }),
+                    windows: Vec::new(),
                 }
             }
             Wall::Mesh(_) => Geom::Mesh,
@@ -380,6 +533,7 @@ impl Geom {
                 cap_b,
                 perp,
                 section,
+                ref windows,
             } => {
                 let ap = p - a;
                 let s = ap.dot(&e);
@@ -415,10 +569,12 @@ impl Geom {
                     }
                 };
                 let within = (0.0..=len).contains(&s);
+                // A wall point in a window: no cylinder there, its rims instead.
+                let in_window = within && inside && windows.iter().any(|w| w.contains(s, wall_n));
                 // The cylinder and the caps are seen from inside only: the
                 // pipe is a thin wall, and a centre outside the radius (or
                 // beyond a cap) is in the space around the pipe.
-                if within && inside {
+                if within && inside && !in_window {
                     let dist = wall_dist;
                     if dist < reach {
                         f(WallHit {
@@ -448,6 +604,11 @@ impl Geom {
                                 dist,
                             });
                         }
+                    }
+                }
+                if in_window || (!inside && !windows.is_empty()) {
+                    for (j, w) in windows.iter().enumerate() {
+                        w.rim_hits(a, e, radius, p, s, wall_n, reach, 5 + 4 * j as u32, &mut f);
                     }
                 }
                 if inside {
@@ -540,6 +701,7 @@ mod tests {
             radius: 0.1,
             cap_a: true,
             cap_b: false,
+            openings: Vec::new(),
         };
         let g = Geom::new(&w, 0).unwrap();
         let e = (b - a).normalize();
@@ -576,6 +738,7 @@ mod tests {
             cap_b,
             perp,
             section: None,
+            ..
         } = *g
         else {
             unreachable!()
@@ -626,6 +789,7 @@ mod tests {
                     radius,
                     cap_a,
                     cap_b,
+                    openings: Vec::new(),
                 },
                 0,
             )
@@ -687,6 +851,242 @@ mod tests {
         }
     }
 
+    /// A pipe along +z (radius 0.06 m, 1 m long) with a window on the +x side:
+    /// 0.4-0.6 m along the axis, 30 degrees either side of +x.
+    fn windowed_pipe() -> Geom {
+        Geom::new(
+            &Wall::Pipe {
+                a: Vec3::zeros(),
+                b: Vec3::new(0.0, 0.0, 1.0),
+                radius: 0.06,
+                cap_a: false,
+                cap_b: true,
+                openings: vec![PipeOpening {
+                    along: [0.4, 0.6],
+                    toward: Vec3::new(2.0, 0.0, 0.5), // its axial part is ignored
+                    half_angle: 30f64.to_radians(),
+                }],
+            },
+            0,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn a_centre_facing_the_window_feels_its_rims_and_not_the_wall() {
+        let g = windowed_pipe();
+        // facing the middle of the window, 0.01 m from where the wall was: the
+        // nearest rim points are 30 degrees aside (0.030 m) and 0.1 m along the axis
+        let p = Vec3::new(0.05, 0.0, 0.5);
+        assert!(collect(&g, p, 0.029).is_empty());
+        // a rock of 0.24 m reach in the window touches all four edges, each once
+        let h = collect(&g, p, 0.2);
+        let mut keys: Vec<u32> = h.iter().map(|h| h.key).collect();
+        keys.sort_unstable();
+        assert_eq!(keys, vec![5, 6, 7, 8], "{h:?}");
+        let r = 0.06;
+        let arc = (0.1f64 * 0.1 + (r - 0.05f64).powi(2)).sqrt();
+        let side = {
+            let q = Vec3::new(
+                r * 30f64.to_radians().cos(),
+                r * 30f64.to_radians().sin(),
+                0.5,
+            );
+            (q - p).norm()
+        };
+        for hit in &h {
+            let want = if hit.key <= 6 { arc } else { side };
+            assert!((hit.dist - want).abs() < 1e-12, "{hit:?} against {want}");
+            assert!((hit.n.norm() - 1.0).abs() < 1e-12);
+        }
+        // the rims balance about the window's centre line: no net push along
+        // the axis or sideways
+        let sum: Vec3 = h.iter().map(|h| h.n).sum();
+        assert!(sum.y.abs() < 1e-12 && sum.z.abs() < 1e-12, "{sum:?}");
+        // the solid wall opposite the window is there as before
+        let p = Vec3::new(-0.05, 0.0, 0.5);
+        let h = collect(&g, p, 0.02);
+        assert_eq!(h.len(), 1);
+        assert_eq!(h[0].key, 0);
+        assert!((h[0].dist - 0.01).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_contact_is_continuous_across_the_window_edge() {
+        let g = windowed_pipe();
+        let r = 0.06;
+        // across the arc at s = 0.4 facing +x, and across the straight edge at +30 degrees
+        let paths: [(fn(Real) -> Vec3, u32); 2] = [
+            (|t| Vec3::new(0.055, 0.0, 0.4 + t), 5),
+            (
+                |t| {
+                    let phi = 30f64.to_radians() - t;
+                    Vec3::new(0.055 * phi.cos(), 0.055 * phi.sin(), 0.5)
+                },
+                8,
+            ),
+        ];
+        for (path, key) in paths {
+            for t in [1e-6, 1e-9, 1e-12] {
+                let outside = collect(&g, path(-t), 0.01);
+                let inside = collect(&g, path(t), 0.01);
+                assert_eq!(outside.len(), 1);
+                assert_eq!(outside[0].key, 0, "on the wall side: the cylinder");
+                let rim: Vec<_> = inside.iter().filter(|h| h.key == key).collect();
+                assert_eq!(rim.len(), 1, "{inside:?}");
+                assert!(
+                    inside.iter().all(|h| h.key != 0),
+                    "no cylinder in the window"
+                );
+                assert!(
+                    (rim[0].dist - outside[0].dist).abs() < 1e-5 * t.max(1e-9) + 2.0 * t,
+                    "{t}"
+                );
+                assert!(
+                    (rim[0].n - outside[0].n).norm() < 100.0 * t.sqrt().max(1e-6),
+                    "{t}"
+                );
+            }
+        }
+        // a centre straight over a corner region: the corner counts once (on an arc)
+        let p = Vec3::new(
+            0.055 * 31f64.to_radians().cos(),
+            0.055 * 31f64.to_radians().sin(),
+            0.399,
+        );
+        let h = collect(&g, p, 0.01);
+        assert_eq!(h.len(), 1, "{h:?}");
+        let _ = r;
+    }
+
+    #[test]
+    fn a_rock_that_left_through_the_window_feels_its_lip_from_outside() {
+        let g = windowed_pipe();
+        // just outside the radius, next to the window's arc at s = 0.6
+        let p = Vec3::new(0.065, 0.0, 0.603);
+        let h = collect(&g, p, 0.01);
+        assert_eq!(h.len(), 1, "{h:?}");
+        assert_eq!(h[0].key, 6);
+        assert!((h[0].dist - (0.005f64.powi(2) + 0.003f64.powi(2)).sqrt()).abs() < 1e-12);
+        assert!(g.min_signed_distance(p) > 0.0);
+        // far from the window outside: nothing
+        assert!(collect(&g, Vec3::new(0.065, 0.0, 0.2), 0.01).is_empty());
+    }
+
+    #[test]
+    fn a_pipe_without_openings_gives_the_hits_it_gave_before() {
+        use ifprs_core::rng::Rng;
+        // the same pipe with a window far away (at the top, facing -x) gives the
+        // same hits as without one everywhere below 0.7 m
+        let plain = Geom::new(
+            &Wall::Pipe {
+                a: Vec3::zeros(),
+                b: Vec3::new(0.0, 0.0, 1.0),
+                radius: 0.06,
+                cap_a: false,
+                cap_b: true,
+                openings: Vec::new(),
+            },
+            0,
+        )
+        .unwrap();
+        let holed = Geom::new(
+            &Wall::Pipe {
+                a: Vec3::zeros(),
+                b: Vec3::new(0.0, 0.0, 1.0),
+                radius: 0.06,
+                cap_a: false,
+                cap_b: true,
+                openings: vec![PipeOpening {
+                    along: [0.8, 0.9],
+                    toward: Vec3::new(-1.0, 0.0, 0.0),
+                    half_angle: 0.5,
+                }],
+            },
+            0,
+        )
+        .unwrap();
+        let mut rng = Rng::new(5);
+        for _ in 0..5000 {
+            let p = Vec3::new(
+                rng.uniform_in(-0.1, 0.1),
+                rng.uniform_in(-0.1, 0.1),
+                rng.uniform_in(-0.1, 0.7),
+            );
+            let a: Vec<_> = collect(&plain, p, 0.02)
+                .iter()
+                .map(|h| (h.key, h.n, h.dist))
+                .collect();
+            let b: Vec<_> = collect(&holed, p, 0.02)
+                .iter()
+                .map(|h| (h.key, h.n, h.dist))
+                .collect();
+            assert_eq!(a, b, "at {p:?}");
+        }
+    }
+
+    #[test]
+    fn openings_outside_the_pipe_or_of_no_width_are_refused() {
+        let pipe = |o: PipeOpening| Wall::Pipe {
+            a: Vec3::zeros(),
+            b: Vec3::new(0.0, 0.0, 1.0),
+            radius: 0.06,
+            cap_a: false,
+            cap_b: false,
+            openings: vec![o],
+        };
+        let ok = PipeOpening {
+            along: [0.2, 0.3],
+            toward: Vec3::new(1.0, 0.0, 0.0),
+            half_angle: 0.3,
+        };
+        assert!(Geom::new(&pipe(ok), 0).is_ok());
+        for (o, field) in [
+            (
+                PipeOpening {
+                    along: [0.3, 0.2],
+                    ..ok
+                },
+                "openings[].along",
+            ),
+            (
+                PipeOpening {
+                    along: [0.2, 1.5],
+                    ..ok
+                },
+                "openings[].along",
+            ),
+            (
+                PipeOpening {
+                    half_angle: 0.0,
+                    ..ok
+                },
+                "openings[].half_angle",
+            ),
+            (
+                PipeOpening {
+                    half_angle: 4.0,
+                    ..ok
+                },
+                "openings[].half_angle",
+            ),
+            (
+                PipeOpening {
+                    toward: Vec3::new(0.0, 0.0, 1.0),
+                    ..ok
+                },
+                "openings[].toward",
+            ),
+        ] {
+            match Geom::new(&pipe(o), 3) {
+                Err(DemError::InvalidWall {
+                    index: 3, field: f, ..
+                }) => assert_eq!(f, field),
+                other => panic!("{o:?}: {other:?}"),
+            }
+        }
+    }
+
     #[test]
     fn invalid_walls_are_rejected_with_the_field_name() {
         let w = Wall::Plane {
@@ -707,6 +1107,7 @@ mod tests {
             radius: 1.0,
             cap_a: false,
             cap_b: false,
+            openings: Vec::new(),
         };
         assert!(matches!(
             Geom::new(&w, 0),

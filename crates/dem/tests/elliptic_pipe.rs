@@ -122,6 +122,7 @@ fn equal_semi_axes_give_the_circular_pipe() {
         radius: A,
         cap_a: true,
         cap_b: true,
+        openings: Vec::new(),
     };
     let mut rng = ifprs_core::rng::Rng::new(2);
     let mut init_p = Vec::new();

@@ -151,6 +151,7 @@ fn particles_outside_walls_or_inside_a_solid_are_rejected() {
         radius: 0.05,
         cap_a: true,
         cap_b: true,
+        openings: Vec::new(),
     };
     // The pipe is a thin wall seen from inside: a particle beside it or
     // beyond a cap is in the space around it (tests/pipe_wall.rs), not an error.

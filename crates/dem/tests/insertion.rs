@@ -17,6 +17,7 @@ fn pipe_scene() -> DemSystem {
         radius: 0.05,
         cap_a: false,
         cap_b: true,
+        openings: Vec::new(),
     };
     DemSystem::new(
         Particles::new(),

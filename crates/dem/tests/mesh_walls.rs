@@ -51,6 +51,7 @@ fn analytic() -> Wall {
         radius: 0.05,
         cap_a: false,
         cap_b: false,
+        openings: Vec::new(),
     }
 }
 

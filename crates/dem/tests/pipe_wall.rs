@@ -30,6 +30,7 @@ fn pipe(cap_a: bool) -> (Wall, Vec3, Vec3) {
             radius: R_PIPE,
             cap_a,
             cap_b: false,
+            openings: Vec::new(),
         },
         a,
         e,

@@ -7,8 +7,8 @@ use ifprs_coupling::kernel::KernelParams;
 use ifprs_coupling::step::{CoupledSystem, CouplingParams, FluidSideDrag};
 use ifprs_dem::contact::{ContactModel, WetRestitution};
 use ifprs_dem::{
-    DemParams, DemSystem, Inserter, Material, PairOverride, ParticleInit, Particles, Remover,
-    TriMeshWall, Wall, WallDef,
+    DemParams, DemSystem, Inserter, Material, PairOverride, ParticleInit, Particles, PipeOpening,
+    Remover, TriMeshWall, Wall, WallDef,
 };
 use ifprs_fvm::sdf::{BoxShape, EllipticPipeInterior, PipeInterior, Sdf};
 use ifprs_fvm::{
@@ -125,6 +125,74 @@ pub fn initial_particles(spec: &SceneSpec) -> Result<Particles, EngineError> {
     Ok(particles)
 }
 
+/// The openings of the pipe wall `dem.walls[wall]` from `start` to `end`,
+/// checked: each axial range inside the pipe and each direction across its
+/// axis (an error names the opening's key).
+fn pipe_openings(
+    wall: usize,
+    start: &Vec3,
+    end: &Vec3,
+    openings: &[PipeOpeningSpec],
+) -> Result<Vec<PipeOpening>, EngineError> {
+    let axis = end - start;
+    let len = axis.norm();
+    let bad =
+        |j: usize, field: &str, value: String, limit: String, what: &str| EngineError::SceneKey {
+            key: format!("dem.walls[{wall}].openings[{j}].{field}"),
+            value: Some(value),
+            limit: Some(limit),
+            message: format!("dem.walls[{wall}].openings[{j}].{field}: {what}"),
+        };
+    openings
+        .iter()
+        .enumerate()
+        .map(|(j, o)| {
+            let [s0, s1] = o.along;
+            if !(s0.is_finite() && s1.is_finite() && 0.0 <= s0 && s0 < s1 && s1 <= len) {
+                return Err(bad(
+                    j,
+                    "along_m",
+                    format!("{:?}", o.along),
+                    format!("0 <= along_m[0] < along_m[1] <= {len} m (the pipe's length)"),
+                    "the opening must lie along the pipe, its start before its end",
+                ));
+            }
+            if !(o.half_angle_deg.is_finite()
+                && o.half_angle_deg > 0.0
+                && o.half_angle_deg <= 180.0)
+            {
+                return Err(bad(
+                    j,
+                    "half_angle_deg",
+                    format!("{}", o.half_angle_deg),
+                    "(0, 180] degrees".into(),
+                    "the half-angle of an opening must lie in (0, 180] degrees",
+                ));
+            }
+            let t = o.toward;
+            let across = if len > 0.0 {
+                t - axis * (t.dot(&axis) / (len * len))
+            } else {
+                t
+            };
+            if !(t.iter().all(|c| c.is_finite()) && across.norm() > 1e-9 * t.norm()) {
+                return Err(bad(
+                    j,
+                    "toward",
+                    format!("{:?}", [t.x, t.y, t.z]),
+                    "a direction not parallel to end_m - start_m".into(),
+                    "an opening's direction must have a part across the pipe's axis",
+                ));
+            }
+            Ok(PipeOpening {
+                along: o.along,
+                toward: t,
+                half_angle: o.half_angle_deg.to_radians(),
+            })
+        })
+        .collect()
+}
+
 /// The DEM system of the scene (particles, walls, inserters, removers).
 pub fn dem_system(spec: &SceneSpec) -> Result<DemSystem, EngineError> {
     let materials: Vec<Material> = spec.materials.iter().map(dem_material).collect();
@@ -150,12 +218,14 @@ pub fn dem_system(spec: &SceneSpec) -> Result<DemSystem, EngineError> {
                 radius,
                 cap_start,
                 cap_end,
+                openings,
             } => Wall::Pipe {
                 a: *start,
                 b: *end,
                 radius: *radius,
                 cap_a: *cap_start,
                 cap_b: *cap_end,
+                openings: pipe_openings(i, start, end, openings)?,
             },
             WallShapeSpec::EllipticPipe {
                 start,
@@ -462,11 +532,13 @@ pub fn fluid_grid(g: &GridSpec) -> Result<Grid, EngineError> {
 }
 
 /// The fluid-domain signed distance of a scene: the union of the fluid
-/// shapes (everything if there are none) minus the solid shapes.
+/// shapes (everything if there are none) minus the solid shapes, plus the
+/// openings (fluid even inside a solid).
 pub fn fluid_sdf(geometry: &[FluidGeometrySpec]) -> Result<Box<dyn Sdf>, EngineError> {
     struct SceneSdf {
         fluid: Vec<Box<dyn Sdf>>,
         solid: Vec<Box<dyn Sdf>>,
+        opening: Vec<Box<dyn Sdf>>,
     }
     impl Sdf for SceneSdf {
         fn distance(&self, p: Vec3) -> Real {
@@ -480,6 +552,10 @@ pub fn fluid_sdf(geometry: &[FluidGeometrySpec]) -> Result<Box<dyn Sdf>, EngineE
             }
             for s in &self.solid {
                 d = d.max(-s.distance(p));
+            }
+            // an opening is fluid even inside a solid (a hole through a pipe wall)
+            for o in &self.opening {
+                d = d.min(o.distance(p));
             }
             d
         }
@@ -504,6 +580,7 @@ pub fn fluid_sdf(geometry: &[FluidGeometrySpec]) -> Result<Box<dyn Sdf>, EngineE
     let mut s = SceneSdf {
         fluid: Vec::new(),
         solid: Vec::new(),
+        opening: Vec::new(),
     };
     for g in geometry {
         let shape: Box<dyn Sdf> = match &g.shape {
@@ -537,10 +614,10 @@ pub fn fluid_sdf(geometry: &[FluidGeometrySpec]) -> Result<Box<dyn Sdf>, EngineE
                 inner: elliptic(start, end, inner_semi_axes, major)?.closed_ends(false, false),
             }),
         };
-        if g.is_fluid {
-            s.fluid.push(shape);
-        } else {
-            s.solid.push(shape);
+        match g.role {
+            FluidRole::Fluid => s.fluid.push(shape),
+            FluidRole::Solid => s.solid.push(shape),
+            FluidRole::Opening => s.opening.push(shape),
         }
     }
     Ok(Box::new(s))

@@ -213,6 +213,16 @@ pub struct RemovalFile {
     pub region: RegionFile,
 }
 
+/// `dem.walls[].openings[]` of a pipe: a window cut out of its wall
+/// (`along_m` from `start_m`, within `half_angle_deg` of the azimuth of `toward`).
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OpeningFile {
+    along_m: [Real; 2],
+    toward: V3,
+    half_angle_deg: Real,
+}
+
 /// `[[dem.walls]]` (`shape = ...`); `material` absent: the first material.
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields)]
@@ -236,6 +246,8 @@ pub enum WallFile {
         radius_m: Real,
         cap_start: bool,
         cap_end: bool,
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        openings: Vec<OpeningFile>,
         #[serde(default, skip_serializing_if = "Option::is_none")]
         material: Option<String>,
     },
@@ -295,7 +307,7 @@ pub enum Turbulence {
     Wale,
 }
 
-/// `fluid.geometry[].role`: `"fluid"` or `"solid"`.
+/// `fluid.geometry[].role`: `"fluid"`, `"solid"` or `"opening"`.
 /// The `major_axis` of an elliptic shape at `key`, checked: every semi-axis
 /// finite and > 0 and `major_axis` not parallel to the axis `end - start`
 /// (its part across the axis names the first semi-axis).
@@ -333,17 +345,8 @@ fn elliptic_major(
     Ok(m)
 }
 
-fn is_fluid(role: &str, key: &str) -> Result<bool, EngineError> {
-    named(
-        key,
-        role,
-        &[true, false],
-        |f| if f { "fluid" } else { "solid" },
-    )
-}
-
-fn role(is_fluid: bool) -> String {
-    (if is_fluid { "fluid" } else { "solid" }).into()
+fn fluid_role(role: &str, key: &str) -> Result<FluidRole, EngineError> {
+    named(key, role, &FluidRole::ALL, FluidRole::name)
 }
 
 /// `[[fluid.geometry]]` (`shape = ...`).
@@ -896,6 +899,7 @@ impl SceneFile {
                         radius_m,
                         cap_start,
                         cap_end,
+                        openings,
                         material,
                     } => (
                         WallShapeSpec::Pipe {
@@ -904,6 +908,15 @@ impl SceneFile {
                             radius: *radius_m,
                             cap_start: *cap_start,
                             cap_end: *cap_end,
+                            // checked against the pipe when the DEM is built
+                            openings: openings
+                                .iter()
+                                .map(|o| PipeOpeningSpec {
+                                    along: o.along_m,
+                                    toward: v3(o.toward),
+                                    half_angle_deg: o.half_angle_deg,
+                                })
+                                .collect(),
                         },
                         material,
                     ),
@@ -1123,7 +1136,7 @@ impl FluidFile {
                 };
                 Ok(FluidGeometrySpec {
                     shape,
-                    is_fluid: is_fluid(role, &format!("fluid.geometry[{i}].role"))?,
+                    role: fluid_role(role, &format!("fluid.geometry[{i}].role"))?,
                 })
             })
             .collect::<Result<Vec<_>, EngineError>>()?;
@@ -1174,7 +1187,7 @@ impl FluidFile {
             .geometry
             .iter()
             .map(|s| {
-                let role = role(s.is_fluid);
+                let role = s.role.name().to_string();
                 match &s.shape {
                     FluidShapeSpec::Box { lower, upper } => GeometryFile::Box {
                         lower_m: a3(lower),
@@ -1506,12 +1519,21 @@ impl From<&SceneSpec> for SceneFile {
                                 radius,
                                 cap_start,
                                 cap_end,
+                                openings,
                             } => WallFile::Pipe {
                                 start_m: a3(start),
                                 end_m: a3(end),
                                 radius_m: *radius,
                                 cap_start: *cap_start,
                                 cap_end: *cap_end,
+                                openings: openings
+                                    .iter()
+                                    .map(|o| OpeningFile {
+                                        along_m: o.along,
+                                        toward: a3(&o.toward),
+                                        half_angle_deg: o.half_angle_deg,
+                                    })
+                                    .collect(),
                                 material,
                             },
                             WallShapeSpec::EllipticPipe {

@@ -125,6 +125,16 @@ pub struct InsertionSpec {
     pub end: Real,
 }
 
+/// A window cut out of a pipe wall (`dem.walls[].openings[]`): the wall
+/// between `along[0]` and `along[1]` metres from the pipe's start, within
+/// `half_angle_deg` of the azimuth of `toward` (see `ifprs_dem::PipeOpening`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PipeOpeningSpec {
+    pub along: [Real; 2],
+    pub toward: Vec3,
+    pub half_angle_deg: Real,
+}
+
 /// A DEM wall.
 #[derive(Clone, Debug, PartialEq)]
 pub enum WallShapeSpec {
@@ -143,6 +153,8 @@ pub enum WallShapeSpec {
         radius: Real,
         cap_start: bool,
         cap_end: bool,
+        /// Windows cut out of the wall (checked against the pipe's length).
+        openings: Vec<PipeOpeningSpec>,
     },
     /// Semi-axes `[along major, across]` [m]; `major` not parallel to the axis.
     EllipticPipe {
@@ -201,11 +213,33 @@ pub enum FluidShapeSpec {
     },
 }
 
-/// A fluid-domain shape and whether it adds fluid or solid.
+/// What a fluid-domain shape does: the fluid is the union of the `Fluid`
+/// shapes minus the `Solid` ones, plus the `Opening` ones (an opening is
+/// fluid even inside a solid: a hole through a pipe wall).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FluidRole {
+    Fluid,
+    Solid,
+    Opening,
+}
+
+impl FluidRole {
+    pub const ALL: [FluidRole; 3] = [FluidRole::Fluid, FluidRole::Solid, FluidRole::Opening];
+    /// The name in a scene file (`fluid.geometry[].role`).
+    pub fn name(self) -> &'static str {
+        match self {
+            FluidRole::Fluid => "fluid",
+            FluidRole::Solid => "solid",
+            FluidRole::Opening => "opening",
+        }
+    }
+}
+
+/// A fluid-domain shape and what it does.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FluidGeometrySpec {
     pub shape: FluidShapeSpec,
-    pub is_fluid: bool,
+    pub role: FluidRole,
 }
 
 /// Domain-boundary condition.
