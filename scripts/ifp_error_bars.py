@@ -32,10 +32,11 @@ import statistics
 import sys
 from pathlib import Path
 
+from ifprs import analysis as an
 from ifprs import stats
 from ifprs.studies import record as study_record
 from ifprs.studies.docs import cpu_model, git_commit, write_section
-from ifprs.sweep import case_name, cases, load_sweep
+from ifprs.sweep import build_scene, case_name, cases, load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 HEADING = "Error bars: five seeds per case"
@@ -72,24 +73,45 @@ def fmt(x, spec: str) -> str:
 
 
 def cell(iv: stats.MeanInterval, spec: str) -> str:
+    miss = f"; {iv.n_missing} without a steady window" if iv.n_missing else ""
     if iv.n == 0:
-        return "-"
+        return "no steady window" if iv.n_missing else "-"
     if iv.n == 1:
-        return f"{format(iv.mean, spec)} (1 seed)"
-    return f"{format(iv.mean, spec)} ± {format(iv.half_width, spec)} (s {format(iv.std, spec)})"
+        return f"{format(iv.mean, spec)} (1 seed{miss})"
+    return f"{format(iv.mean, spec)} ± {format(iv.half_width, spec)} (s {format(iv.std, spec)}{miss})"
+
+
+def seed_cell(row: dict | None, m: str, spec: str) -> str:
+    """One seed's value of measure ``m`` (blank: not run; "no window": no steady window)."""
+    if row is None:
+        return ""
+    v = row.get(m)
+    return "no window" if v is None or math.isnan(v) else format(v, spec)
 
 
 def single_seed_records() -> dict:
-    """The earlier single-seed rows (the study's and the production-fed pipe's records), by group key."""
+    """The earlier single-seed rows (the study's and the production-fed pipe's records), by group
+    key. A production-fed row's measures are taken again from its recorded series with the
+    production script's steady state (``scripts/ifp_production.py``, the numbers results.md
+    quotes; the summary rows of that record were written with an older window detection)."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import ifp_production  # noqa: E402 - the production script's measure, not a package
+
     out = {}
     for study in ("ifp-study", "ifp-production"):
-        rows, _ = study_record.load(ROOT / "studies" / "results" / study)
+        spec = load_sweep(ROOT / "studies" / f"{study.replace('-', '_')}.toml")
+        rows, series = study_record.load(ROOT / "studies" / "results" / study)
         for r in rows.values():
             if r.get("status") != "ok":
                 continue
             p = json.loads(r["params"])
             if p.get("seed", 1) != 1 or p.get("placement", "random") != "random" or p.get("gamma", 1.0) != 1.0 or "dt_s" in p:
                 continue
+            if study == "ifp-production":
+                if r["case"] not in series:
+                    continue
+                m = ifp_production.measure(r, series[r["case"]], an.PipeGeometry.of(build_scene(spec, p)))
+                r = {**r, "mean_speed_m_s": m["mean_speed"], "production_kg_s": m["production"], "outflow_kg_s": m["outflow_mean"], "dispersion_index": m["dispersion"]}
             out[(study, group_key({"n_particles": 550, "placement": "random", **p}))] = r
     return out
 
@@ -111,6 +133,10 @@ def main() -> int:
         groups.setdefault(group_key(p), [])
         r = rows.get(case_name(p))
         if r is not None and r["status"] == "ok":
+            if r.get("mean_speed_m_s") is None or math.isnan(r["mean_speed_m_s"]):
+                # no steady window: the summary's flow-class measures then cover the whole run
+                # (start-up and burst included), not a steady state; none of its measures count
+                r = {**r, **{m: math.nan for m, _, _ in MEASURES}}
             groups[group_key(p)].append((int(p["seed"]), r))
     n_cases = len(cases(spec))
     n_ok = sum(len(v) for v in groups.values())
@@ -130,7 +156,7 @@ def main() -> int:
     for key, got in groups.items():
         by_seed = dict(got)
         for m, h, f in (MEASURES[0], MEASURES[3]):
-            per_seed.append(f"| {label(key)} | {h} | " + " | ".join(fmt(by_seed[s].get(m), f) if s in by_seed else "" for s in range(1, 6)) + " |")
+            per_seed.append(f"| {label(key)} | {h} | " + " | ".join(seed_cell(by_seed.get(s), m, f) for s in range(1, 6)) + " |")
 
     # the single-seed records of the study and the production-fed pipe against today's spread
     older = single_seed_records()
