@@ -126,7 +126,10 @@ def main() -> int:
     args = ap.parse_args()
     spec = load_sweep(args.sweep)
     run_dir = Path(args.run_dir)
-    rows, _series = study_record.merge(Path(args.record), run_dir, spec, study_record.case_series, root=ROOT)
+    study_record.merge(Path(args.record), run_dir, spec, study_record.case_series, root=ROOT)
+    # measures added to the summary since a case ran (slip, bursts) from the snapshots still here
+    print(f"{study_record.refresh_summaries(Path(args.record), run_dir)} rows measured again from {run_dir}")
+    rows, _series = study_record.load(Path(args.record))
 
     groups: dict[tuple, list[tuple[int, dict]]] = {}
     for p in cases(spec):

@@ -493,6 +493,66 @@ def mouth_outflow(run, geom: PipeGeometry, rho_p: Optional[float] = None) -> Out
 
 
 @dataclass
+class Bursts:
+    """The rocks leaving the mouth in bursts: a burst is a run of consecutive snapshot
+    intervals whose outflow is above the mean outflow of the window; its mass is what left
+    the mouth during it."""
+
+    n_bursts: int
+    mean_mass_kg: float  # mean mass of a burst [kg] (NaN without one)
+    max_mass_kg: float  # largest burst [kg] (NaN without one)
+    #: coefficient of variation of the outflow per interval (std / mean; 0 for a steady stream)
+    outflow_cv: float
+
+
+def mouth_bursts(outflow: Outflow, t_window: Optional[tuple] = None) -> Bursts:
+    """The bursts at the mouth (:class:`Bursts`) among the intervals of ``outflow`` inside
+    ``t_window`` (all intervals if None). A steady stream of rocks has no interval above its
+    mean for long: its bursts are many and small, and ``outflow_cv`` is small; clusters
+    leave as few large bursts between intervals with nothing, and ``outflow_cv`` is large."""
+    sel = np.ones(len(outflow.t), bool) if t_window is None else (outflow.t >= t_window[0]) & (outflow.t <= t_window[1])
+    rate = outflow.rate_kg_s[sel]
+    t = outflow.t[sel]
+    if rate.size < 2:
+        return Bursts(0, math.nan, math.nan, math.nan)
+    dt = np.diff(t)
+    width = np.full(rate.size, float(np.median(dt)))  # the snapshot interval each rate covers
+    mean = float(rate.mean())
+    cv = float(rate.std() / mean) if mean > 0 else math.nan
+    masses, cur = [], 0.0
+    for r, w in zip(rate, width):
+        if r > mean:
+            cur += r * w
+        elif cur > 0.0:
+            masses.append(cur)
+            cur = 0.0
+    if cur > 0.0:
+        masses.append(cur)
+    if not masses:
+        return Bursts(0, math.nan, math.nan, cv)
+    return Bursts(len(masses), float(np.mean(masses)), float(np.max(masses)), cv)
+
+
+def slip_velocity(run, geom: PipeGeometry, t_window: Optional[tuple] = None) -> float:
+    """Mean axial slip [m/s] of the rocks in the test section: ``w_f - w`` (the fluid's
+    velocity at the rock, sampled by the coupling, minus the rock's, along the pipe's +z
+    axis), positive when the rocks fall faster than the water around them, averaged over
+    the rocks of every snapshot inside ``t_window`` (all snapshots if None). NaN when the
+    snapshots carry no fluid velocity (a DEM-only run) or no rock is in the test section."""
+    total, count = 0.0, 0
+    for t, snap in _snapshots(run):
+        if t_window is not None and not (t_window[0] <= t <= t_window[1]):
+            continue
+        if "w_f" not in snap.column_names:
+            return math.nan
+        m = in_test_section(snap, geom)
+        if m.any():
+            total += float((snap.column("w_f").to_numpy()[m] - snap.column("w").to_numpy()[m]).sum())
+            count += int(m.sum())
+    return total / count if count else math.nan
+
+
+@dataclass
 class FlowClass:
     """The thesis's classes (table 6.1) as measured quantities."""
 
@@ -638,6 +698,9 @@ __all__ = [
     "classify",
     "mouth_outflow",
     "Outflow",
+    "mouth_bursts",
+    "Bursts",
+    "slip_velocity",
     "Series",
     "SteadyState",
     "Cluster",
@@ -650,7 +713,9 @@ def pipe_summary(scene, run_dir) -> dict:
     """The measurements of one inclined-fall-pipe run (thesis 5.5.2 and the
     cluster statistics): steady window, mean speed, production, particles in
     the test section, flow classes, lateral spread, clusters. ``run_dir`` is
-    the Parquet directory of the run."""
+    the Parquet directory of the run. In the steady window also: the rocks' mean axial slip
+    against the water at them (:func:`slip_velocity`) and the bursts at the mouth
+    (:func:`mouth_bursts`)."""
 
     geom = PipeGeometry.of(scene)
     run = read_series(run_dir)
@@ -663,9 +728,11 @@ def pipe_summary(scene, run_dir) -> dict:
     ss = steady_state(run, geom, series=series, fed=fed, d_p=d_p)
     window = (ss.t_start_s, ss.t_end_s) if ss.t_start_s is not None and ss.t_end_s is not None and ss.t_end_s > ss.t_start_s else None
     fc = classify(run, geom=geom, t_window=window)
-    outflow = mouth_outflow(run, geom).mean_rate(window) if window is not None else math.nan
+    mouth = mouth_outflow(run, geom)
+    outflow = mouth.mean_rate(window) if window is not None else math.nan
     cl = cluster_series(run, geom=geom)
     sel = [c for c in cl if window is None or window[0] <= c.time_s <= window[1]] or cl
+    bursts = mouth_bursts(mouth, window) if window is not None else Bursts(0, math.nan, math.nan, math.nan)
     mean = lambda xs: float(sum(xs) / len(xs)) if xs else math.nan  # noqa: E731
     return {
         "t_steady_start_s": ss.t_start_s if ss.t_start_s is not None else math.nan,
@@ -682,4 +749,9 @@ def pipe_summary(scene, run_dir) -> dict:
         "cluster_size": mean([c.mean_size for c in sel]),
         "cluster_length_m": mean([c.mean_length_m for c in sel]),
         "cluster_gap_m": mean([c.mean_gap_m for c in sel if not math.isnan(c.mean_gap_m)]),
+        "slip_m_s": slip_velocity(run, geom, window) if window is not None else math.nan,
+        "bursts": bursts.n_bursts,
+        "burst_mass_kg": bursts.mean_mass_kg,
+        "burst_max_kg": bursts.max_mass_kg,
+        "outflow_cv": bursts.outflow_cv,
     }

@@ -149,6 +149,7 @@ def inclined_fall_pipe(
     top_inflow_m_s: float = 0.0,
     opening_along_m: Optional[Sequence[float]] = None,
     opening_half_angle_deg: float = 30.0,
+    wall_friction: Optional[float] = None,
 ) -> Scene:
     """The thesis's inclined fall pipe (table 5.6, figures 5.7-5.8).
 
@@ -189,6 +190,11 @@ def inclined_fall_pipe(
     its hydrostatic pressure), and so does the tank's +x side, so the water
     the rocks draw in through the hole can leave at the mouth. A rock that
     leaves through the hole is removed where it leaves the grid.
+
+    ``wall_friction`` sets the sliding friction between the rocks and the pipe
+    wall (issue 20's fourth lever; default: the rocks' own 0.5, thesis table
+    5.6): the pipe wall is then of a material ``wall``, the rock's twin, and the
+    rock-wall pair gets that friction (``dem.pairs``).
     """
     if not (isinstance(top_inflow_m_s, (int, float)) and 0.0 <= top_inflow_m_s <= 5.0):
         raise SceneError(f"top_inflow_m_s = {top_inflow_m_s!r} is outside the allowed range [0, 5] m/s", key="top_inflow_m_s", value=top_inflow_m_s, limit="[0, 5] m/s")
@@ -210,6 +216,8 @@ def inclined_fall_pipe(
                 value=opening_half_angle_deg,
                 limit="(0, 90] deg",
             )
+    if wall_friction is not None and not (isinstance(wall_friction, (int, float)) and 0.0 <= wall_friction <= 10.0):
+        raise SceneError(f"wall_friction = {wall_friction!r} is outside the allowed range [0, 10]", key="wall_friction", value=wall_friction, limit="[0, 10]")
     if not (isinstance(oval_aspect, (int, float)) and 1.0 <= oval_aspect <= 4.0):
         raise SceneError(f"oval_aspect = {oval_aspect!r} is outside the allowed range [1, 4]", key="oval_aspect", value=oval_aspect, limit="[1, 4]")
     L, R = pipe_length_m, 0.5 * pipe_diameter_m
@@ -300,6 +308,13 @@ def inclined_fall_pipe(
         )
     # particles that have fallen well below the mouth leave the simulation
     removal.append({"region": {"shape": "half_space", "point_m": [0.0, 0.0, -0.5 * tank_below_m], "normal": [0.0, 0.0, -1.0]}})
+    rock = {"name": "rock", "density_kg_m3": rho_p, "cd_factor": cd_factor, "youngs_modulus_pa": youngs_modulus_pa, "poisson_ratio": 0.25, "restitution": 0.5, "sliding_friction": 0.5}
+    materials, pairs = [rock], []
+    if wall_friction is not None:
+        # the wall: the rock's twin (same stiffness and restitution), with its own friction against the rocks
+        materials.append({**rock, "name": "wall"})
+        pairs.append({"materials": ["rock", "wall"], "sliding_friction": float(wall_friction)})
+        walls[0] = {**walls[0], "material": "wall"}
     what = f"{n_particles} particles" if production_kg_s is None else f"{production_kg_s} kg/s"
     if oval_aspect != 1.0:
         what += f" oval {oval_aspect:g}"
@@ -307,22 +322,22 @@ def inclined_fall_pipe(
         what += f" inflow {top_inflow_m_s:g} m/s"
     if opening_along_m is not None:
         what += f" opening {opening_along_m[0]:g}-{opening_along_m[1]:g} m"
+    if wall_friction is not None:
+        what += f" wall friction {wall_friction:g}"
     return Scene(
         {
             "name": f"ifp_{angle_deg:g}deg_{what.replace(' ', '_')}",
             "description": f"inclined fall pipe at {angle_deg} deg, {what}, Cd factor {cd_factor}, gamma {gamma}",
             "seed": seed,
             "gravity_m_s2": ifp_gravity(angle_deg),
-            "materials": [
-                {"name": "rock", "density_kg_m3": rho_p, "cd_factor": cd_factor, "youngs_modulus_pa": youngs_modulus_pa, "poisson_ratio": 0.25, "restitution": 0.5, "sliding_friction": 0.5}
-            ],
+            "materials": materials,
             "particles": particles,
             "insertion": insertion,
             "removal": removal,
             # a relative continuity tolerance of 1e-6 of the velocity scale (OpenFOAM-like);
             # the speed-vs-accuracy study (docs/speed-vs-accuracy.md) shows its effect
             "fluid": {**WATER, "geometry": geometry, "grid": grid, "pressure_tolerance": 1e-6},
-            "dem": {"contact_model": "hertz", "walls": walls},
+            "dem": {"contact_model": "hertz", "walls": walls, **({"pairs": pairs} if pairs else {})},
             "coupling": {"kernel": kernel, "gamma": gamma},
             "time": {"dt_s": dt_s, "end_s": end_s, "adaptive": True},
             "output": {"every_s": 0.05, "formats": ["parquet"]},

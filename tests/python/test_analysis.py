@@ -152,6 +152,41 @@ def test_mouth_outflow_counts_a_rock_that_re_enters_the_pipe_back():
     assert out.cumulative_kg.tolist() == pytest.approx([m_p, 0.0, m_p])
 
 
+def test_bursts_at_the_mouth_are_counted_with_their_mass_and_a_steady_stream_has_a_small_spread():
+    dt = 0.05
+    t = np.arange(40) * dt + 0.5 * dt
+    # a cluster every 0.5 s: two intervals at 2 kg/s, then eight with nothing (mean 0.4 kg/s)
+    clustered = np.tile([2.0, 2.0] + [0.0] * 8, 4)
+    b = an.mouth_bursts(an.Outflow(t, clustered, np.cumsum(clustered * dt)))
+    assert b.n_bursts == 4
+    assert b.mean_mass_kg == pytest.approx(2 * 2.0 * dt) and b.max_mass_kg == pytest.approx(0.2)
+    assert b.outflow_cv == pytest.approx(2.0)  # std 0.8 / mean 0.4
+    # a steady stream with +-5 % ripple: many small bursts, a small spread
+    steady = 0.4 * (1.0 + 0.05 * np.sin(np.arange(40) * 2.1))
+    s_b = an.mouth_bursts(an.Outflow(t, steady, np.cumsum(steady * dt)))
+    assert s_b.outflow_cv < 0.05 and s_b.max_mass_kg < 0.5 * b.max_mass_kg
+    assert s_b.mean_mass_kg < 0.5 * b.mean_mass_kg
+    # only the window's intervals count; no interval: no burst
+    w = an.mouth_bursts(an.Outflow(t, clustered, np.cumsum(clustered * dt)), (0.5, 1.0))
+    assert w.n_bursts == 1 and w.mean_mass_kg == pytest.approx(0.2)
+    assert an.mouth_bursts(an.Outflow(t, clustered, clustered), (5.0, 6.0)).n_bursts == 0
+
+
+def test_slip_velocity_is_the_fluid_minus_the_rock_velocity_along_the_axis_in_the_test_section():
+    z = np.array([0.2, 0.6, 1.0, 2.0])  # the last is above the 1.44 m test section
+    tb = snap(z, w=np.array([-0.8, -0.9, -1.0, -5.0]), t=0.1)
+    tb = tb.append_column("w_f", pa.array([-0.1, -0.2, -0.3, 0.0])).append_column("u_f", pa.array(np.zeros(4))).append_column("v_f", pa.array(np.zeros(4)))
+    assert an.slip_velocity(tb, LAB) == pytest.approx(0.7)
+    later = snap(z, w=np.array([-0.5, -0.5, -0.5, -0.5]), t=0.2)
+    later = later.append_column("w_f", pa.array(np.zeros(4))).append_column("u_f", pa.array(np.zeros(4))).append_column("v_f", pa.array(np.zeros(4)))
+    run = pa.concat_tables([tb, later])
+    # averaged over every rock of every snapshot in the window
+    assert an.slip_velocity(run, LAB) == pytest.approx((3 * 0.7 + 3 * 0.5) / 6)
+    assert an.slip_velocity(run, LAB, (0.15, 0.25)) == pytest.approx(0.5)
+    # a DEM-only run has no fluid velocity at the rocks
+    assert math.isnan(an.slip_velocity(snap(z, t=0.1), LAB))
+
+
 def test_the_steady_window_of_a_production_fed_run_starts_after_the_head_has_left():
     """Synthetic production-fed run: the test section fills linearly to a head of 120 rocks at 5 s, the head
     leaves by 5.15 s, then N fluctuates by +-10 % about 80; the mean speed is 0.75 m/s throughout. The

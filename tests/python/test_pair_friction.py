@@ -35,3 +35,24 @@ def test_a_raised_or_lowered_pair_friction_from_the_scene_sets_the_sliding_rate_
     assert abs(rate([{"materials": ["steel", "rock"], "sliding_friction": 0.1}]) / slide - 1) < 0.01
     with pytest.raises(IfprsError, match=r"dem\.pairs\[0\]\.materials\[1\]"):
         Simulation({"materials": [{"name": "rock"}], "dem": {"pairs": [{"materials": ["rock", "stone"]}]}}, threads=1)
+
+
+def test_the_fall_pipe_preset_sets_its_wall_friction_on_the_rock_wall_pair_only():
+    from ifprs import scenes
+    from ifprs.errors import SceneError
+
+    base = scenes.inclined_fall_pipe(dx_pipe=0.015)
+    raised = scenes.inclined_fall_pipe(dx_pipe=0.015, wall_friction=0.8)
+    assert base["dem"]["pairs"] == [] and len(base["materials"]) == 1
+    rock, wall = raised["materials"]
+    # the wall is the rock's twin but for its name: only the pair's friction differs
+    assert {k: v for k, v in wall.items() if k != "name"} == {k: v for k, v in rock.items() if k != "name"}
+    assert [(p["materials"], p["sliding_friction"]) for p in raised["dem"]["pairs"]] == [(["rock", "wall"], 0.8)]
+    (pipe,) = [w for w in raised["dem"]["walls"] if w["shape"] == "pipe"]
+    assert pipe["material"] == "wall"
+    # the rock-rock contacts keep the rock's 0.5, and the scene builds and steps
+    assert rock["sliding_friction"] == 0.5
+    sim = Simulation(raised.replace(particles=[{**raised["particles"][0], "count": 20}]), threads=2)
+    sim.step(1)
+    with pytest.raises(SceneError, match="wall_friction"):
+        scenes.inclined_fall_pipe(wall_friction=-0.1)

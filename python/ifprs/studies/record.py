@@ -65,6 +65,29 @@ def case_series(run_dir: Path, case: str) -> Optional[pa.Table]:
     )
 
 
+def refresh_summaries(record: Path, run_dir: Path) -> int:
+    """Measures the ``ok`` rows of the record again (``analysis.pipe_summary``) from the
+    snapshots of their cases still in ``run_dir``, so that measures added to the summary
+    after a case ran reach its row; saves the record and returns how many rows were
+    refreshed. Rows whose case directory is gone keep their measures."""
+    rows, series = load(record)
+    n = 0
+    for case, r in rows.items():
+        case_dir = run_dir / case
+        if r.get("status") != "ok" or not (case_dir / "scene.toml").exists():
+            continue
+        try:
+            scene = Scene.load(case_dir / "scene.toml")
+            fresh = an.pipe_summary(scene, case_dir)
+        except Exception:  # noqa: BLE001 - no snapshots left: the row stays as it was
+            continue
+        rows[case] = {**r, **fresh}
+        n += 1
+    if n:
+        save(record, rows, series)
+    return n
+
+
 def as_series(t: pa.Table) -> an.Series:
     """A recorded series as ``analysis.Series`` (for ``detect_phases``, ``steady_state``, ``plots.speed_bands``)."""
     bands = np.column_stack([t.column(f"q{k}").to_numpy() for k in range(5)])
