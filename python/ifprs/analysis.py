@@ -709,15 +709,16 @@ __all__ = [
 ]
 
 
-def pipe_summary(scene, run_dir) -> dict:
+def pipe_summary(scene, run_dir, test_length_m: Optional[float] = None) -> dict:
     """The measurements of one inclined-fall-pipe run (thesis 5.5.2 and the
     cluster statistics): steady window, mean speed, production, particles in
     the test section, flow classes, lateral spread, clusters. ``run_dir`` is
     the Parquet directory of the run. In the steady window also: the rocks' mean axial slip
     against the water at them (:func:`slip_velocity`) and the bursts at the mouth
-    (:func:`mouth_bursts`)."""
+    (:func:`mouth_bursts`). ``test_length_m``: the test section (default: the lab's, see
+    :meth:`PipeGeometry.of`)."""
 
-    geom = PipeGeometry.of(scene)
+    geom = PipeGeometry.of(scene, test_length_m)
     run = read_series(run_dir)
     # the mean particle mass of the run as an equivalent diameter (polydisperse scenes too)
     d = run.column("diameter").to_numpy()

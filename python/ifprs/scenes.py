@@ -346,3 +346,64 @@ def inclined_fall_pipe(
 
 
 __all__ += ["inclined_fall_pipe", "ifp_gravity"]
+
+
+#: The lab-scale arguments of :func:`inclined_fall_pipe` that are lengths [m], times [s] and speeds
+#: [m/s], for Froude scaling (:func:`field_fall_pipe`).
+_LENGTH_ARGS = ("d_p", "dx_pipe", "dx_tank", "tank_width_m", "tank_below_m", "tank_above_m", "wall_thickness_m", "pipe_length_m", "pipe_diameter_m")
+_TIME_ARGS = ("dt_s", "end_s")
+
+
+def field_fall_pipe(scale: float = 8.0, **lab) -> Scene:
+    """The lab's inclined fall pipe scaled up by Froude similarity (issue 20, lab to field).
+
+    ``lab`` are arguments of :func:`inclined_fall_pipe` at lab scale (its defaults: the
+    thesis's 120 mm x 2.88 m pipe, 14 mm rocks); every length is multiplied by ``scale``
+    (``scale = 8``: a 0.96 m x 23 m pipe, 112 mm rocks, 60 mm pipe cells), every time
+    (``dt_s``, ``end_s``, the snapshot interval) and speed (``top_inflow_m_s``) by
+    ``sqrt(scale)``, a production by ``scale**2.5``, and the rocks' Young's modulus by
+    ``scale`` (a Hertz contact's overlap then keeps its ratio to the diameter and its
+    duration scales as the flow's time, so the DEM is exactly similar). The rock count
+    and the concentration stay. Gravity, densities and the water's viscosity stay too:
+    the Froude number ``u / sqrt(g d)`` is the lab's, the Reynolds number ``u d / nu``
+    grows by ``scale**1.5`` (22.6 at ``scale = 8``), and that is the only thing that
+    differs, through the drag law and the flow. The grid has the lab's cell count, so a
+    case costs about what the lab case costs per step, with ``sqrt(scale)`` fewer steps
+    per simulated second.
+    """
+    if not (isinstance(scale, (int, float)) and 0.1 <= scale <= 100.0):
+        raise SceneError(f"scale = {scale!r} is outside the allowed range [0.1, 100]", key="scale", value=scale, limit="[0.1, 100]")
+    import inspect
+
+    defaults = {k: p.default for k, p in inspect.signature(inclined_fall_pipe).parameters.items()}
+    unknown = set(lab) - set(defaults)
+    if unknown:
+        raise SceneError(f"field_fall_pipe: unknown lab arguments {sorted(unknown)}; it takes those of inclined_fall_pipe", key=sorted(unknown)[0])
+    args = {**{k: v for k, v in defaults.items() if k in _LENGTH_ARGS + _TIME_ARGS + ("youngs_modulus_pa",)}, **lab}
+    root = math.sqrt(scale)
+    for k in _LENGTH_ARGS:
+        args[k] = args[k] * scale
+    for k in _TIME_ARGS:
+        args[k] = args[k] * root
+    args["youngs_modulus_pa"] = args["youngs_modulus_pa"] * scale
+    if args.get("production_kg_s") is not None:
+        args["production_kg_s"] = args["production_kg_s"] * scale**2.5
+    if args.get("top_inflow_m_s"):
+        args["top_inflow_m_s"] = args["top_inflow_m_s"] * root
+    if args.get("opening_along_m") is not None:
+        args["opening_along_m"] = [z * scale for z in args["opening_along_m"]]
+    sc = inclined_fall_pipe(**args).to_dict()
+    sc["output"]["every_s"] = sc["output"]["every_s"] * root
+    # the impact speed that sets the DEM sub-step (a floor, 1 m/s by default) is a speed too
+    sc["dem"]["impact_velocity_m_s"] = sc["dem"].get("impact_velocity_m_s", 1.0) * root
+    # the feeder's zone below the closed top is given in metres by the lab preset (0.02-0.3 m): scaled too
+    top = args["pipe_length_m"]
+    for ins in sc["insertion"]:
+        ins["region"]["start_m"] = [0.0, 0.0, top - 0.3 * scale]
+        ins["region"]["end_m"] = [0.0, 0.0, top - 0.02 * scale]
+    sc["name"] = f"{sc['name']}_field_x{scale:g}"
+    sc["description"] = f"{sc['description']}; the lab pipe scaled {scale:g}x by Froude similarity"
+    return Scene(sc)
+
+
+__all__ += ["field_fall_pipe"]

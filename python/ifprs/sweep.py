@@ -29,7 +29,8 @@ address is given, so the same command scales to many machines. Each task
 writes what its scene's ``[output]`` table asks for to ``output/<case>/``
 (``scene.toml``, ``parquet/``, ``vtk/``; ``snapshot_every_s`` in the sweep sets
 ``output.every_s`` of every case, and ``checkpoints = true`` keeps each case's last
-checkpoint, which a sweep does not by default) and returns a
+checkpoint, which a sweep does not by default; an ``[analysis]`` table sets the
+measurement, e.g. ``test_length_m`` for a pipe scaled from the lab's) and returns a
 summary row (parameters, wall time, cost per simulated second, and for pipe
 scenes the steady mean speed, production, cluster statistics and flow
 class). Rows are collected into ``output/summary.parquet``, rewritten after
@@ -63,7 +64,11 @@ from .errors import SceneError
 from .scene import Scene
 from .simulation import Simulation
 
-ALLOWED_KEYS = {"name", "preset", "scene", "output", "until_s", "fixed", "grid", "extra", "snapshot_every_s", "threads_per_case", "checkpoints"}
+ALLOWED_KEYS = {"name", "preset", "scene", "output", "until_s", "fixed", "grid", "extra", "snapshot_every_s", "threads_per_case", "checkpoints", "analysis"}
+#: Keys of a sweep's ``[analysis]`` table: the measurement's settings of the pipe summary
+#: (``test_length_m``: the test section, default the lab's 1.44 m; a pipe scaled from the
+#: lab needs its own).
+ANALYSIS_KEYS = {"test_length_m"}
 
 
 def load_sweep(path: str | Path) -> dict:
@@ -96,6 +101,13 @@ def check_sweep(spec: dict, base: Path = Path(".")) -> dict:
     for k, v in out["grid"].items():
         if not isinstance(v, list) or not v:
             raise SceneError(f"sweep.grid.{k} must be a non-empty list of values")
+    out.setdefault("analysis", {})
+    bad = sorted(set(out["analysis"]) - ANALYSIS_KEYS)
+    if bad:
+        raise SceneError(f"unknown key 'analysis.{bad[0]}' in the sweep file; allowed: {', '.join(sorted(ANALYSIS_KEYS))}")
+    tl = out["analysis"].get("test_length_m")
+    if tl is not None and not (isinstance(tl, (int, float)) and tl > 0):
+        raise SceneError(f"sweep.analysis.test_length_m = {tl!r} must be a positive length in metres")
     if "until_s" in out and not (isinstance(out["until_s"], (int, float)) and out["until_s"] > 0):
         raise SceneError(f"sweep.until_s = {out['until_s']!r} must be a positive time in seconds")
     if "scene" in out:
@@ -209,7 +221,7 @@ def run_case(spec: dict, params: dict) -> dict:
         row.update(simulated_s=sim.time, steps=sim.step_count, wall_s=wall, wall_s_per_simulated_s=wall / max(sim.time, 1e-300))
 
         if an.has_pipe(scene):
-            row.update(an.pipe_summary(scene, out))
+            row.update(an.pipe_summary(scene, out, **spec.get("analysis", {})))
     except Exception as e:  # noqa: BLE001 - a sweep reports every failure and goes on
         row.update(status="failed", error=f"{type(e).__name__}: {e}", traceback=traceback.format_exc(), wall_s=time.perf_counter() - t0)
     return row

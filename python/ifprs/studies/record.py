@@ -28,7 +28,7 @@ from ifprs.sweep import case_name, cases
 from ifprs.writers import read_series
 
 
-def case_series(run_dir: Path, case: str) -> Optional[pa.Table]:
+def case_series(run_dir: Path, case: str, test_length_m: Optional[float] = None) -> Optional[pa.Table]:
     """One row per snapshot of a pipe run: time, rocks in the test section and
     their speed bands (``analysis.time_series``), the dispersion index of the
     axial density, the fastest rock anywhere, the rocks in the domain and in
@@ -40,7 +40,7 @@ def case_series(run_dir: Path, case: str) -> Optional[pa.Table]:
         scene = Scene.load(run_dir / case / "scene.toml")
     except Exception:  # noqa: BLE001 - no snapshots: nothing to add to the record
         return None
-    geom = an.PipeGeometry.of(scene)
+    geom = an.PipeGeometry.of(scene, test_length_m)
     s = an.time_series(run, geom)
     key = lambda t: round(float(t), 9)  # noqa: E731
     disp = {key(c.time_s): c.dispersion_index for c in an.cluster_series(run, geom=geom)}
@@ -65,11 +65,11 @@ def case_series(run_dir: Path, case: str) -> Optional[pa.Table]:
     )
 
 
-def refresh_summaries(record: Path, run_dir: Path) -> int:
+def refresh_summaries(record: Path, run_dir: Path, test_length_m: Optional[float] = None) -> int:
     """Measures the ``ok`` rows of the record again (``analysis.pipe_summary``) from the
     snapshots of their cases still in ``run_dir``, so that measures added to the summary
-    after a case ran reach its row; saves the record and returns how many rows were
-    refreshed. Rows whose case directory is gone keep their measures."""
+    after a case ran reach its row (``test_length_m``: the test section, as in the sweep's
+    ``[analysis]``); saves the record and returns how many rows were refreshed. Rows whose case directory is gone keep their measures."""
     rows, series = load(record)
     n = 0
     for case, r in rows.items():
@@ -78,7 +78,7 @@ def refresh_summaries(record: Path, run_dir: Path) -> int:
             continue
         try:
             scene = Scene.load(case_dir / "scene.toml")
-            fresh = an.pipe_summary(scene, case_dir)
+            fresh = an.pipe_summary(scene, case_dir, test_length_m)
         except Exception:  # noqa: BLE001 - no snapshots left: the row stays as it was
             continue
         rows[case] = {**r, **fresh}
