@@ -116,6 +116,55 @@ def single_seed_records() -> dict:
     return out
 
 
+# The study's single-seed comparisons (studies/results/ifp-study, 550 rocks): (what, the
+# varied parameters, the baseline's), each at the angles where both ran
+STUDY_PAIRS = (
+    ("lattice against random placement", {"placement": "lattice"}, {}),
+    ("Cd factor 1 against 3", {"cd_factor": 1.0}, {}),
+    ("Cd factor 2 against 3", {"cd_factor": 2.0}, {}),
+    ("gamma 3 against 1", {"gamma": 3.0}, {}),
+    ("dt 1e-3 s against 2e-3 s", {"dt_s": 0.001}, {}),
+)
+
+
+def study_differences(intervals: dict) -> str:
+    """Section text: each single-seed comparison of the study's record against the seed spread
+    of the 550-rock, Cd-factor-3 case at its angle."""
+    rows, _ = study_record.load(ROOT / "studies" / "results" / "ifp-study")
+    by = {}
+    for r in rows.values():
+        if r.get("status") == "ok":
+            by[tuple(sorted(json.loads(r["params"]).items()))] = r
+    base_of = {dict(k)["angle_deg"]: ivs for k, ivs in intervals.items() if dict(k).get("production_kg_s") is None}
+    lines = [
+        "| comparison | angle [deg] | measure | varied | baseline | difference | t s sqrt(2) | beyond the seed spread? |",
+        "|---|---:|---|---:|---:|---:|---:|---|",
+    ]
+    for what, varied, _ in STUDY_PAIRS:
+        for angle in (30.0, 45.0, 60.0, 75.0, 90.0):
+            base_p = {"angle_deg": angle, "cd_factor": 3.0, "n_particles": 550, "placement": "random", "seed": 1}
+            a, b = by.get(tuple(sorted({**base_p, **varied}.items()))), by.get(tuple(sorted(base_p.items())))
+            ivs = base_of.get(angle)
+            if a is None or b is None or ivs is None:
+                continue
+            for m, h, f in (MEASURES[0], MEASURES[3], MEASURES[4]):
+                iv = ivs[m]
+                va, vb = a.get(m), b.get(m)
+                if va is None or vb is None or math.isnan(va) or math.isnan(vb):
+                    continue
+                beyond = stats.exceeds_spread(va - vb, iv)
+                bound = stats.t_quantile(0.975, iv.n - 1) * iv.std * math.sqrt(2.0) if iv.n >= 2 else math.nan
+                verdict = "not known (fewer than 2 seeds)" if beyond is None else ("yes" if beyond else "no")
+                lines.append(f"| {what} | {angle:g} | {h} | {format(va, f)} | {format(vb, f)} | {format(va - vb, '+' + f)} | {fmt(bound, f)} | {verdict} |")
+    return (
+        "The study's single-seed comparisons (`studies/results/ifp-study`, 550 rocks, seed 1, one engine) against the seed "
+        "spread above: a difference between two single runs exceeds what the seeds alone give when it is larger than "
+        "t s sqrt(2), with s and t of the 550-rock, Cd-factor-3 case at that angle (the varied case taken to have the same "
+        "spread; a lattice placement has no random draw, so its own runs do not scatter with the seed, but the flow that "
+        "follows is as chaotic).\n\n" + "\n".join(lines) + "\n"
+    )
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run_dir", nargs="?", default="runs/ifp-error-bars")
@@ -200,6 +249,8 @@ def main() -> int:
         + "\n".join(cmp)
         + "\n"
     )
+
+    body += "\n" + study_differences(intervals)
 
     if not args.no_figures and n_ok:
         from ifprs import plots
