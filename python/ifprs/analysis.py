@@ -36,6 +36,7 @@ What the thesis could only describe by eye:
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Optional, Sequence, Union
@@ -92,8 +93,8 @@ class PipeGeometry:
     def of(cls, scene: Any, test_length_m: Optional[float] = None) -> "PipeGeometry":
         """The pipe of ``scene`` (a ``pipe`` wall whose axis runs along +z from its
         start, the mouth), its lower side (gravity's cross component) and its rocks
-        (the material and size of the first particle group, else of the first
-        insertion). The test section is the lower ``test_length_m`` of the pipe
+        (the material of the first particle group, else of the first insertion; the
+        nominal size the middle of all groups' size range). The test section is the lower ``test_length_m`` of the pipe
         (default: the lab's 1.44 m, thesis 5.5.2, or the whole pipe if shorter).
         Raises ``SceneError`` for a scene without such a pipe or without rocks."""
         walls = (scene["dem"] or {}).get("walls", [])
@@ -108,7 +109,9 @@ class PipeGeometry:
         if not groups:
             raise SceneError(f"scene {scene['name']!r} has no particles or insertion: no rocks to measure", key="particles")
         mats = {m["name"]: m for m in scene["materials"]}
-        lo, hi = diameter_range(groups[0]["diameter"])
+        # the size range of all groups together (one group: its own; several sizes: the smallest to the largest)
+        ranges = [diameter_range(g["diameter"]) for g in groups]
+        lo, hi = min(r[0] for r in ranges), max(r[1] for r in ranges)
         s, e = pipe["start_m"], pipe["end_m"]
         g = scene["gravity_m_s2"]
         cross = math.hypot(g[0], g[1])
@@ -552,6 +555,33 @@ def slip_velocity(run, geom: PipeGeometry, t_window: Optional[tuple] = None) -> 
     return total / count if count else math.nan
 
 
+def speed_by_size(run, geom: PipeGeometry, t_window: Optional[tuple] = None, max_classes: int = 6) -> list[tuple[float, float, float, int]]:
+    """Mean speed per size class of the test section's rocks over the snapshots inside
+    ``t_window`` (all if None): ``(smallest d, largest d, mean speed [m/s], rock-snapshots)``
+    per class, smallest class first. Up to ``max_classes`` distinct diameters are a class
+    each (rocks of a few sizes); more (a continuous gradation) are split into four classes
+    of equal counts by diameter."""
+    d_all, v_all = [], []
+    for t, snap in _snapshots(run):
+        if t_window is not None and not (t_window[0] <= t <= t_window[1]):
+            continue
+        m = in_test_section(snap, geom)
+        d_all.append(snap.column("diameter").to_numpy()[m])
+        v_all.append(speed(snap)[m])
+    if not d_all or sum(len(d) for d in d_all) == 0:
+        return []
+    d, v = np.concatenate(d_all), np.concatenate(v_all)
+    sizes = np.unique(np.round(d, 9))
+    if len(sizes) <= max_classes:
+        keys = np.round(d, 9)
+        return [(float(x), float(x), float(v[keys == x].mean()), int((keys == x).sum())) for x in sizes]
+    order = np.argsort(d, kind="stable")
+    out = []
+    for part in np.array_split(order, 4):
+        out.append((float(d[part].min()), float(d[part].max()), float(v[part].mean()), int(len(part))))
+    return out
+
+
 @dataclass
 class FlowClass:
     """The thesis's classes (table 6.1) as measured quantities."""
@@ -701,6 +731,7 @@ __all__ = [
     "mouth_bursts",
     "Bursts",
     "slip_velocity",
+    "speed_by_size",
     "Series",
     "SteadyState",
     "Cluster",
@@ -751,6 +782,8 @@ def pipe_summary(scene, run_dir, test_length_m: Optional[float] = None) -> dict:
         "cluster_length_m": mean([c.mean_length_m for c in sel]),
         "cluster_gap_m": mean([c.mean_gap_m for c in sel if not math.isnan(c.mean_gap_m)]),
         "slip_m_s": slip_velocity(run, geom, window) if window is not None else math.nan,
+        # per size class: [smallest d, largest d, mean speed, rock-snapshots] (JSON)
+        "speed_by_size": json.dumps(speed_by_size(run, geom, window)) if window is not None else "[]",
         "bursts": bursts.n_bursts,
         "burst_mass_kg": bursts.mean_mass_kg,
         "burst_max_kg": bursts.max_mass_kg,

@@ -122,6 +122,24 @@ def ifp_gravity(angle_deg: float, g: float = 9.81) -> list[float]:
     return [-g * math.cos(a), 0.0, -g * math.sin(a)]
 
 
+def _mean_volume(dist: dict) -> float:
+    """The mean volume [m^3] of a rock drawn from the size distribution ``dist`` (a scene's
+    ``diameter`` table): exact for a constant or uniform diameter, by a fine quadrature of the
+    resolved distribution's density otherwise."""
+    kind = dist.get("kind", "constant")
+    if kind == "constant":
+        return math.pi / 6 * float(dist["diameter_m"]) ** 3
+    if kind == "uniform":
+        a, b = float(dist["min_m"]), float(dist["max_m"])
+        return math.pi / 6 * (b**4 - a**4) / (4.0 * (b - a)) if b > a else math.pi / 6 * a**3
+    if kind == "normal":
+        mu, sd, a, b = (float(dist[k]) for k in ("mean_m", "std_m", "min_m", "max_m"))
+        ds = [a + (b - a) * (i + 0.5) / 2000 for i in range(2000)]
+        w = [math.exp(-0.5 * ((d - mu) / sd) ** 2) if sd > 0 else float(abs(d - mu) < (b - a) / 2000) for d in ds]
+        return math.pi / 6 * sum(wi * d**3 for wi, d in zip(w, ds)) / sum(w)
+    raise SceneError(f"diameter.kind = {kind!r}: the preset counts rocks for constant, uniform or normal sizes only", key="diameter", value=kind, limit="constant, uniform or normal")
+
+
 def inclined_fall_pipe(
     angle_deg: float = 60.0,
     n_particles: Optional[int] = 550,
@@ -150,6 +168,8 @@ def inclined_fall_pipe(
     opening_along_m: Optional[Sequence[float]] = None,
     opening_half_angle_deg: float = 30.0,
     wall_friction: Optional[float] = None,
+    sizes_m: Optional[Sequence[float]] = None,
+    diameter: Optional[dict] = None,
 ) -> Scene:
     """The thesis's inclined fall pipe (table 5.6, figures 5.7-5.8).
 
@@ -191,6 +211,14 @@ def inclined_fall_pipe(
     the rocks draw in through the hole can leave at the mouth. A rock that
     leaves through the hole is removed where it leaves the grid.
 
+    ``sizes_m`` places (or feeds) rocks of several sizes at once (thesis 8.2: "3
+    sizes would probably suffice"), each size with an equal share of the rock
+    volume: that of ``concentration`` (else of ``n_particles`` rocks of ``d_p``),
+    or of the production. ``diameter`` instead draws every rock from a size
+    distribution (a scene's ``diameter`` table, e.g. ``{"kind": "uniform",
+    "min_m": 0.010, "max_m": 0.018}``), as many as ``concentration`` (or
+    ``n_particles`` rocks of ``d_p``) fills with the distribution's mean volume.
+
     ``wall_friction`` sets the sliding friction between the rocks and the pipe
     wall (issue 20's fourth lever; default: the rocks' own 0.5, thesis table
     5.6): the pipe wall is then of a material ``wall``, the rock's twin, and the
@@ -216,6 +244,13 @@ def inclined_fall_pipe(
                 value=opening_half_angle_deg,
                 limit="(0, 90] deg",
             )
+    if sizes_m is not None:
+        if not (isinstance(sizes_m, Sequence) and len(sizes_m) >= 1 and all(isinstance(v, (int, float)) and 0.0 < v <= 0.5 * pipe_diameter_m for v in sizes_m)):
+            raise SceneError(f"sizes_m = {sizes_m!r}: expected one or more diameters in (0, {0.5 * pipe_diameter_m:g}] m (half the pipe)", key="sizes_m", value=sizes_m, limit=f"(0, {0.5 * pipe_diameter_m:g}] m each")
+        if diameter is not None:
+            raise SceneError("sizes_m and diameter: give one of them", key="sizes_m", value=sizes_m)
+        if placement != "random" and production_kg_s is None:
+            raise SceneError(f"sizes_m: several sizes are placed at random only (placement = {placement!r})", key="placement", value=placement, limit="random")
     if wall_friction is not None and not (isinstance(wall_friction, (int, float)) and 0.0 <= wall_friction <= 10.0):
         raise SceneError(f"wall_friction = {wall_friction!r} is outside the allowed range [0, 10]", key="wall_friction", value=wall_friction, limit="[0, 10]")
     if not (isinstance(oval_aspect, (int, float)) and 1.0 <= oval_aspect <= 4.0):
@@ -228,6 +263,7 @@ def inclined_fall_pipe(
     upper = [half, half, L]
     pipe_vol = math.pi * R * R * L
     v_p = math.pi / 6 * d_p**3
+    rock_volume = concentration * pipe_vol if concentration is not None else (n_particles or 0) * v_p
     if production_kg_s is None and concentration is not None:
         n_particles = int(round(concentration * pipe_vol / v_p))
     band = max(semi) + wall_thickness_m + 2 * dx_pipe
@@ -287,25 +323,28 @@ def inclined_fall_pipe(
     ]
     particles, insertion, removal = [], [], []
     region_pipe = {"shape": "cylinder", "start_m": [0.0, 0.0, 0.0], "end_m": [0.0, 0.0, L], "radius_m": R}
-    if production_kg_s is None:
-        particles.append(
-            {
-                "material": "rock",
-                "placement": placement,
-                "count": int(n_particles),
-                "region": region_pipe,
-                "diameter": {"kind": "constant", "diameter_m": d_p},
-            }
-        )
+    # the size classes: (diameter table, share of the rock volume or production)
+    if sizes_m is not None:
+        classes = [({"kind": "constant", "diameter_m": float(d)}, 1.0 / len(sizes_m)) for d in sizes_m]
+    elif diameter is not None:
+        classes = [(dict(diameter), 1.0)]
     else:
-        insertion.append(
-            {
-                "material": "rock",
-                "region": {"shape": "cylinder", "start_m": [0.0, 0.0, L - 0.3], "end_m": [0.0, 0.0, L - 0.02], "radius_m": R},
-                "mass_rate_kg_s": production_kg_s,
-                "diameter": {"kind": "constant", "diameter_m": d_p},
-            }
-        )
+        classes = [({"kind": "constant", "diameter_m": d_p}, 1.0)]
+    for dist, share in classes:
+        if production_kg_s is None:
+            count = int(n_particles)
+            if sizes_m is not None or diameter is not None:
+                count = int(round(share * rock_volume / _mean_volume(dist)))
+            particles.append({"material": "rock", "placement": placement, "count": count, "region": region_pipe, "diameter": dist})
+        else:
+            insertion.append(
+                {
+                    "material": "rock",
+                    "region": {"shape": "cylinder", "start_m": [0.0, 0.0, L - 0.3], "end_m": [0.0, 0.0, L - 0.02], "radius_m": R},
+                    "mass_rate_kg_s": production_kg_s * share,
+                    "diameter": dist,
+                }
+            )
     # particles that have fallen well below the mouth leave the simulation
     removal.append({"region": {"shape": "half_space", "point_m": [0.0, 0.0, -0.5 * tank_below_m], "normal": [0.0, 0.0, -1.0]}})
     rock = {"name": "rock", "density_kg_m3": rho_p, "cd_factor": cd_factor, "youngs_modulus_pa": youngs_modulus_pa, "poisson_ratio": 0.25, "restitution": 0.5, "sliding_friction": 0.5}
@@ -315,7 +354,11 @@ def inclined_fall_pipe(
         materials.append({**rock, "name": "wall"})
         pairs.append({"materials": ["rock", "wall"], "sliding_friction": float(wall_friction)})
         walls[0] = {**walls[0], "material": "wall"}
-    what = f"{n_particles} particles" if production_kg_s is None else f"{production_kg_s} kg/s"
+    what = f"{sum(p['count'] for p in particles)} particles" if production_kg_s is None else f"{production_kg_s} kg/s"
+    if sizes_m is not None:
+        what += " sizes " + "-".join(f"{1e3 * d:g}" for d in sizes_m) + " mm"
+    elif diameter is not None:
+        what += f" {diameter.get('kind', 'graded')} sizes"
     if oval_aspect != 1.0:
         what += f" oval {oval_aspect:g}"
     if top_inflow_m_s > 0.0:

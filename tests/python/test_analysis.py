@@ -231,3 +231,23 @@ def test_the_geometry_comes_from_the_runs_scene_and_a_scene_without_a_pipe_is_re
     with pytest.raises(SceneError, match="no pipe wall") as e:
         an.PipeGeometry.of(scenes.settling_sphere())
     assert e.value.key == "dem.walls"
+
+
+def test_speed_by_size_gives_each_of_a_few_sizes_its_mean_speed_and_splits_a_gradation_in_four():
+    z = np.array([0.2, 0.4, 0.6, 0.8, 1.0, 1.2])
+    d = np.array([0.010, 0.014, 0.018, 0.010, 0.014, 0.018])
+    w = -np.array([0.6, 0.8, 1.0, 0.7, 0.9, 1.1])
+    tb = snap(z, w=w, d=d, t=0.1)
+    got = an.speed_by_size(tb, LAB)
+    assert [(lo, n) for lo, _, _, n in got] == [(0.010, 2), (0.014, 2), (0.018, 2)]
+    assert [v for _, _, v, _ in got] == pytest.approx([0.65, 0.85, 1.05])
+    # a continuous gradation: four classes of equal counts, smallest first
+    rng = np.random.default_rng(3)
+    dd = rng.uniform(0.010, 0.018, 40)
+    zz = np.linspace(0.05, 1.4, 40)
+    tb = snap(zz, w=-10.0 * dd, d=dd, t=0.1)
+    four = an.speed_by_size(tb, LAB)
+    assert len(four) == 4 and all(n == 10 for *_, n in four)
+    assert all(a[1] <= b[0] for a, b in zip(four, four[1:]))
+    assert [v for _, _, v, _ in four] == pytest.approx([10.0 * np.sort(dd)[10 * k : 10 * k + 10].mean() for k in range(4)])
+    assert an.speed_by_size(snap([2.0], t=0.1), LAB) == []  # nobody in the test section

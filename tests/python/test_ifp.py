@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
-from ifprs import scenes
+from ifprs import Simulation, scenes
+from ifprs.errors import SceneError
 from ifprs.cli import main as cli_main
 from ifprs.info import scene_info
 
@@ -144,3 +146,40 @@ def test_ifprs_run_of_a_pipe_scene_writes_its_summary_and_pictures(tmp_path, cap
 
     fields = pq.read_table(next((tmp_path / "o" / "parquet" / "fields").glob("*.parquet")))
     assert len(set(fields.column("y").to_pylist())) == 1
+
+
+def test_several_rock_sizes_share_the_rock_volume_equally_and_a_gradation_fills_the_same_volume():
+    pipe_vol = math.pi * 0.06**2 * 2.88
+    sc = scenes.inclined_fall_pipe(concentration=0.025, sizes_m=[0.010, 0.014, 0.018], dx_pipe=0.015)
+    groups = sc["particles"]
+    assert [g["diameter"]["diameter_m"] for g in groups] == [0.010, 0.014, 0.018]
+    for g in groups:  # a third of 2.5 % of the pipe each, to the nearest rock
+        v = math.pi / 6 * g["diameter"]["diameter_m"] ** 3
+        assert abs(g["count"] * v - 0.025 * pipe_vol / 3) <= 0.5 * v
+    assert [g["count"] for g in groups] == [518, 189, 89]
+    # a uniform 10-18 mm gradation: the count from its mean volume pi/6 (b^4 - a^4) / (4 (b - a))
+    sc = scenes.inclined_fall_pipe(concentration=0.025, diameter={"kind": "uniform", "min_m": 0.010, "max_m": 0.018}, dx_pipe=0.015)
+    (g,) = sc["particles"]
+    mean_v = math.pi / 6 * (0.018**4 - 0.010**4) / (4 * 0.008)
+    assert g["count"] == round(0.025 * pipe_vol / mean_v)
+    # fed: the production split equally among the sizes
+    fed = scenes.inclined_fall_pipe(production_kg_s=0.3, sizes_m=[0.010, 0.018], dx_pipe=0.015)
+    assert [i["mass_rate_kg_s"] for i in fed["insertion"]] == pytest.approx([0.15, 0.15])
+    # the analysis's nominal size is the middle of all groups' range
+    from ifprs import analysis as an
+
+    assert an.PipeGeometry.of(scenes.inclined_fall_pipe(concentration=0.025, sizes_m=[0.010, 0.014, 0.018], dx_pipe=0.015)).rock_diameter_m == pytest.approx(0.014)
+    # the rocks are placed without overlap across the groups, and the scene runs
+    sim = Simulation(scenes.inclined_fall_pipe(concentration=0.01, sizes_m=[0.010, 0.018], dx_pipe=0.015), threads=2)
+    p = sim.particles()
+    xyz = np.c_[p.column("x").to_numpy(), p.column("y").to_numpy(), p.column("z").to_numpy()]
+    r = 0.5 * p.column("diameter").to_numpy()
+    assert sorted(set(np.round(2 * r, 6))) == [0.010, 0.018]
+    gap = np.linalg.norm(xyz[:, None, :] - xyz[None, :, :], axis=-1) - (r[:, None] + r[None, :])
+    np.fill_diagonal(gap, np.inf)
+    assert gap.min() >= -1e-12
+    sim.step(2)
+    with pytest.raises(SceneError, match="sizes_m"):
+        scenes.inclined_fall_pipe(sizes_m=[0.01, 0.2])
+    with pytest.raises(SceneError, match="placement"):
+        scenes.inclined_fall_pipe(sizes_m=[0.01, 0.014], placement="lattice")
