@@ -73,12 +73,7 @@ def fmt(x, spec: str) -> str:
 
 
 def cell(iv: stats.MeanInterval, spec: str) -> str:
-    miss = f"; {iv.n_missing} without a steady window" if iv.n_missing else ""
-    if iv.n == 0:
-        return "no steady window" if iv.n_missing else "-"
-    if iv.n == 1:
-        return f"{format(iv.mean, spec)} (1 seed{miss})"
-    return f"{format(iv.mean, spec)} ± {format(iv.half_width, spec)} (s {format(iv.std, spec)}{miss})"
+    return iv.text(spec, std=True)
 
 
 def seed_cell(row: dict | None, m: str, spec: str) -> str:

@@ -98,12 +98,7 @@ def main() -> int:
     base_iv = {m: stats.mean_interval(steady(r)[m] for _, r in base) for m, _, _ in MEASURES}
 
     def cell(iv: stats.MeanInterval, f: str) -> str:
-        miss = f"; {iv.n_missing} without a steady window" if iv.n_missing else ""
-        if iv.n == 0:
-            return "no steady window" if iv.n_missing else "not run"
-        if iv.n == 1:
-            return f"{format(iv.mean, f)} (1 seed{miss})"
-        return f"{format(iv.mean, f)} ± {format(iv.half_width, f)}{miss}"
+        return iv.text(f, empty="not run")
 
     head = "| lever | seeds | " + " | ".join(h for _, h, _ in MEASURES) + " | wall s per simulated s |"
     lines = [head, "|---|---:|" + "---:|" * len(MEASURES) + "---:|"]

@@ -45,9 +45,7 @@ MEASURES = (
 
 
 def cell(iv: stats.MeanInterval, f: str) -> str:
-    if iv.n == 0:
-        return "not run"
-    return format(iv.mean, f) + (f" ± {format(iv.half_width, f)}" if iv.n > 1 else " (1 seed)")
+    return iv.text(f, empty="not run")
 
 
 def main() -> int:

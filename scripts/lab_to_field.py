@@ -92,9 +92,7 @@ def main() -> int:
         cost = statistics.median(r["wall_s_per_simulated_s"] for r in got) if got else math.nan
 
         def c(iv, spec):
-            if iv.n == 0:
-                return "not run"
-            return format(iv.mean, spec) + (f" ± {format(iv.half_width, spec)}" if iv.n > 1 else " (1 seed)")
+            return iv.text(spec, empty="not run")
 
         return f"| {name} | {len(got)} | {c(u, '.4f')} | {c(q, '.4f')} | {c(di, '.2f')} | {'-' if math.isnan(cost) else format(cost, '.0f')} | {'-' if math.isnan(cost) else format(cost * math.sqrt(k), '.0f')} |"
 

@@ -88,6 +88,19 @@ class MeanInterval:
     def high(self) -> float:
         return self.mean + self.half_width
 
+    def text(self, spec: str = ".3f", std: bool = False, empty: str = "-") -> str:
+        """The interval for a table: ``mean ± half-width`` (and ``(s std)`` with ``std``),
+        ``mean (1 seed)`` for one value, ``empty`` for none (``no steady window`` when every
+        value was missing), and how many values were missing."""
+        miss = f"; {self.n_missing} without a steady window" if self.n_missing else ""
+        if self.n == 0:
+            return "no steady window" if self.n_missing else empty
+        if self.n == 1:
+            return f"{format(self.mean, spec)} (1 seed{miss})"
+        sd = f"s {format(self.std, spec)}" if std else ""
+        tail = f" ({sd}{miss})" if sd else (f" ({miss[2:]})" if miss else "")
+        return f"{format(self.mean, spec)} ± {format(self.half_width, spec)}{tail}"
+
     def contains(self, x: float) -> bool:
         """Whether ``x`` lies inside the interval (False while it is undefined)."""
         return not math.isnan(self.half_width) and self.low <= x <= self.high

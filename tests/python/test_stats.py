@@ -102,3 +102,13 @@ def test_interval_moves_and_scales_with_the_values(xs, shift, scale):
     assert b.mean == pytest.approx(shift + scale * a.mean, abs=tol)
     assert b.half_width == pytest.approx(scale * a.half_width, abs=tol)
     assert a.low <= a.mean <= a.high
+
+
+def test_an_interval_reads_as_mean_plus_minus_half_width_and_says_what_is_missing():
+    iv = stats.mean_interval([1.0, 2.0, 3.0, None])
+    half = stats.t_quantile(0.975, 2) * 1.0 / math.sqrt(3.0)
+    assert iv.text(".2f") == f"2.00 ± {half:.2f} (1 without a steady window)"
+    assert iv.text(".2f", std=True) == f"2.00 ± {half:.2f} (s 1.00; 1 without a steady window)"
+    assert stats.mean_interval([4.0]).text(".1f") == "4.0 (1 seed)"
+    assert stats.mean_interval([]).text(empty="not run") == "not run"
+    assert stats.mean_interval([None]).text() == "no steady window"
