@@ -32,6 +32,7 @@ import statistics
 import sys
 from pathlib import Path
 
+import ifp_production  # the sibling script's steady state of a production-fed case (scripts/ is on the path)
 from ifprs import analysis as an
 from ifprs import stats
 from ifprs.studies import record as study_record
@@ -89,9 +90,6 @@ def single_seed_records() -> dict:
     key. A production-fed row's measures are taken again from its recorded series with the
     production script's steady state (``scripts/ifp_production.py``, the numbers results.md
     quotes; the summary rows of that record were written with an older window detection)."""
-    sys.path.insert(0, str(ROOT / "scripts"))
-    import ifp_production  # noqa: E402 - the production script's measure, not a package
-
     out = {}
     for study in ("ifp-study", "ifp-production"):
         spec = load_sweep(ROOT / "studies" / f"{study.replace('-', '_')}.toml")
