@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 from ifprs.studies.docs import write_section
+from ifprs import stats
 from ifprs.studies import record as study_record
 
 
@@ -48,17 +49,21 @@ def main() -> int:
     ap.add_argument("--sweep", default=str(ROOT / "studies" / "ifp_tank.toml"))
     ap.add_argument("--docs", default=str(ROOT / "docs" / "results.md"))
     ap.add_argument("--record", default=str(ROOT / "studies" / "results" / "ifp-tank"), help="the study's committed record (summary rows)")
+    ap.add_argument("--heading", default="Tank size", help="the docs section to write")
     args = ap.parse_args()
     spec = load_sweep(args.sweep)
     rows, series = study_record.merge(Path(args.record), Path(args.run_dir), spec, study_record.case_series, root=ROOT)
-    base = next((rows.get(case_name(p)) for p in cases(spec) if tank_of(p) == BASE and p["seed"] == spec["fixed"]["seed"]), None)
     ok = lambda r: r is not None and r["status"] == "ok" and r["case"] in series  # noqa: E731
-    # every tank is measured over the preset tank's steady window: the detected windows of
-    # single runs differ by more than the effect sought
-    window = (base["t_steady_start_s"], base["t_steady_end_s"]) if ok(base) else None
+    # the preset tank of each seed: every tank is measured over the steady window of the preset
+    # tank with the same seed (the same placement), and compared with it, so a change is paired
+    # by seed (the detected windows of single runs differ by more than the effect sought)
+    # (a sweep with one fixed seed, the 15 mm study, has one base: its other seed's preset
+    # tank is the change by chance alone)
+    bases = {p["seed"]: rows.get(case_name(p)) for p in cases(spec) if tank_of(p) == BASE and p["seed"] == spec["fixed"].get("seed", p["seed"])}
+    first_seed = min(bases) if bases else None
     m_p = 2650.0 * math.pi / 6 * 0.014**3
 
-    def measure(r: dict) -> dict:
+    def measure(r: dict, window: tuple) -> dict:
         t = series[r["case"]]
         ts, n, v = (t.column(c).to_numpy() for c in ("t_s", "n_test", "mean_speed_m_s"))
         out = t.column("outflow_kg_s").to_numpy()
@@ -71,7 +76,9 @@ def main() -> int:
             "v_t": dict(zip(np.round(ts[late], 6), v[late])),
         }
 
-    ref = measure(base) if window else None
+    refs = {seed: (b, (b["t_steady_start_s"], b["t_steady_end_s"])) for seed, b in bases.items() if ok(b)}
+    refs = {seed: (b, w, measure(b, w)) for seed, (b, w) in refs.items()}
+    paired: dict[tuple, list[tuple[float, float]]] = {}  # tank -> (speed change, production change) per seed
     lines = [
         "| width [m] | below the mouth [m] | above the mouth [m] | seed | fluid cells | status | mean speed [m/s] | change "
         "| production [kg/s] | change | outflow at the mouth [kg/s] | largest change of the mean speed, 0.5 s to the end | wall s per simulated s |",
@@ -84,30 +91,48 @@ def main() -> int:
         sim.close()
         r = rows.get(case_name(p))
         head = f"| {t['tank_width_m']:g} | {t['tank_below_m']:g} | {t['tank_above_m']:g} | {p['seed']} | {cells} "
+        # a seed without its own preset tank (the other seed of the 15 mm study) is compared with the first seed's
+        base, window, ref = refs.get(p["seed"], refs.get(first_seed, (None, None, None)))
         if not ok(r) or ref is None:
             lines.append(head + f"| {'not run' if r is None else r['status'] + ' ' + r.get('error', '')[:60]} | | | | | | | |")
             continue
-        m = measure(r)
+        m = measure(r, window)
         common = sorted(set(m["v_t"]) & set(ref["v_t"]))
         dv = max(abs(m["v_t"][k] / ref["v_t"][k] - 1.0) for k in common) if common else math.nan
         preset = r is base
         ch = (lambda a, b: "(preset)" if preset else f"{100 * (a / b - 1):+.1f} %")  # noqa: E731
+        if not preset and p["seed"] in refs:
+            paired.setdefault(tuple(t.values()), []).append((m["speed"] / ref["speed"] - 1.0, m["production"] / ref["production"] - 1.0))
         lines.append(
             head + f"| ok | {m['speed']:.3f} | {ch(m['speed'], ref['speed'])} | {m['production']:.3f} | {ch(m['production'], ref['production'])} "
             f"| {m['outflow']:.3f} | {'-' if preset else f'{100 * dv:.1f} %'} | {fmt(r['wall_s_per_simulated_s'], '.0f')} |"
         )
-    win = f"{window[0]:.2f}-{window[1]:.2f} s" if window else "(the preset tank has not run)"
+    wins = ", ".join(f"seed {seed}: {w[0]:.2f}-{w[1]:.2f} s" for seed, (_, w, _) in sorted(refs.items())) or "(the preset tank has not run)"
     f = spec["fixed"]
+    seeds = sorted({p["seed"] for p in cases(spec)})
+    sweep_file = Path(args.sweep).resolve().relative_to(ROOT) if Path(args.sweep).resolve().is_relative_to(ROOT) else Path(args.sweep)
     body = (
-        f"Command: `ifprs sweep studies/ifp_tank.toml --resume` (then `.venv/bin/python scripts/ifp_tank.py {args.run_dir}`). "
-        f"{f['angle_deg']:g} degrees, {f['n_particles']} rocks placed at random (seed {f['seed']}), Cd factor {f['cd_factor']:g}, "
+        f"Command: `ifprs sweep {sweep_file} --resume` (then `.venv/bin/python scripts/ifp_tank.py {args.run_dir}"
+        + ("" if sweep_file == Path("studies/ifp_tank.toml") else f" --sweep {sweep_file} --record {Path(args.record).resolve().relative_to(ROOT)} --heading '{args.heading}'")
+        + "`). "
+        f"{f['angle_deg']:g} degrees, {f['n_particles']} rocks placed at random (seed {', '.join(str(x) for x in seeds)}), Cd factor {f['cd_factor']:g}, "
         f"pipe cells {1e3 * f['dx_pipe']:g} mm, tank cells 30 mm, {spec['until_s']:g} s simulated; one tank dimension changed at a time "
-        f"from the preset's; the preset tank once more with another seed gives the change by chance alone. Every tank measured over the preset tank's steady window ({win}): mean speed and production N avg|u| m_p / L "
+        f"from the preset's; a seed without its own preset tank is compared with the first seed's: the change by chance alone. Every tank measured over the steady window of the preset tank with its seed ({wins}): mean speed and production N avg|u| m_p / L "
         "of the test section, and the outflow at the mouth; and the largest relative change of the test section's mean speed "
         "from 0.5 s to the end, snapshot by snapshot. A dimension is large enough when enlarging it changes the mean speed and "
         f"production by less than {100 * TOLERANCE:g} %.\n\n" + "\n".join(lines) + "\n"
     )
-    write_section(Path(args.docs), "Tank size", body)
+    if any(len(v) > 1 for v in paired.values()):
+        body += (
+            "\nEach tank's change against the preset tank of the same seed, over the seeds: mean ± the half-width of its 95 % "
+            "interval (`ifprs.stats`); the tank matters when the interval lies outside +-2 %.\n\n"
+            "| width [m] | below the mouth [m] | above the mouth [m] | seeds | change of the mean speed | change of the production |\n|---:|---:|---:|---:|---:|---:|\n"
+        )
+        for tank, ch in sorted(paired.items()):
+            sp = stats.mean_interval(100 * a for a, _ in ch)
+            pr = stats.mean_interval(100 * b for _, b in ch)
+            body += f"| {tank[0]:g} | {tank[1]:g} | {tank[2]:g} | {len(ch)} | {sp.text('+.1f')} % | {pr.text('+.1f')} % |\n"
+    write_section(Path(args.docs), args.heading, body)
     print("\n".join(lines))
     print(f"wrote {args.docs}")
     return 0
