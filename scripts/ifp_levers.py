@@ -48,7 +48,7 @@ MEASURES = (
     ("outflow_kg_s", "outflow at the mouth [kg/s]", ".3f"),
 )
 # the preset's arguments that make a lever (the rest is the baseline's)
-LEVER_KEYS = ("top_inflow_m_s", "opening_along_m", "opening_half_angle_deg", "pipe_diameter_m", "oval_aspect", "wall_friction")
+LEVER_KEYS = ("top_inflow_m_s", "opening_along_m", "opening_half_angle_deg", "pipe_diameter_m", "oval_aspect", "wall_friction", "open_tank")
 
 
 def fmt(x, spec: str) -> str:
@@ -98,7 +98,9 @@ def main() -> int:
     base_iv = {m: stats.mean_interval(steady(r)[m] for _, r in base) for m, _, _ in MEASURES}
 
     def cell(iv: stats.MeanInterval, f: str) -> str:
-        return iv.text(f, empty="not run")
+        # a value is missing without a steady window (every measure), or without a burst in
+        # it (the burst mass) or without the water's velocity at the rocks (the slip)
+        return iv.text(f, empty="not run", missing="missing")
 
     head = "| lever | seeds | " + " | ".join(h for _, h, _ in MEASURES) + " | wall s per simulated s |"
     lines = [head, "|---|---:|" + "---:|" * len(MEASURES) + "---:|"]

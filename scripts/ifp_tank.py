@@ -60,7 +60,6 @@ def main() -> int:
     # (a sweep with one fixed seed, the 15 mm study, has one base: its other seed's preset
     # tank is the change by chance alone)
     bases = {p["seed"]: rows.get(case_name(p)) for p in cases(spec) if tank_of(p) == BASE and p["seed"] == spec["fixed"].get("seed", p["seed"])}
-    first_seed = min(bases) if bases else None
     m_p = 2650.0 * math.pi / 6 * 0.014**3
 
     def measure(r: dict, window: tuple) -> dict:
@@ -78,6 +77,7 @@ def main() -> int:
 
     refs = {seed: (b, (b["t_steady_start_s"], b["t_steady_end_s"])) for seed, b in bases.items() if ok(b)}
     refs = {seed: (b, w, measure(b, w)) for seed, (b, w) in refs.items()}
+    first_seed = min(refs) if refs else None
     paired: dict[tuple, list[tuple[float, float]]] = {}  # tank -> (speed change, production change) per seed
     lines = [
         "| width [m] | below the mouth [m] | above the mouth [m] | seed | fluid cells | status | mean speed [m/s] | change "

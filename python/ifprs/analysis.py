@@ -319,14 +319,15 @@ def steady_state(
     fed: bool = False,
     d_p: Optional[float] = None,
     rho_p: Optional[float] = None,
+    window_s: float = 0.1,
 ) -> SteadyState:
     """Mean speed and production = N avg|u| m_p / L over the steady window (thesis 5.5.2);
-    ``fed`` for a production-fed run (:func:`detect_phases`). The rock mass is that of
-    ``d_p`` and ``rho_p`` (default: the geometry's rocks)."""
+    ``fed`` for a production-fed run and ``window_s`` its smoothing (:func:`detect_phases`).
+    The rock mass is that of ``d_p`` and ``rho_p`` (default: the geometry's rocks)."""
     d_p = geom.rock_diameter_m if d_p is None else d_p
     rho_p = geom.rock_density_kg_m3 if rho_p is None else rho_p
     s = series or time_series(run, geom)
-    t0, t1 = detect_phases(s, fed=fed)
+    t0, t1 = detect_phases(s, fed=fed, window_s=window_s)
     if t0 is None or t1 is None or t1 <= t0:
         return SteadyState(t0, t1, math.nan, math.nan, math.nan)
     sel = (s.t >= t0) & (s.t <= t1)
@@ -460,14 +461,17 @@ class Outflow:
 def mouth_outflow(run, geom: PipeGeometry, rho_p: Optional[float] = None) -> Outflow:
     """The production measured where the lab measures it, at the mouth.
 
-    A particle leaves the pipe between two snapshots when it is inside the
-    pipe (above the mouth, within the radius) in the first and not in the
-    second (below the mouth, or removed); one that re-enters counts back. Its
-    mass is ``rho_p pi d^3 / 6`` from its ``diameter`` column. Snapshots must be
-    close enough that no particle enters and leaves the pipe in between (at
-    1 m/s and 0.05 s, 5 cm). This is independent of the thesis's
-    ``N avg|u| m_p / L`` (:func:`steady_state`), which equals it in a steady
-    state of uniform speed."""
+    A particle leaves the pipe through its mouth between two snapshots when it
+    is inside the pipe (above the mouth, within the radius) in the first and,
+    in the second, below the mouth, or removed from near the mouth (its last
+    position no farther above the mouth than the fastest particle of the first
+    snapshot travels in the interval, plus a diameter); one that re-enters
+    counts back. A particle that leaves elsewhere (through an opening in the
+    wall, removed there) is not production. Its mass is ``rho_p pi d^3 / 6``
+    from its ``diameter`` column. Snapshots must be close enough that no
+    particle enters and leaves the pipe in between (at 1 m/s and 0.05 s, 5 cm).
+    This is independent of the thesis's ``N avg|u| m_p / L``
+    (:func:`steady_state`), which equals it in a steady state of uniform speed."""
     rho_p = geom.rock_density_kg_m3 if rho_p is None else rho_p
     snaps = sorted(_snapshots(run), key=lambda ts: ts[0])
 
@@ -475,23 +479,33 @@ def mouth_outflow(run, geom: PipeGeometry, rho_p: Optional[float] = None) -> Out
         m = in_pipe(snap, geom)
         ids = snap.column("id").to_numpy()[m]
         d = snap.column("diameter").to_numpy()[m]
-        return dict(zip(ids.tolist(), (rho_p * math.pi / 6 * d**3).tolist()))
+        z = snap.column("z").to_numpy()[m]
+        return dict(zip(ids.tolist(), zip((rho_p * math.pi / 6 * d**3).tolist(), z.tolist())))
 
     ts, rates, cum = [], [], []
     total = 0.0
-    prev_t, prev = -math.inf, None
+    prev_t, prev, prev_reach = -math.inf, None, 0.0
     seen: set = set()  # ids that have been inside: one of them found inside again re-entered
     for t, snap in snaps:
         now = inside(snap)
+        z_all = dict(zip(snap.column("id").to_numpy().tolist(), snap.column("z").to_numpy().tolist()))
         if prev is not None and t > prev_t:
-            left = sum(m for i, m in prev.items() if i not in now)
-            back = sum(m for i, m in now.items() if i not in prev and i in seen)
+            reach = prev_reach * (t - prev_t) + geom.rock_diameter_m
+
+            def through_mouth(i: int, z_prev: float) -> bool:
+                if i in z_all:  # still there, outside the pipe: below the mouth, or out through the wall
+                    return z_all[i] <= geom.mouth_z_m
+                return z_prev - geom.mouth_z_m <= reach  # removed: from near the mouth
+
+            left = sum(m for i, (m, z) in prev.items() if i not in now and through_mouth(i, z))
+            back = sum(m for i, (m, _) in now.items() if i not in prev and i in seen)
             total += left - back
             ts.append(0.5 * (prev_t + t))
             rates.append((left - back) / (t - prev_t))
             cum.append(total)
         seen |= set(now)
         prev_t, prev = t, now
+        prev_reach = float(speed(snap).max()) if snap.num_rows else 0.0
     return Outflow(np.array(ts), np.array(rates), np.array(cum))
 
 
@@ -555,12 +569,15 @@ def slip_velocity(run, geom: PipeGeometry, t_window: Optional[tuple] = None) -> 
     return total / count if count else math.nan
 
 
-def speed_by_size(run, geom: PipeGeometry, t_window: Optional[tuple] = None, max_classes: int = 6) -> list[tuple[float, float, float, int]]:
+def speed_by_size(
+    run, geom: PipeGeometry, t_window: Optional[tuple] = None, max_classes: int = 6, edges_m: Optional[Sequence[float]] = None
+) -> list[tuple[float, float, float, int]]:
     """Mean speed per size class of the test section's rocks over the snapshots inside
-    ``t_window`` (all if None): ``(smallest d, largest d, mean speed [m/s], rock-snapshots)``
+    ``t_window`` (all if None): ``(class's lower d, upper d, mean speed [m/s], rock-snapshots)``
     per class, smallest class first. Up to ``max_classes`` distinct diameters are a class
-    each (rocks of a few sizes); more (a continuous gradation) are split into four classes
-    of equal counts by diameter."""
+    each (rocks of a few sizes, lower = upper); more (a continuous gradation) fall into the
+    bins between ``edges_m`` (so that runs of the same scene share their classes), or without
+    edges into four classes of equal counts."""
     d_all, v_all = [], []
     for t, snap in _snapshots(run):
         if t_window is not None and not (t_window[0] <= t <= t_window[1]):
@@ -575,6 +592,10 @@ def speed_by_size(run, geom: PipeGeometry, t_window: Optional[tuple] = None, max
     if len(sizes) <= max_classes:
         keys = np.round(d, 9)
         return [(float(x), float(x), float(v[keys == x].mean()), int((keys == x).sum())) for x in sizes]
+    if edges_m is not None:
+        e = np.asarray(edges_m, float)
+        k = np.clip(np.searchsorted(e, d, side="right") - 1, 0, len(e) - 2)
+        return [(float(e[j]), float(e[j + 1]), float(v[k == j].mean()), int((k == j).sum())) for j in range(len(e) - 1) if (k == j).any()]
     order = np.argsort(d, kind="stable")
     out = []
     for part in np.array_split(order, 4):
@@ -740,14 +761,24 @@ __all__ = [
 ]
 
 
-def pipe_summary(scene, run_dir, test_length_m: Optional[float] = None) -> dict:
+def _size_edges(scene) -> list[float]:
+    """Four equal bins over the size range of all the scene's rock groups (the classes of
+    :func:`speed_by_size` for a continuous gradation)."""
+    groups = list(scene["particles"] or []) + list(scene["insertion"] or [])
+    ranges = [diameter_range(g["diameter"]) for g in groups]
+    lo, hi = min(r[0] for r in ranges), max(r[1] for r in ranges)
+    return np.linspace(lo, hi, 5).tolist() if hi > lo else [lo, lo]
+
+
+def pipe_summary(scene, run_dir, test_length_m: Optional[float] = None, window_s: float = 0.1) -> dict:
     """The measurements of one inclined-fall-pipe run (thesis 5.5.2 and the
     cluster statistics): steady window, mean speed, production, particles in
     the test section, flow classes, lateral spread, clusters. ``run_dir`` is
     the Parquet directory of the run. In the steady window also: the rocks' mean axial slip
     against the water at them (:func:`slip_velocity`) and the bursts at the mouth
     (:func:`mouth_bursts`). ``test_length_m``: the test section (default: the lab's, see
-    :meth:`PipeGeometry.of`)."""
+    :meth:`PipeGeometry.of`); ``window_s``: the steady window's smoothing (:func:`detect_phases`;
+    a pipe scaled from the lab's by Froude similarity scales it by the square root of the scale)."""
 
     geom = PipeGeometry.of(scene, test_length_m)
     run = read_series(run_dir)
@@ -757,7 +788,7 @@ def pipe_summary(scene, run_dir, test_length_m: Optional[float] = None) -> dict:
     series = time_series(run, geom)
     # a scene that inserts rocks during the run is production-fed
     fed = "insertion" in scene and bool(scene["insertion"])
-    ss = steady_state(run, geom, series=series, fed=fed, d_p=d_p)
+    ss = steady_state(run, geom, series=series, fed=fed, d_p=d_p, window_s=window_s)
     window = (ss.t_start_s, ss.t_end_s) if ss.t_start_s is not None and ss.t_end_s is not None and ss.t_end_s > ss.t_start_s else None
     fc = classify(run, geom=geom, t_window=window)
     mouth = mouth_outflow(run, geom)
@@ -783,7 +814,7 @@ def pipe_summary(scene, run_dir, test_length_m: Optional[float] = None) -> dict:
         "cluster_gap_m": mean([c.mean_gap_m for c in sel if not math.isnan(c.mean_gap_m)]),
         "slip_m_s": slip_velocity(run, geom, window) if window is not None else math.nan,
         # per size class: [smallest d, largest d, mean speed, rock-snapshots] (JSON)
-        "speed_by_size": json.dumps(speed_by_size(run, geom, window)) if window is not None else "[]",
+        "speed_by_size": json.dumps(speed_by_size(run, geom, window, edges_m=_size_edges(scene))) if window is not None else "[]",
         "bursts": bursts.n_bursts,
         "burst_mass_kg": bursts.mean_mass_kg,
         "burst_max_kg": bursts.max_mass_kg,

@@ -11,6 +11,9 @@ from typing import Optional, Sequence
 
 from .errors import SceneError
 from .scene import Scene
+from .scene_schema import _distribution
+
+_SIZE = _distribution()
 
 WATER = {"density_kg_m3": 998.2, "kinematic_viscosity_m2_s": 1.0035e-6}
 
@@ -125,8 +128,11 @@ def ifp_gravity(angle_deg: float, g: float = 9.81) -> list[float]:
 def _mean_volume(dist: dict) -> float:
     """The mean volume [m^3] of a rock drawn from the size distribution ``dist`` (a scene's
     ``diameter`` table): exact for a constant or uniform diameter, by a fine quadrature of the
-    resolved distribution's density otherwise."""
+    truncated normal's density."""
     kind = dist.get("kind", "constant")
+    if kind not in ("constant", "uniform", "normal"):
+        raise SceneError(f"diameter.kind = {kind!r}: the preset counts rocks for constant, uniform or normal sizes only (give n_particles in a scene file for the others)", key="diameter", value=kind, limit="constant, uniform or normal")
+    dist = _SIZE.resolve(dist, "diameter")  # the schema's defaults for keys left out
     if kind == "constant":
         return math.pi / 6 * float(dist["diameter_m"]) ** 3
     if kind == "uniform":
@@ -137,7 +143,7 @@ def _mean_volume(dist: dict) -> float:
         ds = [a + (b - a) * (i + 0.5) / 2000 for i in range(2000)]
         w = [math.exp(-0.5 * ((d - mu) / sd) ** 2) if sd > 0 else float(abs(d - mu) < (b - a) / 2000) for d in ds]
         return math.pi / 6 * sum(wi * d**3 for wi, d in zip(w, ds)) / sum(w)
-    raise SceneError(f"diameter.kind = {kind!r}: the preset counts rocks for constant, uniform or normal sizes only", key="diameter", value=kind, limit="constant, uniform or normal")
+    raise AssertionError(kind)  # refused above
 
 
 def inclined_fall_pipe(
@@ -168,6 +174,7 @@ def inclined_fall_pipe(
     opening_along_m: Optional[Sequence[float]] = None,
     opening_half_angle_deg: float = 30.0,
     wall_friction: Optional[float] = None,
+    open_tank: bool = False,
     sizes_m: Optional[Sequence[float]] = None,
     diameter: Optional[dict] = None,
 ) -> Scene:
@@ -209,7 +216,12 @@ def inclined_fall_pipe(
     pipe: the channel reaches the grid's +x face, which is open (still water at
     its hydrostatic pressure), and so does the tank's +x side, so the water
     the rocks draw in through the hole can leave at the mouth. A rock that
-    leaves through the hole is removed where it leaves the grid.
+    leaves through the hole is removed once its centre is past the wall (and
+    is not counted as production at the mouth, ``analysis.mouth_outflow``).
+
+    ``open_tank`` opens the tank's +x side as the two levers above do (an open
+    face at still water's hydrostatic pressure), without either: the control
+    case that tells a lever's effect from that of the open side.
 
     ``sizes_m`` places (or feeds) rocks of several sizes at once (thesis 8.2: "3
     sizes would probably suffice"), each size with an equal share of the rock
@@ -289,6 +301,9 @@ def inclined_fall_pipe(
         geometry[1] = {**geometry[1], "upper_m": [half + 1.0, half, tank_above_m]}
         grid["boundaries"] = {**grid["boundaries"], "z_hi": "inflow", "x_hi": "open"}
         grid["inflow_m_s"] = {"z_hi": [0.0, 0.0, -float(top_inflow_m_s)]}
+    if open_tank and top_inflow_m_s == 0.0:
+        geometry[1] = {**geometry[1], "upper_m": [half + 1.0, half, tank_above_m]}
+        grid["boundaries"] = {**grid["boundaries"], "x_hi": "open"}
     pipe_wall = {"shape": "pipe", "start_m": [0.0, 0.0, 0.0], "end_m": [0.0, 0.0, L], "radius_m": R, "cap_start": False, "cap_end": True}
     if opening_along_m is not None:
         z0, z1 = float(opening_along_m[0]), float(opening_along_m[1])
@@ -298,6 +313,11 @@ def inclined_fall_pipe(
         geometry[1] = {**geometry[1], "upper_m": [half + 1.0, half, tank_above_m]}
         grid["boundaries"] = {**grid["boundaries"], "x_hi": "open"}
         pipe_wall["openings"] = [{"along_m": [z0, z1], "toward": [1.0, 0.0, 0.0], "half_angle_deg": float(opening_half_angle_deg)}]
+        # a rock whose centre has passed the wall through the hole leaves the simulation (the
+        # tank's +x plane would hold it in the channel, and the pipe's outside is no DEM wall)
+        lost = [{"region": {"shape": "box", "lower_m": [r_out, -chord - d_p, z0 - d_p], "upper_m": [half + 1.0, chord + d_p, z1 + d_p]}}]
+    else:
+        lost = []
     if oval_aspect != 1.0:
         oval = {"semi_axes_m": semi, "major_axis": [0.0, 1.0, 0.0]}
         geometry[0] = {"shape": "elliptic_cylinder", "start_m": [0.0, 0.0, -1e-9], "end_m": geometry[0]["end_m"], **oval, "role": "fluid"}
@@ -330,6 +350,8 @@ def inclined_fall_pipe(
         classes = [(dict(diameter), 1.0)]
     else:
         classes = [({"kind": "constant", "diameter_m": d_p}, 1.0)]
+    if (sizes_m is not None or diameter is not None) and production_kg_s is None and rock_volume <= 0.0:
+        raise SceneError("sizes_m / diameter: no rock volume to share (give concentration, or n_particles > 0)", key="concentration", value=concentration, limit="> 0")
     for dist, share in classes:
         if production_kg_s is None:
             count = int(n_particles)
@@ -347,6 +369,7 @@ def inclined_fall_pipe(
             )
     # particles that have fallen well below the mouth leave the simulation
     removal.append({"region": {"shape": "half_space", "point_m": [0.0, 0.0, -0.5 * tank_below_m], "normal": [0.0, 0.0, -1.0]}})
+    removal.extend(lost)
     rock = {"name": "rock", "density_kg_m3": rho_p, "cd_factor": cd_factor, "youngs_modulus_pa": youngs_modulus_pa, "poisson_ratio": 0.25, "restitution": 0.5, "sliding_friction": 0.5}
     materials, pairs = [rock], []
     if wall_friction is not None:
@@ -367,6 +390,8 @@ def inclined_fall_pipe(
         what += f" opening {opening_along_m[0]:g}-{opening_along_m[1]:g} m"
     if wall_friction is not None:
         what += f" wall friction {wall_friction:g}"
+    if open_tank:
+        what += " open tank"
     return Scene(
         {
             "name": f"ifp_{angle_deg:g}deg_{what.replace(' ', '_')}",
@@ -404,7 +429,8 @@ def field_fall_pipe(scale: float = 8.0, **lab) -> Scene:
     thesis's 120 mm x 2.88 m pipe, 14 mm rocks); every length is multiplied by ``scale``
     (``scale = 8``: a 0.96 m x 23 m pipe, 112 mm rocks, 60 mm pipe cells), every time
     (``dt_s``, ``end_s``, the snapshot interval) and speed (``top_inflow_m_s``) by
-    ``sqrt(scale)``, a production by ``scale**2.5``, and the rocks' Young's modulus by
+    ``sqrt(scale)``, a production by ``scale**2.5``, the sizes of ``sizes_m`` and
+    ``diameter`` by ``scale``, and the rocks' Young's modulus by
     ``scale`` (a Hertz contact's overlap then keeps its ratio to the diameter and its
     duration scales as the flow's time, so the DEM is exactly similar). The rock count
     and the concentration stay. Gravity, densities and the water's viscosity stay too:
@@ -435,6 +461,10 @@ def field_fall_pipe(scale: float = 8.0, **lab) -> Scene:
         args["top_inflow_m_s"] = args["top_inflow_m_s"] * root
     if args.get("opening_along_m") is not None:
         args["opening_along_m"] = [z * scale for z in args["opening_along_m"]]
+    if args.get("sizes_m") is not None:
+        args["sizes_m"] = [d * scale for d in args["sizes_m"]]
+    if args.get("diameter") is not None:
+        args["diameter"] = {k: (v * scale if k.endswith("_m") else v) for k, v in args["diameter"].items()}
     sc = inclined_fall_pipe(**args).to_dict()
     sc["output"]["every_s"] = sc["output"]["every_s"] * root
     # the impact speed that sets the DEM sub-step (a floor, 1 m/s by default) is a speed too

@@ -88,13 +88,13 @@ class MeanInterval:
     def high(self) -> float:
         return self.mean + self.half_width
 
-    def text(self, spec: str = ".3f", std: bool = False, empty: str = "-") -> str:
+    def text(self, spec: str = ".3f", std: bool = False, empty: str = "-", missing: str = "without a steady window") -> str:
         """The interval for a table: ``mean ± half-width`` (and ``(s std)`` with ``std``),
-        ``mean (1 seed)`` for one value, ``empty`` for none (``no steady window`` when every
-        value was missing), and how many values were missing."""
-        miss = f"; {self.n_missing} without a steady window" if self.n_missing else ""
+        ``mean (1 seed)`` for one value, ``empty`` for none, and how many values were missing
+        (``missing`` says why; only missing values: ``none`` and that reason)."""
+        miss = f"; {self.n_missing} {missing}" if self.n_missing else ""
         if self.n == 0:
-            return "no steady window" if self.n_missing else empty
+            return f"none: {self.n_missing} {missing}" if self.n_missing else empty
         if self.n == 1:
             return f"{format(self.mean, spec)} (1 seed{miss})"
         sd = f"s {format(self.std, spec)}" if std else ""

@@ -66,9 +66,9 @@ from .simulation import Simulation
 
 ALLOWED_KEYS = {"name", "preset", "scene", "output", "until_s", "fixed", "grid", "extra", "snapshot_every_s", "threads_per_case", "checkpoints", "analysis"}
 #: Keys of a sweep's ``[analysis]`` table: the measurement's settings of the pipe summary
-#: (``test_length_m``: the test section, default the lab's 1.44 m; a pipe scaled from the
-#: lab needs its own).
-ANALYSIS_KEYS = {"test_length_m"}
+#: (``test_length_m``: the test section, default the lab's 1.44 m; ``window_s``: the steady
+#: window's smoothing, default 0.1 s; a pipe scaled from the lab needs its own).
+ANALYSIS_KEYS = {"test_length_m", "window_s"}
 
 
 def load_sweep(path: str | Path) -> dict:
@@ -105,9 +105,10 @@ def check_sweep(spec: dict, base: Path = Path(".")) -> dict:
     bad = sorted(set(out["analysis"]) - ANALYSIS_KEYS)
     if bad:
         raise SceneError(f"unknown key 'analysis.{bad[0]}' in the sweep file; allowed: {', '.join(sorted(ANALYSIS_KEYS))}")
-    tl = out["analysis"].get("test_length_m")
-    if tl is not None and not (isinstance(tl, (int, float)) and tl > 0):
-        raise SceneError(f"sweep.analysis.test_length_m = {tl!r} must be a positive length in metres")
+    for k, what in (("test_length_m", "length in metres"), ("window_s", "time in seconds")):
+        v = out["analysis"].get(k)
+        if v is not None and not (isinstance(v, (int, float)) and v > 0):
+            raise SceneError(f"sweep.analysis.{k} = {v!r} must be a positive {what}")
     if "until_s" in out and not (isinstance(out["until_s"], (int, float)) and out["until_s"] > 0):
         raise SceneError(f"sweep.until_s = {out['until_s']!r} must be a positive time in seconds")
     if "scene" in out:

@@ -251,3 +251,14 @@ def test_speed_by_size_gives_each_of_a_few_sizes_its_mean_speed_and_splits_a_gra
     assert all(a[1] <= b[0] for a, b in zip(four, four[1:]))
     assert [v for _, _, v, _ in four] == pytest.approx([10.0 * np.sort(dd)[10 * k : 10 * k + 10].mean() for k in range(4)])
     assert an.speed_by_size(snap([2.0], t=0.1), LAB) == []  # nobody in the test section
+
+
+def test_a_rock_that_leaves_through_the_wall_is_not_production_at_the_mouth():
+    m_p = 2650.0 * math.pi / 6 * 0.014**3
+    # rock 0 leaves through the mouth; rock 1 goes out through a hole 2 m up (outside the radius), rock 2
+    # vanishes there (removed in the hole's channel); rock 3 is removed just after passing the mouth
+    t0 = snap([0.02, 2.0, 2.0, 0.01], x=[-0.053, 0.05, 0.05, -0.053], w=[-0.5] * 4, t=0.0)
+    t1 = snap([-0.01, 2.0], x=[-0.053, 0.09], w=[-0.5, 0.0], t=0.05)
+    t1 = t1.set_column(0, "id", pa.array(np.array([0, 1], dtype=np.uint64)))
+    out = an.mouth_outflow(pa.concat_tables([t0, t1]), LAB)
+    assert out.cumulative_kg.tolist() == pytest.approx([2 * m_p])  # rocks 0 and 3 only

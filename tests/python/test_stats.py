@@ -111,4 +111,5 @@ def test_an_interval_reads_as_mean_plus_minus_half_width_and_says_what_is_missin
     assert iv.text(".2f", std=True) == f"2.00 ± {half:.2f} (s 1.00; 1 without a steady window)"
     assert stats.mean_interval([4.0]).text(".1f") == "4.0 (1 seed)"
     assert stats.mean_interval([]).text(empty="not run") == "not run"
-    assert stats.mean_interval([None]).text() == "no steady window"
+    assert stats.mean_interval([None]).text() == "none: 1 without a steady window"
+    assert stats.mean_interval([1.0, None]).text(".1f", missing="without a burst") == "1.0 (1 seed; 1 without a burst)"

@@ -41,11 +41,14 @@
 //! cylinder) lies in the window feels no cylinder there but the window's rim:
 //! the closest point of each of its four edges within reach, one contact per
 //! edge (a rock wider than the hole rests on the edges it touches). A corner
-//! belongs to the arcs only, so no contact is counted twice. A centre outside
-//! the radius feels the rims too, from outside (a rock that left through the
-//! hole bounces off its lip). Where the wall point leaves the window the rim
-//! contact and the cylinder contact coincide (same point, normal and
-//! distance), so the force is continuous across the edge.
+//! is counted once: by the straight edge when the centre lies between the
+//! arcs along the axis, else by the arc. A centre outside the radius feels
+//! the rims too, from outside (a rock that left through the hole bounces off
+//! its lip). Where the wall point leaves the window the rim contact that
+//! takes over from the cylinder has the same point, normal and distance, so
+//! that normal force is continuous across the edge; the other rim edges in
+//! reach appear or vanish there, and the tangential spring restarts (a rim
+//! has its own history key). Two windows of one pipe must not overlap.
 
 use crate::error::{ensure, DemError};
 use crate::mesh::TriMeshWall;
@@ -183,18 +186,26 @@ impl Window {
                 });
             }
         };
-        // the arcs: the azimuth of `rho` clamped to [-beta, beta]
+        // the arcs: the azimuth of `rho` clamped to [-beta, beta]; clamped, the
+        // arc's closest point is a corner, which is the straight edge's when
+        // the centre lies between the arcs along the axis (the straight edge
+        // has a closer point then, and the corner is counted once)
         let (cd, cw) = (rho.dot(&self.d), rho.dot(&self.w));
-        let arc_dir = if cd >= self.cos_b {
-            rho
-        } else {
-            self.cos_b * self.d + self.sin_b.copysign(cw) * self.w
-        };
-        hit(a + self.s0 * e + radius * arc_dir, key0);
-        hit(a + self.s1 * e + radius * arc_dir, key0 + 1);
+        let between = self.s0 < s && s < self.s1;
+        let straight = self.beta < std::f64::consts::PI;
+        let inside_azimuth = cd >= self.cos_b;
+        if inside_azimuth || !(between && straight) {
+            let arc_dir = if inside_azimuth {
+                rho
+            } else {
+                self.cos_b * self.d + self.sin_b.copysign(cw) * self.w
+            };
+            hit(a + self.s0 * e + radius * arc_dir, key0);
+            hit(a + self.s1 * e + radius * arc_dir, key0 + 1);
+        }
         // the straight edges along the axis, strictly between the arcs (a full
         // ring, beta = pi, has none)
-        if self.beta < std::f64::consts::PI && self.s0 < s && s < self.s1 {
+        if straight && between {
             let on_axis = a + s * e;
             hit(
                 on_axis + radius * (self.cos_b * self.d - self.sin_b * self.w),
@@ -349,7 +360,7 @@ impl Geom {
                 let len = (b - a).norm();
                 ensure!(len > 0.0, bad("|b - a|", len, "> 0 m"));
                 let e = (b - a) / len;
-                let mut windows = Vec::with_capacity(openings.len());
+                let mut windows: Vec<Window> = Vec::with_capacity(openings.len());
                 for o in openings {
                     let [s0, s1] = o.along;
                     ensure!(
@@ -377,6 +388,19 @@ impl Geom {
                         )
                     );
                     let d = across / l;
+                    // two windows must not overlap: the rims of one would lie in the other's hole
+                    for w in &windows {
+                        let axial = s0 < w.s1 && w.s0 < s1;
+                        let apart = d.dot(&w.d).clamp(-1.0, 1.0).acos();
+                        ensure!(
+                            !(axial && apart < o.half_angle + w.beta),
+                            bad(
+                                "openings[]",
+                                apart,
+                                "windows apart: no two overlap along the axis and in azimuth"
+                            )
+                        );
+                    }
                     windows.push(Window {
                         s0,
                         s1,
@@ -960,6 +984,31 @@ mod tests {
     }
 
     #[test]
+    fn a_corner_seen_from_outside_is_one_contact_on_either_side_of_the_arc() {
+        let g = windowed_pipe();
+        // outside the radius, 1 degree beyond the straight edge at +30 degrees, just
+        // past the lower arc's axial position (between the arcs) and just before it
+        let at = |z: Real| {
+            let phi = 31f64.to_radians();
+            Vec3::new(0.065 * phi.cos(), 0.065 * phi.sin(), z)
+        };
+        let between = collect(&g, at(0.4005), 0.01);
+        assert_eq!(
+            between.iter().map(|h| h.key).collect::<Vec<_>>(),
+            vec![8],
+            "{between:?}"
+        );
+        let below = collect(&g, at(0.3995), 0.01);
+        assert_eq!(
+            below.iter().map(|h| h.key).collect::<Vec<_>>(),
+            vec![5],
+            "{below:?}"
+        );
+        // on either side the closest rim point is (nearly) the corner: the distances agree
+        assert!((between[0].dist - below[0].dist).abs() < 1e-3);
+    }
+
+    #[test]
     fn a_rock_that_left_through_the_window_feels_its_lip_from_outside() {
         let g = windowed_pipe();
         // just outside the radius, next to the window's arc at s = 0.6
@@ -1082,6 +1131,44 @@ mod tests {
                 Err(DemError::InvalidWall {
                     index: 3, field: f, ..
                 }) => assert_eq!(f, field),
+                other => panic!("{o:?}: {other:?}"),
+            }
+        }
+        // two windows that overlap are refused; two side by side or one above the other are not
+        let two = |b: PipeOpening| Wall::Pipe {
+            a: Vec3::zeros(),
+            b: Vec3::new(0.0, 0.0, 1.0),
+            radius: 0.06,
+            cap_a: false,
+            cap_b: false,
+            openings: vec![ok, b],
+        };
+        let beside = PipeOpening {
+            toward: Vec3::new(-1.0, 0.0, 0.0),
+            ..ok
+        };
+        assert!(Geom::new(&two(beside), 0).is_ok());
+        let above = PipeOpening {
+            along: [0.3, 0.4],
+            ..ok
+        };
+        assert!(Geom::new(&two(above), 0).is_ok());
+        for o in [
+            PipeOpening {
+                along: [0.25, 0.35],
+                ..ok
+            },
+            PipeOpening {
+                toward: Vec3::new(1.0, 0.5, 0.0),
+                ..ok
+            },
+        ] {
+            match Geom::new(&two(o), 3) {
+                Err(DemError::InvalidWall {
+                    index: 3,
+                    field: "openings[]",
+                    ..
+                }) => {}
                 other => panic!("{o:?}: {other:?}"),
             }
         }

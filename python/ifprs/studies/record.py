@@ -65,10 +65,10 @@ def case_series(run_dir: Path, case: str, test_length_m: Optional[float] = None)
     )
 
 
-def refresh_summaries(record: Path, run_dir: Path, test_length_m: Optional[float] = None) -> int:
+def refresh_summaries(record: Path, run_dir: Path, test_length_m: Optional[float] = None, window_s: float = 0.1) -> int:
     """Measures the ``ok`` rows of the record again (``analysis.pipe_summary``) from the
     snapshots of their cases still in ``run_dir``, so that measures added to the summary
-    after a case ran reach its row (``test_length_m``: the test section, as in the sweep's
+    after a case ran reach its row (``test_length_m``, ``window_s``: as in the sweep's
     ``[analysis]``); saves the record and returns how many rows were refreshed. Rows whose case directory is gone keep their measures."""
     rows, series = load(record)
     n = 0
@@ -78,7 +78,7 @@ def refresh_summaries(record: Path, run_dir: Path, test_length_m: Optional[float
             continue
         try:
             scene = Scene.load(case_dir / "scene.toml")
-            fresh = an.pipe_summary(scene, case_dir, test_length_m)
+            fresh = an.pipe_summary(scene, case_dir, test_length_m, window_s)
         except Exception:  # noqa: BLE001 - no snapshots left: the row stays as it was
             continue
         rows[case] = {**r, **fresh}
