@@ -168,20 +168,15 @@ def main() -> int:
     args = ap.parse_args()
     spec = load_sweep(args.sweep)
     run_dir = Path(args.run_dir)
-    study_record.merge(Path(args.record), run_dir, spec, study_record.case_series, root=ROOT)
-    # measures added to the summary since a case ran (slip, bursts) from the snapshots still here
-    print(f"{study_record.refresh_summaries(Path(args.record), run_dir)} rows measured again from {run_dir}")
-    rows, _series = study_record.load(Path(args.record))
+    # measures added to the summary since a case ran (slip, bursts) come from the snapshots still here
+    rows, _series = study_record.update(Path(args.record), run_dir, spec, root=ROOT)
 
     groups: dict[tuple, list[tuple[int, dict]]] = {}
     for p in cases(spec):
         groups.setdefault(group_key(p), [])
         r = rows.get(case_name(p))
         if r is not None and r["status"] == "ok":
-            if r.get("mean_speed_m_s") is None or math.isnan(r["mean_speed_m_s"]):
-                # no steady window: the summary's flow-class measures then cover the whole run
-                # (start-up and burst included), not a steady state; none of its measures count
-                r = {**r, **{m: math.nan for m, _, _ in MEASURES}}
+            r = {**r, **study_record.steady_only(r, [m for m, _, _ in MEASURES])}
             groups[group_key(p)].append((int(p["seed"]), r))
     n_cases = len(cases(spec))
     n_ok = sum(len(v) for v in groups.values())
@@ -232,7 +227,7 @@ def main() -> int:
         "n - 1 degrees of freedom, `ifprs.stats.mean_interval`), and in brackets the seed-to-seed standard deviation s. "
         "A single run of another model or setting differs from one of these cases beyond the seeds' spread when the "
         "difference exceeds t s sqrt(2) (both single runs), or t s sqrt(1 + 1/n) against the mean of n seeds "
-        f"(`stats.exceeds_spread`). One engine thread per case, two cases at a time; engine {git_commit(ROOT)}, {cpu_model()}.\n\n"
+        f"(`stats.exceeds_spread`). One engine thread per case, two cases at a time (the cost column is a load-dependent wall time, not a benchmark: part of the study ran beside a CI build); engine {git_commit(ROOT)}, {cpu_model()}.\n\n"
         + "\n".join(lines)
         + "\n\nPer seed (mean speed [m/s] and dispersion index):\n\n"
         + "\n".join(per_seed)

@@ -57,9 +57,7 @@ def fmt(x, spec: str) -> str:
 
 def steady(r: dict) -> dict:
     """A row's measures, all missing when the case found no steady window."""
-    if r.get("mean_speed_m_s") is None or math.isnan(r["mean_speed_m_s"]):
-        return {m: math.nan for m, _, _ in MEASURES}
-    return {m: r.get(m, math.nan) for m, _, _ in MEASURES}
+    return study_record.steady_only(r, [m for m, _, _ in MEASURES])
 
 
 def baseline_rows(fixed: dict) -> list[tuple[int, dict]]:
@@ -83,9 +81,7 @@ def main() -> int:
     spec = load_sweep(args.sweep)
     run_dir = Path(args.run_dir)
     record = Path(args.record)
-    study_record.merge(record, run_dir, spec, study_record.case_series, root=ROOT)
-    study_record.refresh_summaries(record, run_dir)
-    rows, _ = study_record.load(record)
+    rows, _ = study_record.update(record, run_dir, spec, root=ROOT)
 
     levers: dict[str, list[tuple[int, dict]]] = {}
     for p in cases(spec):

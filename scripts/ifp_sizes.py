@@ -58,9 +58,7 @@ def main() -> int:
     args = ap.parse_args()
     spec = load_sweep(args.sweep)
     run_dir, record = Path(args.run_dir), Path(args.record)
-    study_record.merge(record, run_dir, spec, study_record.case_series, root=ROOT)
-    study_record.refresh_summaries(record, run_dir)
-    rows, series = study_record.load(record)
+    rows, series = study_record.update(record, run_dir, spec, root=ROOT)
     eb_rows, eb_series = study_record.load(ROOT / "studies" / "results" / "ifp-error-bars")
 
     groups: dict[str, list[dict]] = {}

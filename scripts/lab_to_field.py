@@ -69,10 +69,7 @@ def main() -> int:
     args = ap.parse_args()
     spec = load_sweep(args.sweep)
     run_dir, record = Path(args.run_dir), Path(args.record)
-    tl = spec["analysis"].get("test_length_m")
-    study_record.merge(record, run_dir, spec, lambda d, c: study_record.case_series(d, c, tl), root=ROOT)
-    study_record.refresh_summaries(record, run_dir, tl, spec["analysis"].get("window_s", 0.1))
-    rows, _ = study_record.load(record)
+    rows, _ = study_record.update(record, run_dir, spec, root=ROOT)
     f = spec["fixed"]
     scale, d_lab, rho_p = float(f["scale"]), 0.014, 2650.0
 

@@ -109,9 +109,7 @@ class PipeGeometry:
         if not groups:
             raise SceneError(f"scene {scene['name']!r} has no particles or insertion: no rocks to measure", key="particles")
         mats = {m["name"]: m for m in scene["materials"]}
-        # the size range of all groups together (one group: its own; several sizes: the smallest to the largest)
-        ranges = [diameter_range(g["diameter"]) for g in groups]
-        lo, hi = min(r[0] for r in ranges), max(r[1] for r in ranges)
+        lo, hi = _size_range(groups)
         s, e = pipe["start_m"], pipe["end_m"]
         g = scene["gravity_m_s2"]
         cross = math.hypot(g[0], g[1])
@@ -761,12 +759,17 @@ __all__ = [
 ]
 
 
+def _size_range(groups: Sequence[Any]) -> tuple[float, float]:
+    """The size range [m] of rock groups together (one group: its own; several: the smallest
+    to the largest diameter any of them draws)."""
+    ranges = [diameter_range(g["diameter"]) for g in groups]
+    return min(r[0] for r in ranges), max(r[1] for r in ranges)
+
+
 def _size_edges(scene) -> list[float]:
     """Four equal bins over the size range of all the scene's rock groups (the classes of
     :func:`speed_by_size` for a continuous gradation)."""
-    groups = list(scene["particles"] or []) + list(scene["insertion"] or [])
-    ranges = [diameter_range(g["diameter"]) for g in groups]
-    lo, hi = min(r[0] for r in ranges), max(r[1] for r in ranges)
+    lo, hi = _size_range(list(scene["particles"] or []) + list(scene["insertion"] or []))
     return np.linspace(lo, hi, 5).tolist() if hi > lo else [lo, lo]
 
 

@@ -88,6 +88,26 @@ def refresh_summaries(record: Path, run_dir: Path, test_length_m: Optional[float
     return n
 
 
+def update(record: Path, run_dir: Path, spec: dict, root: Optional[Path] = None) -> tuple[dict, dict]:
+    """The record of ``spec``'s study brought up to date from ``run_dir`` and returned as
+    (rows, series): :func:`merge` with :func:`case_series`, then :func:`refresh_summaries`,
+    both measuring as the sweep's ``[analysis]`` table says (test section, smoothing)."""
+    a = spec.get("analysis", {})
+    tl, ws = a.get("test_length_m"), a.get("window_s", 0.1)
+    merge(record, run_dir, spec, lambda d, c: case_series(d, c, tl), root=root)
+    refresh_summaries(record, run_dir, tl, ws)
+    return load(record)
+
+
+def steady_only(row: dict, keys) -> dict:
+    """The measures ``keys`` of a summary row, every one NaN when its case found no steady
+    window (the flow-class measures then cover the whole run, start-up and burst included)."""
+    v = row.get("mean_speed_m_s")
+    if v is None or math.isnan(v):
+        return {k: math.nan for k in keys}
+    return {k: row.get(k, math.nan) for k in keys}
+
+
 def as_series(t: pa.Table) -> an.Series:
     """A recorded series as ``analysis.Series`` (for ``detect_phases``, ``steady_state``, ``plots.speed_bands``)."""
     bands = np.column_stack([t.column(f"q{k}").to_numpy() for k in range(5)])
