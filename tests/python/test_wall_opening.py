@@ -71,7 +71,7 @@ def test_without_the_opening_the_hole_is_shut_and_the_balance_is_refused():
     # the same scene with no opening: the water has no way out, and the engine says so
     sc = holed_pipe_scene()
     sc["fluid"]["geometry"].pop()
-    with pytest.raises(SceneError, match="open"):
+    with pytest.raises(SceneError, match="no open face with open area drains"):
         Simulation(sc, threads=1).step(1)
 
 

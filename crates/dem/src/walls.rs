@@ -875,22 +875,31 @@ mod tests {
         }
     }
 
+    /// The pipe of the opening tests: along +z from the origin, 1 m long,
+    /// radius 0.06 m, open at the start, with `openings`.
+    fn z_pipe(cap_b: bool, openings: Vec<PipeOpening>) -> Wall {
+        Wall::Pipe {
+            a: Vec3::zeros(),
+            b: Vec3::new(0.0, 0.0, 1.0),
+            radius: 0.06,
+            cap_a: false,
+            cap_b,
+            openings,
+        }
+    }
+
     /// A pipe along +z (radius 0.06 m, 1 m long) with a window on the +x side:
     /// 0.4-0.6 m along the axis, 30 degrees either side of +x.
     fn windowed_pipe() -> Geom {
         Geom::new(
-            &Wall::Pipe {
-                a: Vec3::zeros(),
-                b: Vec3::new(0.0, 0.0, 1.0),
-                radius: 0.06,
-                cap_a: false,
-                cap_b: true,
-                openings: vec![PipeOpening {
+            &z_pipe(
+                true,
+                vec![PipeOpening {
                     along: [0.4, 0.6],
                     toward: Vec3::new(2.0, 0.0, 0.5), // its axial part is ignored
                     half_angle: 30f64.to_radians(),
                 }],
-            },
+            ),
             0,
         )
         .unwrap()
@@ -1027,31 +1036,16 @@ mod tests {
         use ifprs_core::rng::Rng;
         // the same pipe with a window far away (at the top, facing -x) gives the
         // same hits as without one everywhere below 0.7 m
-        let plain = Geom::new(
-            &Wall::Pipe {
-                a: Vec3::zeros(),
-                b: Vec3::new(0.0, 0.0, 1.0),
-                radius: 0.06,
-                cap_a: false,
-                cap_b: true,
-                openings: Vec::new(),
-            },
-            0,
-        )
-        .unwrap();
+        let plain = Geom::new(&z_pipe(true, Vec::new()), 0).unwrap();
         let holed = Geom::new(
-            &Wall::Pipe {
-                a: Vec3::zeros(),
-                b: Vec3::new(0.0, 0.0, 1.0),
-                radius: 0.06,
-                cap_a: false,
-                cap_b: true,
-                openings: vec![PipeOpening {
+            &z_pipe(
+                true,
+                vec![PipeOpening {
                     along: [0.8, 0.9],
                     toward: Vec3::new(-1.0, 0.0, 0.0),
                     half_angle: 0.5,
                 }],
-            },
+            ),
             0,
         )
         .unwrap();
@@ -1076,14 +1070,7 @@ mod tests {
 
     #[test]
     fn openings_outside_the_pipe_or_of_no_width_are_refused() {
-        let pipe = |o: PipeOpening| Wall::Pipe {
-            a: Vec3::zeros(),
-            b: Vec3::new(0.0, 0.0, 1.0),
-            radius: 0.06,
-            cap_a: false,
-            cap_b: false,
-            openings: vec![o],
-        };
+        let pipe = |o: PipeOpening| z_pipe(false, vec![o]);
         let ok = PipeOpening {
             along: [0.2, 0.3],
             toward: Vec3::new(1.0, 0.0, 0.0),
@@ -1135,14 +1122,7 @@ mod tests {
             }
         }
         // two windows that overlap are refused; two side by side or one above the other are not
-        let two = |b: PipeOpening| Wall::Pipe {
-            a: Vec3::zeros(),
-            b: Vec3::new(0.0, 0.0, 1.0),
-            radius: 0.06,
-            cap_a: false,
-            cap_b: false,
-            openings: vec![ok, b],
-        };
+        let two = |b: PipeOpening| z_pipe(false, vec![ok, b]);
         let beside = PipeOpening {
             toward: Vec3::new(-1.0, 0.0, 0.0),
             ..ok
