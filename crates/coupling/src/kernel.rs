@@ -388,9 +388,26 @@ fn support_cells<const DENS: bool>(
     pos: [Real; 3],
     radius: Real,
     out: &mut Weights,
+    weight: impl FnMut(Real, Real, Real) -> (Real, Real),
+) {
+    support_cells_with::<DENS, false>(geom, pos, radius, out, None, weight)
+}
+
+/// As [`support_cells`]; when `SAMPLE`, `samp` also receives the unnormalised
+/// undisturbed sampling weights `r^2 kappa V` of the same cells (those above zero),
+/// computed as [`sampling_weights`] computes them: the same bits.
+fn support_cells_with<const DENS: bool, const SAMPLE: bool>(
+    geom: &CellGeometry,
+    pos: [Real; 3],
+    radius: Real,
+    out: &mut Weights,
+    mut samp: Option<&mut Weights>,
     mut weight: impl FnMut(Real, Real, Real) -> (Real, Real),
 ) {
     out.clear();
+    if let Some(s) = samp.as_deref_mut() {
+        s.clear();
+    }
     let mut axis = std::mem::take(&mut out.axis);
     for a in 0..3 {
         geom.axis_range(a, pos[a], radius, &mut axis[a]);
@@ -414,7 +431,17 @@ fn support_cells<const DENS: bool>(
                 if kappa <= MIN_FLUID_FRACTION {
                     continue;
                 }
-                let (w, d) = weight(r2, kappa, geom.width(0, i) * wyz);
+                let vol = geom.width(0, i) * wyz;
+                if SAMPLE {
+                    let ws = r2 * kappa * vol;
+                    if ws > 0.0 {
+                        if let Some(s) = samp.as_deref_mut() {
+                            s.cells.push(c);
+                            s.w.push(ws);
+                        }
+                    }
+                }
+                let (w, d) = weight(r2, kappa, vol);
                 if w > 0.0 {
                     out.cells.push(c);
                     out.w.push(w);
@@ -482,6 +509,44 @@ pub fn local_spreading_weights(
             }
         }
     }
+}
+
+/// Whether [`local_spreading_and_sampling_weights`] serves these settings: a Gaussian
+/// spreading kernel and the undisturbed quadratic sampling, whose supports are the
+/// same sphere of radius `3 sigma`.
+pub fn shares_support(params: &KernelParams) -> bool {
+    params.kind.is_gaussian() && params.sampling == SamplingKind::UndisturbedQuadratic
+}
+
+/// [`local_spreading_weights`] and, from the same visit of the support, the sampling
+/// weights of [`sampling_weights`] (bit for bit) where they need no fallback. Returns
+/// (spreading found fluid, sampling found fluid); an unsuccessful side is left empty.
+/// Only for settings where [`shares_support`] holds.
+pub fn local_spreading_and_sampling_weights(
+    geom: &CellGeometry,
+    params: &KernelParams,
+    pos: [Real; 3],
+    d_p: Real,
+    out: &mut Weights,
+    samp: &mut Weights,
+) -> (bool, bool) {
+    debug_assert!(shares_support(params));
+    let sigma = params.sigma(d_p);
+    let radius = params.support_radius(d_p);
+    let r2max = radius * radius;
+    support_cells_with::<true, true>(geom, pos, radius, out, Some(samp), |r2, kappa, vol| {
+        let phi = params.phi(r2, sigma, r2max);
+        (phi * kappa * vol, phi)
+    });
+    let spread_ok = out.normalise();
+    if !spread_ok {
+        out.clear();
+    }
+    let sample_ok = samp.normalise();
+    if !sample_ok {
+        samp.clear();
+    }
+    (spread_ok, sample_ok)
 }
 
 /// Normalised spreading weights of a particle at `pos` with diameter `d_p`,

@@ -17,8 +17,8 @@ use rayon::prelude::*;
 
 use crate::geometry::CellGeometry;
 use crate::kernel::{
-    local_reach, local_spreading_weights, sampling_weights, spreading_weights, KernelKind,
-    KernelParams, Weights,
+    local_reach, local_spreading_and_sampling_weights, local_spreading_weights, sampling_weights,
+    shares_support, spreading_weights, KernelKind, KernelParams, Weights,
 };
 use crate::CouplingError;
 
@@ -150,7 +150,7 @@ pub fn spread(
     quantities: &[&[Real]],
     outputs: &mut [&mut [Real]],
 ) -> Result<(), CouplingError> {
-    spread_impl(geom, params, parts, quantities, outputs, None)
+    spread_impl(geom, params, parts, quantities, outputs, None, None)
 }
 
 /// Per k-slab, the range `[lo, hi)` of the slab-local flat indices
@@ -163,6 +163,12 @@ pub const NO_RANGE: (u32, u32) = (u32::MAX, 0);
 /// As [`spread`], and `touched[k]` (one entry per k-slab, reset here) receives the
 /// range of the cells of slab `k` that received a weight, so that a caller can
 /// keep its fields zero elsewhere and visit only those ranges.
+///
+/// Where the spreading kernel and the sampling share their support
+/// ([`shares_support`]), `cache` receives the particles' undisturbed sampling weights
+/// from the same visit of each support, for a [`sample_cached`] of the same particles
+/// at the same positions (a coupled step samples before the particles move); else it
+/// is emptied.
 pub fn spread_tracked(
     geom: &CellGeometry,
     params: &KernelParams,
@@ -170,10 +176,65 @@ pub fn spread_tracked(
     quantities: &[&[Real]],
     outputs: &mut [&mut [Real]],
     touched: &mut SlabRanges,
+    cache: &mut SampleCache,
 ) -> Result<(), CouplingError> {
     touched.clear();
     touched.resize(geom.n[2], NO_RANGE);
-    spread_impl(geom, params, parts, quantities, outputs, Some(touched))
+    spread_impl(
+        geom,
+        params,
+        parts,
+        quantities,
+        outputs,
+        Some(touched),
+        Some(cache),
+    )
+}
+
+/// The undisturbed sampling weights of each particle, kept by a [`spread_tracked`]
+/// that visited the same supports, for [`sample_cached`]: the weights are those
+/// [`sampling_weights`] computes, bit for bit, without a second visit of the support.
+/// Its buffers persist from step to step (no allocation once they have grown).
+#[derive(Clone, Debug, Default)]
+pub struct SampleCache {
+    /// Per colour pass, per block of the spread: the weights of its particles.
+    blocks: [Vec<BlockSamples>; 8],
+    /// Per particle: (colour, block, start, len) into `blocks`; `len == 0`: not kept
+    /// (the particle's sampling needs its fallback).
+    index: Vec<(u8, u32, u32, u32)>,
+    /// Whether `index` describes the particles of the last spread.
+    filled: bool,
+}
+
+#[derive(Clone, Debug, Default)]
+struct BlockSamples {
+    cells: Vec<usize>,
+    w: Vec<Real>,
+    /// (particle, start, len) of each kept particle, in the block's order.
+    entries: Vec<(u32, u32, u32)>,
+}
+
+impl SampleCache {
+    /// Forgets the kept weights (the particles moved or changed).
+    pub fn invalidate(&mut self) {
+        self.filled = false;
+    }
+
+    /// Whether the weights of `n` particles are kept.
+    pub fn holds(&self, n: usize) -> bool {
+        self.filled && self.index.len() == n
+    }
+
+    /// The kept (cells, weights) of particle `n`, if any.
+    fn get(&self, n: usize) -> Option<(&[usize], &[Real])> {
+        let (colour, block, start, len) = self.index[n];
+        if len == 0 {
+            return None;
+        }
+        let b = &self.blocks[colour as usize][block as usize];
+        let r = start as usize..(start + len) as usize;
+        Some((&b.cells[r.clone()], &b.w[r]))
+    }
 }
 
 /// Adds the slab ranges of one particle's support cells (in (k, j, i) order, so each
@@ -197,6 +258,31 @@ fn record_ranges(cells: &[usize], slab: usize, out: &mut Vec<(u32, u32, u32)>) {
     out.push((k as u32, lo as u32, hi as u32));
 }
 
+/// Adds particle `n`'s `N` quantities times its density factors to the outputs, cell
+/// by cell (each cell's sum takes the particles in the caller's order, as the generic
+/// loop: the same bits; the quantities are read once and the output pointers held in
+/// registers instead of re-read per cell).
+///
+/// # Safety
+/// As the scatter in [`spread_impl`]: no other task writes these cells of the outputs
+/// now, and every cell index of `w` is inside every output.
+#[inline(always)]
+unsafe fn scatter_fixed<const N: usize>(
+    quantities: &[&[Real]],
+    ptrs: &[SharedMut],
+    n: usize,
+    w: &Weights,
+) {
+    debug_assert_eq!(w.dens.len(), w.cells.len());
+    let q: [Real; N] = std::array::from_fn(|m| quantities[m][n]);
+    let p: [*mut Real; N] = std::array::from_fn(|m| ptrs[m].0);
+    for (&c, &f) in w.cells.iter().zip(&w.dens) {
+        for m in 0..N {
+            *p[m].add(c) += q[m] * f;
+        }
+    }
+}
+
 fn spread_impl(
     geom: &CellGeometry,
     params: &KernelParams,
@@ -204,12 +290,18 @@ fn spread_impl(
     quantities: &[&[Real]],
     outputs: &mut [&mut [Real]],
     mut touched: Option<&mut SlabRanges>,
+    mut cache: Option<&mut SampleCache>,
 ) -> Result<(), CouplingError> {
     assert_eq!(
         quantities.len(),
         outputs.len(),
         "one output per spread quantity"
     );
+    if let Some(c) = cache.as_deref_mut() {
+        c.filled = false;
+        c.index.clear();
+    }
+    let cache = cache.filter(|_| shares_support(params));
     let cells = geom.cells();
     for (q, o) in quantities.iter().zip(outputs.iter()) {
         assert_eq!(q.len(), parts.len());
@@ -226,52 +318,107 @@ fn spread_impl(
         .map(|o| SharedMut(o.as_mut_ptr()))
         .collect();
     let scatter = |n: usize, w: &Weights| {
-        debug_assert_eq!(w.dens.len(), w.cells.len());
-        for (&c, &f) in w.cells.iter().zip(&w.dens) {
-            for (q, p) in quantities.iter().zip(&ptrs) {
-                // SAFETY: within one colour pass, blocks write disjoint cells
-                // (blocks of one colour are separated by at least two local
-                // reaches) and each block is handled by one task; the fallback
-                // pass below is serial.
-                unsafe { *p.0.add(c) += q[n] * f };
+        // SAFETY: within one colour pass, blocks write disjoint cells (blocks of one
+        // colour are separated by at least two local reaches) and each block is
+        // handled by one task; the fallback pass below is serial. Every cell index of
+        // the weights is below `cells`, the length of every output.
+        unsafe {
+            match quantities.len() {
+                1 => scatter_fixed::<1>(quantities, &ptrs, n, w),
+                5 => scatter_fixed::<5>(quantities, &ptrs, n, w),
+                _ => {
+                    for (&c, &f) in w.cells.iter().zip(&w.dens) {
+                        for (q, p) in quantities.iter().zip(&ptrs) {
+                            *p.0.add(c) += q[n] * f;
+                        }
+                    }
+                }
             }
         }
     };
     let mut fallbacks: Vec<u32> = Vec::new();
     let mut ranges: Vec<(u32, u32, u32)> = Vec::new();
+    // One block's particles: spread each (and keep its sampling weights in `keep`).
+    let block = |w: &mut Weights,
+                 sw: &mut Weights,
+                 (s, e): (u32, u32),
+                 mut keep: Option<&mut BlockSamples>| {
+        let mut missed = Vec::new();
+        let mut rg = Vec::new();
+        if let Some(b) = keep.as_deref_mut() {
+            b.cells.clear();
+            b.w.clear();
+            b.entries.clear();
+        }
+        for &n in &schedule.order[s as usize..e as usize] {
+            let (pos, d) = (parts.pos(n as usize), parts.diameter[n as usize]);
+            let spread_ok = match keep.as_deref_mut() {
+                Some(b) => {
+                    let (spread_ok, sample_ok) =
+                        local_spreading_and_sampling_weights(geom, params, pos, d, w, sw);
+                    if sample_ok {
+                        b.entries
+                            .push((n, b.cells.len() as u32, sw.cells.len() as u32));
+                        b.cells.extend_from_slice(&sw.cells);
+                        b.w.extend_from_slice(&sw.w);
+                    }
+                    spread_ok
+                }
+                None => local_spreading_weights(geom, params, pos, d, w),
+            };
+            if spread_ok {
+                scatter(n as usize, w);
+                if track {
+                    record_ranges(&w.cells, slab, &mut rg);
+                }
+            } else {
+                missed.push(n);
+            }
+        }
+        (missed, rg)
+    };
+    let scratch = || (Weights::new(), Weights::new());
+    let mut kept = cache;
     for colour in 0..8 {
         let blocks = &schedule.blocks[colour];
         if blocks.is_empty() {
             continue;
         }
-        let done: Vec<(Vec<u32>, Vec<(u32, u32, u32)>)> = blocks
-            .par_iter()
-            .map_init(Weights::new, |w, &(s, e)| {
-                let mut missed = Vec::new();
-                let mut rg = Vec::new();
-                for &n in &schedule.order[s as usize..e as usize] {
-                    if local_spreading_weights(
-                        geom,
-                        params,
-                        parts.pos(n as usize),
-                        parts.diameter[n as usize],
-                        w,
-                    ) {
-                        scatter(n as usize, w);
-                        if track {
-                            record_ranges(&w.cells, slab, &mut rg);
-                        }
-                    } else {
-                        missed.push(n);
-                    }
+        let done: Vec<(Vec<u32>, Vec<(u32, u32, u32)>)> = match kept.as_deref_mut() {
+            Some(c) => {
+                let bufs = &mut c.blocks[colour];
+                if bufs.len() < blocks.len() {
+                    bufs.resize_with(blocks.len(), Default::default);
                 }
-                (missed, rg)
-            })
-            .collect();
+                blocks
+                    .par_iter()
+                    .zip(bufs[..blocks.len()].par_iter_mut())
+                    .map_init(scratch, |(w, sw), (&se, b)| block(w, sw, se, Some(b)))
+                    .collect()
+            }
+            None => blocks
+                .par_iter()
+                .map_init(scratch, |(w, sw), &se| block(w, sw, se, None))
+                .collect(),
+        };
         for (missed, rg) in done {
             fallbacks.extend(missed);
             ranges.extend(rg);
         }
+    }
+    if let Some(c) = kept {
+        c.index.resize(parts.len(), (0, 0, 0, 0));
+        for (colour, bufs) in c.blocks.iter().enumerate() {
+            for (b, buf) in bufs[..schedule.blocks[colour].len().min(bufs.len())]
+                .iter()
+                .enumerate()
+            {
+                for &(n, start, len) in &buf.entries {
+                    c.index[n as usize] = (colour as u8, b as u32, start, len);
+                }
+            }
+        }
+        c.filled = true;
     }
     // Particles whose kernel found no fluid cell: nearest fluid cell, serially
     // and in particle order (deterministic).
@@ -307,6 +454,55 @@ pub fn sample(
     parts: &ParticleView,
     fields: &[&[Real]],
     outputs: &mut [&mut [Real]],
+) -> Result<(), CouplingError> {
+    sample_impl(geom, params, parts, fields, outputs, None)
+}
+
+/// As [`sample`], with the weights a [`spread_tracked`] of the same particles at the
+/// same positions kept in `cache` where it holds them (the same bits as computing
+/// them again); the others are computed here.
+pub fn sample_cached(
+    geom: &CellGeometry,
+    params: &KernelParams,
+    parts: &ParticleView,
+    fields: &[&[Real]],
+    outputs: &mut [&mut [Real]],
+    cache: &SampleCache,
+) -> Result<(), CouplingError> {
+    let cache = Some(cache).filter(|c| c.holds(parts.len()) && shares_support(params));
+    sample_impl(geom, params, parts, fields, outputs, cache)
+}
+
+/// `row[f] = sum_j w_j field_f[c_j]` for `N` fields, each sum over the cells in their
+/// order from zero (the generic loop's operations: the same bits), the accumulators
+/// and the fields' pointers held in registers.
+///
+/// # Safety
+/// Every cell index is inside every field.
+#[inline(always)]
+unsafe fn gather_fixed<const N: usize>(
+    fields: &[&[Real]],
+    cells: &[usize],
+    w: &[Real],
+    row: &mut [Real],
+) {
+    let f: [*const Real; N] = std::array::from_fn(|m| fields[m].as_ptr());
+    let mut acc = [0.0; N];
+    for (&c, &wj) in cells.iter().zip(w) {
+        for m in 0..N {
+            acc[m] += wj * *f[m].add(c);
+        }
+    }
+    row.copy_from_slice(&acc);
+}
+
+fn sample_impl(
+    geom: &CellGeometry,
+    params: &KernelParams,
+    parts: &ParticleView,
+    fields: &[&[Real]],
+    outputs: &mut [&mut [Real]],
+    cache: Option<&SampleCache>,
 ) -> Result<(), CouplingError> {
     assert_eq!(fields.len(), outputs.len());
     for o in outputs.iter() {
@@ -346,18 +542,35 @@ pub fn sample(
     order.par_iter().with_min_len(8).try_for_each_init(
         Weights::new,
         |w, &(_, n)| -> Result<(), CouplingError> {
-            sampling_weights(geom, params, parts.pos(n), parts.diameter[n], w)?;
+            let (cells, wts) = match cache.and_then(|c| c.get(n)) {
+                Some(kept) => kept,
+                None => {
+                    sampling_weights(geom, params, parts.pos(n), parts.diameter[n], w)?;
+                    (&w.cells[..], &w.w[..])
+                }
+            };
             // SAFETY: `order` holds every particle once, so row n is written by this task only.
             let row = unsafe { out.row(n, nf) };
+            let ncells = geom.cells();
+            assert!(cells.iter().all(|&c| c < ncells));
             // cell-outer: the fields' sums are independent chains over the same loads of
             // one support cell (each field still sums its cells in the support's order)
-            row.iter_mut().for_each(|r| *r = 0.0);
-            let cells = geom.cells();
-            for (&c, &wj) in w.cells.iter().zip(&w.w) {
-                assert!(c < cells);
-                for (acc, field) in row.iter_mut().zip(fields) {
-                    // SAFETY: c < cells = the length of every field (asserted by the caller's layout)
-                    *acc += wj * unsafe { *field.get_unchecked(c) };
+            // SAFETY: every cell is below `ncells`, the length of every field (asserted above
+            // and by the caller's layout).
+            unsafe {
+                match nf {
+                    13 => gather_fixed::<13>(fields, cells, wts, row),
+                    14 => gather_fixed::<14>(fields, cells, wts, row),
+                    16 => gather_fixed::<16>(fields, cells, wts, row),
+                    17 => gather_fixed::<17>(fields, cells, wts, row),
+                    _ => {
+                        row.iter_mut().for_each(|r| *r = 0.0);
+                        for (&c, &wj) in cells.iter().zip(wts) {
+                            for (acc, field) in row.iter_mut().zip(fields) {
+                                *acc += wj * *field.get_unchecked(c);
+                            }
+                        }
+                    }
                 }
             }
             Ok(())
@@ -467,6 +680,79 @@ mod tests {
         let z = (0..n).map(|_| r.uniform_in(lo, hi)).collect();
         let d = (0..n).map(|_| r.uniform_in(0.006, 0.014)).collect();
         (x, y, z, d)
+    }
+
+    #[test]
+    fn sampling_with_the_spreads_kept_weights_gives_the_bits_of_fresh_weights() {
+        // Solid cells, cut cells and particles whose supports leave the fluid: the kept
+        // weights must reproduce `sample` exactly, for every kernel and field count
+        // (the fixed-width and the generic gathers), and fall back where none are kept.
+        let mut g =
+            CellGeometry::uniform_box([0.0; 3], [0.1; 3], [14, 12, 13], [false; 3], false).unwrap();
+        let mut rng = Rng::new(4);
+        for c in 0..g.cells() {
+            let u = rng.uniform();
+            if u < 0.2 {
+                g.fluid_fraction[c] = 0.0;
+            } else if u < 0.35 {
+                g.fluid_fraction[c] = rng.uniform_in(0.02, 1.0);
+            }
+        }
+        let (x, y, z, d) = random_particles(200, 3, 0.0, 0.1);
+        let parts = ParticleView {
+            x: &x,
+            y: &y,
+            z: &z,
+            diameter: &d,
+        };
+        let vol: Vec<Real> = d.iter().map(|&d| sphere_volume(d)).collect();
+        let fields: Vec<Vec<Real>> = (0..17)
+            .map(|_| (0..g.cells()).map(|_| rng.uniform_in(-1.0, 1.0)).collect())
+            .collect();
+        let mut cache = SampleCache::default();
+        let mut touched = SlabRanges::new();
+        for kind in KernelKind::ALL {
+            for gamma in [0.3, 1.0] {
+                let params = KernelParams::new(kind, gamma);
+                let mut ap = vec![0.0; g.cells()];
+                spread_tracked(
+                    &g,
+                    &params,
+                    &parts,
+                    &[&vol],
+                    &mut [&mut ap],
+                    &mut touched,
+                    &mut cache,
+                )
+                .unwrap();
+                assert_eq!(cache.holds(parts.len()), kind.is_gaussian(), "{kind:?}");
+                for nf in [13, 5, 17] {
+                    let f: Vec<&[Real]> = fields[..nf].iter().map(|v| v.as_slice()).collect();
+                    let mut fresh = vec![vec![0.0; parts.len()]; nf];
+                    let mut kept = fresh.clone();
+                    let mut o1: Vec<&mut [Real]> =
+                        fresh.iter_mut().map(|v| v.as_mut_slice()).collect();
+                    sample(&g, &params, &parts, &f, &mut o1).unwrap();
+                    let mut o2: Vec<&mut [Real]> =
+                        kept.iter_mut().map(|v| v.as_mut_slice()).collect();
+                    sample_cached(&g, &params, &parts, &f, &mut o2, &cache).unwrap();
+                    for (a, b) in fresh.iter().zip(&kept) {
+                        for (p, q) in a.iter().zip(b) {
+                            assert_eq!(p.to_bits(), q.to_bits(), "{kind:?} gamma {gamma} nf {nf}");
+                        }
+                    }
+                }
+            }
+        }
+        // weights of other particles are not used
+        let (x2, ..) = random_particles(199, 8, 0.0, 0.1);
+        let fewer = ParticleView {
+            x: &x2,
+            y: &y[..199],
+            z: &z[..199],
+            diameter: &d[..199],
+        };
+        assert!(!cache.holds(fewer.len()));
     }
 
     #[test]

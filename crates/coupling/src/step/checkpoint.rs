@@ -92,6 +92,8 @@ impl Checkpoint for CoupledSystem {
             cell: _,
             touched: _,
             touched_now: _,
+            // Filled by a step's spread and emptied by its sampling.
+            samples: _,
             scratch: _,
             time,
             steps,

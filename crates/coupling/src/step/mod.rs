@@ -39,7 +39,8 @@ use crate::geometry::CellGeometry;
 use crate::kernel::KernelParams;
 use crate::lateral::{LateralState, ParticleInput};
 use crate::transfer::{
-    check_particles, sample, spread, spread_tracked, ParticleView, SlabRanges, NO_RANGE,
+    check_particles, sample_cached, spread, spread_tracked, ParticleView, SampleCache, SlabRanges,
+    NO_RANGE,
 };
 use crate::CouplingError;
 use rayon::prelude::*;
@@ -185,6 +186,9 @@ pub struct CoupledSystem {
     touched: SlabRanges,
     /// Scratch of the spread's ranges and of the volume correction of inserted and removed particles.
     touched_now: SlabRanges,
+    /// The sampling weights this step's spread kept for its sampling (same supports,
+    /// same positions; emptied once sampled).
+    samples: SampleCache,
     scratch: Vec<Real>,
     time: Real,
     steps: u64,
@@ -242,6 +246,7 @@ impl CoupledSystem {
             cell: Default::default(),
             touched: Vec::new(),
             touched_now: Vec::new(),
+            samples: SampleCache::default(),
             scratch: Vec::new(),
             time: 0.0,
             steps: 0,

@@ -116,13 +116,16 @@ impl CoupledSystem {
                 fields.push(f.k_sgs().as_slice());
                 outputs.push(lat.k.as_mut_slice());
             }
-            sample(
+            // the weights this step's spread kept (the particles have not moved since)
+            sample_cached(
                 &self.geom,
                 &self.params.kernel,
                 &view,
                 &fields,
                 &mut outputs,
+                &self.samples,
             )?;
+            self.samples.invalidate();
         }
         let mut lateral_inputs = Vec::new();
         if lateral_on {

@@ -134,6 +134,7 @@ impl CoupledSystem {
                 ],
                 &mut [c0, c1, c2, c3, c4],
                 &mut self.touched_now,
+                &mut self.samples,
             )?;
         }
         // this step visits what the last one touched (to reset it) and what this one touches
