@@ -187,6 +187,8 @@ pub struct Weights {
     /// density, kept so the scatter loop needs no cell-volume lookups.
     pub(crate) dens: Vec<Real>,
     axis: [Vec<(usize, Real)>; 3],
+    /// Per x entry of the support: (i, dx^2, cell width) [-, m^2, m].
+    x_table: Vec<(usize, Real, Real)>,
 }
 
 impl Weights {
@@ -412,6 +414,37 @@ fn support_cells_with<const DENS: bool, const SAMPLE: bool>(
     for a in 0..3 {
         geom.axis_range(a, pos[a], radius, &mut axis[a]);
     }
+    // per x entry, once per particle: dx^2 and the cell width (the values the cell loop
+    // used to form per cell: the same bits)
+    let mut xs = std::mem::take(&mut out.x_table);
+    xs.clear();
+    xs.extend(
+        axis[0]
+            .iter()
+            .map(|&(i, dx)| (i, dx * dx, geom.width(0, i))),
+    );
+    // every (x, y, z) entry triple is one distinct cell: at most this many are kept
+    let cap = axis[0].len() * axis[1].len() * axis[2].len();
+    out.cells.reserve(cap);
+    out.w.reserve(cap);
+    if DENS {
+        out.dens.reserve(cap);
+    }
+    let (oc, ow, od) = (
+        out.cells.as_mut_ptr(),
+        out.w.as_mut_ptr(),
+        out.dens.as_mut_ptr(),
+    );
+    let (sc, sw) = match samp.as_deref_mut() {
+        Some(s) if SAMPLE => {
+            s.cells.reserve(cap);
+            s.w.reserve(cap);
+            (s.cells.as_mut_ptr(), s.w.as_mut_ptr())
+        }
+        _ => (std::ptr::null_mut(), std::ptr::null_mut()),
+    };
+    let (mut m, mut ms) = (0usize, 0usize);
+    let ff = &geom.fluid_fraction[..];
     let r2max = radius * radius;
     for &(k, dz) in &axis[2] {
         for &(j, dy) in &axis[1] {
@@ -421,38 +454,60 @@ fn support_cells_with<const DENS: bool, const SAMPLE: bool>(
                 continue;
             }
             let wyz = geom.width(1, j) * geom.width(2, k);
-            for &(i, dx) in &axis[0] {
-                let r2 = dx * dx + ryz;
+            let row = geom.index(0, j, k);
+            for &(i, dx2, wx) in &xs {
+                let r2 = dx2 + ryz;
                 if r2 >= r2max {
                     continue;
                 }
-                let c = geom.index(i, j, k);
-                let kappa = geom.fluid_fraction[c];
+                let c = row + i;
+                let kappa = ff[c];
                 if kappa <= MIN_FLUID_FRACTION {
                     continue;
                 }
-                let vol = geom.width(0, i) * wyz;
-                if SAMPLE {
+                let vol = wx * wyz;
+                if SAMPLE && !sc.is_null() {
                     let ws = r2 * kappa * vol;
                     if ws > 0.0 {
-                        if let Some(s) = samp.as_deref_mut() {
-                            s.cells.push(c);
-                            s.w.push(ws);
+                        // SAFETY: ms < cap, the reserved length (one write per cell at most).
+                        unsafe {
+                            sc.add(ms).write(c);
+                            sw.add(ms).write(ws);
                         }
+                        ms += 1;
                     }
                 }
                 let (w, d) = weight(r2, kappa, vol);
                 if w > 0.0 {
-                    out.cells.push(c);
-                    out.w.push(w);
-                    if DENS {
-                        out.dens.push(d);
+                    // SAFETY: m < cap, the reserved length (one write per cell at most).
+                    unsafe {
+                        oc.add(m).write(c);
+                        ow.add(m).write(w);
+                        if DENS {
+                            od.add(m).write(d);
+                        }
                     }
+                    m += 1;
                 }
             }
         }
     }
+    // SAFETY: the first m (ms) elements were written above; the elements are plain numbers.
+    unsafe {
+        out.cells.set_len(m);
+        out.w.set_len(m);
+        if DENS {
+            out.dens.set_len(m);
+        }
+        if let Some(s) = samp {
+            if SAMPLE {
+                s.cells.set_len(ms);
+                s.w.set_len(ms);
+            }
+        }
+    }
     out.axis = axis;
+    out.x_table = xs;
 }
 
 /// Spreading weights that stay within the kernel's own reach (the Gaussian
