@@ -687,8 +687,19 @@ mod tests {
         // Solid cells, cut cells and particles whose supports leave the fluid: the kept
         // weights must reproduce `sample` exactly, for every kernel and field count
         // (the fixed-width and the generic gathers), and fall back where none are kept.
+        for (periodic, two_d) in [
+            ([false; 3], false),
+            ([true, false, true], false),
+            ([true, false, false], true),
+        ] {
+            kept_weights_match_fresh_ones(periodic, two_d);
+        }
+    }
+
+    fn kept_weights_match_fresh_ones(periodic: [bool; 3], two_d: bool) {
+        let ny = if two_d { 1 } else { 12 };
         let mut g =
-            CellGeometry::uniform_box([0.0; 3], [0.1; 3], [14, 12, 13], [false; 3], false).unwrap();
+            CellGeometry::uniform_box([0.0; 3], [0.1; 3], [14, ny, 13], periodic, two_d).unwrap();
         let mut rng = Rng::new(4);
         for c in 0..g.cells() {
             let u = rng.uniform();
@@ -738,7 +749,11 @@ mod tests {
                     sample_cached(&g, &params, &parts, &f, &mut o2, &cache).unwrap();
                     for (a, b) in fresh.iter().zip(&kept) {
                         for (p, q) in a.iter().zip(b) {
-                            assert_eq!(p.to_bits(), q.to_bits(), "{kind:?} gamma {gamma} nf {nf}");
+                            assert_eq!(
+                                p.to_bits(),
+                                q.to_bits(),
+                                "{kind:?} gamma {gamma} nf {nf} {periodic:?} {two_d}"
+                            );
                         }
                     }
                 }

@@ -92,7 +92,7 @@ impl Checkpoint for CoupledSystem {
             cell: _,
             touched: _,
             touched_now: _,
-            // Filled by a step's spread and emptied by its sampling.
+            // Filled by a step's spread and emptied by its sampling (and by a failed step or a restore).
             samples: _,
             scratch: _,
             time,
@@ -119,6 +119,8 @@ impl Checkpoint for CoupledSystem {
     }
 
     fn restore(&mut self, r: &mut ByteReader<'_>) -> Result<(), CouplingError> {
+        // the weights kept by a spread belong to the particles before the restore
+        self.samples.invalidate();
         r.expect_tag(TAG, "coupled state")?;
         self.dem
             .restore(r)

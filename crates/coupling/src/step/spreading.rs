@@ -144,6 +144,7 @@ impl CoupledSystem {
         let alpha_min = self.fluid.params().alpha_min;
         if let Err(e) = self.packing_guard(alpha_min) {
             // nothing was changed but the cell fields: keep them reset where needed next time
+            self.samples.invalidate();
             return Err(e);
         }
         // One parallel pass over the k-slabs: alpha_c = 1 - alpha_p (bounded below by
