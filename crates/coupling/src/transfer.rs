@@ -194,7 +194,9 @@ pub fn spread_tracked(
 /// The undisturbed sampling weights of each particle, kept by a [`spread_tracked`]
 /// that visited the same supports, for [`sample_cached`]: the weights are those
 /// [`sampling_weights`] computes, bit for bit, without a second visit of the support.
-/// Its buffers persist from step to step (no allocation once they have grown).
+/// Its buffers persist from step to step (no allocation once they have grown); they
+/// hold 16 bytes per support cell and particle (~10 kB for a 14 mm rock on 7.5 mm
+/// cells at gamma 1, ~0.5 kB for a 5 mm one).
 #[derive(Clone, Debug, Default)]
 pub struct SampleCache {
     /// Per colour pass, per block of the spread: the weights of its particles.
