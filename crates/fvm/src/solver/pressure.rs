@@ -287,17 +287,36 @@ pub(super) fn write_conductances(
                 let m = c1 - c0;
                 let (ap, af, cf) =
                     (&comp.ap[p0 + c0 - i0..][..m], &comp.af[p0 + c0 - i0..][..m], &comp.cf[p0 + c0 - i0..][..m]);
-                crate::par::each_out(&mut vals[..m], |q| {
-                    let qq = [c0 + q, j, k];
-                    let fa = qq[a];
-                    if (fa == 0 || fa == n[a]) && (!per[a] || n[a] == 1) {
-                        0.0
-                    } else {
-                        let s = wb[qq[b]] * wc[qq[c]];
-                        let coef = if geometric { 1.0 } else { af[q] * cf[q] };
-                        ap[q] * s * coef / sp.dc(a, fa as isize)
+                // the same expression per face as `ap * (wb * wc) * coef / dc`, with what is
+                // constant along the row (x) taken out of the loop: the same bits
+                let closed = |fa: usize| (fa == 0 || fa == n[a]) && (!per[a] || n[a] == 1);
+                let coef = |q: usize| if geometric { 1.0 } else { af[q] * cf[q] };
+                let row_vals = &mut vals[..m];
+                match a {
+                    0 => {
+                        let s = wb[j] * wc[k];
+                        for (q, o) in row_vals.iter_mut().enumerate() {
+                            let fa = c0 + q;
+                            *o = if closed(fa) { 0.0 } else { ap[q] * s * coef(q) / sp.dc(0, fa as isize) };
+                        }
                     }
-                });
+                    1 => {
+                        // b = z, c = x
+                        let (wbk, d) = (wb[k], sp.dc(1, j as isize));
+                        let wcx = &wc[c0..c0 + m];
+                        for (q, o) in row_vals.iter_mut().enumerate() {
+                            *o = if closed(j) { 0.0 } else { ap[q] * (wbk * wcx[q]) * coef(q) / d };
+                        }
+                    }
+                    _ => {
+                        // b = x, c = y
+                        let (wcj, d) = (wc[j], sp.dc(2, k as isize));
+                        let wbx = &wb[c0..c0 + m];
+                        for (q, o) in row_vals.iter_mut().enumerate() {
+                            *o = if closed(k) { 0.0 } else { ap[q] * (wbx[q] * wcj) * coef(q) / d };
+                        }
+                    }
+                }
                 for &v in &vals[..m] {
                     // SAFETY: each face is visited by one task (the multigrid layout is a
                     // permutation of the cells: consecutive x are `stride_x` apart).
