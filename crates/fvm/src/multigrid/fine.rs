@@ -199,23 +199,23 @@ impl Fine {
         sp.par_balanced(|k| {
             for j in 0..sp.m[1] {
                 let (lo, hi) = sp.row(j, k);
-                let row = lay.at(0, j, k);
-                for c in row + lo..row + hi {
-                    let dv = t[0][c]
-                        + t[0][c + 1]
-                        + t[1][c]
-                        + t[1][c + s1]
-                        + t[2][c]
-                        + t[2][c + s2]
-                        + tdir[0][c]
-                        + tdir[1][c]
-                        + tdir[2][c];
-                    // SAFETY: slab k is written by this task only.
-                    unsafe {
-                        dp.write(c, dv);
-                        ip.write(c, if active[c] && dv > 0.0 { 1.0 / dv } else { 0.0 });
-                    }
+                if hi <= lo {
+                    continue;
                 }
+                let (c0, m) = (lay.at(0, j, k) + lo, hi - lo);
+                fn seg(v: &[Real], at: usize, m: usize) -> &[Real] {
+                    &v[at..at + m]
+                }
+                let r = |v, off: usize| seg(v, c0 + off, m);
+                // SAFETY: slab k is written by this task only.
+                let (dv, iv) = unsafe { (dp.slice(c0, m), ip.slice(c0, m)) };
+                diag_row(
+                    [r(t[0], 0), r(t[0], 1), r(t[1], 0), r(t[1], s1), r(t[2], 0), r(t[2], s2)],
+                    [r(tdir[0], 0), r(tdir[1], 0), r(tdir[2], 0)],
+                    &active[c0..c0 + m],
+                    dv,
+                    iv,
+                );
             }
         });
     }
@@ -499,5 +499,20 @@ unsafe fn gs_slab<F: Float, const A2: bool>(
         // every index below is inside the padded arrays (one ghost layer on every axis)
         assert!(base + hi + s2 <= len && base + lo >= s2);
         gs_row_dispatch::<F, A2>(wide, ptr, st, base + lo, hi - lo, (lo + j + k + colour) % 2);
+    }
+}
+
+/// The diagonal (the sum of a row's six conductances and three Dirichlet ones, in
+/// that order) and its inverse (zero for inactive cells) over one row segment; the
+/// outputs are parameters of their own so that the loop needs no aliasing checks.
+#[inline(always)]
+fn diag_row(t: [&[Real]; 6], tdir: [&[Real]; 3], active: &[bool], dv: &mut [Real], iv: &mut [Real]) {
+    let m = dv.len().min(iv.len()).min(active.len());
+    let [t0, t1, t2, t3, t4, t5] = t.map(|x| &x[..m]);
+    let [d0, d1, d2] = tdir.map(|x| &x[..m]);
+    for q in 0..m {
+        let d = t0[q] + t1[q] + t2[q] + t3[q] + t4[q] + t5[q] + d0[q] + d1[q] + d2[q];
+        dv[q] = d;
+        iv[q] = if active[q] && d > 0.0 { 1.0 / d } else { 0.0 };
     }
 }
