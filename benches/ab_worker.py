@@ -31,13 +31,16 @@ def buildable(ifprs, data: dict):
         try:
             return ifprs.Scene(data), dropped
         except ifprs.SceneError as e:
-            m = re.search(r"unknown key '([\w.]+)'", str(e))
+            m = re.search(r"unknown key '([\w.\[\]]+)'", str(e))
             if not m:
                 raise
+            # a dotted path whose parts may carry list indices: dem.walls[0].openings
             *parents, leaf = m.group(1).split(".")
             node = data
             for k in parents:
-                node = node[k]
+                node = node[k.split("[")[0]]
+                for i in re.findall(r"\[(\d+)\]", k):
+                    node = node[int(i)]
             dropped.append(f"{m.group(1)} = {node.pop(leaf)!r}")
     raise RuntimeError(f"scene still not readable after dropping {dropped}")
 
