@@ -206,6 +206,22 @@ pub struct SampleCache {
     index: Vec<(u8, u32, u32, u32)>,
     /// Whether `index` describes the particles of the last spread.
     filled: bool,
+    /// The kernel settings and a fingerprint of the particles (positions and
+    /// diameters, bit for bit) of the spread that kept the weights.
+    params: Option<KernelParams>,
+    fingerprint: u64,
+}
+
+/// A fingerprint of the particles' positions and diameters (their bits, FNV-1a
+/// folded): particles that moved, were replaced or reordered give another one.
+fn fingerprint(parts: &ParticleView) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325 ^ parts.len() as u64;
+    for s in [parts.x, parts.y, parts.z, parts.diameter] {
+        for v in s {
+            h = (h ^ v.to_bits()).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    h
 }
 
 #[derive(Clone, Debug, Default)]
@@ -220,11 +236,17 @@ impl SampleCache {
     /// Forgets the kept weights (the particles moved or changed).
     pub fn invalidate(&mut self) {
         self.filled = false;
+        self.params = None;
     }
 
-    /// Whether the weights of `n` particles are kept.
-    pub fn holds(&self, n: usize) -> bool {
-        self.filled && self.index.len() == n
+    /// Whether the cache holds the weights of exactly these particles (same count,
+    /// positions and diameters, bit for bit) under these kernel settings. The grid must
+    /// be the spread's too: the cache does not know it (a coupled system has one).
+    pub fn holds_for(&self, params: &KernelParams, parts: &ParticleView) -> bool {
+        self.filled
+            && self.index.len() == parts.len()
+            && self.params.as_ref() == Some(params)
+            && self.fingerprint == fingerprint(parts)
     }
 
     /// The kept (cells, weights) of particle `n`, if any.
@@ -300,7 +322,7 @@ fn spread_impl(
         "one output per spread quantity"
     );
     if let Some(c) = cache.as_deref_mut() {
-        c.filled = false;
+        c.invalidate();
         c.index.clear();
     }
     let cache = cache.filter(|_| shares_support(params));
@@ -359,8 +381,9 @@ fn spread_impl(
                     let (spread_ok, sample_ok) =
                         local_spreading_and_sampling_weights(geom, params, pos, d, w, sw);
                     if sample_ok {
-                        b.entries
-                            .push((n, b.cells.len() as u32, sw.cells.len() as u32));
+                        let at = u32::try_from(b.cells.len())
+                            .expect("fewer than 2^32 kept weights per block");
+                        b.entries.push((n, at, sw.cells.len() as u32));
                         b.cells.extend_from_slice(&sw.cells);
                         b.w.extend_from_slice(&sw.w);
                     }
@@ -408,7 +431,7 @@ fn spread_impl(
             ranges.extend(rg);
         }
     }
-    if let Some(c) = kept {
+    if let Some(c) = kept.as_deref_mut() {
         c.index.resize(parts.len(), (0, 0, 0, 0));
         for (colour, bufs) in c.blocks.iter().enumerate() {
             for (b, buf) in bufs[..schedule.blocks[colour].len().min(bufs.len())]
@@ -420,7 +443,7 @@ fn spread_impl(
                 }
             }
         }
-        c.filled = true;
+        // valid only once the whole spread has succeeded (set at its end)
     }
     // Particles whose kernel found no fluid cell: nearest fluid cell, serially
     // and in particle order (deterministic).
@@ -438,6 +461,11 @@ fn spread_impl(
         if track {
             record_ranges(&w.cells, slab, &mut ranges);
         }
+    }
+    if let Some(c) = kept {
+        c.params = Some(*params);
+        c.fingerprint = fingerprint(parts);
+        c.filled = true;
     }
     if let Some(t) = touched.as_deref_mut() {
         for (k, lo, hi) in ranges {
@@ -471,7 +499,7 @@ pub fn sample_cached(
     outputs: &mut [&mut [Real]],
     cache: &SampleCache,
 ) -> Result<(), CouplingError> {
-    let cache = Some(cache).filter(|c| c.holds(parts.len()) && shares_support(params));
+    let cache = Some(cache).filter(|c| c.holds_for(params, parts) && shares_support(params));
     sample_impl(geom, params, parts, fields, outputs, cache)
 }
 
@@ -738,7 +766,11 @@ mod tests {
                     &mut cache,
                 )
                 .unwrap();
-                assert_eq!(cache.holds(parts.len()), kind.is_gaussian(), "{kind:?}");
+                assert_eq!(
+                    cache.holds_for(&params, &parts),
+                    kind.is_gaussian(),
+                    "{kind:?}"
+                );
                 for nf in [13, 5, 17] {
                     let f: Vec<&[Real]> = fields[..nf].iter().map(|v| v.as_slice()).collect();
                     let mut fresh = vec![vec![0.0; parts.len()]; nf];
@@ -761,15 +793,26 @@ mod tests {
                 }
             }
         }
-        // weights of other particles are not used
-        let (x2, ..) = random_particles(199, 8, 0.0, 0.1);
+        // weights of other particles or of other settings are not used
+        let params = KernelParams::new(KernelKind::GaussianExact, 1.0);
+        assert!(cache.holds_for(&params, &parts));
         let fewer = ParticleView {
-            x: &x2,
+            x: &x[..199],
             y: &y[..199],
             z: &z[..199],
             diameter: &d[..199],
         };
-        assert!(!cache.holds(fewer.len()));
+        assert!(!cache.holds_for(&params, &fewer));
+        assert!(!cache.holds_for(&KernelParams::new(KernelKind::GaussianExact, 1.1), &parts));
+        let mut moved = x.clone();
+        moved[17] += 1e-12;
+        let moved = ParticleView {
+            x: &moved,
+            y: &y,
+            z: &z,
+            diameter: &d,
+        };
+        assert!(!cache.holds_for(&params, &moved));
     }
 
     #[test]

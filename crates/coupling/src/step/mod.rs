@@ -267,6 +267,7 @@ impl CoupledSystem {
         s.time = s.fluid.time();
         // alpha_c at t = 0 from the initial particles, so that the first step has no spurious d(alpha)/dt.
         s.spread_volume_and_forces(0.0)?;
+        s.samples.invalidate(); // no sampling follows this spread
         let alpha = s.fluid.alpha_c().as_slice().to_vec();
         s.fluid.alpha_c_prev_mut().copy_from_slice(&alpha);
         Ok(s)
@@ -401,7 +402,14 @@ impl CoupledSystem {
             momentum_to_fluid,
         } = self.spread_volume_and_forces(dt)?;
         let t_spread = t0.elapsed().as_secs_f64();
-        let fluid_report = self.fluid.step(dt)?;
+        let fluid_report = match self.fluid.step(dt) {
+            Ok(r) => r,
+            Err(e) => {
+                // the step stops here: nothing may sample the kept weights later
+                self.samples.invalidate();
+                return Err(e.into());
+            }
+        };
         let t1 = std::time::Instant::now();
         self.sample_and_assemble(dt)?;
         let t_sample = t1.elapsed().as_secs_f64();

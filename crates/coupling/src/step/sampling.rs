@@ -117,15 +117,16 @@ impl CoupledSystem {
                 outputs.push(lat.k.as_mut_slice());
             }
             // the weights this step's spread kept (the particles have not moved since)
-            sample_cached(
+            let sampled = sample_cached(
                 &self.geom,
                 &self.params.kernel,
                 &view,
                 &fields,
                 &mut outputs,
                 &self.samples,
-            )?;
+            );
             self.samples.invalidate();
+            sampled?;
         }
         let mut lateral_inputs = Vec::new();
         if lateral_on {
