@@ -499,7 +499,8 @@ pub fn sample_cached(
     outputs: &mut [&mut [Real]],
     cache: &SampleCache,
 ) -> Result<(), CouplingError> {
-    let cache = Some(cache).filter(|c| c.holds_for(params, parts) && shares_support(params));
+    // filled only under settings that share the support, and `holds_for` checks the settings
+    let cache = Some(cache).filter(|c| c.holds_for(params, parts));
     sample_impl(geom, params, parts, fields, outputs, cache)
 }
 

@@ -302,18 +302,18 @@ pub(super) fn write_conductances(
                     }
                     1 => {
                         // b = z, c = x
-                        let (wbk, d) = (wb[k], sp.dc(1, j as isize));
+                        let (wbk, d, shut) = (wb[k], sp.dc(1, j as isize), closed(j));
                         let wcx = &wc[c0..c0 + m];
                         for (q, o) in row_vals.iter_mut().enumerate() {
-                            *o = if closed(j) { 0.0 } else { ap[q] * (wbk * wcx[q]) * coef(q) / d };
+                            *o = if shut { 0.0 } else { ap[q] * (wbk * wcx[q]) * coef(q) / d };
                         }
                     }
                     _ => {
                         // b = x, c = y
-                        let (wcj, d) = (wc[j], sp.dc(2, k as isize));
+                        let (wcj, d, shut) = (wc[j], sp.dc(2, k as isize), closed(k));
                         let wbx = &wb[c0..c0 + m];
                         for (q, o) in row_vals.iter_mut().enumerate() {
-                            *o = if closed(k) { 0.0 } else { ap[q] * (wbx[q] * wcj) * coef(q) / d };
+                            *o = if shut { 0.0 } else { ap[q] * (wbx[q] * wcj) * coef(q) / d };
                         }
                     }
                 }
