@@ -115,9 +115,11 @@ fn bed(args: &[String], threads: usize) -> Result<String, String> {
     Ok(format!(
         "{{\"engine\":\"ifprs\",\"scene\":\"bed\",\"n\":{n},\"threads\":{threads},\"steps\":{steps},\
          \"wall_s\":{wall:.6},\"particle_steps_per_s\":{:.6e},\"contacts_per_particle\":{cpp:.4},\
-         \"skin_m\":{:.6},\"settle_sim_s\":{t_settle:.3},\"settle_wall_s\":{settle_wall:.3}}}",
+         \"skin_m\":{:.6},\"settle_sim_s\":{t_settle:.3},\"settle_wall_s\":{settle_wall:.3},\
+         \"state_hash\":\"{:016x}\"}}",
         (n * steps) as f64 / wall,
-        skin * scenes::PEER_DIAMETER
+        skin * scenes::PEER_DIAMETER,
+        state_hash(&sys)
     ))
 }
 
@@ -144,17 +146,42 @@ fn pipe(args: &[String], threads: usize) -> Result<String, String> {
     // 1 s in advances of 0.01 s (200 fixed steps each; identical physics to one run).
     let t0 = Instant::now();
     let mut left = steps;
+    // Sampled at the end of each advance: candidate pairs, pair and wall contacts.
+    let (mut samples, mut cand, mut pc, mut wc) = (0usize, 0usize, 0usize, 0usize);
     while left > 0 {
         let k = left.min(200);
-        sys.advance(k as f64 * scenes::PEER_DT)
+        let rep = sys
+            .advance(k as f64 * scenes::PEER_DT)
             .map_err(|e| e.to_string())?;
+        samples += 1;
+        if std::env::var_os("DEM_PEER_TRACE").is_some() {
+            eprintln!(
+                "t {:.2} s: {} candidate pairs, {} pair contacts, {} wall contacts, {} rebuilds",
+                sys.time(),
+                sys.neighbor_pairs(),
+                rep.n_particle_contacts,
+                rep.n_wall_contacts,
+                rep.neighbor_rebuilds
+            );
+        }
+        cand += sys.neighbor_pairs();
+        pc += rep.n_particle_contacts;
+        wc += rep.n_wall_contacts;
         left -= k;
     }
     let wall = t0.elapsed().as_secs_f64();
     let p = sys.particles();
     let zcm = (0..n).map(|i| p.z[i]).sum::<f64>() / n as f64;
     let cpp = scenes::contacts_per_particle(&sys);
+    let hash = state_hash(&sys);
     let pt = sys.phase_times();
+    let per = |x: usize| x as f64 / samples.max(1) as f64;
+    eprintln!(
+        "pipe {walls}: mean over the advances' ends: {:.0} candidate pairs, {:.0} pair contacts, {:.0} wall contacts",
+        per(cand),
+        per(pc),
+        per(wc)
+    );
     eprintln!(
         "pipe {walls}: {steps} steps in {wall:.2} s, z_cm {zcm:.4} m, rebuilds {}; phases [s]: integrate {:.2}, neighbour {:.2}, pairs {:.2}, walls+gather {:.2}",
         sys.neighbor_builds(),
@@ -166,8 +193,27 @@ fn pipe(args: &[String], threads: usize) -> Result<String, String> {
     Ok(format!(
         "{{\"engine\":\"ifprs\",\"scene\":\"pipe\",\"walls\":\"{walls}\",\"n\":{n},\"threads\":{threads},\
          \"steps\":{steps},\"sim_time_s\":{sim_time},\"wall_s\":{wall:.6},\"particle_steps_per_s\":{:.6e},\
-         \"contacts_per_particle\":{cpp:.4},\"skin_m\":{:.6},\"zcm_final\":{zcm:.5}}}",
+         \"contacts_per_particle\":{cpp:.4},\"skin_m\":{:.6},\"zcm_final\":{zcm:.5},\
+         \"state_hash\":\"{hash:016x}\"}}",
         (n * steps) as f64 / wall,
         skin * scenes::PEER_DIAMETER
     ))
+}
+
+/// FNV-1a over the bits of every particle's position, velocity and spin: equal
+/// hashes mean a bit-identical final state (to prove a change bitwise neutral).
+fn state_hash(sys: &ifprs_dem::DemSystem) -> u64 {
+    let p = sys.particles();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for col in [
+        &p.x, &p.y, &p.z, &p.u, &p.v, &p.w, &p.omega_x, &p.omega_y, &p.omega_z,
+    ] {
+        for v in col.as_slice() {
+            for b in v.to_bits().to_le_bytes() {
+                h ^= b as u64;
+                h = h.wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        }
+    }
+    h
 }

@@ -54,259 +54,26 @@ impl DemSystem {
         let mat = self.particles.material.as_slice();
         let n = self.particles.len();
         let t0 = Instant::now();
-        let list = &mut self.list;
-        // Pair forces, owned by blocks of particles (see `pair_block`): block b
-        // computes the rows of its particles, adds both sides of pairs inside
-        // the block directly and the first side of pairs leaving the block; the
-        // second side of those goes to `out` and is gathered below. The blocks
-        // depend on N only, so the sums are the same for any thread count.
         let blk = pair_block(n);
-        let nb = n_chunks(n, blk);
-        let (pair_contacts, new_contacts, max_ratio) = {
-            let fct = SharedMut::new(&mut self.fct);
-            let hist = SharedMut::new(&mut list.hist);
-            let out = SharedMut::new(&mut list.out);
-            let active = SharedMut::new(&mut list.active);
-            let (pi, pj, rs) = (&list.pi, &list.pj, &list.row_start);
-            (0..nb)
-                .into_par_iter()
-                .map(|bk| {
-                    let parts = chunk_range(bk, blk, n);
-                    let (i_end, prange) =
-                        (parts.end, rs[parts.start] as usize..rs[parts.end] as usize);
-                    // SAFETY: block bk owns its particles' accumulators and its rows' pairs.
-                    let (fb, hb) =
-                        unsafe { (fct.slice_mut(parts.clone()), hist.slice_mut(prange.clone())) };
-                    fb.fill([0.0; 6]);
-                    let (mut k, mut nc, mut mr) = (0usize, 0usize, 0.0 as Real);
-                    let mut near = [0u32; SCREEN_BLOCK];
-                    let mut p0 = prange.start;
-                    while p0 < prange.end {
-                        let p1 = (p0 + SCREEN_BLOCK).min(prange.end);
-                        for p in p0..p1 {
-                            unsafe { active.write(p, 0) };
-                        }
-                        let cnt = screen_block(
-                            p0,
-                            pi,
-                            pj,
-                            pst,
-                            window,
-                            &mut hb[p0 - prange.start..p1 - prange.start],
-                            &mut near,
-                        );
-                        for &p in &near[..cnt] {
-                            let p = p as usize;
-                            let (i, j) = (pi[p] as usize, pj[p] as usize);
-                            let h = &mut hb[p - prange.start];
-                            if let Some(e) = eval_pair::<HERTZ>(i, j, pst, mat, &ctx, h) {
-                                let fi = &mut fb[i - parts.start];
-                                fi[0] += e.f.x;
-                                fi[1] += e.f.y;
-                                fi[2] += e.f.z;
-                                fi[3] += e.ti.x;
-                                fi[4] += e.ti.y;
-                                fi[5] += e.ti.z;
-                                // Second body: inside the block directly, otherwise
-                                // via `out`, gathered by its own block below.
-                                if j < i_end {
-                                    let fj = &mut fb[j - parts.start];
-                                    fj[0] -= e.f.x;
-                                    fj[1] -= e.f.y;
-                                    fj[2] -= e.f.z;
-                                    fj[3] += e.tj.x;
-                                    fj[4] += e.tj.y;
-                                    fj[5] += e.tj.z;
-                                } else {
-                                    unsafe {
-                                        out.write(p, PairOut { f: -e.f, t: e.tj });
-                                        active.write(p, 1);
-                                    }
-                                }
-                                k += e.touching as usize;
-                                nc += e.new_contact as usize;
-                                if e.delta > mr * e.d_min {
-                                    mr = e.delta / e.d_min;
-                                }
-                            }
-                        }
-                        p0 = p1;
-                    }
-                    (k, nc, mr)
-                })
-                .reduce(|| (0, 0, 0.0), |x, y| (x.0 + y.0, x.1 + y.1, x.2.max(y.2)))
-        };
+        let (pair_contacts, new_contacts, max_ratio) =
+            pair_pass::<HERTZ>(&ctx, pst, mat, &mut self.list, &mut self.fct);
         let t1 = Instant::now();
         self.timings.pair_forces_s += (t1 - t0).as_secs_f64();
-
-        // Per particle: gather pair forces (parallel path), add wall contacts.
-        let list = &self.list;
-        let fct = SharedMut::new(&mut self.fct);
-        let walls = &self.walls;
-        let geoms = &self.geoms;
-        let old = &self.wall_hist;
-        let wet = self.params.wet_restitution;
-        let ctxr = &ctx;
-        self.wall_next.resize_with(old.len(), WallChunk::default);
-        self.wall_next
-            .par_iter_mut()
-            .zip(self.stats.par_iter_mut())
-            .zip(self.mesh_hits.par_iter_mut())
-            .enumerate()
-            .for_each(|(c, ((next, st), hits))| {
-                next.start.clear();
-                next.entries.clear();
-                next.start.push(0);
-                st.wall_forces.iter_mut().for_each(|f| *f = Vec3::zeros());
-                st.wall_contacts = 0;
-                st.new_contacts = 0;
-                st.max_ratio = 0.0;
-                let och = &old[c];
-                let range = chunk_range(c, PARTICLE_CHUNK, n);
-                // First particle of k's pair block, advanced without a division per particle.
-                let mut first = (range.start / blk) * blk;
-                for (local, k) in range.enumerate() {
-                    while k >= first + blk {
-                        first += blk;
-                    }
-                    // SAFETY: particle k belongs to chunk c only.
-                    // Own block's pair sums, then the pairs from earlier blocks
-                    // (in pair order), then the walls.
-                    let a = unsafe { fct.read(k) };
-                    let (mut f, mut t) = (Vec3::new(a[0], a[1], a[2]), Vec3::new(a[3], a[4], a[5]));
-                    let tl = &list.t_list[list.t_start[k] as usize..list.t_start[k + 1] as usize];
-                    for &p in tl {
-                        let p = p as usize;
-                        // Pairs from earlier blocks come first in the list.
-                        if (list.pi[p] as usize) >= first {
-                            break;
-                        }
-                        if list.active[p] != 0 {
-                            let o = &list.out[p];
-                            f += o.f;
-                            t += o.t;
-                        }
-                    }
-                    let cands = &list.wc[list.wc_start[k] as usize..list.wc_start[k + 1] as usize];
-                    if !cands.is_empty() {
-                        let olds =
-                            &och.entries[och.start[local] as usize..och.start[local + 1] as usize];
-                        let b = WallBody::new(&pst[k], mat[k], wet.as_ref());
-                        let reach = b.r + ctxr.window;
-                        let mut used: u64 = 0;
-                        let mut q = 0usize;
-                        while q < cands.len() {
-                            let w = cands[q].0 as usize;
-                            let def = &walls[w];
-                            let pp = &ctxr.table[b.mat * ctxr.nmat + def.material as usize];
-                            let mut apply = |out: &ContactOutput, nrm: Vec3, dist: Real| {
-                                let lever = dist.max(0.0);
-                                if b.r - dist > 0.0 {
-                                    st.wall_contacts += 1;
-                                    st.max_ratio = st.max_ratio.max((b.r - dist) / b.d);
-                                }
-                                st.new_contacts += out.new_contact as usize;
-                                f += out.f;
-                                t += lever * nrm.cross(&out.f_t) + out.m_roll;
-                                st.wall_forces[w] -= out.f;
-                            };
-                            match &def.wall {
-                                Wall::Mesh(mesh) => {
-                                    hits.clear();
-                                    while q < cands.len() && cands[q].0 as usize == w {
-                                        let tri = cands[q].1;
-                                        if let Some((dv, dist)) =
-                                            mesh.hit_candidate(tri, b.pos, reach)
-                                        {
-                                            let nrm = if dist > 0.0 {
-                                                dv / dist
-                                            } else {
-                                                -mesh.face_normal(tri)
-                                            };
-                                            hits.push(MeshHit { tri, n: nrm, dist });
-                                        }
-                                        q += 1;
-                                    }
-                                    if hits.is_empty() {
-                                        continue;
-                                    }
-                                    hits.sort_unstable_by(|a, c| {
-                                        a.dist.total_cmp(&c.dist).then(a.tri.cmp(&c.tri))
-                                    });
-                                    let cosm = mesh.cos_merge();
-                                    let mut acc_n: [Vec3; 16] = [Vec3::zeros(); 16];
-                                    let mut na = 0usize;
-                                    for hit in hits.iter() {
-                                        if acc_n[..na].iter().any(|a| a.dot(&hit.n) >= cosm) {
-                                            continue;
-                                        }
-                                        if na < acc_n.len() {
-                                            acc_n[na] = hit.n;
-                                            na += 1;
-                                        }
-                                        // History of the unused old contact of this mesh with the closest normal.
-                                        let mut best: Option<(usize, Real)> = None;
-                                        for (oi, o) in olds.iter().enumerate() {
-                                            let free = oi >= 64 || used & (1u64 << oi) == 0;
-                                            if free && o.wall as usize == w && o.key == MESH_KEY {
-                                                let cs = o.n.dot(&hit.n);
-                                                if cs >= cosm && best.is_none_or(|bb| cs > bb.1) {
-                                                    best = Some((oi, cs));
-                                                }
-                                            }
-                                        }
-                                        let mut h = match best {
-                                            Some((oi, _)) => {
-                                                if oi < 64 {
-                                                    used |= 1u64 << oi;
-                                                }
-                                                olds[oi].hist
-                                            }
-                                            None => ContactHist::INACTIVE,
-                                        };
-                                        if let Some(out) = b.contact::<HERTZ>(
-                                            hit.n, hit.dist, pp, &ctxr.cfg, &mut h,
-                                        ) {
-                                            apply(&out, hit.n, hit.dist);
-                                            next.entries.push(WallContact {
-                                                wall: w as u32,
-                                                key: MESH_KEY,
-                                                n: hit.n,
-                                                hist: h,
-                                            });
-                                        }
-                                    }
-                                }
-                                _ => {
-                                    debug_assert_eq!(cands[q].1, WHOLE_WALL);
-                                    geoms[w].hits(b.pos, reach, |hit| {
-                                        let mut h = olds
-                                            .iter()
-                                            .find(|o| o.wall as usize == w && o.key == hit.key)
-                                            .map(|o| o.hist)
-                                            .unwrap_or(ContactHist::INACTIVE);
-                                        if let Some(out) = b.contact::<HERTZ>(
-                                            hit.n, hit.dist, pp, &ctxr.cfg, &mut h,
-                                        ) {
-                                            apply(&out, hit.n, hit.dist);
-                                            next.entries.push(WallContact {
-                                                wall: w as u32,
-                                                key: hit.key,
-                                                n: hit.n,
-                                                hist: h,
-                                            });
-                                        }
-                                    });
-                                    q += 1;
-                                }
-                            }
-                        }
-                    }
-                    next.start.push(next.entries.len() as u32);
-                    // SAFETY: particle k belongs to chunk c only.
-                    unsafe { fct.write(k, [f.x, f.y, f.z, t.x, t.y, t.z]) };
-                }
-            });
+        wall_pass::<HERTZ>(
+            &ctx,
+            pst,
+            mat,
+            blk,
+            &self.list,
+            &self.walls,
+            &self.geoms,
+            &self.wall_hist,
+            self.params.wet_restitution.as_ref(),
+            &mut self.fct,
+            &mut self.wall_next,
+            &mut self.stats,
+            &mut self.mesh_hits,
+        );
         std::mem::swap(&mut self.wall_hist, &mut self.wall_next);
         self.timings.wall_gather_s += t1.elapsed().as_secs_f64();
         let (mut wc, mut nc2, mut mr2) = (0usize, 0usize, 0.0 as Real);
@@ -327,4 +94,283 @@ impl DemSystem {
         }
         out
     }
+}
+
+/// The pair forces of one evaluation into `fct_v` (first sides, and second
+/// sides inside the owner block) and `list.out` (second sides leaving it).
+/// Returns (touching pairs, new contacts, max overlap ratio).
+#[inline(never)]
+fn pair_pass<const HERTZ: bool>(
+    ctx: &ForceCtx<'_>,
+    pst: &[PState],
+    mat: &[u32],
+    list: &mut PairList,
+    fct_v: &mut [Acc6],
+) -> (usize, usize, Real) {
+    let n = mat.len();
+    let window = ctx.window;
+    // Pair forces, owned by blocks of particles (see `pair_block`): block b
+    // computes the rows of its particles, adds both sides of pairs inside
+    // the block directly and the first side of pairs leaving the block; the
+    // second side of those goes to `out` and is gathered below. The blocks
+    // depend on N only, so the sums are the same for any thread count.
+    let blk = pair_block(n);
+    let nb = n_chunks(n, blk);
+    let fct = SharedMut::new(fct_v);
+    let hist = SharedMut::new(&mut list.hist);
+    let out = SharedMut::new(&mut list.out);
+    let active = SharedMut::new(&mut list.active);
+    let (pi, pj, rs) = (&list.pi, &list.pj, &list.row_start);
+    (0..nb)
+        .into_par_iter()
+        .map(|bk| {
+            let parts = chunk_range(bk, blk, n);
+            let (i_end, prange) = (parts.end, rs[parts.start] as usize..rs[parts.end] as usize);
+            // SAFETY: block bk owns its particles' accumulators and its rows' pairs.
+            let (fb, hb) =
+                unsafe { (fct.slice_mut(parts.clone()), hist.slice_mut(prange.clone())) };
+            fb.fill([0.0; 6]);
+            let (mut k, mut nc, mut mr) = (0usize, 0usize, 0.0 as Real);
+            let mut near = [0u32; SCREEN_BLOCK];
+            let mut p0 = prange.start;
+            while p0 < prange.end {
+                let p1 = (p0 + SCREEN_BLOCK).min(prange.end);
+                for p in p0..p1 {
+                    unsafe { active.write(p, 0) };
+                }
+                let cnt = screen_block(
+                    p0,
+                    pi,
+                    pj,
+                    pst,
+                    window,
+                    &mut hb[p0 - prange.start..p1 - prange.start],
+                    &mut near,
+                );
+                for &p in &near[..cnt] {
+                    let p = p as usize;
+                    let (i, j) = (pi[p] as usize, pj[p] as usize);
+                    let h = &mut hb[p - prange.start];
+                    if let Some(e) = eval_pair::<HERTZ>(i, j, pst, mat, ctx, h) {
+                        let fi = &mut fb[i - parts.start];
+                        fi[0] += e.f.x;
+                        fi[1] += e.f.y;
+                        fi[2] += e.f.z;
+                        fi[3] += e.ti.x;
+                        fi[4] += e.ti.y;
+                        fi[5] += e.ti.z;
+                        // Second body: inside the block directly, otherwise
+                        // via `out`, gathered by its own block below.
+                        if j < i_end {
+                            let fj = &mut fb[j - parts.start];
+                            fj[0] -= e.f.x;
+                            fj[1] -= e.f.y;
+                            fj[2] -= e.f.z;
+                            fj[3] += e.tj.x;
+                            fj[4] += e.tj.y;
+                            fj[5] += e.tj.z;
+                        } else {
+                            unsafe {
+                                out.write(p, PairOut { f: -e.f, t: e.tj });
+                                active.write(p, 1);
+                            }
+                        }
+                        k += e.touching as usize;
+                        nc += e.new_contact as usize;
+                        if e.delta > mr * e.d_min {
+                            mr = e.delta / e.d_min;
+                        }
+                    }
+                }
+                p0 = p1;
+            }
+            (k, nc, mr)
+        })
+        .reduce(|| (0, 0, 0.0), |x, y| (x.0 + y.0, x.1 + y.1, x.2.max(y.2)))
+}
+
+/// Per particle: the second sides of pairs from earlier blocks (in pair
+/// order), then the wall contacts, into `fct_v`; the wall history of this
+/// evaluation into `wall_next`, the per-chunk sums into `stats`.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn wall_pass<const HERTZ: bool>(
+    ctx: &ForceCtx<'_>,
+    pst: &[PState],
+    mat: &[u32],
+    blk: usize,
+    list: &PairList,
+    walls: &[WallDef],
+    geoms: &[Geom],
+    old: &[WallChunk],
+    wet: Option<&WetRestitution>,
+    fct_v: &mut [Acc6],
+    wall_next: &mut Vec<WallChunk>,
+    stats: &mut [ChunkStats],
+    mesh_hits: &mut [Vec<MeshHit>],
+) {
+    let n = mat.len();
+
+    // Per particle: gather pair forces (parallel path), add wall contacts.
+    let fct = SharedMut::new(fct_v);
+    let ctxr = ctx;
+    wall_next.resize_with(old.len(), WallChunk::default);
+    wall_next
+        .par_iter_mut()
+        .zip(stats.par_iter_mut())
+        .zip(mesh_hits.par_iter_mut())
+        .enumerate()
+        .for_each(|(c, ((next, st), hits))| {
+            next.start.clear();
+            next.entries.clear();
+            next.start.push(0);
+            st.wall_forces.iter_mut().for_each(|f| *f = Vec3::zeros());
+            st.wall_contacts = 0;
+            st.new_contacts = 0;
+            st.max_ratio = 0.0;
+            let och = &old[c];
+            let range = chunk_range(c, PARTICLE_CHUNK, n);
+            // First particle of k's pair block, advanced without a division per particle.
+            let mut first = (range.start / blk) * blk;
+            for (local, k) in range.enumerate() {
+                while k >= first + blk {
+                    first += blk;
+                }
+                // SAFETY: particle k belongs to chunk c only.
+                // Own block's pair sums, then the pairs from earlier blocks
+                // (in pair order), then the walls.
+                let a = unsafe { fct.read(k) };
+                let (mut f, mut t) = (Vec3::new(a[0], a[1], a[2]), Vec3::new(a[3], a[4], a[5]));
+                let tl = &list.t_list[list.t_start[k] as usize..list.t_start[k + 1] as usize];
+                for &p in tl {
+                    let p = p as usize;
+                    // Pairs from earlier blocks come first in the list.
+                    if (list.pi[p] as usize) >= first {
+                        break;
+                    }
+                    if list.active[p] != 0 {
+                        let o = &list.out[p];
+                        f += o.f;
+                        t += o.t;
+                    }
+                }
+                let cands = &list.wc[list.wc_start[k] as usize..list.wc_start[k + 1] as usize];
+                if !cands.is_empty() {
+                    let olds =
+                        &och.entries[och.start[local] as usize..och.start[local + 1] as usize];
+                    let b = WallBody::new(&pst[k], mat[k], wet);
+                    let reach = b.r + ctxr.window;
+                    let mut used: u64 = 0;
+                    let mut q = 0usize;
+                    while q < cands.len() {
+                        let w = cands[q].0 as usize;
+                        let def = &walls[w];
+                        let pp = &ctxr.table[b.mat * ctxr.nmat + def.material as usize];
+                        let mut apply = |out: &ContactOutput, nrm: Vec3, dist: Real| {
+                            let lever = dist.max(0.0);
+                            if b.r - dist > 0.0 {
+                                st.wall_contacts += 1;
+                                st.max_ratio = st.max_ratio.max((b.r - dist) / b.d);
+                            }
+                            st.new_contacts += out.new_contact as usize;
+                            f += out.f;
+                            t += lever * nrm.cross(&out.f_t) + out.m_roll;
+                            st.wall_forces[w] -= out.f;
+                        };
+                        match &def.wall {
+                            Wall::Mesh(mesh) => {
+                                hits.clear();
+                                while q < cands.len() && cands[q].0 as usize == w {
+                                    let tri = cands[q].1;
+                                    if let Some((dv, dist)) = mesh.hit_candidate(tri, b.pos, reach)
+                                    {
+                                        let nrm = if dist > 0.0 {
+                                            dv / dist
+                                        } else {
+                                            -mesh.face_normal(tri)
+                                        };
+                                        hits.push(MeshHit { tri, n: nrm, dist });
+                                    }
+                                    q += 1;
+                                }
+                                if hits.is_empty() {
+                                    continue;
+                                }
+                                hits.sort_unstable_by(|a, c| {
+                                    a.dist.total_cmp(&c.dist).then(a.tri.cmp(&c.tri))
+                                });
+                                let cosm = mesh.cos_merge();
+                                let mut acc_n: [Vec3; 16] = [Vec3::zeros(); 16];
+                                let mut na = 0usize;
+                                for hit in hits.iter() {
+                                    if acc_n[..na].iter().any(|a| a.dot(&hit.n) >= cosm) {
+                                        continue;
+                                    }
+                                    if na < acc_n.len() {
+                                        acc_n[na] = hit.n;
+                                        na += 1;
+                                    }
+                                    // History of the unused old contact of this mesh with the closest normal.
+                                    let mut best: Option<(usize, Real)> = None;
+                                    for (oi, o) in olds.iter().enumerate() {
+                                        let free = oi >= 64 || used & (1u64 << oi) == 0;
+                                        if free && o.wall as usize == w && o.key == MESH_KEY {
+                                            let cs = o.n.dot(&hit.n);
+                                            if cs >= cosm && best.is_none_or(|bb| cs > bb.1) {
+                                                best = Some((oi, cs));
+                                            }
+                                        }
+                                    }
+                                    let mut h = match best {
+                                        Some((oi, _)) => {
+                                            if oi < 64 {
+                                                used |= 1u64 << oi;
+                                            }
+                                            olds[oi].hist
+                                        }
+                                        None => ContactHist::INACTIVE,
+                                    };
+                                    if let Some(out) =
+                                        b.contact::<HERTZ>(hit.n, hit.dist, pp, &ctxr.cfg, &mut h)
+                                    {
+                                        apply(&out, hit.n, hit.dist);
+                                        next.entries.push(WallContact {
+                                            wall: w as u32,
+                                            key: MESH_KEY,
+                                            n: hit.n,
+                                            hist: h,
+                                        });
+                                    }
+                                }
+                            }
+                            _ => {
+                                debug_assert_eq!(cands[q].1, WHOLE_WALL);
+                                geoms[w].hits(b.pos, reach, |hit| {
+                                    let mut h = olds
+                                        .iter()
+                                        .find(|o| o.wall as usize == w && o.key == hit.key)
+                                        .map(|o| o.hist)
+                                        .unwrap_or(ContactHist::INACTIVE);
+                                    if let Some(out) =
+                                        b.contact::<HERTZ>(hit.n, hit.dist, pp, &ctxr.cfg, &mut h)
+                                    {
+                                        apply(&out, hit.n, hit.dist);
+                                        next.entries.push(WallContact {
+                                            wall: w as u32,
+                                            key: hit.key,
+                                            n: hit.n,
+                                            hist: h,
+                                        });
+                                    }
+                                });
+                                q += 1;
+                            }
+                        }
+                    }
+                }
+                next.start.push(next.entries.len() as u32);
+                // SAFETY: particle k belongs to chunk c only.
+                unsafe { fct.write(k, [f.x, f.y, f.z, t.x, t.y, t.z]) };
+            }
+        });
 }
