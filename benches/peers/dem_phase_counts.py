@@ -5,8 +5,9 @@ time on a shared host is not), for the per-phase table issue 21 asks for.
 Runs `dem_peer` under `valgrind --tool=callgrind` and reads the inclusive
 counts of the phase functions: neighbour rebuild (`DemSystem::rebuild`, which
 calls `PairList::build`), pair forces (`pair_pass`), wall contacts with the
-gather of second sides (`wall_pass`), integration (`kick_drift_impl`,
-`final_kick_impl`, `prepare_kicks`), and the whole advance.
+gather of second sides (`wall_pass`), and the whole advance; the rest of the
+advance (the kicks and drifts, which are inlined into it, and the bookkeeping)
+is their difference.
 
     python3 benches/peers/dem_phase_counts.py [--scene pipe|bed] [--sim-time 1.0] \
         [--exe target/release/dem_peer] [--label TEXT] [-- extra dem_peer args]
@@ -22,7 +23,6 @@ PHASES = [
     ("neighbour rebuild", [r"DemSystem>::rebuild\b"]),
     ("pair forces", [r"forces::pair_pass"]),
     ("walls + gather", [r"forces::wall_pass"]),
-    ("integration", [r"kick_drift_impl", r"final_kick_impl", r"prepare_kicks"]),
     ("advance (all)", [r"DemSystem>::advance_on_worker"]),
 ]
 
@@ -65,7 +65,10 @@ def main() -> int:
     print(f"dem_peer {' '.join(args)}  {a.label}")
     print("| phase | instructions | share |\n|---|---:|---:|")
     total = counts["advance (all)"] or 1
-    for name, _ in PHASES:
+    counts["integration and the rest"] = total - sum(
+        counts[k] for k in ("neighbour rebuild", "pair forces", "walls + gather"))
+    names = [p for p, _ in PHASES[:-1]] + ["integration and the rest", "advance (all)"]
+    for name in names:
         print(f"| {name} | {counts[name] / 1e9:.3f}e9 | {100 * counts[name] / total:.1f} % |")
     print(f"state hash {hashes[0] if hashes else '?'}")
     return 0

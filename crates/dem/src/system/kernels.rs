@@ -149,6 +149,14 @@ pub(super) fn eval_pair_dir<const HERTZ: bool>(
     let li = a.r - 0.5 * delta;
     let lj = b.r - 0.5 * delta;
     let v_c = a.v - b.v + (li * a.w + lj * b.w).cross(&n);
+    // Most pairs within the screen's reach are apart over their own kick
+    // window: leave before the reduced quantities are formed.
+    if apart_over_window(&v_c, &n, delta, ctx.cfg.dt) {
+        if h.is_active() {
+            *h = ContactHist::INACTIVE;
+        }
+        return None;
+    }
     let (ma, mb) = (a.me, b.me);
     // Three independent divisions rather than one shared one: R* feeds the
     // longest dependency chain of the kernel (sqrt(R* delta), then the
@@ -294,10 +302,18 @@ impl WallBody {
         h: &mut ContactHist,
     ) -> Option<ContactOutput> {
         let lever = dist.max(0.0);
+        let delta = self.r - dist;
+        let v_c = self.u + (lever * self.om).cross(&nrm);
+        if apart_over_window(&v_c, &nrm, delta, cfg.dt) {
+            if h.is_active() {
+                *h = ContactHist::INACTIVE;
+            }
+            return None;
+        }
         let inp = ContactInput {
             n: nrm,
-            delta: self.r - dist,
-            v_c: self.u + (lever * self.om).cross(&nrm),
+            delta,
+            v_c,
             w_rel: self.om,
             r_star: self.r,
             m_star: self.me,

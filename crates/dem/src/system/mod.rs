@@ -67,8 +67,8 @@
 //! (the dynamic state as bytes).
 
 use crate::contact::{
-    contact, hertz_collision_time, linear_collision_time, ContactHist, ContactInput, ContactModel,
-    ContactOutput, KernelCfg, WetRestitution,
+    apart_over_window, contact, hertz_collision_time, linear_collision_time, ContactHist,
+    ContactInput, ContactModel, ContactOutput, KernelCfg, WetRestitution,
 };
 use crate::error::{ensure, non_negative, positive, DemError};
 use crate::insert::{Inserter, InserterState, Remover};
