@@ -10,6 +10,6 @@ host is not; construction is excluded by the toggle).
 import ifprs
 from ifprs import scenes
 
-sim = ifprs.Simulation(scenes.inclined_fall_pipe(angle_deg=60, n_particles=550), threads=1)
+sim = ifprs.Simulation(scenes.inclined_fall_pipe(angle_deg=60, n_particles=550, tank_above_m=0.12), threads=1)
 sim.step(3)
 sim.step(3)

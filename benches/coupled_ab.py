@@ -97,7 +97,7 @@ def main(argv=None) -> int:
     ap.add_argument("--dt-s", type=float, default=2e-3)
     ap.add_argument("--pressure-tolerance", type=float, default=None)
     ap.add_argument("--courant-max", type=float, default=None)
-    ap.add_argument("--tank-above-m", type=float, default=None)
+    ap.add_argument("--tank-above-m", type=float, default=0.12, help="tank height above the mouth (default 0.12 m: the thesis scene of the benchmark tables, the preset's default until the tank check on the thesis grid)")
     ap.add_argument("--docs", action="store_true", help=f"write the table into docs/benchmarks.md ({HEADING!r})")
     ap.add_argument("--heading", default=HEADING)
     a = ap.parse_args(argv)

@@ -165,7 +165,7 @@ def main(argv=None) -> int:
     ap.add_argument("--dt-s", type=float, default=2e-3, help="largest fluid step (the preset's Courant cap applies)")
     ap.add_argument("--pressure-tolerance", type=float, default=None, help="fluid.pressure_tolerance (default: the preset's)")
     ap.add_argument("--courant-max", type=float, default=None, help="fluid.courant_max, the adaptive step's Courant target (default: the preset's)")
-    ap.add_argument("--tank-above-m", type=float, default=None, help="tank height above the mouth (default: the preset's)")
+    ap.add_argument("--tank-above-m", type=float, default=0.12, help="tank height above the mouth (default 0.12 m: the thesis scene of the benchmark tables, the preset's default until the tank check on the thesis grid)")
     ap.add_argument("--heading", default=HEADING, help="docs/benchmarks.md section to write")
     ap.add_argument("--no-docs", action="store_true")
     a = ap.parse_args(argv)

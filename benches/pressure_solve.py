@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def capture(angle: float, dx_pipe: float, steps: int, threads: int) -> bytes:
     """The pressure system of step ``steps + 1`` of the thesis scene at ``dx_pipe``."""
-    scene = scenes.inclined_fall_pipe(angle_deg=angle, n_particles=550, dx_pipe=dx_pipe)
+    scene = scenes.inclined_fall_pipe(angle_deg=angle, n_particles=550, dx_pipe=dx_pipe, tank_above_m=0.12)
     sim = ifprs.Simulation(scene, threads=threads)
     if steps:
         sim.step(steps)

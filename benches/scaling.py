@@ -49,12 +49,12 @@ def run(series: str, steps: int, warmup: int, threads: int) -> list[dict]:
     rows = []
     if series == "particles":
         for d in SIZES_MM:
-            sc = scenes.inclined_fall_pipe(angle_deg=60.0, concentration=0.025, d_p=d / 1e3)
+            sc = scenes.inclined_fall_pipe(angle_deg=60.0, concentration=0.025, d_p=d / 1e3, tank_above_m=0.12)
             rows.append({"series": series, "d_p_mm": d, "dx_mm": 7.5, **measure(threads, steps, warmup, sc)})
             print(rows[-1]["d_p_mm"], rows[-1]["wall"], flush=True)
     else:
         for dx in DX_MM:
-            sc = scenes.inclined_fall_pipe(angle_deg=60.0, n_particles=550, dx_pipe=dx / 1e3)
+            sc = scenes.inclined_fall_pipe(angle_deg=60.0, n_particles=550, dx_pipe=dx / 1e3, tank_above_m=0.12)
             rows.append({"series": series, "d_p_mm": 14.0, "dx_mm": dx, **measure(threads, steps, warmup, sc)})
             print(rows[-1]["dx_mm"], rows[-1]["wall"], flush=True)
     for r in rows:

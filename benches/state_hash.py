@@ -23,8 +23,8 @@ from ifprs import scenes
 
 def cases():
     yield "settling sphere", scenes.settling_sphere(), 30
-    yield "reduced pipe", scenes.inclined_fall_pipe(angle_deg=60, n_particles=275, dx_pipe=0.015), 30
-    yield "thesis pipe", scenes.inclined_fall_pipe(angle_deg=60, n_particles=550), 20
+    yield "reduced pipe", scenes.inclined_fall_pipe(angle_deg=60, n_particles=275, dx_pipe=0.015, tank_above_m=0.12), 30
+    yield "thesis pipe", scenes.inclined_fall_pipe(angle_deg=60, n_particles=550, tank_above_m=0.12), 20
 
 
 def table_hash(t) -> str:

@@ -57,7 +57,7 @@ def resolved(params: dict) -> dict:
 
     spec = load_sweep(SWEEP)
     defaults = {k: p.default for k, p in inspect.signature(getattr(scenes, spec["preset"])).parameters.items()}
-    args = {**defaults, **spec["fixed"], **{k: v for k, v in params.items() if "." not in k}}
+    args = {**defaults, **spec.get("pinned", {}), **spec["fixed"], **{k: v for k, v in params.items() if "." not in k}}
     fluid = build_scene(spec, params)["fluid"]
     return {"dt_s": args["dt_s"], "dx_pipe": args["dx_pipe"], "dx_tank": args["dx_tank"], "tank_above_m": args["tank_above_m"],
             "tolerance": fluid["pressure_tolerance"], "courant_max": fluid["courant_max"]}

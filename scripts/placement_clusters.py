@@ -23,7 +23,7 @@ from ifprs import analysis, scenes
 
 def run(placement: str, a) -> list[tuple]:
     n = int(round(a.concentration * math.pi * 0.06**2 * a.length / (math.pi / 6 * a.d_p**3)))
-    kw = dict(angle_deg=a.angle, n_particles=n, placement=placement, pipe_length_m=a.length, dx_pipe=a.dx_pipe, dx_tank=a.dx_tank, d_p=a.d_p, seed=a.seed)
+    kw = dict(angle_deg=a.angle, n_particles=n, placement=placement, pipe_length_m=a.length, dx_pipe=a.dx_pipe, dx_tank=a.dx_tank, d_p=a.d_p, seed=a.seed, tank_above_m=0.12)
     if a.tank:
         kw.update(tank_width_m=a.tank, tank_below_m=a.tank, tank_above_m=a.tank / 3)
     scene = scenes.inclined_fall_pipe(**kw)

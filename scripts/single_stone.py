@@ -87,7 +87,7 @@ def save_record(record: dict) -> None:
 def scene_for(stone: str, model: str, end_s: float, seed: int) -> dict:
     angle, rho, _, _ = STONES[stone]
     forces, cd = MODELS[model]
-    s = inclined_fall_pipe(angle_deg=angle, n_particles=1, rho_p=rho, cd_factor=cd, pipe_length_m=PIPE_M, end_s=end_s, seed=seed).to_dict()
+    s = inclined_fall_pipe(angle_deg=angle, n_particles=1, rho_p=rho, cd_factor=cd, pipe_length_m=PIPE_M, end_s=end_s, seed=seed, tank_above_m=0.12).to_dict()
     s["name"] = f"single_{stone}_{model}"
     r = 0.06 - 0.5 * D_P - 1e-4
     # on the lower wall (gravity's cross component is along -x); the vertical pipe: on its axis

@@ -361,7 +361,7 @@ def main() -> None:
 
     la_start = loadavg()
     log(f"load average {la_start}; building the ifprs scene")
-    scene = ifprs.scenes.inclined_fall_pipe(angle_deg=60, n_particles=275, cd_factor=1.0)
+    scene = ifprs.scenes.inclined_fall_pipe(angle_deg=60, n_particles=275, cd_factor=1.0, tank_above_m=0.12)
     sim = ifprs.Simulation(scene, threads=1)
     t0 = sim.particles().to_pydict()
     xyz = list(zip(t0["x"], t0["y"], t0["z"]))

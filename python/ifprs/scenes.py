@@ -161,7 +161,7 @@ def inclined_fall_pipe(
     production_kg_s: Optional[float] = None,
     tank_width_m: float = 0.36,
     tank_below_m: float = 0.36,
-    tank_above_m: float = 0.12,
+    tank_above_m: float = 0.36,
     wall_thickness_m: float = 0.005,
     pipe_length_m: float = PIPE_LENGTH_M,
     pipe_diameter_m: float = PIPE_DIAMETER_M,
@@ -235,6 +235,14 @@ def inclined_fall_pipe(
     wall (issue 20's fourth lever; default: the rocks' own 0.5, thesis table
     5.6): the pipe wall is then of a material ``wall``, the rock's twin, and the
     rock-wall pair gets that friction (``dem.pairs``).
+
+    The tank around the mouth is ``tank_width_m`` wide, ``tank_below_m`` deep
+    and ``tank_above_m`` high above the mouth. The height is 0.36 m: on the
+    thesis grid the rocks' mean speed falls by 2.9 % from the former 0.12 m to
+    0.36 m and by a further 0.6 % to 0.48 m (docs/results.md, "Tank size on the
+    thesis grid"; the return flow enters the pipe from above the mouth). The
+    studies and benchmarks recorded with 0.12 m pin it (their sweep files'
+    ``[pinned]`` table, the benchmarks' ``tank_above_m=0.12``).
     """
     if not (isinstance(top_inflow_m_s, (int, float)) and 0.0 <= top_inflow_m_s <= 5.0):
         raise SceneError(f"top_inflow_m_s = {top_inflow_m_s!r} is outside the allowed range [0, 5] m/s", key="top_inflow_m_s", value=top_inflow_m_s, limit="[0, 5] m/s")

@@ -64,7 +64,7 @@ from .errors import SceneError
 from .scene import Scene
 from .simulation import Simulation
 
-ALLOWED_KEYS = {"name", "preset", "scene", "output", "until_s", "fixed", "grid", "extra", "snapshot_every_s", "threads_per_case", "checkpoints", "analysis"}
+ALLOWED_KEYS = {"name", "preset", "scene", "output", "until_s", "fixed", "pinned", "grid", "extra", "snapshot_every_s", "threads_per_case", "checkpoints", "analysis"}
 #: Keys of a sweep's ``[analysis]`` table: the measurement's settings of the pipe summary
 #: (``test_length_m``: the test section, default the lab's 1.44 m; ``window_s``: the steady
 #: window's smoothing, default 0.1 s; a pipe scaled from the lab needs its own).
@@ -95,6 +95,15 @@ def check_sweep(spec: dict, base: Path = Path(".")) -> dict:
     out.setdefault("name", "sweep")
     out.setdefault("output", f"runs/{out['name']}")
     out.setdefault("fixed", {})
+    # ``[pinned]``: values given to every case like ``[fixed]`` but left out of the case
+    # names, so a study whose record was run with a preset default can keep that value
+    # when the default changes (its cases keep their names and their scenes)
+    out.setdefault("pinned", {})
+    if not isinstance(out["pinned"], dict):
+        raise SceneError("sweep.pinned must be a table of preset arguments (or dotted scene keys)")
+    clash = sorted(set(out["pinned"]) & set(out["fixed"]))
+    if clash:
+        raise SceneError(f"sweep: '{clash[0]}' is both pinned and fixed; give it in one of them")
     out.setdefault("grid", {})
     out.setdefault("extra", [])
     out.setdefault("threads_per_case", 1)
@@ -174,7 +183,7 @@ def case_name(params: dict) -> str:
 def build_scene(spec: dict, params: dict):
     """The scene of one case."""
 
-    params = {k: v for k, v in params.items() if k != "label"}  # a name, not a parameter
+    params = {**spec.get("pinned", {}), **{k: v for k, v in params.items() if k != "label"}}  # a label is a name, not a parameter
     if "preset" in spec:
         # plain keys are the preset's arguments; dotted keys ("fluid.pressure_tolerance")
         # then set a value of the scene it built, as for a scene file

@@ -142,3 +142,19 @@ def test_a_label_names_the_case_never_reaches_the_scene_and_duplicate_names_are_
         cases(check_sweep({"preset": "pipe_pour", "grid": {"angle_deg": [30, 30]}}))
     with pytest.raises(SceneError, match="cannot name a case"):
         case_name({"label": " "})
+
+
+def test_a_pinned_value_reaches_every_cases_scene_but_not_its_name_and_a_case_value_wins():
+    from ifprs import scenes
+    from ifprs.sweep import build_scene, case_name
+
+    spec = check_sweep({"preset": "inclined_fall_pipe", "pinned": {"tank_above_m": 0.12}, "fixed": {"n_particles": 10}, "extra": [{"angle_deg": 75.0}, {"angle_deg": 90.0, "tank_above_m": 0.24}]})
+    a, b = cases(spec)
+    assert case_name(a) == "angle_deg=75,n_particles=10"  # the pinned key is not in the name
+    assert build_scene(spec, a).hash() == scenes.inclined_fall_pipe(n_particles=10, angle_deg=75.0, tank_above_m=0.12).hash()
+    assert build_scene(spec, a).hash() != scenes.inclined_fall_pipe(n_particles=10, angle_deg=75.0).hash()  # the preset's default is another tank
+    assert build_scene(spec, b).hash() == scenes.inclined_fall_pipe(n_particles=10, angle_deg=90.0, tank_above_m=0.24).hash()
+    with pytest.raises(SceneError, match="'tank_above_m' is both pinned and fixed"):
+        check_sweep({"preset": "inclined_fall_pipe", "pinned": {"tank_above_m": 0.12}, "fixed": {"tank_above_m": 0.36}})
+    with pytest.raises(SceneError, match="sweep.pinned must be a table"):
+        check_sweep({"preset": "inclined_fall_pipe", "pinned": 0.12})
