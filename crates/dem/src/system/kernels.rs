@@ -241,14 +241,22 @@ pub(super) fn screen_block(
     hist: &mut [ContactHist],
     near: &mut [u32; SCREEN_BLOCK],
 ) -> usize {
+    const { assert!(SCREEN_BLOCK.is_power_of_two()) };
+    debug_assert!(hist.len() <= SCREEN_BLOCK);
+    let len = hist.len().min(SCREEN_BLOCK);
     let mut k = 0usize;
-    for (q, h) in hist.iter_mut().enumerate() {
-        let p = p0 + q;
-        let (a, b) = (&st[pi[p] as usize], &st[pj[p] as usize]);
+    for (q, ((h, &i), &j)) in hist[..len]
+        .iter_mut()
+        .zip(&pi[p0..p0 + len])
+        .zip(&pj[p0..p0 + len])
+        .enumerate()
+    {
+        let (a, b) = (&st[i as usize], &st[j as usize]);
         let d2 = (b.p - a.p).norm_squared();
         let lim = a.r + b.r + window;
         let is_near = d2 < lim * lim;
-        near[k] = p as u32;
+        // k <= q < SCREEN_BLOCK: the mask only spares the bounds check.
+        near[k & (SCREEN_BLOCK - 1)] = (p0 + q) as u32;
         k += is_near as usize;
         if !is_near && h.is_active() {
             *h = ContactHist::INACTIVE;
