@@ -37,6 +37,25 @@ from ifprs import analysis as an  # noqa: E402
 from ifprs.sweep import build_scene, case_name, cases, load_sweep
 
 HEADING = "Production-fed pipe: the steady state"
+#: The whole pipe is steady when the mouth passes the set rate within OUTFLOW_TOL and the
+#: number of rocks in the pipe changes by less than N_PIPE_TOL over the steady window.
+OUTFLOW_TOL = 0.10
+N_PIPE_TOL = 0.05
+
+
+def rel(path) -> str:
+    """A path as the docs show it: relative to the checkout where it lies inside it."""
+    p = Path(path).resolve()
+    return str(p.relative_to(ROOT)) if p.is_relative_to(ROOT) else str(path)
+
+
+def whole_pipe_steady(m: dict, q: float) -> str:
+    """'yes' / 'no' by OUTFLOW_TOL and N_PIPE_TOL (see the section's text), '-' without a window."""
+    if not m["window"] or not m["n_pipe"] or not np.isfinite(m["outflow_mean"]):
+        return "-"
+    n0, n1 = m["n_pipe"]
+    ok = abs(m["outflow_mean"] / q - 1.0) <= OUTFLOW_TOL and n0 > 0 and abs(n1 / n0 - 1.0) < N_PIPE_TOL
+    return "yes" if ok else "no"
 
 
 def fmt(x, spec: str = ".3f") -> str:
@@ -77,14 +96,16 @@ def main() -> int:
     ap.add_argument("--docs", default=str(ROOT / "docs" / "results.md"))
     ap.add_argument("--record", default=str(ROOT / "studies" / "results" / "ifp-production"), help="the study's committed record (summary rows and series)")
     ap.add_argument("--no-figures", action="store_true")
+    ap.add_argument("--heading", default=HEADING, help="the docs section to write")
+    ap.add_argument("--figure-prefix", default="ifp_production", help="file names of the figures under docs/figures/")
     args = ap.parse_args()
     spec = load_sweep(args.sweep)
     run_dir = Path(args.run_dir)
     rows, series = study_record.merge(Path(args.record), run_dir, spec, study_record.case_series, root=ROOT)
     lines = [
         "| set production [kg/s] | pipe cells [mm] | status | steady window [s] | mean speed [m/s] | N avg|u| m_p / L [kg/s] "
-        "| outflow at the mouth [kg/s] | outflow / set | rocks in test section | rocks in the pipe, window start / end | dispersion index | wall s per simulated s |",
-        "|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| outflow at the mouth [kg/s] | outflow / set | rocks in test section | rocks in the pipe, window start / end | whole pipe steady | dispersion index | wall s per simulated s |",
+        "|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---|---:|---:|",
     ]
     measured = []
     for p in cases(spec):
@@ -92,7 +113,7 @@ def main() -> int:
         q, dx = p["production_kg_s"], p.get("dx_pipe", 0.0075) * 1e3
         if r is None or r["status"] != "ok" or r["case"] not in series:
             what = "not run" if r is None else (f"failed: {r['error'][:80]}" if r["status"] != "ok" else "ok, no series recorded")
-            lines.append(f"| {q:g} | {dx:g} | {what} | | | | | | | | | |")
+            lines.append(f"| {q:g} | {dx:g} | {what} | | | | | | | | | | |")
             continue
         m = measure(r, series[r["case"]], an.PipeGeometry.of(build_scene(spec, p)))
         measured.append((p, r, m))
@@ -100,19 +121,23 @@ def main() -> int:
         lines.append(
             f"| {q:g} | {dx:g} | ok, {r['simulated_s']:.1f} s | {win} | {fmt(m['mean_speed'])} | {fmt(m['production'])} "
             f"| {fmt(m['outflow_mean'])} | {fmt(m['outflow_mean'] / q, '.2f')} | {fmt(m['n_test'], '.0f')} "
-            f"| {'%d / %d' % m['n_pipe'] if m['n_pipe'] else '-'} "
+            f"| {'%d / %d' % m['n_pipe'] if m['n_pipe'] else '-'} | {whole_pipe_steady(m, q)} "
             f"| {fmt(m['dispersion'], '.2f')} | {fmt(r['wall_s_per_simulated_s'], '.0f')} |"
         )
     f = spec["fixed"]
     body = (
-        f"Command: `ifprs sweep studies/ifp_production.toml --resume` (then `.venv/bin/python scripts/ifp_production.py {run_dir}`). "
+        f"Command: `ifprs sweep {rel(args.sweep)} --resume` (then `.venv/bin/python scripts/ifp_production.py {run_dir}"
+        + ("" if rel(args.sweep) == "studies/ifp_production.toml" else f" --sweep {rel(args.sweep)} --record {rel(args.record)} --heading '{args.heading}' --figure-prefix {args.figure_prefix}")
+        + "`). "
         f"{f.get('angle_deg', 60):g} degrees, Cd factor {f.get('cd_factor', 3):g}, 14 mm rocks of 2650 kg/m^3 inserted at the set mass rate "
         "in the top 0.28 m of the closed pipe and removed 0.18 m below the mouth; the pipe starts empty; "
         f"{spec['until_s']:g} s simulated, snapshots every {spec['snapshot_every_s']:g} s, one engine thread per case; "
         "the cost column is wall time per simulated second on this 2-core host while other cases ran beside it. "
         "The steady window is found from N(t) and the mean speed of the test section as for the study; "
         "`outflow at the mouth` is the mass of rocks leaving the pipe per second, counted from the snapshots "
-        "(`analysis.mouth_outflow`), averaged over the same window.\n\n" + "\n".join(lines) + "\n"
+        "(`analysis.mouth_outflow`), averaged over the same window. The whole pipe (not only the test section) is taken "
+        f"as steady when the outflow at the mouth is within {100 * OUTFLOW_TOL:g} % of the set rate and the rocks in the pipe "
+        f"change by less than {100 * N_PIPE_TOL:g} % over the window.\n\n" + "\n".join(lines) + "\n"
     )
     if not args.no_figures and measured:
         from ifprs import plots
@@ -138,7 +163,7 @@ def main() -> int:
         for a in (a0, a1):
             a.grid(alpha=0.3)
         fig.tight_layout()
-        p1 = fig_dir / "ifp_production_series.png"
+        p1 = fig_dir / f"{args.figure_prefix}_series.png"
         fig.savefig(p1, dpi=120)
         plt.close(fig)
         fig, ax = plt.subplots(figsize=(6, 4.5))
@@ -151,13 +176,13 @@ def main() -> int:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
         fig.tight_layout()
-        p2 = fig_dir / "ifp_velocity_over_production.png"
+        p2 = fig_dir / ("ifp_velocity_over_production.png" if args.figure_prefix == "ifp_production" else f"{args.figure_prefix}_velocity.png")
         fig.savefig(p2, dpi=120)
         plt.close(fig)
         print(p1, p2)
-        body += "\n![rocks in the test section and outflow at the mouth over time](figures/ifp_production_series.png)\n"
-        body += "\n![mean speed over production](figures/ifp_velocity_over_production.png)\n"
-    write_section(Path(args.docs), HEADING, body)
+        body += f"\n![rocks in the test section and outflow at the mouth over time](figures/{p1.name})\n"
+        body += f"\n![mean speed over production](figures/{p2.name})\n"
+    write_section(Path(args.docs), args.heading, body)
     print(f"wrote {args.docs}")
     print(json.dumps([{k: v for k, v in m.items() if k not in ("t", "n", "outflow")} | {"q": p["production_kg_s"]} for p, _, m in measured], default=str))
     return 0
