@@ -457,9 +457,11 @@ class Simulation:
         try:
             tmp.write_bytes(data)
             tmp.replace(p)
-        except OSError as e:
+        except BaseException as e:  # a full disk, or Ctrl-C while writing: no temporary stays
             tmp.unlink(missing_ok=True)
-            raise OutputError(f"checkpoint({str(path)!r}): cannot write it: {e.strerror or e}") from e
+            if isinstance(e, OSError):
+                raise OutputError(f"checkpoint({str(path)!r}): cannot write it: {e.strerror or e}") from e
+            raise
         return p
 
     @classmethod

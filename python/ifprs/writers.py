@@ -47,7 +47,7 @@ def _write_tmp(path: Path, write) -> Path:
             os.fsync(f.fileno())
     except BaseException as e:
         tmp.unlink(missing_ok=True)
-        if isinstance(e, OSError):
+        if isinstance(e, OSError) and not isinstance(e, OutputError):
             raise OutputError(f"cannot write {path}: {e}") from e
         raise
     return tmp
@@ -55,34 +55,39 @@ def _write_tmp(path: Path, write) -> Path:
 
 def _atomic_write(path: Path, write) -> None:
     """Calls ``write(tmp_path)`` then renames into place (a crash leaves no partial file,
-    an interrupt or a full disk no temporary)."""
-    tmp = _write_tmp(path, write)
+    an interrupt or a full disk no temporary). The temporary's name is known before any
+    of it is written, so an interrupt that lands anywhere, also between the write and the
+    rename, removes it."""
+    tmp = _tmp_of(path)
     try:
+        _write_tmp(path, write)
         os.replace(tmp, path)
-    except OSError as e:
+    except BaseException as e:
         tmp.unlink(missing_ok=True)
-        raise OutputError(f"cannot write {path}: {e}") from e
+        if isinstance(e, OSError) and not isinstance(e, OutputError):
+            raise OutputError(f"cannot write {path}: {e}") from e
+        raise
 
 
 def _atomic_write_all(items: list[tuple[Path, Any]]) -> None:
     """Writes every ``(path, write)`` to its temporary first, then renames them all in the
     given order: one snapshot's files appear together or not at all (except a kill between
     two renames, which the writers repair on their next start)."""
-    tmps: list[Path] = []
+    # the temporaries' names are known before any is written: an interrupt or a failure
+    # anywhere (while writing, between the writes and the renames, between two renames)
+    # removes those not yet renamed (a renamed one no longer exists under its name)
+    tmps = [_tmp_of(path) for path, _ in items]
     try:
         for path, write in items:
-            tmps.append(_write_tmp(path, write))
-    except BaseException:
+            _write_tmp(path, write)
+        for (path, _), tmp in zip(items, tmps):
+            os.replace(tmp, path)
+    except BaseException as e:
         for t in tmps:
             t.unlink(missing_ok=True)
-        raise
-    for (path, _), tmp in zip(items, tmps):
-        try:
-            os.replace(tmp, path)
-        except OSError as e:
-            for t in tmps:
-                t.unlink(missing_ok=True)
+        if isinstance(e, OSError) and not isinstance(e, OutputError):
             raise OutputError(f"cannot write {path}: {e}") from e
+        raise
 
 
 def _remove_temporaries(directory: Path) -> None:

@@ -75,9 +75,12 @@ def test_the_fall_pipe_preset_with_water_pumped_into_its_top_carries_it_down_the
     sim.step(3)
     f = sim.fields()
     x, y, z, w, ff = (f.column(c).to_numpy() for c in ("x", "y", "z", "w", "fluid_fraction"))
-    # the volume rate down the pipe (cell-centred velocities over a cross-section) is the same at every height:
-    # none of the water leaks away before the mouth
-    q = [float((w * ff)[(np.abs(z - h) < 0.008) & (np.hypot(x, y) < 0.07)].sum() * 0.015**2) for h in (2.8, 2.0, 1.0, 0.2)]
+    # the volume rate down the pipe (cell-centred velocities over a cross-section) is the same at every height
+    # above the tank: none of the water leaks away before it (a section inside the tank, below 0.36 m, would
+    # also count the tank's return flow around the pipe wall)
+    top = sc["fluid"]["geometry"][1]["upper_m"][2]
+    assert top == pytest.approx(0.36)
+    q = [float((w * ff)[(np.abs(z - h) < 0.008) & (np.hypot(x, y) < 0.07)].sum() * 0.015**2) for h in (2.8, 2.0, 1.0, top + 0.09)]
     assert q[0] < -0.9 * 0.1 * np.pi * 0.06**2, q
     assert np.allclose(q, q[0], rtol=1e-6, atol=0), q
     with pytest.raises(SceneError, match="top_inflow_m_s"):

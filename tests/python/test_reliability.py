@@ -738,3 +738,33 @@ def test_a_graded_grid_is_judged_by_its_cells_not_by_its_finest_spacing():
     }
     sim = Simulation(scene, threads=1)
     assert sim._engine.info()["cells"] < 10**6
+
+
+def test_an_interrupt_between_writing_and_renaming_a_snapshot_leaves_no_temporary(tmp_path, monkeypatch):
+    # Ctrl-C can land after a temporary is complete and before it is renamed into place (the CI
+    # run of the Ctrl-C test above once found one left that way): the writers remove it then too
+    from ifprs import writers
+
+    real_replace = os.replace
+
+    def interrupted_replace(src, dst):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(writers.os, "replace", interrupted_replace)
+    with pytest.raises(KeyboardInterrupt):
+        writers._atomic_write(tmp_path / "a.json", lambda p: p.write_text("{}"))
+    with pytest.raises(KeyboardInterrupt):
+        writers._atomic_write_all([(tmp_path / f"b{k}.parquet", lambda p: p.write_bytes(b"x")) for k in range(3)])
+    calls = []
+
+    def second_rename_interrupted(src, dst):
+        calls.append(dst)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        real_replace(src, dst)
+
+    monkeypatch.setattr(writers.os, "replace", second_rename_interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        writers._atomic_write_all([(tmp_path / f"c{k}.parquet", lambda p: p.write_bytes(b"x")) for k in range(3)])
+    assert not list(tmp_path.rglob("*.tmp")), sorted(p.name for p in tmp_path.iterdir())
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c0.parquet"]  # the one renamed before the interrupt
