@@ -236,12 +236,24 @@ fn wall_pass<const HERTZ: bool>(
                 while k >= first + blk {
                     first += blk;
                 }
+                let tl = &list.t_list[list.t_start[k] as usize..list.t_start[k + 1] as usize];
+                let cands = &list.wc[list.wc_start[k] as usize..list.wc_start[k + 1] as usize];
+                // Pairs from earlier blocks come first in the transposed list: a
+                // particle without them and without wall candidates keeps its own
+                // block's sums as they are (most particles of one block).
+                if cands.is_empty()
+                    && tl
+                        .first()
+                        .is_none_or(|&p| list.pi[p as usize] as usize >= first)
+                {
+                    next.start.push(next.entries.len() as u32);
+                    continue;
+                }
                 // SAFETY: particle k belongs to chunk c only.
                 // Own block's pair sums, then the pairs from earlier blocks
                 // (in pair order), then the walls.
                 let a = unsafe { fct.read(k) };
                 let (mut f, mut t) = (Vec3::new(a[0], a[1], a[2]), Vec3::new(a[3], a[4], a[5]));
-                let tl = &list.t_list[list.t_start[k] as usize..list.t_start[k + 1] as usize];
                 for &p in tl {
                     let p = p as usize;
                     // Pairs from earlier blocks come first in the list.
@@ -254,7 +266,6 @@ fn wall_pass<const HERTZ: bool>(
                         t += o.t;
                     }
                 }
-                let cands = &list.wc[list.wc_start[k] as usize..list.wc_start[k + 1] as usize];
                 if !cands.is_empty() {
                     let olds =
                         &och.entries[och.start[local] as usize..och.start[local + 1] as usize];
