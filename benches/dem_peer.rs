@@ -146,6 +146,7 @@ fn pipe(args: &[String], threads: usize) -> Result<String, String> {
     // 1 s in advances of 0.01 s (200 fixed steps each; identical physics to one run).
     let t0 = Instant::now();
     let mut left = steps;
+    let trace = std::env::var_os("DEM_PEER_TRACE").is_some();
     // Sampled at the end of each advance: candidate pairs, pair and wall contacts.
     let (mut samples, mut cand, mut pc, mut wc) = (0usize, 0usize, 0usize, 0usize);
     while left > 0 {
@@ -154,7 +155,7 @@ fn pipe(args: &[String], threads: usize) -> Result<String, String> {
             .advance(k as f64 * scenes::PEER_DT)
             .map_err(|e| e.to_string())?;
         samples += 1;
-        if std::env::var_os("DEM_PEER_TRACE").is_some() {
+        if trace {
             eprintln!(
                 "t {:.2} s: {} candidate pairs, {} pair contacts, {} wall contacts, {} rebuilds",
                 sys.time(),
@@ -204,16 +205,13 @@ fn pipe(args: &[String], threads: usize) -> Result<String, String> {
 /// hashes mean a bit-identical final state (to prove a change bitwise neutral).
 fn state_hash(sys: &ifprs_dem::DemSystem) -> u64 {
     let p = sys.particles();
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut bytes = Vec::with_capacity(9 * 8 * p.len());
     for col in [
         &p.x, &p.y, &p.z, &p.u, &p.v, &p.w, &p.omega_x, &p.omega_y, &p.omega_z,
     ] {
         for v in col.as_slice() {
-            for b in v.to_bits().to_le_bytes() {
-                h ^= b as u64;
-                h = h.wrapping_mul(0x0000_0100_0000_01b3);
-            }
+            bytes.extend_from_slice(&v.to_le_bytes());
         }
     }
-    h
+    ifprs_core::bytes::fnv1a64(&bytes)
 }
