@@ -554,16 +554,14 @@ fn to_tangent_plane(v: Vec3, n: &Vec3) -> Vec3 {
     }
 }
 
-/// True when bodies at overlap `delta` [m] (negative: gap) approaching at
-/// the normal relative velocity of `v_c` along `n` do not touch within the
-/// kick window of a sub-step `dt` [s]: `delta + |v_c . n| dt / 2 <= 0`. The
-/// first test of [`contact`]; the kernels make it before they assemble the
-/// rest of a [`ContactInput`], with the same operations.
+/// True when bodies at overlap `delta` [m] (negative: gap) with the normal
+/// relative velocity `rate = v_c . n` [m/s] do not touch within the kick
+/// window of a sub-step `dt` [s]: `delta + |rate| dt / 2 <= 0`. The first
+/// test of [`contact`]; the kernels make it before they assemble the rest of
+/// a [`ContactInput`].
 #[inline(always)]
-pub(crate) fn apart_over_window(v_c: &Vec3, n: &Vec3, delta: Real, dt: Real) -> bool {
-    let rate = v_c.dot(n);
-    let w = rate.abs() * (0.5 * dt);
-    delta + w <= 0.0
+pub(crate) fn apart_over_window(rate: Real, delta: Real, dt: Real) -> bool {
+    delta + rate.abs() * (0.5 * dt) <= 0.0
 }
 
 /// Evaluates one contact and updates its history. Returns `None` (and clears
@@ -579,7 +577,7 @@ pub(crate) fn contact<const HERTZ: bool>(
     let rate = inp.v_c.dot(&n);
     let w = rate.abs() * (0.5 * cfg.dt);
     let d = inp.delta;
-    if apart_over_window(&inp.v_c, &n, d, cfg.dt) {
+    if apart_over_window(rate, d, cfg.dt) {
         if h.is_active() {
             *h = ContactHist::INACTIVE;
         }

@@ -151,7 +151,7 @@ pub(super) fn eval_pair_dir<const HERTZ: bool>(
     let v_c = a.v - b.v + (li * a.w + lj * b.w).cross(&n);
     // Most pairs within the screen's reach are apart over their own kick
     // window: leave before the reduced quantities are formed.
-    if apart_over_window(&v_c, &n, delta, ctx.cfg.dt) {
+    if apart_over_window(v_c.dot(&n), delta, ctx.cfg.dt) {
         if h.is_active() {
             *h = ContactHist::INACTIVE;
         }
@@ -312,7 +312,7 @@ impl WallBody {
         let lever = dist.max(0.0);
         let delta = self.r - dist;
         let v_c = self.u + (lever * self.om).cross(&nrm);
-        if apart_over_window(&v_c, &nrm, delta, cfg.dt) {
+        if apart_over_window(v_c.dot(&nrm), delta, cfg.dt) {
             if h.is_active() {
                 *h = ContactHist::INACTIVE;
             }
