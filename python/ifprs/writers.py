@@ -37,9 +37,10 @@ def _tmp_of(path: Path) -> Path:
     return path.with_name("." + path.name + ".tmp")
 
 
-def _write_tmp(path: Path, write) -> Path:
-    """Calls ``write(tmp)`` and syncs it; on any failure or interrupt (a full disk, Ctrl-C)
-    the temporary is deleted before the exception goes on."""
+def _write_tmp(path: Path, write) -> None:
+    """Calls ``write(tmp)`` (``tmp`` = :func:`_tmp_of` of ``path``) and syncs it; on any
+    failure or interrupt (a full disk, Ctrl-C) the temporary is deleted before the
+    exception goes on."""
     tmp = _tmp_of(path)
     try:
         write(tmp)
@@ -50,7 +51,6 @@ def _write_tmp(path: Path, write) -> Path:
         if isinstance(e, OSError) and not isinstance(e, OutputError):
             raise OutputError(f"cannot write {path}: {e}") from e
         raise
-    return tmp
 
 
 def _atomic_write(path: Path, write) -> None:
