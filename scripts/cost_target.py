@@ -53,11 +53,11 @@ def resolved(params: dict) -> dict:
     import inspect
 
     from ifprs import scenes
-    from ifprs.sweep import build_scene, load_sweep
+    from ifprs.sweep import build_scene, case_params, load_sweep
 
     spec = load_sweep(SWEEP)
     defaults = {k: p.default for k, p in inspect.signature(getattr(scenes, spec["preset"])).parameters.items()}
-    args = {**defaults, **spec.get("pinned", {}), **spec["fixed"], **{k: v for k, v in params.items() if "." not in k}}
+    args = {**defaults, **{k: v for k, v in case_params(spec, {**spec["fixed"], **params}).items() if "." not in k}}
     fluid = build_scene(spec, params)["fluid"]
     return {"dt_s": args["dt_s"], "dx_pipe": args["dx_pipe"], "dx_tank": args["dx_tank"], "tank_above_m": args["tank_above_m"],
             "tolerance": fluid["pressure_tolerance"], "courant_max": fluid["courant_max"]}

@@ -180,10 +180,16 @@ def case_name(params: dict) -> str:
     return ",".join(parts).replace("/", "_") or "case"
 
 
+def case_params(spec: dict, params: dict) -> dict:
+    """A case's values as its scene gets them: the sweep's ``[pinned]`` values under the
+    case's own, without its ``label`` (a name, not a parameter)."""
+    return {**spec.get("pinned", {}), **{k: v for k, v in params.items() if k != "label"}}
+
+
 def build_scene(spec: dict, params: dict):
     """The scene of one case."""
 
-    params = {**spec.get("pinned", {}), **{k: v for k, v in params.items() if k != "label"}}  # a label is a name, not a parameter
+    params = case_params(spec, params)
     if "preset" in spec:
         # plain keys are the preset's arguments; dotted keys ("fluid.pressure_tolerance")
         # then set a value of the scene it built, as for a scene file
