@@ -31,6 +31,7 @@ from ifprs.studies.docs import write_section
 from ifprs.studies import record as study_record
 
 ROOT = Path(__file__).resolve().parents[1]
+from ifp_results import rel  # noqa: E402
 
 
 from ifprs import analysis as an  # noqa: E402
@@ -41,12 +42,6 @@ HEADING = "Production-fed pipe: the steady state"
 #: number of rocks in the pipe changes by less than N_PIPE_TOL over the steady window.
 OUTFLOW_TOL = 0.10
 N_PIPE_TOL = 0.05
-
-
-def rel(path) -> str:
-    """A path as the docs show it: relative to the checkout where it lies inside it."""
-    p = Path(path).resolve()
-    return str(p.relative_to(ROOT)) if p.is_relative_to(ROOT) else str(path)
 
 
 def whole_pipe_steady(m: dict, q: float) -> str:

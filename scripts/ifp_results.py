@@ -61,6 +61,12 @@ FIGURE_CASES = {
 }
 
 
+def rel(path) -> str:
+    """A path as the docs show it: relative to the checkout where it lies inside it."""
+    p = Path(path).resolve()
+    return str(p.relative_to(ROOT)) if p.is_relative_to(ROOT) else str(path)
+
+
 def fmt(x, spec: str = ".2f") -> str:
     if x is None or (isinstance(x, float) and math.isnan(x)):
         return "-"

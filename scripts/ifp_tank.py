@@ -29,7 +29,7 @@ from ifprs.studies import record as study_record
 
 
 ROOT = Path(__file__).resolve().parents[1]
-from ifp_results import fmt  # noqa: E402
+from ifp_results import fmt, rel  # noqa: E402
 
 from ifprs import analysis as an  # noqa: E402
 from ifprs.simulation import Simulation  # noqa: E402
@@ -110,10 +110,10 @@ def main() -> int:
     wins = ", ".join(f"seed {seed}: {w[0]:.2f}-{w[1]:.2f} s" for seed, (_, w, _) in sorted(refs.items())) or "(the preset tank has not run)"
     f = spec["fixed"]
     seeds = sorted({p["seed"] for p in cases(spec)})
-    sweep_file = Path(args.sweep).resolve().relative_to(ROOT) if Path(args.sweep).resolve().is_relative_to(ROOT) else Path(args.sweep)
+    sweep_file = rel(args.sweep)
     body = (
         f"Command: `ifprs sweep {sweep_file} --resume` (then `.venv/bin/python scripts/ifp_tank.py {args.run_dir}"
-        + ("" if sweep_file == Path("studies/ifp_tank.toml") else f" --sweep {sweep_file} --record {Path(args.record).resolve().relative_to(ROOT)} --heading '{args.heading}'")
+        + ("" if sweep_file == "studies/ifp_tank.toml" else f" --sweep {sweep_file} --record {rel(args.record)} --heading '{args.heading}'")
         + "`). "
         f"{f['angle_deg']:g} degrees, {f['n_particles']} rocks placed at random (seed {', '.join(str(x) for x in seeds)}), Cd factor {f['cd_factor']:g}, "
         f"pipe cells {1e3 * f['dx_pipe']:g} mm, tank cells 30 mm, {spec['until_s']:g} s simulated; one tank dimension changed at a time "
