@@ -7,8 +7,10 @@
 //! It must not know about the discretisation that reads the ghosts.
 
 use crate::grid::Layout;
+use crate::par::SyncPtr;
 use crate::params::BoundaryCondition;
 use ifprs_core::Real;
+use rayon::prelude::*;
 
 /// Ghost rule of a cell array on one domain face.
 #[derive(Clone, Copy, Debug)]
@@ -135,78 +137,147 @@ pub(crate) fn fill_face_ghosts(
                 BoundaryCondition::Inflow { velocity } => Rule::Wall(velocity[a]),
             }
         });
-        for t2 in r2.clone() {
-            for t1 in r1.clone() {
-                let mut q = [0isize; 3];
-                q[c1] = t1;
-                q[c2] = t2;
-                // index of coordinate 0 along b in this line; `at(t)` = base + t sb
-                let base = lay.idx(q[0], q[1], q[2]) as isize;
-                let at = |t: isize| (base + t * sb) as usize;
-                if a == b {
-                    // nodes 0..=nb on the faces
-                    if per[b] {
-                        v[at(nb)] = v[at(0)];
-                        for s in 1..=g {
-                            v[at(-s)] = v[at(nb - s)];
-                            v[at(nb + s)] = v[at(s)];
-                        }
-                        continue;
+        // Each line along b reads and writes only its own nodes, so the lines are
+        // independent: the outer transverse axis (the higher one) runs in parallel. Where
+        // the inner one is x (b = y or z), the lines of one outer index sit side by side in
+        // memory and are handled as one bundle of contiguous runs; along x (b = x) each
+        // line is a bundle of one.
+        let (inner, outer, ri, ro) = if c1 < c2 { (c1, c2, r1, r2) } else { (c2, c1, r2, r1) };
+        let vp = SyncPtr(v.as_mut_ptr());
+        let len = v.len();
+        // the lines `w` wide from `base` (coordinate 0 along b); `at(t)` = base + t sb
+        let bundle = |base: isize, w: usize| {
+            let at = |t: isize| {
+                let i = (base + t * sb) as usize;
+                debug_assert!(i + w <= len);
+                i
+            };
+            // SAFETY (every run below): the runs stay inside the padded array (ghost layers
+            // of width g), and this bundle's nodes are touched by this task only.
+            let map = |dst: isize, src: isize, op: RunOp| unsafe { map_run(vp, at(dst), at(src), w, op) };
+            let fill = |dst: isize, x: Real| unsafe { fill_run(vp, at(dst), w, x) };
+            if a == b {
+                // nodes 0..=nb on the faces
+                if per[b] {
+                    map(nb, 0, RunOp::Copy);
+                    for s in 1..=g {
+                        map(-s, nb - s, RunOp::Copy);
+                        map(nb + s, s, RunOp::Copy);
                     }
-                    for side in 0..2 {
-                        let (node, dir) = if side == 0 { (0, -1) } else { (nb, 1) };
+                    return;
+                }
+                for side in 0..2 {
+                    let (node, dir) = if side == 0 { (0, -1) } else { (nb, 1) };
+                    match rules[side] {
+                        Rule::Zero => {
+                            for s in 1..=g {
+                                fill(node + dir * s, 0.0);
+                            }
+                        }
+                        Rule::Copy => {
+                            for s in 1..=g {
+                                map(node + dir * s, node, RunOp::Copy);
+                            }
+                        }
+                        Rule::Wall(_) | Rule::Mirror | Rule::PeriodicFace => {
+                            fill(node, 0.0);
+                            for s in 1..=g {
+                                map(node + dir * s, node - dir * s, RunOp::Neg);
+                            }
+                        }
+                        Rule::Inflow(w_in) => {
+                            // water enters through open area only (a closed node is a wall's)
+                            let n0 = at(node);
+                            for e in 0..w {
+                                let we = if ap[n0 + e] > 0.0 { w_in } else { 0.0 };
+                                // SAFETY: as above.
+                                unsafe {
+                                    vp.write(n0 + e, we);
+                                    for s in 1..=g {
+                                        let m = vp.read(at(node - dir * s) + e);
+                                        vp.write(at(node + dir * s) + e, 2.0 * we - m);
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            } else {
+                // nodes 0..nb at cell centres along b
+                if per[b] {
+                    for s in 1..=g {
+                        map(-s, nb - s, RunOp::Copy);
+                        map(nb - 1 + s, s - 1, RunOp::Copy);
+                    }
+                    return;
+                }
+                for side in 0..2 {
+                    for s in 1..=g {
+                        let (ghost, mirror, edge) =
+                            if side == 0 { (-s, s - 1, 0) } else { (nb - 1 + s, nb - s, nb - 1) };
+                        let mirror = mirror.clamp(0, nb - 1);
                         match rules[side] {
-                            Rule::Zero => {
-                                for s in 1..=g {
-                                    v[at(node + dir * s)] = 0.0;
-                                }
-                            }
-                            Rule::Copy => {
-                                let x = v[at(node)];
-                                for s in 1..=g {
-                                    v[at(node + dir * s)] = x;
-                                }
-                            }
-                            Rule::Wall(_) | Rule::Mirror | Rule::PeriodicFace => {
-                                v[at(node)] = 0.0;
-                                for s in 1..=g {
-                                    v[at(node + dir * s)] = -v[at(node - dir * s)];
-                                }
-                            }
-                            Rule::Inflow(w) => {
-                                // water enters through open area only (a closed node is a wall's)
-                                let w = if ap[at(node)] > 0.0 { w } else { 0.0 };
-                                v[at(node)] = w;
-                                for s in 1..=g {
-                                    v[at(node + dir * s)] = 2.0 * w - v[at(node - dir * s)];
-                                }
-                            }
-                        }
-                    }
-                } else {
-                    // nodes 0..nb at cell centres along b
-                    if per[b] {
-                        for s in 1..=g {
-                            v[at(-s)] = v[at(nb - s)];
-                            v[at(nb - 1 + s)] = v[at(s - 1)];
-                        }
-                        continue;
-                    }
-                    for side in 0..2 {
-                        for s in 1..=g {
-                            let (ghost, mirror, edge) =
-                                if side == 0 { (-s, s - 1, 0) } else { (nb - 1 + s, nb - s, nb - 1) };
-                            let val = match rules[side] {
-                                Rule::Zero => 0.0,
-                                Rule::Wall(w) | Rule::Inflow(w) => 2.0 * w - v[at(mirror.clamp(0, nb - 1))],
-                                Rule::Mirror => v[at(mirror.clamp(0, nb - 1))],
-                                Rule::Copy | Rule::PeriodicFace => v[at(edge)],
-                            };
-                            v[at(ghost)] = val;
+                            Rule::Zero => fill(ghost, 0.0),
+                            Rule::Wall(w_b) | Rule::Inflow(w_b) => map(ghost, mirror, RunOp::Reflect(w_b)),
+                            Rule::Mirror => map(ghost, mirror, RunOp::Copy),
+                            Rule::Copy | Rule::PeriodicFace => map(ghost, edge, RunOp::Copy),
                         }
                     }
                 }
             }
+        };
+        let base_of = |ti: isize, to: isize| {
+            let mut q = [0isize; 3];
+            q[inner] = ti;
+            q[outer] = to;
+            lay.idx(q[0], q[1], q[2]) as isize
+        };
+        let x_inner = inner == 0;
+        let outer_line = |to: isize| {
+            if x_inner {
+                bundle(base_of(ri.start, to), ri.len());
+            } else {
+                ri.clone().for_each(|ti| bundle(base_of(ti, to), 1));
+            }
+        };
+        let per_task = (4096 / ri.len().max(1)).max(1);
+        if ri.len() * ro.len() < 2 * 4096 {
+            ro.for_each(outer_line);
+        } else {
+            ro.into_par_iter().with_min_len(per_task).for_each(outer_line);
         }
+    }
+}
+
+/// What a ghost run is made of: its source run copied, negated, or reflected about
+/// a wall velocity (`2 w - x`).
+#[derive(Clone, Copy)]
+enum RunOp {
+    Copy,
+    Neg,
+    Reflect(Real),
+}
+
+/// `v[dst + e] = op(v[src + e])` for `e` in `0..w`.
+///
+/// # Safety
+/// Both runs are inside the array and belong to the calling task.
+#[inline(always)]
+unsafe fn map_run(v: SyncPtr, dst: usize, src: usize, w: usize, op: RunOp) {
+    match op {
+        RunOp::Copy => (0..w).for_each(|e| v.write(dst + e, v.read(src + e))),
+        RunOp::Neg => (0..w).for_each(|e| v.write(dst + e, -v.read(src + e))),
+        RunOp::Reflect(wall) => (0..w).for_each(|e| v.write(dst + e, 2.0 * wall - v.read(src + e))),
+    }
+}
+
+/// `v[dst + e] = x` for `e` in `0..w`.
+///
+/// # Safety
+/// The run is inside the array and belongs to the calling task.
+#[inline(always)]
+unsafe fn fill_run(v: SyncPtr, dst: usize, w: usize, x: Real) {
+    for e in 0..w {
+        v.write(dst + e, x);
     }
 }

@@ -46,6 +46,20 @@ pub(crate) struct CutNode {
     pub vis: Real,
 }
 
+/// Calls `f` for every node of a cut-node list, in parallel where the list is long.
+/// The nodes of one list are distinct, so `f` may write its own node's entries of
+/// the component's arrays (through a [`SyncPtr`]) while other tasks write theirs.
+pub(crate) fn for_cut_nodes<F: Fn(&CutNode) + Sync + Send>(cut: &[CutNode], f: F) {
+    if cut.len() < 2 * CUT_MIN_LEN {
+        cut.iter().for_each(f);
+    } else {
+        cut.par_iter().with_min_len(CUT_MIN_LEN).for_each(f);
+    }
+}
+
+/// Cut nodes per task of [`for_cut_nodes`].
+const CUT_MIN_LEN: usize = 2048;
+
 /// Face value of the advected velocity between `l` and `r` (neighbours `ll`, `rr`)
 /// for a volume flux `f` (> 0 from l to r); `LL`: limited linear, else central.
 /// Branch-free (selects), so that the row loops vectorise.
@@ -382,10 +396,12 @@ impl FluidSolver {
         let flat = self.flat;
         let free_slip = self.params.embedded_wall == EmbeddedWall::FreeSlip;
         let mut cut = std::mem::take(&mut self.comps[a].cut);
+        let (visp, ep) = (SyncPtr(self.comps[a].vis.as_mut_ptr()), SyncPtr(self.comps[a].e.as_mut_ptr()));
         let comp = &self.comps[a];
         let la = comp.lay;
         let u = &comp.u;
-        cut.par_iter_mut().with_min_len(crate::par::MIN_LEN).for_each(|cn| {
+        let adv = &comp.adv;
+        cut.par_iter_mut().with_min_len(CUT_MIN_LEN).for_each(|cn| {
             let p = cn.p;
             let [i, j, k] = la.unpack(p);
             let q = [i, j, k];
@@ -444,12 +460,12 @@ impl FluidSolver {
             }
             cn.vis = lap;
             cn.aw = aw;
+            // SAFETY: the nodes of the list are distinct; nothing else reads vis or e here.
+            unsafe {
+                visp.write(p, lap);
+                ep.write(p, lap - adv[p]);
+            }
         });
-        let comp = &mut self.comps[a];
-        for cn in cut.iter() {
-            comp.vis[cn.p] = cn.vis;
-            comp.e[cn.p] = cn.vis - comp.adv[cn.p];
-        }
         self.comps[a].cut = cut;
     }
 

@@ -191,9 +191,9 @@ impl FluidSolver {
             for_node_rows(&comp.lay, &comp.spans, comp.full_range(), |p0, i0, i1, _, _| {
                 unsafe { up.slice(p0, i1 - i0) }.copy_from_slice(&vis[p0..p0 + i1 - i0])
             });
-            for cn in comp.cut.iter() {
-                comp.us[cn.p] -= cn.aw * comp.u[cn.p];
-            }
+            let u = &comp.u;
+            // SAFETY: the nodes of the list are distinct (each task writes its own).
+            crate::momentum::for_cut_nodes(&comp.cut, |cn| unsafe { up.write(cn.p, up.read(cn.p) - cn.aw * u[cn.p]) });
         }
         let bcs = self.params.boundaries;
         let per = self.per;

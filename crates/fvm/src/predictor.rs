@@ -197,15 +197,19 @@ impl FluidSolver {
             comp.spans.par_slabs(r2[0]..r2[1], slab);
             let af = &comp.af;
             // embedded-wall term, point implicit: D -> D + a_w
-            for cn in comp.cut.iter() {
+            crate::momentum::for_cut_nodes(&comp.cut, |cn| {
                 let p = cn.p;
-                if comp.cf[p] > 0.0 {
-                    let d = af[p] * inv_rho / comp.cf[p];
-                    let f = d / (d + cn.aw);
-                    comp.us[p] *= f;
-                    comp.cf[p] *= f;
+                // SAFETY: the nodes of the list are distinct (each task writes its own).
+                unsafe {
+                    let cf = cfp.read(p);
+                    if cf > 0.0 {
+                        let d = af[p] * inv_rho / cf;
+                        let f = d / (d + cn.aw);
+                        up.write(p, up.read(p) * f);
+                        cfp.write(p, cf * f);
+                    }
                 }
-            }
+            });
         }
         self.boundary_predictor(dt);
     }

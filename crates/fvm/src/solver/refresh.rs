@@ -171,50 +171,65 @@ impl FluidSolver {
             let lay = comp.lay;
             let m = lay.m;
             let (b, c) = ((a + 1) % 3, (a + 2) % 3);
-            for jc in 0..m[c] {
-                for jb in 0..m[b] {
-                    let mut q = [0usize; 3];
-                    q[b] = jb;
-                    q[c] = jc;
-                    let at = |q: [usize; 3]| lay.at(q[0], q[1], q[2]);
-                    if self.per[a] {
-                        let mut qn = q;
-                        qn[a] = n[a];
-                        let (i0, i1) = (at(q), at(qn));
-                        comp.us[i1] = comp.us[i0];
-                        comp.cf[i1] = comp.cf[i0];
-                        continue;
+            // each line along a writes its own two boundary nodes and reads only its own
+            // nodes: the lines are independent (the higher transverse axis runs in
+            // parallel, the lower one innermost, along memory where it is x)
+            let (inner, outer) = (b.min(c), b.max(c));
+            let (usp, cfp) = (SyncPtr(comp.us.as_mut_ptr()), SyncPtr(comp.cf.as_mut_ptr()));
+            let (u, ap, af, drag) = (&comp.u, &comp.ap, &comp.af, &self.drag_pad);
+            let periodic = self.per[a];
+            let line = |ti: usize, to: usize| {
+                let mut q = [0usize; 3];
+                q[inner] = ti;
+                q[outer] = to;
+                let at = |q: [usize; 3]| lay.at(q[0], q[1], q[2]);
+                // SAFETY (below): this line's nodes are read and written by this task only.
+                if periodic {
+                    let mut qn = q;
+                    qn[a] = n[a];
+                    let (i0, i1) = (at(q), at(qn));
+                    unsafe {
+                        usp.write(i1, usp.read(i0));
+                        cfp.write(i1, cfp.read(i0));
                     }
-                    for side in 0..2 {
-                        let mut qb = q;
-                        qb[a] = if side == 0 { 0 } else { n[a] };
-                        let ib = at(qb);
-                        match bcs.get(a, side) {
-                            BoundaryCondition::Open { .. } if comp.ap[ib] > 0.0 => {
-                                let mut qi = qb;
-                                qi[a] = if side == 0 { 1 } else { n[a] - 1 };
-                                let mut qc = qb;
-                                if side == 1 {
-                                    qc[a] -= 1;
-                                }
-                                let cell = lc.at(qc[0], qc[1], qc[2]);
-                                let alpha = comp.af[ib];
-                                let d = alpha / dt + self.drag_pad[cell] * inv_rho;
-                                comp.us[ib] = if n[a] > 1 { comp.us[at(qi)] } else { comp.u[ib] };
-                                comp.cf[ib] = alpha * inv_rho / d;
+                    return;
+                }
+                for side in 0..2 {
+                    let mut qb = q;
+                    qb[a] = if side == 0 { 0 } else { n[a] };
+                    let ib = at(qb);
+                    let (us_b, cf_b) = match bcs.get(a, side) {
+                        BoundaryCondition::Open { .. } if ap[ib] > 0.0 => {
+                            let mut qi = qb;
+                            qi[a] = if side == 0 { 1 } else { n[a] - 1 };
+                            let mut qc = qb;
+                            if side == 1 {
+                                qc[a] -= 1;
                             }
-                            // the inflow's normal velocity, no pressure coupling
-                            BoundaryCondition::Inflow { velocity } => {
-                                comp.us[ib] = if comp.ap[ib] > 0.0 { velocity[a] } else { 0.0 };
-                                comp.cf[ib] = 0.0;
-                            }
-                            _ => {
-                                comp.us[ib] = 0.0;
-                                comp.cf[ib] = 0.0;
-                            }
+                            let cell = lc.at(qc[0], qc[1], qc[2]);
+                            let alpha = af[ib];
+                            let d = alpha / dt + drag[cell] * inv_rho;
+                            let us_b = if n[a] > 1 { unsafe { usp.read(at(qi)) } } else { u[ib] };
+                            (us_b, alpha * inv_rho / d)
                         }
+                        // the inflow's normal velocity, no pressure coupling
+                        BoundaryCondition::Inflow { velocity } => (if ap[ib] > 0.0 { velocity[a] } else { 0.0 }, 0.0),
+                        _ => (0.0, 0.0),
+                    };
+                    unsafe {
+                        usp.write(ib, us_b);
+                        cfp.write(ib, cf_b);
                     }
                 }
+            };
+            if m[inner] * m[outer] < 8192 {
+                (0..m[outer]).for_each(|to| (0..m[inner]).for_each(|ti| line(ti, to)));
+            } else {
+                let per_task = (4096 / m[inner].max(1)).max(1);
+                (0..m[outer])
+                    .into_par_iter()
+                    .with_min_len(per_task)
+                    .for_each(|to| (0..m[inner]).for_each(|ti| line(ti, to)));
             }
         }
     }

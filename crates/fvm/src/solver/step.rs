@@ -112,7 +112,12 @@ impl FluidSolver {
         }
         self.set_pd_ghosts();
         let alpha = self.alpha_c.as_slice();
-        self.alpha_prev.as_mut_slice().copy_from_slice(alpha);
+        // a whole-box copy: in parallel chunks (the same bits)
+        self.alpha_prev
+            .as_mut_slice()
+            .par_chunks_mut(crate::par::MIN_LEN)
+            .zip(alpha.par_chunks(crate::par::MIN_LEN))
+            .for_each(|(d, s)| d.copy_from_slice(s));
         self.time += dt;
         self.steps += 1;
         self.dt_prev = dt;
