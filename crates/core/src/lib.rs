@@ -7,6 +7,7 @@
 //!   seed gives the same run on every machine and every thread count;
 //! - [`bytes`]: the dependency-free little-endian checkpoint format
 //!   ([`bytes::ByteWriter`], [`bytes::ByteReader`], [`bytes::Checkpoint`]);
+//! - [`cpu`]: run-time detection of the wider vector paths ([`cpu::wide_simd`]);
 //! - [`consts`]: physical constants and the reference fluids used in verification;
 //! - [`ellipse`]: the elliptic cross-section and its closest point (shared by the
 //!   fluid's cut cells and the DEM's walls).
@@ -17,6 +18,7 @@
 pub mod bytes;
 pub mod column;
 pub mod consts;
+pub mod cpu;
 pub mod ellipse;
 pub mod math;
 pub mod rng;

@@ -108,7 +108,6 @@ fn pair_pass<const HERTZ: bool>(
     fct_v: &mut [Acc6],
 ) -> (usize, usize, Real) {
     let n = mat.len();
-    let window = ctx.window;
     // Pair forces, owned by blocks of particles (see `pair_block`): block b
     // computes the rows of its particles, adds both sides of pairs inside
     // the block directly and the first side of pairs leaving the block; the
@@ -120,73 +119,160 @@ fn pair_pass<const HERTZ: bool>(
     let hist = SharedMut::new(&mut list.hist);
     let out = SharedMut::new(&mut list.out);
     let active = SharedMut::new(&mut list.active);
-    let (pi, pj, rs) = (&list.pi, &list.pj, &list.row_start);
+    let shared = PairShared {
+        ctx,
+        pst,
+        mat,
+        pi: &list.pi,
+        pj: &list.pj,
+        rs: &list.row_start,
+        blk,
+        n,
+        fct,
+        hist,
+        out,
+        active,
+    };
+    let wide = ifprs_core::cpu::wide_simd();
     (0..nb)
         .into_par_iter()
         .map(|bk| {
-            let parts = chunk_range(bk, blk, n);
-            let (i_end, prange) = (parts.end, rs[parts.start] as usize..rs[parts.end] as usize);
-            // SAFETY: block bk owns its particles' accumulators and its rows' pairs.
-            let (fb, hb) =
-                unsafe { (fct.slice_mut(parts.clone()), hist.slice_mut(prange.clone())) };
-            fb.fill([0.0; 6]);
-            let (mut k, mut nc, mut mr) = (0usize, 0usize, 0.0 as Real);
-            let mut near = [0u32; SCREEN_BLOCK];
-            let mut p0 = prange.start;
-            while p0 < prange.end {
-                let p1 = (p0 + SCREEN_BLOCK).min(prange.end);
-                for p in p0..p1 {
-                    unsafe { active.write(p, 0) };
+            // SAFETY: block bk owns its particles' accumulators and its rows' pairs; AVX2
+            // only where detected.
+            unsafe {
+                if wide {
+                    pair_block_forces_avx2::<HERTZ>(&shared, bk)
+                } else {
+                    pair_block_forces::<HERTZ>(&shared, bk)
                 }
-                let cnt = screen_block(
-                    p0,
-                    pi,
-                    pj,
-                    pst,
-                    window,
-                    &mut hb[p0 - prange.start..p1 - prange.start],
-                    &mut near,
-                );
-                for &p in &near[..cnt] {
-                    let p = p as usize;
-                    let (i, j) = (pi[p] as usize, pj[p] as usize);
-                    let h = &mut hb[p - prange.start];
-                    if let Some(e) = eval_pair::<HERTZ>(i, j, pst, mat, ctx, h) {
-                        let fi = &mut fb[i - parts.start];
-                        fi[0] += e.f.x;
-                        fi[1] += e.f.y;
-                        fi[2] += e.f.z;
-                        fi[3] += e.ti.x;
-                        fi[4] += e.ti.y;
-                        fi[5] += e.ti.z;
-                        // Second body: inside the block directly, otherwise
-                        // via `out`, gathered by its own block below.
-                        if j < i_end {
-                            let fj = &mut fb[j - parts.start];
-                            fj[0] -= e.f.x;
-                            fj[1] -= e.f.y;
-                            fj[2] -= e.f.z;
-                            fj[3] += e.tj.x;
-                            fj[4] += e.tj.y;
-                            fj[5] += e.tj.z;
-                        } else {
-                            unsafe {
-                                out.write(p, PairOut { f: -e.f, t: e.tj });
-                                active.write(p, 1);
-                            }
-                        }
-                        k += e.touching as usize;
-                        nc += e.new_contact as usize;
-                        if e.delta > mr * e.d_min {
-                            mr = e.delta / e.d_min;
-                        }
-                    }
-                }
-                p0 = p1;
             }
-            (k, nc, mr)
         })
         .reduce(|| (0, 0, 0.0), |x, y| (x.0 + y.0, x.1 + y.1, x.2.max(y.2)))
+}
+
+/// What every block of [`pair_pass`] shares.
+struct PairShared<'a, 'c> {
+    ctx: &'a ForceCtx<'c>,
+    pst: &'a [PState],
+    mat: &'a [u32],
+    pi: &'a [u32],
+    pj: &'a [u32],
+    rs: &'a [u32],
+    blk: usize,
+    n: usize,
+    fct: SharedMut<'a, Acc6>,
+    hist: SharedMut<'a, ContactHist>,
+    out: SharedMut<'a, PairOut>,
+    active: SharedMut<'a, u8>,
+}
+
+/// Block `bk` of [`pair_pass`]: its rows' pairs screened and evaluated.
+///
+/// # Safety
+/// Block `bk` owns its particles' accumulators and its rows' pairs (no other task
+/// touches them meanwhile).
+#[inline(always)]
+unsafe fn pair_block_forces<const HERTZ: bool>(
+    sh: &PairShared<'_, '_>,
+    bk: usize,
+) -> (usize, usize, Real) {
+    let PairShared {
+        ctx,
+        pst,
+        mat,
+        pi,
+        pj,
+        rs,
+        blk,
+        n,
+        fct,
+        hist,
+        out,
+        active,
+    } = *sh;
+    let window = ctx.window;
+    let parts = chunk_range(bk, blk, n);
+    let (i_end, prange) = (parts.end, rs[parts.start] as usize..rs[parts.end] as usize);
+    // SAFETY: block bk owns its particles' accumulators and its rows' pairs.
+    let (fb, hb) = unsafe { (fct.slice_mut(parts.clone()), hist.slice_mut(prange.clone())) };
+    fb.fill([0.0; 6]);
+    let (mut k, mut nc, mut mr) = (0usize, 0usize, 0.0 as Real);
+    let mut near = [0u32; SCREEN_BLOCK];
+    let mut p0 = prange.start;
+    while p0 < prange.end {
+        let p1 = (p0 + SCREEN_BLOCK).min(prange.end);
+        for p in p0..p1 {
+            unsafe { active.write(p, 0) };
+        }
+        let cnt = screen_block(
+            p0,
+            pi,
+            pj,
+            pst,
+            window,
+            &mut hb[p0 - prange.start..p1 - prange.start],
+            &mut near,
+        );
+        for &p in &near[..cnt] {
+            let p = p as usize;
+            let (i, j) = (pi[p] as usize, pj[p] as usize);
+            let h = &mut hb[p - prange.start];
+            if let Some(e) = eval_pair::<HERTZ>(i, j, pst, mat, ctx, h) {
+                let fi = &mut fb[i - parts.start];
+                fi[0] += e.f.x;
+                fi[1] += e.f.y;
+                fi[2] += e.f.z;
+                fi[3] += e.ti.x;
+                fi[4] += e.ti.y;
+                fi[5] += e.ti.z;
+                // Second body: inside the block directly, otherwise
+                // via `out`, gathered by its own block below.
+                if j < i_end {
+                    let fj = &mut fb[j - parts.start];
+                    fj[0] -= e.f.x;
+                    fj[1] -= e.f.y;
+                    fj[2] -= e.f.z;
+                    fj[3] += e.tj.x;
+                    fj[4] += e.tj.y;
+                    fj[5] += e.tj.z;
+                } else {
+                    unsafe {
+                        out.write(p, PairOut { f: -e.f, t: e.tj });
+                        active.write(p, 1);
+                    }
+                }
+                k += e.touching as usize;
+                nc += e.new_contact as usize;
+                if e.delta > mr * e.d_min {
+                    mr = e.delta / e.d_min;
+                }
+            }
+        }
+        p0 = p1;
+    }
+    (k, nc, mr)
+}
+
+/// [`pair_block_forces`] compiled for AVX2 (picked at run time; the same IEEE operations in the
+/// same order, so the same bits).
+///
+/// # Safety
+/// As [`pair_block_forces`]; the CPU has AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn pair_block_forces_avx2<const HERTZ: bool>(
+    sh: &PairShared<'_, '_>,
+    bk: usize,
+) -> (usize, usize, Real) {
+    pair_block_forces::<HERTZ>(sh, bk)
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+unsafe fn pair_block_forces_avx2<const HERTZ: bool>(
+    sh: &PairShared<'_, '_>,
+    bk: usize,
+) -> (usize, usize, Real) {
+    pair_block_forces::<HERTZ>(sh, bk)
 }
 
 /// Per particle: the second sides of pairs from earlier blocks (in pair

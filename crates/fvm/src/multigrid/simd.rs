@@ -16,26 +16,10 @@ use super::coarse::{Ell, LANES};
 use crate::par::SendPtr;
 use std::ops::{Add, AddAssign, Mul, Sub, SubAssign};
 
-/// True when the row kernels may use 256-bit vectors (AVX2, detected at run time),
-/// unless the environment variable `IFPRS_NO_AVX2` is set (read once per process):
-/// then every kernel runs its baseline build, which is how the tests show that the
-/// two paths give the same bits (`tests/python/test_reliability.py`).
+/// True when the row kernels may use 256-bit vectors: [`ifprs_core::cpu::wide_simd`].
 #[inline]
 pub(crate) fn wide_simd() -> bool {
-    static WIDE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *WIDE.get_or_init(|| {
-        if std::env::var_os("IFPRS_NO_AVX2").is_some() {
-            return false;
-        }
-        #[cfg(target_arch = "x86_64")]
-        {
-            std::arch::is_x86_feature_detected!("avx2")
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            false
-        }
-    })
+    ifprs_core::cpu::wide_simd()
 }
 
 /// The floating-point type of a V-cycle (`f32` or `f64`).
