@@ -60,21 +60,52 @@ def terminal_speed(d: float, rho_p: float, cd_factor: float) -> tuple[float, flo
     return w, w * d / NU
 
 
+def figure(lab: list, lab_series: dict, field: list, field_series: dict, d_lab: float, scale: float) -> None:
+    """docs/figures/lab_to_field.png: per seed, the test section's mean speed as u / sqrt(g d_p)
+    and its dispersion index against time in lab seconds (field times / sqrt(scale))."""
+    from ifprs import plots
+
+    plt = plots._mpl()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    for rows, series, k, colour, name in ((lab, lab_series, 1.0, "tab:blue", "lab"), (field, field_series, scale, "tab:red", f"field x{scale:g}")):
+        for i, r in enumerate(rows):
+            t = series.get(r["case"])
+            if t is None:
+                continue
+            ts = t.column("t_s").to_numpy() / math.sqrt(k)
+            u = t.column("mean_speed_m_s").to_numpy() / math.sqrt(G * d_lab * k)
+            a1.plot(ts, u, color=colour, alpha=0.6, lw=1, label=name if i == 0 else None)
+            a2.plot(ts, t.column("dispersion_index").to_numpy(), color=colour, alpha=0.6, lw=1, label=name if i == 0 else None)
+    a1.set_xlabel("time [lab s]")
+    a1.set_ylabel("test section mean speed u / sqrt(g d_p)")
+    a2.set_xlabel("time [lab s]")
+    a2.set_ylabel("dispersion index of the axial density")
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    fig.tight_layout()
+    path = ROOT / "docs" / "figures" / "lab_to_field.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    print(path)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run_dir", nargs="?", default="runs/ifp-field")
     ap.add_argument("--sweep", default=str(ROOT / "studies" / "ifp_field.toml"))
     ap.add_argument("--docs", default=str(ROOT / "docs" / "results.md"))
     ap.add_argument("--record", default=str(ROOT / "studies" / "results" / "ifp-field"))
+    ap.add_argument("--no-figures", action="store_true")
     args = ap.parse_args()
     spec = load_sweep(args.sweep)
     run_dir, record = Path(args.run_dir), Path(args.record)
-    rows, _ = study_record.update(record, run_dir, spec, root=ROOT)
+    rows, field_series = study_record.update(record, run_dir, spec, root=ROOT)
     f = spec["fixed"]
     scale, d_lab, rho_p = float(f["scale"]), 0.014, 2650.0
 
     field = [rows[case_name(p)] for p in cases(spec) if case_name(p) in rows and rows[case_name(p)]["status"] == "ok"]
-    lab_rows, _ = study_record.load(ROOT / "studies" / "results" / "ifp-error-bars")
+    lab_rows, lab_series = study_record.load(ROOT / "studies" / "results" / "ifp-error-bars")
     lab = []
     for r in lab_rows.values():
         p = json.loads(r["params"])
@@ -123,6 +154,12 @@ def main() -> int:
         + "\n".join(drag)
         + "\n"
     )
+    if not args.no_figures and field:
+        figure(lab, lab_series, field, field_series, d_lab, scale)
+        body += (
+            "\n![the test section's mean speed and dispersion index over time, lab and field seeds, in the lab's units]"
+            "(figures/lab_to_field.png)\n"
+        )
     write_section(Path(args.docs), HEADING, body)
     print(f"wrote {args.docs}")
     return 0
