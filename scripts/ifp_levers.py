@@ -71,12 +71,46 @@ def baseline_rows(fixed: dict) -> list[tuple[int, dict]]:
     return sorted(out, key=lambda sr: sr[0])
 
 
+def figure(levers: dict, base_iv: dict) -> None:
+    """docs/figures/ifp_levers.png: per measure (the first four of MEASURES), each lever's mean
+    over its seeds with the 95 % interval, and the baseline's mean and interval as a band."""
+    from ifprs import plots
+
+    plt = plots._mpl()
+    shown = MEASURES[:4]
+    names = [n for n, got in levers.items() if got]
+    fig, axes = plt.subplots(1, len(shown), figsize=(13, 0.45 * len(names) + 1.6), sharey=True)
+    for ax, (m, head, _) in zip(axes, shown):
+        b = base_iv[m]
+        if b.n >= 1:
+            ax.axvline(b.mean, color="0.3", lw=1)
+            if b.n >= 2 and math.isfinite(b.half_width):
+                ax.axvspan(b.mean - b.half_width, b.mean + b.half_width, color="0.85")
+        for y, name in enumerate(names):
+            iv = stats.mean_interval(steady(r)[m] for _, r in levers[name])
+            if iv.n == 0:
+                continue
+            hw = iv.half_width if iv.n >= 2 and math.isfinite(iv.half_width) else 0.0
+            ax.errorbar(iv.mean, y, xerr=hw, fmt="o", color="tab:blue" if iv.n >= 2 else "tab:orange", capsize=3)
+        ax.set_title(head, fontsize=9)
+        ax.grid(alpha=0.3, axis="x")
+    axes[0].set_yticks(range(len(names)))
+    axes[0].set_yticklabels(names, fontsize=8)
+    axes[0].invert_yaxis()
+    fig.tight_layout()
+    path = ROOT / "docs" / "figures" / "ifp_levers.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    print(path)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run_dir", nargs="?", default="runs/ifp-levers")
     ap.add_argument("--sweep", default=str(ROOT / "studies" / "ifp_levers.toml"))
     ap.add_argument("--docs", default=str(ROOT / "docs" / "results.md"))
     ap.add_argument("--record", default=str(ROOT / "studies" / "results" / "ifp-levers"))
+    ap.add_argument("--no-figures", action="store_true")
     args = ap.parse_args()
     spec = load_sweep(args.sweep)
     run_dir = Path(args.run_dir)
@@ -133,6 +167,9 @@ def main() -> int:
         + "\n".join(lines)
         + "\n"
     )
+    if not args.no_figures and any(levers.values()):
+        figure(levers, base_iv)
+        body += "\n![each lever's dispersion index, mean burst, outflow CV and mean speed against the baseline's band](figures/ifp_levers.png)\n"
     write_section(Path(args.docs), HEADING, body)
     print(f"wrote {args.docs}")
     return 0
