@@ -42,6 +42,9 @@ TOLERANCE = 0.02  # against the run with dt and dx halved (issue 7)
 CONDITIONS = ("The thesis and front cases ran one after the other with nothing else on the host's two cores; the halved run "
               "shared them with two cases of the IFP study (one thread each), so its cost is indicative only, and it was stopped "
               "at 2.4 s, after its steady window (0.75-2.15 s) had ended.")
+# which engine made the study record's runs (part of the record, stated above its table)
+NOTE = ('*Runs of commit b7f574a, before the speed work of issue 17 (its step is 2.2x faster on two threads: "Coupled step\n'
+        'against the previous engine"); the accuracy numbers stand, the costs are the old engine\'s.*\n\n')
 KEEP = ("case", "params", "fluid_cells", "status", "error", "scene_hash", "simulated_s", "steps", "wall_s", "wall_s_per_simulated_s",
         "mean_speed_m_s", "production_kg_s", "t_steady_start_s", "t_steady_end_s", "n_test_section", "clusters")
 
@@ -122,9 +125,11 @@ def stopped_row(case_dir: Path, margin_s: float = 0.15) -> Optional[dict]:
     }
 
 
-def record(run_dir: Path) -> pa.Table:
+def record(run_dir: Path, rec: Path = RECORD) -> pa.Table:
     """The run's summary rows (the columns the table needs), plus the rows of cases
-    stopped after their steady window (:func:`stopped_row`), written as the record."""
+    stopped after their steady window (:func:`stopped_row`), written as the record
+    ``rec``. A record other than the study's own also gets the study record's reference
+    run (dt and dx halved) where the run has none, so its rows are compared with it."""
     t = pq.read_table(run_dir / "summary.parquet")
     rows = t.to_pylist()
     done = {r["case"] for r in rows}
@@ -132,12 +137,17 @@ def record(run_dir: Path) -> pa.Table:
         r = stopped_row(d)
         if r is not None:
             rows.append(r)
-    old = {r["case"]: r for r in pq.read_table(RECORD / "summary.parquet").to_pylist()} if (RECORD / "summary.parquet").exists() else {}
+    main_rows = pq.read_table(RECORD / "summary.parquet").to_pylist() if (RECORD / "summary.parquet").exists() else []
+    old = {r["case"]: r for r in main_rows}
+    if rec != RECORD and (rec / "summary.parquet").exists():
+        old.update({r["case"]: r for r in pq.read_table(rec / "summary.parquet").to_pylist()})
+    if rec != RECORD and not any(label(json.loads(r["params"])) == REFERENCE for r in rows):
+        rows += [r for r in main_rows if label(json.loads(r["params"])) == REFERENCE]
     for r in rows:  # the grid's fluid cells, built once per case (the halved grid takes a while)
         r["fluid_cells"] = old.get(r["case"], {}).get("fluid_cells") or fluid_cells(json.loads(r["params"]))
     t = pa.table({c: [r.get(c) for r in rows] for c in KEEP})
-    RECORD.mkdir(parents=True, exist_ok=True)
-    pq.write_table(t, RECORD / "summary.parquet")
+    rec.mkdir(parents=True, exist_ok=True)
+    pq.write_table(t, rec / "summary.parquet")
     return t
 
 
@@ -153,15 +163,18 @@ def pct(x: float, ref: float) -> str:
     return f"{100 * (x / ref - 1):+.2f} %" if ref and math.isfinite(x) and math.isfinite(ref) else ""
 
 
-def section(rows: list[dict]) -> str:
+REFERENCE = "front, dt and dx halved"
+
+
+def section(rows: list[dict], conditions: str = CONDITIONS, command: str = "", rec: Path = RECORD) -> str:
     by = {label(json.loads(r["params"])): r for r in rows if r.get("status") == "ok" or r.get("status", "").startswith("stopped")}
-    ref = by.get("front, dt and dx halved")
+    ref = by.get(REFERENCE)
     out = [
-        "Whole 3 s runs of the study's scene (`inclined_fall_pipe(angle_deg=60, n_particles=550)`, rocks released at",
+        (NOTE if rec == RECORD else "") + "Whole 3 s runs of the study's scene (`inclined_fall_pipe(angle_deg=60, n_particles=550)`, rocks released at",
         "t = 0, the steady window found by `ifprs.analysis`), each on two engine threads, one case at a time, written by",
-        "`ifprs sweep studies/cost_target.toml --workers 1` then `.venv/bin/python scripts/cost_target.py runs/cost-target`",
-        "(record `studies/results/cost-target`; `scripts/cost_target.py` alone regenerates this table from it).",
-        "Wall time includes building the scene and writing a snapshot every 0.05 s. " + CONDITIONS,
+        command or "`ifprs sweep studies/cost_target.toml --workers 1` then `.venv/bin/python scripts/cost_target.py runs/cost-target`",
+        f"(record `{rec.relative_to(ROOT)}`; `scripts/cost_target.py` alone regenerates this table from it).",
+        "Wall time includes building the scene and writing a snapshot every 0.05 s. " + conditions,
         "",
         "| setting | fluid cells | steps | wall s per simulated s | us per fluid cell-step | mean speed [m/s] | production [kg/s] | speed vs halved | production vs halved |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
@@ -205,10 +218,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run_dir", nargs="?", type=Path, help="the sweep's output (runs/cost-target); default: the record")
     ap.add_argument("--docs", type=Path, default=ROOT / "docs" / "benchmarks.md")
+    ap.add_argument("--record", type=Path, default=RECORD, help="the record to write or read (default: the study's)")
+    ap.add_argument("--heading", default=HEADING, help="the docs section to write")
+    ap.add_argument("--conditions", default=CONDITIONS, help="how the runs shared the host (stated with the table)")
+    ap.add_argument("--command", default="", help="the commands that made the runs (stated with the table)")
     a = ap.parse_args()
-    t = record(a.run_dir) if a.run_dir else pq.read_table(RECORD / "summary.parquet")
-    body = section(t.to_pylist())
-    write_section(a.docs, HEADING, body)
+    rec = a.record.resolve()
+    t = record(a.run_dir, rec) if a.run_dir else pq.read_table(rec / "summary.parquet")
+    body = section(t.to_pylist(), a.conditions, a.command, rec)
+    write_section(a.docs, a.heading, body)
     print(body)
 
 
