@@ -281,3 +281,179 @@ unsafe fn fill_run(v: SyncPtr, dst: usize, w: usize, x: Real) {
         v.write(dst + e, x);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::{Boundaries, BoundaryCondition as Bc};
+    use ifprs_core::rng::Rng;
+    use ifprs_core::Vec3;
+
+    /// The face-ghost fill as it was before its lines ran in parallel and in bundles
+    /// (one line at a time, serial): the reference the new one must match bit for bit.
+    #[allow(clippy::too_many_arguments)]
+    fn reference_fill_face_ghosts(
+        lay: &Layout,
+        a: usize,
+        n: [usize; 3],
+        per: [bool; 3],
+        bcs: &crate::params::Boundaries,
+        v: &mut [Real],
+        ap: &[Real],
+        flux: bool,
+    ) {
+        /// What one side of one axis writes into its ghosts.
+        #[derive(Clone, Copy)]
+        enum Rule {
+            Zero,
+            /// Ghost = edge value (open).
+            Copy,
+            /// Ghost = 2 w - mirror (no-slip wall with velocity component `w`).
+            Wall(Real),
+            /// The boundary node of the normal component = `w` (inflow), ghosts
+            /// mirrored about it: 2 w - mirror.
+            Inflow(Real),
+            /// Ghost = mirror (free slip).
+            Mirror,
+            /// A periodic condition on an axis not treated as periodic: the edge value
+            /// across it, the wall rule along it (as the boundary conditions' match always did).
+            PeriodicFace,
+        }
+        let m = lay.m;
+        for b in 0..3 {
+            if flux && !per[b] {
+                continue;
+            }
+            let g = lay.g[b] as isize;
+            let (c1, c2) = ((b + 1) % 3, (b + 2) % 3);
+            let (g1, g2) = (lay.g[c1] as isize, lay.g[c2] as isize);
+            let r1 = if c1 < b { -g1..m[c1] as isize + g1 } else { 0..m[c1] as isize };
+            let r2 = if c2 < b { -g2..m[c2] as isize + g2 } else { 0..m[c2] as isize };
+            let nb = n[b] as isize;
+            let sb = lay.s[b] as isize;
+            let rules = [0, 1].map(|side| {
+                if flux {
+                    return Rule::Zero;
+                }
+                match bcs.get(b, side) {
+                    BoundaryCondition::NoSlipWall { velocity } => Rule::Wall(velocity[a]),
+                    BoundaryCondition::FreeSlipWall => Rule::Mirror,
+                    BoundaryCondition::Open { .. } => Rule::Copy,
+                    BoundaryCondition::Periodic => Rule::PeriodicFace,
+                    BoundaryCondition::Inflow { velocity } if a == b => Rule::Inflow(velocity[a]),
+                    BoundaryCondition::Inflow { velocity } => Rule::Wall(velocity[a]),
+                }
+            });
+            for t2 in r2.clone() {
+                for t1 in r1.clone() {
+                    let mut q = [0isize; 3];
+                    q[c1] = t1;
+                    q[c2] = t2;
+                    // index of coordinate 0 along b in this line; `at(t)` = base + t sb
+                    let base = lay.idx(q[0], q[1], q[2]) as isize;
+                    let at = |t: isize| (base + t * sb) as usize;
+                    if a == b {
+                        // nodes 0..=nb on the faces
+                        if per[b] {
+                            v[at(nb)] = v[at(0)];
+                            for s in 1..=g {
+                                v[at(-s)] = v[at(nb - s)];
+                                v[at(nb + s)] = v[at(s)];
+                            }
+                            continue;
+                        }
+                        for side in 0..2 {
+                            let (node, dir) = if side == 0 { (0, -1) } else { (nb, 1) };
+                            match rules[side] {
+                                Rule::Zero => {
+                                    for s in 1..=g {
+                                        v[at(node + dir * s)] = 0.0;
+                                    }
+                                }
+                                Rule::Copy => {
+                                    let x = v[at(node)];
+                                    for s in 1..=g {
+                                        v[at(node + dir * s)] = x;
+                                    }
+                                }
+                                Rule::Wall(_) | Rule::Mirror | Rule::PeriodicFace => {
+                                    v[at(node)] = 0.0;
+                                    for s in 1..=g {
+                                        v[at(node + dir * s)] = -v[at(node - dir * s)];
+                                    }
+                                }
+                                Rule::Inflow(w) => {
+                                    // water enters through open area only (a closed node is a wall's)
+                                    let w = if ap[at(node)] > 0.0 { w } else { 0.0 };
+                                    v[at(node)] = w;
+                                    for s in 1..=g {
+                                        v[at(node + dir * s)] = 2.0 * w - v[at(node - dir * s)];
+                                    }
+                                }
+                            }
+                        }
+                    } else {
+                        // nodes 0..nb at cell centres along b
+                        if per[b] {
+                            for s in 1..=g {
+                                v[at(-s)] = v[at(nb - s)];
+                                v[at(nb - 1 + s)] = v[at(s - 1)];
+                            }
+                            continue;
+                        }
+                        for side in 0..2 {
+                            for s in 1..=g {
+                                let (ghost, mirror, edge) =
+                                    if side == 0 { (-s, s - 1, 0) } else { (nb - 1 + s, nb - s, nb - 1) };
+                                let val = match rules[side] {
+                                    Rule::Zero => 0.0,
+                                    Rule::Wall(w) | Rule::Inflow(w) => 2.0 * w - v[at(mirror.clamp(0, nb - 1))],
+                                    Rule::Mirror => v[at(mirror.clamp(0, nb - 1))],
+                                    Rule::Copy | Rule::PeriodicFace => v[at(edge)],
+                                };
+                                v[at(ghost)] = val;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_parallel_bundled_face_ghost_fill_equals_the_serial_line_by_line_fill_bit_for_bit() {
+        // big enough that every axis takes the parallel path (>= 8192 lines per axis)
+        let n = [96usize, 96, 96];
+        let w = Vec3::new(0.3, -0.2, 0.1);
+        let inflow = Bc::Inflow { velocity: Vec3::new(0.05, 0.07, -0.02) };
+        let sets = [
+            Boundaries::all(Bc::NoSlipWall { velocity: w }),
+            Boundaries::all(Bc::FreeSlipWall).with(crate::params::Side::ZMax, Bc::Open { p_dyn: 0.0 }),
+            Boundaries::all(Bc::WALL)
+                .periodic(0)
+                .with(crate::params::Side::ZMin, inflow)
+                .with(crate::params::Side::ZMax, Bc::Open { p_dyn: 1.0 }),
+            Boundaries::all(Bc::WALL).periodic(1).periodic(2).with(crate::params::Side::XMin, inflow),
+            Boundaries::all(Bc::Periodic),
+        ];
+        let mut rng = Rng::new(7);
+        for bcs in sets {
+            let per = bcs.periodic_axes();
+            for a in 0..3 {
+                let mut m = n;
+                m[a] += 1;
+                let lay = Layout::new(m, 2);
+                let ap: Vec<Real> =
+                    (0..lay.len()).map(|_| if rng.uniform_in(0.0, 1.0) < 0.8 { 1.0 } else { 0.0 }).collect();
+                let v0: Vec<Real> = (0..lay.len()).map(|_| rng.uniform_in(-1.0, 1.0)).collect();
+                for flux in [false, true] {
+                    let (mut got, mut want) = (v0.clone(), v0.clone());
+                    fill_face_ghosts(&lay, a, n, per, &bcs, &mut got, &ap, flux);
+                    reference_fill_face_ghosts(&lay, a, n, per, &bcs, &mut want, &ap, flux);
+                    let same = got.iter().zip(&want).all(|(x, y)| x.to_bits() == y.to_bits());
+                    assert!(same, "component {a}, flux {flux}, boundaries {bcs:?}");
+                }
+            }
+        }
+    }
+}
