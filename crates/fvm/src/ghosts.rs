@@ -35,35 +35,46 @@ pub(crate) fn fill_cell_ghosts<F: Fn(usize, usize) -> CellGhost>(
         CellGhost::Value(x) => v[dst].fill(x),
     };
     let (p0, p1) = (lay.p[0], lay.p[1]);
-    // x: single values per interior row
-    let (r0, r1) = if per[0] { (CellGhost::ZeroGradient, CellGhost::ZeroGradient) } else { (rule(0, 0), rule(0, 1)) };
-    for k in 0..n[2] {
+    // x then y, per interior z-slab: the slab's x ghosts (single values per interior
+    // row), then its y ghost rows (whole padded rows, which carry the x ghosts along).
+    // A slab reads and writes only its own plane, so the slabs run in parallel.
+    let (rx0, rx1) = if per[0] { (CellGhost::ZeroGradient, CellGhost::ZeroGradient) } else { (rule(0, 0), rule(0, 1)) };
+    let (ry0, ry1) = if per[1] { (CellGhost::ZeroGradient, CellGhost::ZeroGradient) } else { (rule(1, 0), rule(1, 1)) };
+    let plane_len = p0 * p1;
+    let first = lay.idx(-1, -1, 0);
+    let slab = |k: usize, w: &mut [Real]| {
+        // `w` is plane k (padded x and y); `at` maps a padded index into it
+        let base = first + k * plane_len;
+        let at = |c: usize| c - base;
         for j in 0..n[1] {
-            let row = lay.at(0, j, k);
+            let row = at(lay.at(0, j, k));
             let (lo, hi) = (row - 1, row + n[0]);
             if per[0] {
-                v[lo] = v[row + n[0] - 1];
-                v[hi] = v[row];
+                w[lo] = w[row + n[0] - 1];
+                w[hi] = w[row];
             } else {
-                v[lo] = match r0 {
-                    CellGhost::ZeroGradient => v[row],
+                w[lo] = match rx0 {
+                    CellGhost::ZeroGradient => w[row],
                     CellGhost::Value(x) => x,
                 };
-                v[hi] = match r1 {
-                    CellGhost::ZeroGradient => v[hi - 1],
+                w[hi] = match rx1 {
+                    CellGhost::ZeroGradient => w[hi - 1],
                     CellGhost::Value(x) => x,
                 };
             }
         }
-    }
-    // y: whole padded rows per interior z
-    let (r0, r1) = if per[1] { (CellGhost::ZeroGradient, CellGhost::ZeroGradient) } else { (rule(1, 0), rule(1, 1)) };
-    for k in 0..n[2] {
-        let row = |j: isize| lay.idx(-1, j, k as isize);
+        let row = |j: isize| at(lay.idx(-1, j, k as isize));
         let (g0, g1) = (row(-1), row(n[1] as isize));
         let (src0, src1) = if per[1] { (row(n[1] as isize - 1), row(0)) } else { (row(0), row(n[1] as isize - 1)) };
-        set(v, g0..g0 + p0, src0, r0);
-        set(v, g1..g1 + p0, src1, r1);
+        set(w, g0..g0 + p0, src0, ry0);
+        set(w, g1..g1 + p0, src1, ry1);
+    };
+    let planes = &mut v[first..first + n[2] * plane_len];
+    if n[2] * plane_len < 2 * crate::par::MIN_LEN {
+        planes.chunks_mut(plane_len).enumerate().for_each(|(k, w)| slab(k, w));
+    } else {
+        let per_task = (crate::par::MIN_LEN / plane_len).max(1);
+        planes.par_chunks_mut(plane_len).with_min_len(per_task).enumerate().for_each(|(k, w)| slab(k, w));
     }
     // z: whole padded planes
     let (r0, r1) = if per[2] { (CellGhost::ZeroGradient, CellGhost::ZeroGradient) } else { (rule(2, 0), rule(2, 1)) };
@@ -417,6 +428,84 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    /// The cell-ghost fill as it was before its slabs ran in parallel (serial).
+    fn reference_fill_cell_ghosts<F: Fn(usize, usize) -> CellGhost>(
+        lay: &Layout,
+        n: [usize; 3],
+        per: [bool; 3],
+        v: &mut [Real],
+        rule: F,
+    ) {
+        debug_assert_eq!(lay.g, [1, 1, 1]);
+        let set = |v: &mut [Real], dst: std::ops::Range<usize>, src: usize, g: CellGhost| match g {
+            CellGhost::ZeroGradient => v.copy_within(src..src + dst.len(), dst.start),
+            CellGhost::Value(x) => v[dst].fill(x),
+        };
+        let (p0, p1) = (lay.p[0], lay.p[1]);
+        // x: single values per interior row
+        let (r0, r1) =
+            if per[0] { (CellGhost::ZeroGradient, CellGhost::ZeroGradient) } else { (rule(0, 0), rule(0, 1)) };
+        for k in 0..n[2] {
+            for j in 0..n[1] {
+                let row = lay.at(0, j, k);
+                let (lo, hi) = (row - 1, row + n[0]);
+                if per[0] {
+                    v[lo] = v[row + n[0] - 1];
+                    v[hi] = v[row];
+                } else {
+                    v[lo] = match r0 {
+                        CellGhost::ZeroGradient => v[row],
+                        CellGhost::Value(x) => x,
+                    };
+                    v[hi] = match r1 {
+                        CellGhost::ZeroGradient => v[hi - 1],
+                        CellGhost::Value(x) => x,
+                    };
+                }
+            }
+        }
+        // y: whole padded rows per interior z
+        let (r0, r1) =
+            if per[1] { (CellGhost::ZeroGradient, CellGhost::ZeroGradient) } else { (rule(1, 0), rule(1, 1)) };
+        for k in 0..n[2] {
+            let row = |j: isize| lay.idx(-1, j, k as isize);
+            let (g0, g1) = (row(-1), row(n[1] as isize));
+            let (src0, src1) = if per[1] { (row(n[1] as isize - 1), row(0)) } else { (row(0), row(n[1] as isize - 1)) };
+            set(v, g0..g0 + p0, src0, r0);
+            set(v, g1..g1 + p0, src1, r1);
+        }
+        // z: whole padded planes
+        let (r0, r1) =
+            if per[2] { (CellGhost::ZeroGradient, CellGhost::ZeroGradient) } else { (rule(2, 0), rule(2, 1)) };
+        let plane = |k: isize| lay.idx(-1, -1, k);
+        let (g0, g1) = (plane(-1), plane(n[2] as isize));
+        let (src0, src1) =
+            if per[2] { (plane(n[2] as isize - 1), plane(0)) } else { (plane(0), plane(n[2] as isize - 1)) };
+        set(v, g0..g0 + p0 * p1, src0, r0);
+        set(v, g1..g1 + p0 * p1, src1, r1);
+    }
+
+    #[test]
+    fn the_parallel_cell_ghost_fill_equals_the_serial_fill_bit_for_bit() {
+        let n = [40usize, 30, 50]; // 42 x 32 padded cells a plane, 50 planes: the parallel path
+        let lay = Layout::new(n, 1);
+        let mut rng = Rng::new(11);
+        let v0: Vec<Real> = (0..lay.len()).map(|_| rng.uniform_in(-1.0, 1.0)).collect();
+        for per in [[false; 3], [true, false, false], [false, true, true], [true; 3]] {
+            let rule = |a: usize, s: usize| {
+                if (a + s) % 2 == 0 {
+                    CellGhost::ZeroGradient
+                } else {
+                    CellGhost::Value(0.25 * a as Real - s as Real)
+                }
+            };
+            let (mut got, mut want) = (v0.clone(), v0.clone());
+            fill_cell_ghosts(&lay, n, per, &mut got, rule);
+            reference_fill_cell_ghosts(&lay, n, per, &mut want, rule);
+            assert!(got.iter().zip(&want).all(|(x, y)| x.to_bits() == y.to_bits()), "periodic {per:?}");
         }
     }
 
