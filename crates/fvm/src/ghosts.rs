@@ -30,6 +30,10 @@ pub(crate) fn fill_cell_ghosts<F: Fn(usize, usize) -> CellGhost>(
     rule: F,
 ) {
     debug_assert_eq!(lay.g, [1, 1, 1]);
+    // the slabs below write through raw offsets into plane-sized chunks: the array and the
+    // counts must be the layout's (checked once, so a mismatch panics instead of writing
+    // out of bounds)
+    assert!(v.len() == lay.len() && lay.m == n, "fill_cell_ghosts: array or counts do not match the layout");
     let set = |v: &mut [Real], dst: std::ops::Range<usize>, src: usize, g: CellGhost| match g {
         CellGhost::ZeroGradient => v.copy_within(src..src + dst.len(), dst.start),
         CellGhost::Value(x) => v[dst].fill(x),
@@ -124,6 +128,13 @@ pub(crate) fn fill_face_ghosts(
         PeriodicFace,
     }
     let m = lay.m;
+    // the runs below use unchecked offsets: the array must be the layout's and hold every
+    // node 0..=n (a face component) or 0..n (the others) of each axis (checked once, so a
+    // mismatch panics instead of writing out of bounds)
+    assert!(
+        v.len() == lay.len() && ap.len() >= lay.len() && (0..3).all(|b| m[b] >= n[b] + usize::from(a == b)),
+        "fill_face_ghosts: array or counts do not match the layout"
+    );
     for b in 0..3 {
         if flux && !per[b] {
             continue;
