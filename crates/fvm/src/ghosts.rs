@@ -537,12 +537,18 @@ mod tests {
             Boundaries::all(Bc::Periodic),
         ];
         let mut rng = Rng::new(7);
-        for bcs in sets {
+        // the big grid (parallel path), a small one (serial path) and a 2D one whose one
+        // periodic cell in y is flat (no ghost layers along it, as the solver lays it out)
+        let small = Boundaries::all(Bc::WALL).with(crate::params::Side::ZMax, Bc::Open { p_dyn: 0.0 });
+        let flat_y = Boundaries::all(Bc::WALL).periodic(1).with(crate::params::Side::XMin, inflow);
+        let grids = sets.iter().map(|&b| (n, b)).chain([([10, 7, 5], small), ([12, 1, 9], flat_y)]);
+        for (n, bcs) in grids {
             let per = bcs.periodic_axes();
+            let flat = [0, 1, 2].map(|b| n[b] == 1 && per[b]);
             for a in 0..3 {
                 let mut m = n;
                 m[a] += 1;
-                let lay = Layout::new(m, 2);
+                let lay = Layout::with_ghosts(m, [0, 1, 2].map(|b| if flat[b] { 0 } else { 2 }));
                 let ap: Vec<Real> =
                     (0..lay.len()).map(|_| if rng.uniform_in(0.0, 1.0) < 0.8 { 1.0 } else { 0.0 }).collect();
                 let v0: Vec<Real> = (0..lay.len()).map(|_| rng.uniform_in(-1.0, 1.0)).collect();
@@ -551,7 +557,7 @@ mod tests {
                     fill_face_ghosts(&lay, a, n, per, &bcs, &mut got, &ap, flux);
                     reference_fill_face_ghosts(&lay, a, n, per, &bcs, &mut want, &ap, flux);
                     let same = got.iter().zip(&want).all(|(x, y)| x.to_bits() == y.to_bits());
-                    assert!(same, "component {a}, flux {flux}, boundaries {bcs:?}");
+                    assert!(same, "grid {n:?}, component {a}, flux {flux}, boundaries {bcs:?}");
                 }
             }
         }
