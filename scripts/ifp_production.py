@@ -98,23 +98,23 @@ def main() -> int:
     run_dir = Path(args.run_dir)
     rows, series = study_record.merge(Path(args.record), run_dir, spec, study_record.case_series, root=ROOT)
     lines = [
-        "| set production [kg/s] | pipe cells [mm] | status | steady window [s] | mean speed [m/s] | N avg|u| m_p / L [kg/s] "
+        "| set production [kg/s] | seed | pipe cells [mm] | status | steady window [s] | mean speed [m/s] | N avg|u| m_p / L [kg/s] "
         "| outflow at the mouth [kg/s] | outflow / set | rocks in test section | rocks in the pipe, window start / end | whole pipe steady | dispersion index | wall s per simulated s |",
-        "|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---|---:|---:|",
+        "|---:|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---|---:|---:|",
     ]
     measured = []
     for p in cases(spec):
         r = rows.get(case_name(p))
-        q, dx = p["production_kg_s"], p.get("dx_pipe", 0.0075) * 1e3
+        q, dx, seed = p["production_kg_s"], p.get("dx_pipe", 0.0075) * 1e3, p.get("seed", "-")
         if r is None or r["status"] != "ok" or r["case"] not in series:
             what = "not run" if r is None else (f"failed: {r['error'][:80]}" if r["status"] != "ok" else "ok, no series recorded")
-            lines.append(f"| {q:g} | {dx:g} | {what} | | | | | | | | | | |")
+            lines.append(f"| {q:g} | {seed} | {dx:g} | {what} | | | | | | | | | | |")
             continue
         m = measure(r, series[r["case"]], an.PipeGeometry.of(build_scene(spec, p)))
         measured.append((p, r, m))
         win = f"{m['window'][0]:.2f}-{m['window'][1]:.2f}" if m["window"] else "none found"
         lines.append(
-            f"| {q:g} | {dx:g} | ok, {r['simulated_s']:.1f} s | {win} | {fmt(m['mean_speed'])} | {fmt(m['production'])} "
+            f"| {q:g} | {seed} | {dx:g} | ok, {r['simulated_s']:.1f} s | {win} | {fmt(m['mean_speed'])} | {fmt(m['production'])} "
             f"| {fmt(m['outflow_mean'])} | {fmt(m['outflow_mean'] / q, '.2f')} | {fmt(m['n_test'], '.0f')} "
             f"| {'%d / %d' % m['n_pipe'] if m['n_pipe'] else '-'} | {whole_pipe_steady(m, q)} "
             f"| {fmt(m['dispersion'], '.2f')} | {fmt(r['wall_s_per_simulated_s'], '.0f')} |"
