@@ -89,6 +89,42 @@ pub(crate) fn fill_cell_ghosts<F: Fn(usize, usize) -> CellGhost>(
     set(v, g1..g1 + p0 * p1, src1, r1);
 }
 
+/// What one side of one axis writes into the ghosts of a face array.
+#[derive(Clone, Copy)]
+enum Rule {
+    Zero,
+    /// Ghost = edge value (open).
+    Copy,
+    /// Ghost = 2 w - mirror (no-slip wall with velocity component `w`).
+    Wall(Real),
+    /// The boundary node of the normal component = `w` (inflow), ghosts
+    /// mirrored about it: 2 w - mirror.
+    Inflow(Real),
+    /// Ghost = mirror (free slip).
+    Mirror,
+    /// A periodic condition on an axis not treated as periodic: the edge value
+    /// across it, the wall rule along it (as the boundary conditions' match always did).
+    PeriodicFace,
+}
+
+/// The rules of the two sides (min, max) of axis `b` for a face array of component `a`
+/// (a flux's ghosts are zero).
+fn face_rules(bcs: &crate::params::Boundaries, a: usize, b: usize, flux: bool) -> [Rule; 2] {
+    [0, 1].map(|side| {
+        if flux {
+            return Rule::Zero;
+        }
+        match bcs.get(b, side) {
+            BoundaryCondition::NoSlipWall { velocity } => Rule::Wall(velocity[a]),
+            BoundaryCondition::FreeSlipWall => Rule::Mirror,
+            BoundaryCondition::Open { .. } => Rule::Copy,
+            BoundaryCondition::Periodic => Rule::PeriodicFace,
+            BoundaryCondition::Inflow { velocity } if a == b => Rule::Inflow(velocity[a]),
+            BoundaryCondition::Inflow { velocity } => Rule::Wall(velocity[a]),
+        }
+    })
+}
+
 /// Fills the ghost layers of a face array of component `a` (velocity, or with
 /// `flux` the volume flux, whose ghosts are zero except on periodic axes) from
 /// the boundary conditions: walls mirror about the wall with the wall velocity
@@ -110,23 +146,6 @@ pub(crate) fn fill_face_ghosts(
     ap: &[Real],
     flux: bool,
 ) {
-    /// What one side of one axis writes into its ghosts.
-    #[derive(Clone, Copy)]
-    enum Rule {
-        Zero,
-        /// Ghost = edge value (open).
-        Copy,
-        /// Ghost = 2 w - mirror (no-slip wall with velocity component `w`).
-        Wall(Real),
-        /// The boundary node of the normal component = `w` (inflow), ghosts
-        /// mirrored about it: 2 w - mirror.
-        Inflow(Real),
-        /// Ghost = mirror (free slip).
-        Mirror,
-        /// A periodic condition on an axis not treated as periodic: the edge value
-        /// across it, the wall rule along it (as the boundary conditions' match always did).
-        PeriodicFace,
-    }
     let m = lay.m;
     // the runs below use unchecked offsets: the array must be the layout's and hold every
     // node 0..=n (a face component) or 0..n (the others) of each axis (checked once, so a
@@ -146,19 +165,7 @@ pub(crate) fn fill_face_ghosts(
         let r2 = if c2 < b { -g2..m[c2] as isize + g2 } else { 0..m[c2] as isize };
         let nb = n[b] as isize;
         let sb = lay.s[b] as isize;
-        let rules = [0, 1].map(|side| {
-            if flux {
-                return Rule::Zero;
-            }
-            match bcs.get(b, side) {
-                BoundaryCondition::NoSlipWall { velocity } => Rule::Wall(velocity[a]),
-                BoundaryCondition::FreeSlipWall => Rule::Mirror,
-                BoundaryCondition::Open { .. } => Rule::Copy,
-                BoundaryCondition::Periodic => Rule::PeriodicFace,
-                BoundaryCondition::Inflow { velocity } if a == b => Rule::Inflow(velocity[a]),
-                BoundaryCondition::Inflow { velocity } => Rule::Wall(velocity[a]),
-            }
-        });
+        let rules = face_rules(bcs, a, b, flux);
         // Each line along b reads and writes only its own nodes, so the lines are
         // independent: the outer transverse axis (the higher one) runs in parallel. Where
         // the inner one is x (b = y or z), the lines of one outer index sit side by side in
@@ -324,23 +331,6 @@ mod tests {
         ap: &[Real],
         flux: bool,
     ) {
-        /// What one side of one axis writes into its ghosts.
-        #[derive(Clone, Copy)]
-        enum Rule {
-            Zero,
-            /// Ghost = edge value (open).
-            Copy,
-            /// Ghost = 2 w - mirror (no-slip wall with velocity component `w`).
-            Wall(Real),
-            /// The boundary node of the normal component = `w` (inflow), ghosts
-            /// mirrored about it: 2 w - mirror.
-            Inflow(Real),
-            /// Ghost = mirror (free slip).
-            Mirror,
-            /// A periodic condition on an axis not treated as periodic: the edge value
-            /// across it, the wall rule along it (as the boundary conditions' match always did).
-            PeriodicFace,
-        }
         let m = lay.m;
         for b in 0..3 {
             if flux && !per[b] {
@@ -353,19 +343,7 @@ mod tests {
             let r2 = if c2 < b { -g2..m[c2] as isize + g2 } else { 0..m[c2] as isize };
             let nb = n[b] as isize;
             let sb = lay.s[b] as isize;
-            let rules = [0, 1].map(|side| {
-                if flux {
-                    return Rule::Zero;
-                }
-                match bcs.get(b, side) {
-                    BoundaryCondition::NoSlipWall { velocity } => Rule::Wall(velocity[a]),
-                    BoundaryCondition::FreeSlipWall => Rule::Mirror,
-                    BoundaryCondition::Open { .. } => Rule::Copy,
-                    BoundaryCondition::Periodic => Rule::PeriodicFace,
-                    BoundaryCondition::Inflow { velocity } if a == b => Rule::Inflow(velocity[a]),
-                    BoundaryCondition::Inflow { velocity } => Rule::Wall(velocity[a]),
-                }
-            });
+            let rules = face_rules(bcs, a, b, flux);
             for t2 in r2.clone() {
                 for t1 in r1.clone() {
                     let mut q = [0isize; 3];

@@ -178,6 +178,7 @@ impl FluidSolver {
             let (usp, cfp) = (SyncPtr(comp.us.as_mut_ptr()), SyncPtr(comp.cf.as_mut_ptr()));
             let (u, ap, af, drag) = (&comp.u, &comp.ap, &comp.af, &self.drag_pad);
             let periodic = self.per[a];
+            let sides = [bcs.get(a, 0), bcs.get(a, 1)];
             let line = |ti: usize, to: usize| {
                 let mut q = [0usize; 3];
                 q[inner] = ti;
@@ -198,7 +199,7 @@ impl FluidSolver {
                     let mut qb = q;
                     qb[a] = if side == 0 { 0 } else { n[a] };
                     let ib = at(qb);
-                    let (us_b, cf_b) = match bcs.get(a, side) {
+                    let (us_b, cf_b) = match sides[side] {
                         BoundaryCondition::Open { .. } if ap[ib] > 0.0 => {
                             let mut qi = qb;
                             qi[a] = if side == 0 { 1 } else { n[a] - 1 };
