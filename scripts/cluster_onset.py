@@ -5,7 +5,7 @@ Reads the snapshots of the runs of the sizes study (``runs/ifp-sizes``) and of t
 error-bar study's 60-degree cases (``runs/ifp-error-bars``, the 14 mm rocks), and for
 each run finds the **onset of clustering**: the first snapshot at which the index of
 dispersion of the axial density of the rocks in the pipe, over the occupied extent
-(``analysis.occupied_dispersion_index``: bins of 5 diameters between the 5 % and 95 %
+(``analysis.occupied_dispersion_index`` over ``analysis.occupied_axial_counts``: bins of 5 diameters between the 5 % and 95 %
 quantiles of the rocks' axial positions; 1 for rocks placed at random), reaches a
 threshold (3 by default, and 2 and 5 to show how the answer depends on it). At that
 snapshot it reports where the densest bin is: its height above the mouth [m] and its
@@ -32,7 +32,7 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from ifprs import stats
-from ifprs.analysis import PipeGeometry, _dispersion, _snapshots
+from ifprs.analysis import PipeGeometry, _snapshots, occupied_axial_counts
 from ifprs.studies.docs import git_commit, write_section
 from ifprs.writers import read_series
 
@@ -50,17 +50,13 @@ def onset(run_dir: Path, threshold: float) -> tuple[float, float, float] | None:
     geom = PipeGeometry.of(scene)
     run = read_series(run_dir / "parquet")
     for t, snap in sorted(_snapshots(run), key=lambda ts: ts[0]):
-        x, y, z = (snap.column(c).to_numpy() for c in "xyz")
-        m = (geom.wall_distance(x, y) > 0) & (z > geom.mouth_z_m)
-        z = z[m]
-        if len(z) < 20:
+        occ = occupied_axial_counts(snap, geom, BIN_D, QUANTILES)
+        if occ is None:
             continue
-        d = float(np.median(snap.column("diameter").to_numpy()[m]))
-        lo, hi = np.quantile(z, list(QUANTILES))
-        bins = max(2, int((hi - lo) / (BIN_D * d)))
-        if _dispersion(z, lo, hi, bins) < threshold:
+        counts, edges = occ
+        if not (counts.mean() > 0 and counts.var() / counts.mean() >= threshold):
             continue
-        counts, edges = np.histogram(z, bins=bins, range=(lo, hi))
+        lo, hi = edges[0], edges[-1]
         b = int(np.argmax(counts))
         zc = 0.5 * (edges[b] + edges[b + 1])
         return t, zc - geom.mouth_z_m, (zc - lo) / (hi - lo)

@@ -423,14 +423,26 @@ def occupied_dispersion_index(snap: pa.Table, geom: PipeGeometry, bin_d: float =
     positions of the particles inside the pipe, whole length), so that the pipe emptying
     from the top or the front leaving the mouth does not read as clustering.
     1 = Poisson (random), < 1 even (a lattice), > 1 clustered. NaN below 20 particles."""
+    occ = occupied_axial_counts(snap, geom, bin_d, quantiles)
+    if occ is None:
+        return math.nan
+    counts, _ = occ
+    return float(counts.var() / counts.mean()) if counts.mean() > 0 else math.nan
+
+
+def occupied_axial_counts(snap: pa.Table, geom: PipeGeometry, bin_d: float = 5.0, quantiles: tuple = (0.05, 0.95)) -> Optional[tuple]:
+    """The axial counts behind :func:`occupied_dispersion_index`: ``(counts, edges)`` of
+    the rocks inside the pipe in bins of ``bin_d`` diameters over the occupied extent (the
+    ``quantiles`` of their axial positions; ``edges[0]`` the layer's front, ``edges[-1]``
+    its tail) [-, m]; None below 20 particles."""
     x, y, z = (snap.column(c).to_numpy() for c in "xyz")
     m = (geom.wall_distance(x, y) > 0) & (z > geom.mouth_z_m)
     z = z[m]
     if len(z) < 20:
-        return math.nan
+        return None
     d = float(np.median(snap.column("diameter").to_numpy()[m]))
     lo, hi = np.quantile(z, list(quantiles))
-    return _dispersion(z, lo, hi, max(2, int((hi - lo) / (bin_d * d))))
+    return np.histogram(z, bins=max(2, int((hi - lo) / (bin_d * d))), range=(lo, hi))
 
 
 def cluster_series(run, geom: PipeGeometry, **kw) -> list[ClusterStats]:
