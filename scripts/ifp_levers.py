@@ -32,7 +32,7 @@ from pathlib import Path
 
 from ifprs import stats
 from ifprs.studies import record as study_record
-from ifprs.studies.docs import cpu_model, git_commit, write_section
+from ifprs.studies.docs import save_figure, cpu_model, git_commit, write_section
 from ifprs.sweep import cases, load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -97,11 +97,7 @@ def figure(levers: dict, base_iv: dict) -> None:
     axes[0].set_yticks(range(len(names)))
     axes[0].set_yticklabels(names, fontsize=8)
     axes[0].invert_yaxis()
-    fig.tight_layout()
-    path = ROOT / "docs" / "figures" / "ifp_levers.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    print(path)
+    save_figure(fig, ROOT / "docs" / "figures" / "ifp_levers.png")
 
 
 def main() -> int:

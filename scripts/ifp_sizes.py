@@ -30,7 +30,7 @@ from pathlib import Path
 
 from ifprs import stats
 from ifprs.studies import record as study_record
-from ifprs.studies.docs import cpu_model, git_commit, write_section
+from ifprs.studies.docs import save_figure, cpu_model, git_commit, write_section
 from ifprs.sweep import build_scene, cases, load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -125,11 +125,7 @@ def main() -> int:
         ax.set_ylabel("dispersion index of the axial density")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-        fig.tight_layout()
-        path = ROOT / "docs" / "figures" / "ifp_sizes_dispersion.png"
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        print(path)
+        save_figure(fig, ROOT / "docs" / "figures" / "ifp_sizes_dispersion.png")
         body += "\n![dispersion index over time, seed 1 of each case](figures/ifp_sizes_dispersion.png)\n"
     write_section(Path(args.docs), HEADING, body)
     print(f"wrote {args.docs}")

@@ -32,7 +32,7 @@ from pathlib import Path
 
 from ifprs import stats
 from ifprs.studies import record as study_record
-from ifprs.studies.docs import cpu_model, git_commit, write_section
+from ifprs.studies.docs import save_figure, cpu_model, git_commit, write_section
 from ifprs.sweep import case_name, cases, load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -83,11 +83,7 @@ def figure(lab: list, lab_series: dict, field: list, field_series: dict, d_lab: 
     for a in (a1, a2):
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
-    fig.tight_layout()
-    path = ROOT / "docs" / "figures" / "lab_to_field.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    print(path)
+    save_figure(fig, ROOT / "docs" / "figures" / "lab_to_field.png")
 
 
 def main() -> int:

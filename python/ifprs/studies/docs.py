@@ -54,3 +54,15 @@ def cpu_model() -> str:
     except OSError:
         pass
     return "unknown CPU"
+
+
+def save_figure(fig, path: Path, dpi: int = 120) -> Path:
+    """Lays out ``fig``, writes it to ``path`` (a docs figure), closes it and prints the
+    path (what every study script does with its figures)."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    print(path)
+    return path
