@@ -431,14 +431,17 @@ pub(crate) struct ContactOutput {
     pub new_contact: bool,
 }
 
-const WIN_TAYLOR: Real = 0.02;
+/// Window half-width below which [`hertz_window_terms`] takes its Taylor branch (per unit overlap).
+pub(crate) const WIN_TAYLOR: Real = 0.02;
 
+/// Second Taylor coefficient of the window average of `delta^p`.
 #[inline(always)]
-fn c2(p: Real) -> Real {
+pub(crate) fn c2(p: Real) -> Real {
     p * (p - 1.0) / 6.0
 }
+/// Fourth Taylor coefficient of the window average of `delta^p`.
 #[inline(always)]
-fn c4(p: Real) -> Real {
+pub(crate) fn c4(p: Real) -> Real {
     p * (p - 1.0) * (p - 2.0) * (p - 3.0) / 120.0
 }
 

@@ -115,6 +115,7 @@ fn pair_pass<const HERTZ: bool>(
     // depend on N only, so the sums are the same for any thread count.
     let blk = pair_block(n);
     let nb = n_chunks(n, blk);
+    let wide = ifprs_core::cpu::wide_simd();
     let fct = SharedMut::new(fct_v);
     let hist = SharedMut::new(&mut list.hist);
     let out = SharedMut::new(&mut list.out);
@@ -132,8 +133,8 @@ fn pair_pass<const HERTZ: bool>(
         hist,
         out,
         active,
+        lanes: HERTZ && !ctx.cfg.twisting && wide && cfg!(target_arch = "x86_64"),
     };
-    let wide = ifprs_core::cpu::wide_simd();
     (0..nb)
         .into_par_iter()
         .map(|bk| {
@@ -164,6 +165,8 @@ struct PairShared<'a, 'c> {
     hist: SharedMut<'a, ContactHist>,
     out: SharedMut<'a, PairOut>,
     active: SharedMut<'a, u8>,
+    /// The common Hertz case through [`Lanes`] (AVX2 detected, Hertz, no twisting).
+    lanes: bool,
 }
 
 /// Block `bk` of [`pair_pass`]: its rows' pairs screened and evaluated.
@@ -189,6 +192,7 @@ unsafe fn pair_block_forces<const HERTZ: bool>(
         hist,
         out,
         active,
+        ..
     } = *sh;
     let window = ctx.window;
     let parts = chunk_range(bk, blk, n);
@@ -197,8 +201,98 @@ unsafe fn pair_block_forces<const HERTZ: bool>(
     let (fb, hb) = unsafe { (fct.slice_mut(parts.clone()), hist.slice_mut(prange.clone())) };
     fb.fill([0.0; 6]);
     let (mut k, mut nc, mut mr) = (0usize, 0usize, 0.0 as Real);
-    let mut near = [0u32; SCREEN_BLOCK];
+    // A pair's result into the block's sums, in pair order.
+    let mut apply = |p: usize, i: usize, j: usize, e: PairEval| {
+        let fi = &mut fb[i - parts.start];
+        fi[0] += e.f.x;
+        fi[1] += e.f.y;
+        fi[2] += e.f.z;
+        fi[3] += e.ti.x;
+        fi[4] += e.ti.y;
+        fi[5] += e.ti.z;
+        // Second body: inside the block directly, otherwise
+        // via `out`, gathered by its own block below.
+        if j < i_end {
+            let fj = &mut fb[j - parts.start];
+            fj[0] -= e.f.x;
+            fj[1] -= e.f.y;
+            fj[2] -= e.f.z;
+            fj[3] += e.tj.x;
+            fj[4] += e.tj.y;
+            fj[5] += e.tj.z;
+        } else {
+            unsafe {
+                out.write(p, PairOut { f: -e.f, t: e.tj });
+                active.write(p, 1);
+            }
+        }
+        k += e.touching as usize;
+        nc += e.new_contact as usize;
+        if e.delta > mr * e.d_min {
+            mr = e.delta / e.d_min;
+        }
+    };
+    // The common Hertz case in batches of lanes (`lanes`), the rest by the scalar kernel.
+    let batched = sh.lanes;
+    let mut lanes = Lanes::new();
     let mut p0 = prange.start;
+    if batched {
+        // The pairs with an active contact go through the lanes, up to LANE_BATCH at a
+        // time (the lanes repeat the screen's test); a pair without one is either out
+        // of reach (the screen's test, no history to clear) or starts a contact: the
+        // scalar kernel's case. Then every pair of the stretch is applied in pair order.
+        let mut tag = [0u8; SCREEN_BLOCK];
+        while p0 < prange.end {
+            let (mut p1, mut nl) = (p0, 0);
+            while p1 < prange.end && nl < LANE_BATCH && p1 - p0 < SCREEN_BLOCK {
+                unsafe { active.write(p1, 0) };
+                let h = &hb[p1 - prange.start];
+                let (i, j) = (pi[p1] as usize, pj[p1] as usize);
+                tag[p1 - p0] = if h.is_active() {
+                    let pp = &ctx.table[mat[i] as usize * ctx.nmat + mat[j] as usize];
+                    lanes.load(nl, &pst[i], &pst[j], h, pp);
+                    nl += 1;
+                    TAG_LANE
+                } else {
+                    within_reach(&pst[i], &pst[j], window) as u8
+                };
+                p1 += 1;
+            }
+            // SAFETY: `lanes` is set only where AVX2 was detected.
+            #[cfg(target_arch = "x86_64")]
+            unsafe {
+                lanes.eval_avx2(nl, window, &ctx.cfg)
+            };
+            let mut l = 0;
+            for (p, &t) in (p0..p1).zip(&tag[..p1 - p0]) {
+                let (i, j) = (pi[p] as usize, pj[p] as usize);
+                let h = &mut hb[p - prange.start];
+                let state = match t {
+                    TAG_FAR => continue,
+                    TAG_NEAR => LANE_SLOW,
+                    _ => {
+                        l += 1;
+                        lanes.state[l - 1]
+                    }
+                };
+                match state {
+                    LANE_OK => {
+                        h.xi = lanes.xi_of(l - 1);
+                        apply(p, i, j, lanes.result(l - 1));
+                    }
+                    LANE_APART => *h = ContactHist::INACTIVE,
+                    _ => {
+                        if let Some(e) = eval_pair::<HERTZ>(i, j, pst, mat, ctx, h) {
+                            apply(p, i, j, e);
+                        }
+                    }
+                }
+            }
+            p0 = p1;
+        }
+        return (k, nc, mr);
+    }
+    let mut near = [0u32; SCREEN_BLOCK];
     while p0 < prange.end {
         let p1 = (p0 + SCREEN_BLOCK).min(prange.end);
         for p in p0..p1 {
@@ -216,36 +310,8 @@ unsafe fn pair_block_forces<const HERTZ: bool>(
         for &p in &near[..cnt] {
             let p = p as usize;
             let (i, j) = (pi[p] as usize, pj[p] as usize);
-            let h = &mut hb[p - prange.start];
-            if let Some(e) = eval_pair::<HERTZ>(i, j, pst, mat, ctx, h) {
-                let fi = &mut fb[i - parts.start];
-                fi[0] += e.f.x;
-                fi[1] += e.f.y;
-                fi[2] += e.f.z;
-                fi[3] += e.ti.x;
-                fi[4] += e.ti.y;
-                fi[5] += e.ti.z;
-                // Second body: inside the block directly, otherwise
-                // via `out`, gathered by its own block below.
-                if j < i_end {
-                    let fj = &mut fb[j - parts.start];
-                    fj[0] -= e.f.x;
-                    fj[1] -= e.f.y;
-                    fj[2] -= e.f.z;
-                    fj[3] += e.tj.x;
-                    fj[4] += e.tj.y;
-                    fj[5] += e.tj.z;
-                } else {
-                    unsafe {
-                        out.write(p, PairOut { f: -e.f, t: e.tj });
-                        active.write(p, 1);
-                    }
-                }
-                k += e.touching as usize;
-                nc += e.new_contact as usize;
-                if e.delta > mr * e.d_min {
-                    mr = e.delta / e.d_min;
-                }
+            if let Some(e) = eval_pair::<HERTZ>(i, j, pst, mat, ctx, &mut hb[p - prange.start]) {
+                apply(p, i, j, e);
             }
         }
         p0 = p1;
@@ -471,3 +537,4 @@ fn wall_pass<const HERTZ: bool>(
             }
         });
 }
+

@@ -226,6 +226,20 @@ pub(super) fn pair_block(n: usize) -> usize {
 /// Pairs screened per block before the full kernel.
 pub(super) const SCREEN_BLOCK: usize = 256;
 
+/// Tags of the pairs of a stretch in the lane path of the pair pass.
+pub(super) const TAG_FAR: u8 = 0;
+pub(super) const TAG_NEAR: u8 = 1;
+pub(super) const TAG_LANE: u8 = 2;
+
+/// The screen's test: the centres of `a` and `b` closer than the sum of radii plus
+/// the kick window.
+#[inline(always)]
+pub(super) fn within_reach(a: &PState, b: &PState, window: Real) -> bool {
+    let d2 = (b.p - a.p).norm_squared();
+    let lim = a.r + b.r + window;
+    d2 < lim * lim
+}
+
 /// Screens the pairs of the block starting at pair `p0` (history slice
 /// `hist`): writes the indices of pairs within reach (centre distance below
 /// the sum of radii plus the kick window) to `near` and returns their number;
@@ -251,10 +265,7 @@ pub(super) fn screen_block(
         .zip(&pj[p0..p0 + len])
         .enumerate()
     {
-        let (a, b) = (&st[i as usize], &st[j as usize]);
-        let d2 = (b.p - a.p).norm_squared();
-        let lim = a.r + b.r + window;
-        let is_near = d2 < lim * lim;
+        let is_near = within_reach(&st[i as usize], &st[j as usize], window);
         // k <= q < SCREEN_BLOCK: the mask only spares the bounds check.
         near[k & (SCREEN_BLOCK - 1)] = (p0 + q) as u32;
         k += is_near as usize;

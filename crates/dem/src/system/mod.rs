@@ -88,6 +88,7 @@ mod diagnose;
 mod forces;
 mod integrate;
 mod kernels;
+mod lanes;
 mod params;
 mod report;
 mod step;
@@ -95,6 +96,7 @@ mod topology;
 
 pub(crate) use kernels::WallContact;
 use kernels::*;
+use lanes::*;
 pub use params::DemParams;
 pub use report::{PhaseTimes, StepReport};
 
