@@ -242,6 +242,7 @@ unsafe fn pair_block_forces<const HERTZ: bool>(
         // of reach (the screen's test, no history to clear) or starts a contact: the
         // scalar kernel's case. Then every pair of the stretch is applied in pair order.
         let mut tag = [0u8; SCREEN_BLOCK];
+        let (mut ii, mut jj) = ([0u32; LANE_BATCH], [0u32; LANE_BATCH]);
         while p0 < prange.end {
             let (mut p1, mut nl) = (p0, 0);
             while p1 < prange.end && nl < LANE_BATCH && p1 - p0 < SCREEN_BLOCK {
@@ -250,7 +251,8 @@ unsafe fn pair_block_forces<const HERTZ: bool>(
                 let (i, j) = (pi[p1] as usize, pj[p1] as usize);
                 tag[p1 - p0] = if h.is_active() {
                     let pp = &ctx.table[mat[i] as usize * ctx.nmat + mat[j] as usize];
-                    lanes.load(nl, &pst[i], &pst[j], h, pp);
+                    lanes.load_contact(nl, h, pp);
+                    (ii[nl], jj[nl]) = (i as u32, j as u32);
                     nl += 1;
                     TAG_LANE
                 } else {
@@ -261,6 +263,7 @@ unsafe fn pair_block_forces<const HERTZ: bool>(
             // SAFETY: `lanes` is set only where AVX2 was detected.
             #[cfg(target_arch = "x86_64")]
             unsafe {
+                lanes.gather_bodies_avx2(nl, pst, &ii, &jj);
                 lanes.eval_avx2(nl, window, &ctx.cfg)
             };
             let mut l = 0;

@@ -112,22 +112,13 @@ impl Lanes {
         }
     }
 
-    /// Lane `l` gets the pair of bodies `a`, `b` with history `h` and properties `pp`.
+    /// Lane `l` gets the history `h` and the pair properties `pp` of its contact (the
+    /// bodies come with [`Lanes::gather_bodies_avx2`]).
     #[inline(always)]
-    pub(super) fn load(&mut self, l: usize, a: &PState, b: &PState, h: &ContactHist, pp: &PairProperties) {
+    pub(super) fn load_contact(&mut self, l: usize, h: &ContactHist, pp: &PairProperties) {
         for c in 0..3 {
-            self.pa[c][l] = a.p[c];
-            self.pb[c][l] = b.p[c];
-            self.va[c][l] = a.v[c];
-            self.vb[c][l] = b.v[c];
-            self.wa[c][l] = a.w[c];
-            self.wb[c][l] = b.w[c];
             self.xi0[c][l] = h.xi[c];
         }
-        self.ra[l] = a.r;
-        self.rb[l] = b.r;
-        self.ma[l] = a.me;
-        self.mb[l] = b.me;
         self.damp[l] = h.damp;
         self.e_star[l] = pp.e_star;
         self.g_star[l] = pp.g_star;
@@ -135,6 +126,50 @@ impl Lanes {
         self.mu_r[l] = pp.rolling_friction;
         self.s2e[l] = pp.sqrt_2e_star;
         self.s8g[l] = pp.sqrt_8g_star;
+    }
+
+    /// Lanes `0..n` get the bodies `st[ii[l]]` (first) and `st[jj[l]]` (second): each
+    /// record read as three 4-wide rows (position and radius, velocity and inertia,
+    /// angular velocity and mass) and four records transposed into the lanes' columns.
+    /// Lanes from `n` to the next multiple of four repeat lane 0's bodies.
+    ///
+    /// # Safety
+    /// The CPU has AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn gather_bodies_avx2(
+        &mut self,
+        n: usize,
+        st: &[PState],
+        ii: &[u32; LANE_BATCH],
+        jj: &[u32; LANE_BATCH],
+    ) {
+        use f4::*;
+        let n = n.min(LANE_BATCH);
+        let mut l = 0;
+        while l < n {
+            let pick = |idx: &[u32; LANE_BATCH], q: usize| -> &PState {
+                &st[idx[if l + q < n { l + q } else { 0 }] as usize]
+            };
+            for (idx, pos, vel, om, rad, mass) in [
+                (ii, &mut self.pa, &mut self.va, &mut self.wa, &mut self.ra, &mut self.ma),
+                (jj, &mut self.pb, &mut self.vb, &mut self.wb, &mut self.rb, &mut self.mb),
+            ] {
+                let b = [pick(idx, 0), pick(idx, 1), pick(idx, 2), pick(idx, 3)];
+                let [px, py, pz, r] = transpose(b.map(|s| row(s, 0)));
+                let [vx, vy, vz, me] = transpose(b.map(|s| row(s, 1)));
+                let [wx, wy, wz, _] = transpose(b.map(|s| row(s, 2)));
+                let [p0, p1, p2] = pos;
+                let [v0, v1, v2] = vel;
+                let [w0, w1, w2] = om;
+                for (dst, v) in [(p0, px), (p1, py), (p2, pz), (v0, vx), (v1, vy), (v2, vz), (w0, wx), (w1, wy), (w2, wz)] {
+                    st_(dst, l, v);
+                }
+                st_(rad, l, r);
+                st_(mass, l, me);
+            }
+            l += 4;
+        }
     }
 
     /// Evaluates lanes `0..n` (`n <= LANE_BATCH`, four at a time; lanes from `n` to the
@@ -283,21 +318,21 @@ impl Lanes {
             let xiz = select(slide, q(sz), xiz);
             // forces and torques (m_roll = 0: ti adds it, tj's subtraction is exact)
             let nf_n = neg(f_n);
-            st(&mut self.f[0], l, add(mul(nf_n, nx), ftx));
-            st(&mut self.f[1], l, add(mul(nf_n, ny), fty));
-            st(&mut self.f[2], l, add(mul(nf_n, nz), ftz));
+            st_(&mut self.f[0], l, add(mul(nf_n, nx), ftx));
+            st_(&mut self.f[1], l, add(mul(nf_n, ny), fty));
+            st_(&mut self.f[2], l, add(mul(nf_n, nz), ftz));
             let (nfx, nfy, nfz) = cross(nx, ny, nz, ftx, fty, ftz);
-            st(&mut self.ti[0], l, add(mul(li, nfx), zero));
-            st(&mut self.ti[1], l, add(mul(li, nfy), zero));
-            st(&mut self.ti[2], l, add(mul(li, nfz), zero));
-            st(&mut self.tj[0], l, mul(lj, nfx));
-            st(&mut self.tj[1], l, mul(lj, nfy));
-            st(&mut self.tj[2], l, mul(lj, nfz));
-            st(&mut self.xi[0], l, xix);
-            st(&mut self.xi[1], l, xiy);
-            st(&mut self.xi[2], l, xiz);
-            st(&mut self.delta, l, delta);
-            st(&mut self.d_min, l, mul(splat(2.0), min(ra, rb)));
+            st_(&mut self.ti[0], l, add(mul(li, nfx), zero));
+            st_(&mut self.ti[1], l, add(mul(li, nfy), zero));
+            st_(&mut self.ti[2], l, add(mul(li, nfz), zero));
+            st_(&mut self.tj[0], l, mul(lj, nfx));
+            st_(&mut self.tj[1], l, mul(lj, nfy));
+            st_(&mut self.tj[2], l, mul(lj, nfz));
+            st_(&mut self.xi[0], l, xix);
+            st_(&mut self.xi[1], l, xiy);
+            st_(&mut self.xi[2], l, xiz);
+            st_(&mut self.delta, l, delta);
+            st_(&mut self.d_min, l, mul(splat(2.0), min(ra, rb)));
             let slow = or(
                 or(or(first, rolling), or(lo_neg_zero, not(series))),
                 or(neg_zero, not(or(in_plane, near_plane))),
@@ -413,10 +448,38 @@ mod f4 {
         unsafe { _mm256_loadu_pd(a.as_ptr().add(l)) }
     }
     #[inline(always)]
-    pub(super) fn st(a: &mut [f64; super::LANE_BATCH], l: usize, v: F4) {
+    pub(super) fn st_(a: &mut [f64; super::LANE_BATCH], l: usize, v: F4) {
         assert!(l + 4 <= a.len());
         // SAFETY: as `ld`.
         unsafe { _mm256_storeu_pd(a.as_mut_ptr().add(l), v) }
+    }
+    /// Row `k` (0: position and radius, 1: velocity and inertia, 2: angular velocity
+    /// and mass) of a particle's record.
+    #[inline(always)]
+    pub(super) fn row(s: &crate::system::PState, k: usize) -> F4 {
+        const { assert!(core::mem::size_of::<crate::system::PState>() == 96) };
+        const { assert!(core::mem::align_of::<crate::system::PState>() >= 32) };
+        assert!(k < 3);
+        // SAFETY: the record is 12 f64 in this order (`repr(C)`, checked sizes),
+        // 32-byte aligned; AVX2 as above.
+        unsafe { _mm256_load_pd((s as *const crate::system::PState as *const f64).add(4 * k)) }
+    }
+    /// Four rows into four columns.
+    #[inline(always)]
+    pub(super) fn transpose(r: [F4; 4]) -> [F4; 4] {
+        // SAFETY: as above.
+        unsafe {
+            let t0 = _mm256_unpacklo_pd(r[0], r[1]);
+            let t1 = _mm256_unpackhi_pd(r[0], r[1]);
+            let t2 = _mm256_unpacklo_pd(r[2], r[3]);
+            let t3 = _mm256_unpackhi_pd(r[2], r[3]);
+            [
+                _mm256_permute2f128_pd::<0x20>(t0, t2),
+                _mm256_permute2f128_pd::<0x20>(t1, t3),
+                _mm256_permute2f128_pd::<0x31>(t0, t2),
+                _mm256_permute2f128_pd::<0x31>(t1, t3),
+            ]
+        }
     }
     /// nalgebra's `dot` of two 3-vectors: `(a0 b0 + a1 b1) + a2 b2`.
     #[inline(always)]
@@ -522,13 +585,20 @@ mod tests {
                     hist.push(h);
                 }
                 let mut lanes = Lanes::new();
+                let (mut ii, mut jj) = ([0u32; LANE_BATCH], [0u32; LANE_BATCH]);
                 for l in 0..LANE_BATCH {
                     let pp = &table[mat[2 * l] as usize * 2 + mat[2 * l + 1] as usize];
-                    lanes.load(l, &st[2 * l], &st[2 * l + 1], &hist[l], pp);
+                    lanes.load_contact(l, &hist[l], pp);
+                    (ii[l], jj[l]) = (2 * l as u32, 2 * l as u32 + 1);
                 }
+                // a batch that ends inside a group of four
+                let nl = LANE_BATCH - (_batch % 4);
                 // SAFETY: AVX2 detected above.
-                unsafe { lanes.eval_avx2(LANE_BATCH, ctx.window, &ctx.cfg) };
-                for l in 0..LANE_BATCH {
+                unsafe {
+                    lanes.gather_bodies_avx2(nl, &st, &ii, &jj);
+                    lanes.eval_avx2(nl, ctx.window, &ctx.cfg)
+                };
+                for l in 0..nl {
                     let mut h = hist[l];
                     let scalar = eval_pair::<true>(2 * l, 2 * l + 1, &st, &mat, &ctx, &mut h);
                     let state = lanes.state[l];
