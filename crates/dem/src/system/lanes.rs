@@ -290,12 +290,16 @@ impl Lanes {
             let old2 = dot(hx, hy, hz, hx, hy, hz);
             let aa = mul(a_n, a_n);
             let in_plane = le(aa, mul(splat(1e-16), old2));
-            let xr = div(aa, old2);
-            let near_plane = lt(xr, splat(1e-4));
-            let sc = add(one, mul(xr, add(half, mul(splat(0.375), xr))));
-            let tx = select(in_plane, px, mul(px, sc));
-            let ty = select(in_plane, py, mul(py, sc));
-            let tz = select(in_plane, pz, mul(pz, sc));
+            let (mut tx, mut ty, mut tz) = (px, py, pz);
+            let mut near_plane = zero;
+            if bits(in_plane) != 0b1111 {
+                let xr = div(aa, old2);
+                near_plane = lt(xr, splat(1e-4));
+                let sc = add(one, mul(xr, add(half, mul(splat(0.375), xr))));
+                tx = select(in_plane, px, mul(px, sc));
+                ty = select(in_plane, py, mul(py, sc));
+                tz = select(in_plane, pz, mul(pz, sc));
+            }
             let dtp = mul(dt_hist, phi);
             let xix = add(tx, mul(vtx, dtp));
             let xiy = add(ty, mul(vty, dtp));
@@ -308,14 +312,15 @@ impl Lanes {
             let lim_t = mul(ld(&self.mu, l), f_push);
             let ft2 = dot(ftx, fty, ftz, ftx, fty, ftz);
             let slide = gt(ft2, mul(lim_t, lim_t));
-            let s = div(lim_t, sqrt(ft2));
-            let (sx, sy, sz) = (mul(ftx, s), mul(fty, s), mul(ftz, s));
-            let kpos = gt(k_t, zero);
-            let q = |v| select(kpos, div(neg(v), k_t), zero);
-            let (ftx, fty, ftz) = (select(slide, sx, ftx), select(slide, sy, fty), select(slide, sz, ftz));
-            let xix = select(slide, q(sx), xix);
-            let xiy = select(slide, q(sy), xiy);
-            let xiz = select(slide, q(sz), xiz);
+            let (mut ftx, mut fty, mut ftz, mut xix, mut xiy, mut xiz) = (ftx, fty, ftz, xix, xiy, xiz);
+            if bits(slide) != 0 {
+                let s = div(lim_t, sqrt(ft2));
+                let (sx, sy, sz) = (mul(ftx, s), mul(fty, s), mul(ftz, s));
+                let kpos = gt(k_t, zero);
+                let q = |v| select(kpos, div(neg(v), k_t), zero);
+                (xix, xiy, xiz) = (select(slide, q(sx), xix), select(slide, q(sy), xiy), select(slide, q(sz), xiz));
+                (ftx, fty, ftz) = (select(slide, sx, ftx), select(slide, sy, fty), select(slide, sz, ftz));
+            }
             // forces and torques (m_roll = 0: ti adds it, tj's subtraction is exact)
             let nf_n = neg(f_n);
             st_(&mut self.f[0], l, add(mul(nf_n, nx), ftx));
