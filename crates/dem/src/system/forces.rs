@@ -242,6 +242,8 @@ unsafe fn pair_block_forces<const HERTZ: bool>(
         // of reach (the screen's test, no history to clear) or starts a contact: the
         // scalar kernel's case. Then every pair of the stretch is applied in pair order.
         let mut tag = [0u8; SCREEN_BLOCK];
+        // one material: every pair has the table's one entry
+        let uniform = (ctx.nmat == 1).then(|| &ctx.table[0]);
         let (mut ii, mut jj) = ([0u32; LANE_BATCH], [0u32; LANE_BATCH]);
         while p0 < prange.end {
             let (mut p1, mut nl) = (p0, 0);
@@ -250,8 +252,10 @@ unsafe fn pair_block_forces<const HERTZ: bool>(
                 let h = &hb[p1 - prange.start];
                 let (i, j) = (pi[p1] as usize, pj[p1] as usize);
                 tag[p1 - p0] = if h.is_active() {
-                    let pp = &ctx.table[mat[i] as usize * ctx.nmat + mat[j] as usize];
-                    lanes.load_contact(nl, h, pp);
+                    lanes.load_contact(nl, h);
+                    if uniform.is_none() {
+                        lanes.load_properties(nl, &ctx.table[mat[i] as usize * ctx.nmat + mat[j] as usize]);
+                    }
                     (ii[nl], jj[nl]) = (i as u32, j as u32);
                     nl += 1;
                     TAG_LANE
@@ -264,7 +268,7 @@ unsafe fn pair_block_forces<const HERTZ: bool>(
             #[cfg(target_arch = "x86_64")]
             unsafe {
                 lanes.gather_bodies_avx2(nl, pst, &ii, &jj);
-                lanes.eval_avx2(nl, window, &ctx.cfg)
+                lanes.eval_avx2(nl, window, &ctx.cfg, uniform)
             };
             let mut l = 0;
             for (p, &t) in (p0..p1).zip(&tag[..p1 - p0]) {

@@ -112,14 +112,20 @@ impl Lanes {
         }
     }
 
-    /// Lane `l` gets the history `h` and the pair properties `pp` of its contact (the
-    /// bodies come with [`Lanes::gather_bodies_avx2`]).
+    /// Lane `l` gets the history `h` of its contact (the bodies come with
+    /// [`Lanes::gather_bodies_avx2`], the pair properties with [`Lanes::load_properties`]
+    /// or, one table entry for every pair, as [`Lanes::eval_avx2`]'s `uniform`).
     #[inline(always)]
-    pub(super) fn load_contact(&mut self, l: usize, h: &ContactHist, pp: &PairProperties) {
+    pub(super) fn load_contact(&mut self, l: usize, h: &ContactHist) {
         for c in 0..3 {
             self.xi0[c][l] = h.xi[c];
         }
         self.damp[l] = h.damp;
+    }
+
+    /// Lane `l` gets the pair properties `pp`.
+    #[inline(always)]
+    pub(super) fn load_properties(&mut self, l: usize, pp: &PairProperties) {
         self.e_star[l] = pp.e_star;
         self.g_star[l] = pp.g_star;
         self.mu[l] = pp.sliding_friction;
@@ -182,12 +188,23 @@ impl Lanes {
     /// The CPU has AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn eval_avx2(&mut self, n: usize, window: Real, cfg: &KernelCfg) {
+    pub(super) unsafe fn eval_avx2(
+        &mut self,
+        n: usize,
+        window: Real,
+        cfg: &KernelCfg,
+        uniform: Option<&PairProperties>,
+    ) {
         use f4::*;
         let n = n.min(LANE_BATCH);
         let half_dt = splat(0.5 * cfg.dt);
         let (dt, dt_hist, win) = (splat(cfg.dt), splat(cfg.dt_hist), splat(window));
         let (zero, one, half) = (splat(0.0), splat(1.0), splat(0.5));
+        // the pair properties of lane group l: one entry for all, or each lane's
+        let prop = |a: &[Real; LANE_BATCH], l: usize, u: fn(&PairProperties) -> Real| match uniform {
+            Some(pp) => splat(u(pp)),
+            None => ld(a, l),
+        };
         let mut l = 0;
         while l < n {
             // eval_pair: the distance, the screen's test again, the normal.
@@ -225,7 +242,7 @@ impl Lanes {
             let inv_m = div(add(ma, mb), mul(ma, mb));
             let damp = ld(&self.damp, l);
             let first = not(ge(damp, zero));
-            let rolling = gt(ld(&self.mu_r, l), zero);
+            let rolling = gt(prop(&self.mu_r, l, |p| p.rolling_friction), zero);
             // contact::<true>: the window averages (hertz_window_terms), the Taylor branch
             // and, where a lane of the four needs it, the exact one.
             let d = delta;
@@ -261,10 +278,10 @@ impl Lanes {
                 phi = select(exact, mul(sub(hi, lo), inv), phi);
             }
             let smr = mul(smr0, damp);
-            let eta = if cfg.tangential_damping { mul(ld(&self.s8g, l), smr) } else { zero };
-            let f_el = mul(mul(splat(4.0 / 3.0), ld(&self.e_star, l)), sa15);
-            let c_n = mul(ld(&self.s2e, l), smr);
-            let k_t = mul(mul(splat(8.0), ld(&self.g_star, l)), sa05);
+            let eta = if cfg.tangential_damping { mul(prop(&self.s8g, l, |p| p.sqrt_8g_star), smr) } else { zero };
+            let f_el = mul(mul(splat(4.0 / 3.0), prop(&self.e_star, l, |p| p.e_star)), sa15);
+            let c_n = mul(prop(&self.s2e, l, |p| p.sqrt_2e_star), smr);
+            let k_t = mul(mul(splat(8.0), prop(&self.g_star, l, |p| p.g_star)), sa05);
             // the dashpot factor in its series
             let z = mul(mul(c_n, dt), inv_m);
             let series = lt(z, splat(0.1));
@@ -309,7 +326,7 @@ impl Lanes {
             let fty = sub(mul(nk, xiy), mul(eta, vty));
             let ftz = sub(mul(nk, xiz), mul(eta, vtz));
             // Coulomb limit
-            let lim_t = mul(ld(&self.mu, l), f_push);
+            let lim_t = mul(prop(&self.mu, l, |p| p.sliding_friction), f_push);
             let ft2 = dot(ftx, fty, ftz, ftx, fty, ftz);
             let slide = gt(ft2, mul(lim_t, lim_t));
             let (mut ftx, mut fty, mut ftz, mut xix, mut xiy, mut xiz) = (ftx, fty, ftz, xix, xiy, xiz);
@@ -547,7 +564,7 @@ mod tests {
         let table = pair_table(&[Material::default(), rolling], &[]).unwrap();
         let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
         let mut counts = [0usize; 3];
-        let (mut exact_ok, mut slide_ok) = (0usize, 0usize);
+        let (mut exact_ok, mut slide_ok, mut uniform_ok) = (0usize, 0usize, 0usize);
         for tangential_damping in [true, false] {
             let cfg = KernelCfg {
                 dt: 5e-5,
@@ -593,7 +610,8 @@ mod tests {
                 let (mut ii, mut jj) = ([0u32; LANE_BATCH], [0u32; LANE_BATCH]);
                 for l in 0..LANE_BATCH {
                     let pp = &table[mat[2 * l] as usize * 2 + mat[2 * l + 1] as usize];
-                    lanes.load_contact(l, &hist[l], pp);
+                    lanes.load_contact(l, &hist[l]);
+                    lanes.load_properties(l, pp);
                     (ii[l], jj[l]) = (2 * l as u32, 2 * l as u32 + 1);
                 }
                 // a batch that ends inside a group of four
@@ -601,7 +619,7 @@ mod tests {
                 // SAFETY: AVX2 detected above.
                 unsafe {
                     lanes.gather_bodies_avx2(nl, &st, &ii, &jj);
-                    lanes.eval_avx2(nl, ctx.window, &ctx.cfg)
+                    lanes.eval_avx2(nl, ctx.window, &ctx.cfg, None)
                 };
                 for l in 0..nl {
                     let mut h = hist[l];
@@ -644,8 +662,23 @@ mod tests {
                         _ => {}
                     }
                 }
+                // one table entry for every lane (`uniform`): the lanes of that entry's
+                // pairs give the same bits as when each lane loads its own
+                let before: Vec<_> = (0..nl).map(|l| (lanes.state[l], lanes.xi_of(l), lanes.result(l).f)).collect();
+                // SAFETY: AVX2 detected above.
+                unsafe { lanes.eval_avx2(nl, ctx.window, &ctx.cfg, Some(&table[0])) };
+                for (l, b) in before.iter().enumerate().filter(|&(l, _)| mat[2 * l] == 0) {
+                    let bits = |x: Vec3| [x.x.to_bits(), x.y.to_bits(), x.z.to_bits()];
+                    assert_eq!(lanes.state[l], b.0);
+                    if b.0 == LANE_OK {
+                        assert_eq!(bits(lanes.xi_of(l)), bits(b.1));
+                        assert_eq!(bits(lanes.result(l).f), bits(b.2));
+                        uniform_ok += 1;
+                    }
+                }
             }
         }
+        assert!(uniform_ok > 1000, "{uniform_ok}");
         // the draw reaches every outcome and both window branches
         assert!(counts.iter().all(|&c| c > 500), "outcomes {counts:?}");
         assert!(exact_ok > 100, "lanes in the exact window branch: {exact_ok}");
