@@ -290,6 +290,7 @@ impl Checkpoint for DemSystem {
             wall_next: _,
             stats: _,
             mesh_hits: _,
+            lanes: _,
             reps,
             wall_materials: _,
             v_max_last,

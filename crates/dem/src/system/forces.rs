@@ -55,8 +55,11 @@ impl DemSystem {
         let n = self.particles.len();
         let t0 = Instant::now();
         let blk = pair_block(n);
+        if self.lanes.len() < n_chunks(n, blk) {
+            self.lanes.resize_with(n_chunks(n, blk), Lanes::new);
+        }
         let (pair_contacts, new_contacts, max_ratio) =
-            pair_pass::<HERTZ>(&ctx, pst, mat, &mut self.list, &mut self.fct);
+            pair_pass::<HERTZ>(&ctx, pst, mat, &mut self.list, &mut self.fct, &mut self.lanes);
         let t1 = Instant::now();
         self.timings.pair_forces_s += (t1 - t0).as_secs_f64();
         wall_pass::<HERTZ>(
@@ -106,6 +109,7 @@ fn pair_pass<const HERTZ: bool>(
     mat: &[u32],
     list: &mut PairList,
     fct_v: &mut [Acc6],
+    lanes: &mut [Lanes],
 ) -> (usize, usize, Real) {
     let n = mat.len();
     // Pair forces, owned by blocks of particles (see `pair_block`): block b
@@ -120,6 +124,7 @@ fn pair_pass<const HERTZ: bool>(
     let hist = SharedMut::new(&mut list.hist);
     let out = SharedMut::new(&mut list.out);
     let active = SharedMut::new(&mut list.active);
+    let lane_sets = SharedMut::new(lanes);
     let shared = PairShared {
         ctx,
         pst,
@@ -134,6 +139,7 @@ fn pair_pass<const HERTZ: bool>(
         out,
         active,
         lanes: HERTZ && !ctx.cfg.twisting && wide && cfg!(target_arch = "x86_64"),
+        lane_sets,
     };
     (0..nb)
         .into_par_iter()
@@ -167,6 +173,8 @@ struct PairShared<'a, 'c> {
     active: SharedMut<'a, u8>,
     /// The common Hertz case through [`Lanes`] (AVX2 detected, Hertz, no twisting).
     lanes: bool,
+    /// One lane batch per block.
+    lane_sets: SharedMut<'a, Lanes>,
 }
 
 /// Block `bk` of [`pair_pass`]: its rows' pairs screened and evaluated.
@@ -192,6 +200,7 @@ unsafe fn pair_block_forces<const HERTZ: bool>(
         hist,
         out,
         active,
+        lane_sets,
         ..
     } = *sh;
     let window = ctx.window;
@@ -234,34 +243,42 @@ unsafe fn pair_block_forces<const HERTZ: bool>(
     };
     // The common Hertz case in batches of lanes (`lanes`), the rest by the scalar kernel.
     let batched = sh.lanes;
-    let mut lanes = Lanes::new();
     let mut p0 = prange.start;
     if batched {
+        assert!(bk < lane_sets.len(), "one lane batch per block");
+        // SAFETY: block bk owns lane batch bk (in bounds: checked above).
+        let lanes = unsafe { lane_sets.get_mut(bk) };
         // The pairs with an active contact go through the lanes, up to LANE_BATCH at a
         // time (the lanes repeat the screen's test); a pair without one is either out
         // of reach (the screen's test, no history to clear) or starts a contact: the
-        // scalar kernel's case. Then every pair of the stretch is applied in pair order.
-        let mut tag = [0u8; SCREEN_BLOCK];
+        // scalar kernel's case. Then the stretch's pairs within reach are applied in
+        // pair order.
+        // the stretch's pairs within reach, in pair order, and whether each is a lane's
+        let (mut near, mut in_lane) = ([0u32; SCREEN_BLOCK], [false; SCREEN_BLOCK]);
         // one material: every pair has the table's one entry
         let uniform = (ctx.nmat == 1).then(|| &ctx.table[0]);
         let (mut ii, mut jj) = ([0u32; LANE_BATCH], [0u32; LANE_BATCH]);
         while p0 < prange.end {
-            let (mut p1, mut nl) = (p0, 0);
+            let (mut p1, mut nl, mut cnt) = (p0, 0, 0);
             while p1 < prange.end && nl < LANE_BATCH && p1 - p0 < SCREEN_BLOCK {
                 unsafe { active.write(p1, 0) };
                 let h = &hb[p1 - prange.start];
                 let (i, j) = (pi[p1] as usize, pj[p1] as usize);
-                tag[p1 - p0] = if h.is_active() {
+                let act = h.is_active();
+                let keep = if act {
                     lanes.load_contact(nl, h);
                     if uniform.is_none() {
                         lanes.load_properties(nl, &ctx.table[mat[i] as usize * ctx.nmat + mat[j] as usize]);
                     }
                     (ii[nl], jj[nl]) = (i as u32, j as u32);
                     nl += 1;
-                    TAG_LANE
+                    true
                 } else {
-                    within_reach(&pst[i], &pst[j], window) as u8
+                    within_reach(&pst[i], &pst[j], window)
                 };
+                // cnt <= p1 - p0 < SCREEN_BLOCK: the mask only spares the bounds check
+                (near[cnt & (SCREEN_BLOCK - 1)], in_lane[cnt & (SCREEN_BLOCK - 1)]) = (p1 as u32, act);
+                cnt += keep as usize;
                 p1 += 1;
             }
             // SAFETY: `lanes` is set only where AVX2 was detected.
@@ -271,16 +288,15 @@ unsafe fn pair_block_forces<const HERTZ: bool>(
                 lanes.eval_avx2(nl, window, &ctx.cfg, uniform)
             };
             let mut l = 0;
-            for (p, &t) in (p0..p1).zip(&tag[..p1 - p0]) {
+            for (&p, &lane) in near[..cnt].iter().zip(&in_lane[..cnt]) {
+                let p = p as usize;
                 let (i, j) = (pi[p] as usize, pj[p] as usize);
                 let h = &mut hb[p - prange.start];
-                let state = match t {
-                    TAG_FAR => continue,
-                    TAG_NEAR => LANE_SLOW,
-                    _ => {
-                        l += 1;
-                        lanes.state[l - 1]
-                    }
+                let state = if lane {
+                    l += 1;
+                    lanes.state[l - 1]
+                } else {
+                    LANE_SLOW
                 };
                 match state {
                     LANE_OK => {

@@ -226,11 +226,6 @@ pub(super) fn pair_block(n: usize) -> usize {
 /// Pairs screened per block before the full kernel.
 pub(super) const SCREEN_BLOCK: usize = 256;
 
-/// Tags of the pairs of a stretch in the lane path of the pair pass.
-pub(super) const TAG_FAR: u8 = 0;
-pub(super) const TAG_NEAR: u8 = 1;
-pub(super) const TAG_LANE: u8 = 2;
-
 /// The screen's test: the centres of `a` and `b` closer than the sum of radii plus
 /// the kick window.
 #[inline(always)]

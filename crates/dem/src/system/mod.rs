@@ -159,6 +159,8 @@ pub struct DemSystem {
     wall_next: Vec<WallChunk>,
     stats: Vec<ChunkStats>,
     mesh_hits: Vec<Vec<MeshHit>>,
+    /// The pair pass's lane batches, one per owner block (scratch, ~24 KiB each).
+    lanes: Vec<Lanes>,
     reps: Vec<usize>,
     wall_materials: Vec<u32>,
     v_max_last: Real,
@@ -249,6 +251,7 @@ impl DemSystem {
             wall_next: Vec::new(),
             stats: Vec::new(),
             mesh_hits: Vec::new(),
+            lanes: Vec::new(),
             reps: Vec::new(),
             wall_materials,
             v_max_last: 0.0,
