@@ -1,12 +1,13 @@
 //! The Hertz pair kernel four pairs at a time (issue 21): the common case of
-//! [`eval_pair`] (a contact already active, the dashpot factor inside its series, the
-//! stored spring nearly in the tangent plane, no rolling or twisting friction) over
+//! [`eval_pair`] (a contact already active, the stored spring nearly in the tangent
+//! plane, no rolling or twisting friction) over
 //! structure-of-arrays lanes, in AVX2 registers, picked at run time.
 //!
 //! Every lane performs the same IEEE operations in the same order as the scalar kernel
 //! (`eval_pair` -> `contact::<true>` -> `hertz_window_terms`), with selects where the
 //! scalar code branches (both window averages, the Coulomb limit, two of the three
-//! tangent-plane branches), so a pair gives the same bits either way
+//! tangent-plane branches; the dashpot factor past its series by the scalar function, lane
+//! by lane), so a pair gives the same bits either way
 //! (`lanes_give_the_scalar_kernels_bits`; the dem and coupled state hashes). A lane
 //! outside the common case is marked [`LANE_SLOW`] and evaluated again by the scalar
 //! kernel; its results here are discarded. The pair pass loads the active pairs
@@ -16,7 +17,7 @@
 //! Must not: write a contact's history or any accumulator (the pair pass does, in order).
 
 use super::*;
-use crate::contact::{c2, c4, WIN_TAYLOR};
+use crate::contact::{c2, c4, dashpot_factor, WIN_TAYLOR};
 
 /// Pairs per batch (the lanes' arrays stay inside the first-level cache: ~24 KiB).
 pub(super) const LANE_BATCH: usize = 64;
@@ -290,7 +291,21 @@ impl Lanes {
                 sub(splat(1.0 / 6.0), mul(z, splat(1.0 / 24.0))),
                 mul(z2, sub(splat(1.0 / 120.0), mul(z, splat(1.0 / 720.0)))),
             );
-            let phi_d = add(sub(one, mul(half, z)), mul(z2, inner));
+            let mut phi_d = add(sub(one, mul(half, z)), mul(z2, inner));
+            // past the series (z >= 0.1: strongly damped contacts) the scalar factor, lane
+            // by lane (it calls `exp_m1`); a NaN goes to the scalar kernel
+            let z_nan = not(eq(z, z));
+            if bits(series) != 0b1111 {
+                let (mut zs, mut ps) = ([0.0; 4], [0.0; 4]);
+                store4(&mut zs, z);
+                store4(&mut ps, phi_d);
+                for (p, &zq) in ps.iter_mut().zip(&zs) {
+                    if !(zq < 0.1) {
+                        *p = dashpot_factor(zq);
+                    }
+                }
+                phi_d = load4(&ps);
+            }
             let f_n = mul(phi_d, add(f_el, mul(c_n, rate)));
             let f_n = select(lt(f_n, zero), zero, f_n);
             // f_n.max(0.0): f_n is >= 0 or NaN here; a -0.0 goes to the scalar kernel
@@ -356,7 +371,7 @@ impl Lanes {
             st_(&mut self.delta, l, delta);
             st_(&mut self.d_min, l, mul(splat(2.0), min(ra, rb)));
             let slow = or(
-                or(or(first, rolling), or(lo_neg_zero, not(series))),
+                or(or(first, rolling), or(lo_neg_zero, z_nan)),
                 or(neg_zero, not(or(in_plane, near_plane))),
             );
             let (oor, coin, ap, sl) = (bits(out_of_reach), bits(coincident), bits(apart), bits(slow));
@@ -485,6 +500,16 @@ mod f4 {
         // SAFETY: the record is 12 f64 in this order (`repr(C)`, checked sizes),
         // 32-byte aligned; AVX2 as above.
         unsafe { _mm256_load_pd((s as *const crate::system::PState as *const f64).add(4 * k)) }
+    }
+    #[inline(always)]
+    pub(super) fn store4(dst: &mut [f64; 4], v: F4) {
+        // SAFETY: four values; AVX2 as above.
+        unsafe { _mm256_storeu_pd(dst.as_mut_ptr(), v) }
+    }
+    #[inline(always)]
+    pub(super) fn load4(src: &[f64; 4]) -> F4 {
+        // SAFETY: four values; AVX2 as above.
+        unsafe { _mm256_loadu_pd(src.as_ptr()) }
     }
     /// Four rows into four columns.
     #[inline(always)]
