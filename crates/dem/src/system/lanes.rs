@@ -1,7 +1,7 @@
 //! The Hertz pair kernel four pairs at a time (issue 21): the common case of
 //! [`eval_pair`] (a contact already active, the stored spring nearly in the tangent
-//! plane, no rolling or twisting friction) over
-//! structure-of-arrays lanes, in AVX2 registers, picked at run time.
+//! plane, no rolling or twisting friction) over structure-of-arrays lanes, in AVX2
+//! registers, picked at run time.
 //!
 //! Every lane performs the same IEEE operations in the same order as the scalar kernel
 //! (`eval_pair` -> `contact::<true>` -> `hertz_window_terms`), with selects where the
@@ -11,8 +11,8 @@
 //! (`lanes_give_the_scalar_kernels_bits`; the dem and coupled state hashes). A lane
 //! outside the common case is marked [`LANE_SLOW`] and evaluated again by the scalar
 //! kernel; its results here are discarded. The pair pass loads the active pairs
-//! ([`Lanes::load`]), runs [`Lanes::eval_avx2`] and applies every pair's result in
-//! pair order, so the sums are those of the scalar pass.
+//! ([`Lanes::load_contact`], [`Lanes::gather_bodies_avx2`]), runs [`Lanes::eval_avx2`] and
+//! applies every pair's result in pair order, so the sums are those of the scalar pass.
 //!
 //! Must not: write a contact's history or any accumulator (the pair pass does, in order).
 
