@@ -61,7 +61,7 @@ pub(super) struct Lanes {
 }
 
 impl Lanes {
-    /// An all-zero batch (on the stack of the block that uses it: ~24 KiB).
+    /// An all-zero batch (~24 KiB; `DemSystem` keeps one per owner block).
     pub(super) fn new() -> Lanes {
         Lanes {
             pa: [[0.0; LANE_BATCH]; 3],
@@ -217,7 +217,8 @@ impl Lanes {
             let sum = add(ra, rb);
             let lim = add(sum, win);
             let d2 = add(add(mul(dx, dx), mul(dy, dy)), mul(dz, dz));
-            let out_of_reach = ge(d2, mul(lim, lim));
+            // not within the screen's reach (`d2 < lim^2` false, a NaN included)
+            let out_of_reach = not(lt(d2, mul(lim, lim)));
             let coincident = eq(d2, zero);
             let dist = sqrt(d2);
             let inv = div(one, dist);
@@ -397,7 +398,9 @@ impl Lanes {
 
 
 /// Four f64 lanes in an AVX register: each operation one IEEE instruction (no fused
-/// multiply-add), so a lane gives the bits of the scalar expression it spells.
+/// multiply-add), so a lane gives the bits of the scalar expression it spells. Every
+/// helper is compiled for AVX2 (`#[target_feature]`): outside a function with that
+/// feature a call needs `unsafe` and the caller's proof that the CPU has it.
 #[cfg(target_arch = "x86_64")]
 mod f4 {
     use core::arch::x86_64::*;
@@ -406,10 +409,10 @@ mod f4 {
 
     macro_rules! ops {
         ($($name:ident => $intr:ident),* $(,)?) => {$(
-            #[inline(always)]
+            #[inline]
+            #[target_feature(enable = "avx2")]
             pub(super) fn $name(a: F4, b: F4) -> F4 {
-                // SAFETY: only called from `eval_avx2` (AVX2 detected).
-                unsafe { $intr(a, b) }
+                $intr(a, b)
             }
         )*};
     }
@@ -419,72 +422,72 @@ mod f4 {
     macro_rules! cmps {
         ($($name:ident => $pred:ident),* $(,)?) => {$(
             /// All-ones lanes where the comparison holds (false for NaN, as in Rust).
-            #[inline(always)]
+            #[inline]
+            #[target_feature(enable = "avx2")]
             pub(super) fn $name(a: F4, b: F4) -> F4 {
-                // SAFETY: as above.
-                unsafe { _mm256_cmp_pd::<$pred>(a, b) }
+                _mm256_cmp_pd::<$pred>(a, b)
             }
         )*};
     }
     cmps!(lt => _CMP_LT_OQ, le => _CMP_LE_OQ, gt => _CMP_GT_OQ, ge => _CMP_GE_OQ, eq => _CMP_EQ_OQ);
 
-    #[inline(always)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
     pub(super) fn splat(x: f64) -> F4 {
-        // SAFETY: as above.
-        unsafe { _mm256_set1_pd(x) }
+        _mm256_set1_pd(x)
     }
-    #[inline(always)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
     pub(super) fn sqrt(a: F4) -> F4 {
-        // SAFETY: as above.
-        unsafe { _mm256_sqrt_pd(a) }
+        _mm256_sqrt_pd(a)
     }
     /// `-a` (the sign bit flipped, as the scalar negation).
-    #[inline(always)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
     pub(super) fn neg(a: F4) -> F4 {
-        // SAFETY: as above.
-        unsafe { _mm256_xor_pd(a, _mm256_set1_pd(-0.0)) }
+        _mm256_xor_pd(a, _mm256_set1_pd(-0.0))
     }
-    #[inline(always)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
     pub(super) fn abs(a: F4) -> F4 {
-        // SAFETY: as above.
-        unsafe { _mm256_andnot_pd(_mm256_set1_pd(-0.0), a) }
+        _mm256_andnot_pd(_mm256_set1_pd(-0.0), a)
     }
-    #[inline(always)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
     pub(super) fn not(m: F4) -> F4 {
-        // SAFETY: as above.
-        unsafe { _mm256_xor_pd(m, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))) }
+        _mm256_xor_pd(m, _mm256_castsi256_pd(_mm256_set1_epi64x(-1)))
     }
     /// `if m { a } else { b }` per lane.
-    #[inline(always)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
     pub(super) fn select(m: F4, a: F4, b: F4) -> F4 {
-        // SAFETY: as above.
-        unsafe { _mm256_blendv_pd(b, a, m) }
+        _mm256_blendv_pd(b, a, m)
     }
     /// Lanes holding -0.0.
-    #[inline(always)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
     pub(super) fn is_neg_zero(a: F4) -> F4 {
-        // SAFETY: as above.
-        unsafe {
-            _mm256_castsi256_pd(_mm256_cmpeq_epi64(
-                _mm256_castpd_si256(a),
-                _mm256_set1_epi64x(i64::MIN),
-            ))
-        }
+        _mm256_castsi256_pd(_mm256_cmpeq_epi64(
+            _mm256_castpd_si256(a),
+            _mm256_set1_epi64x(i64::MIN),
+        ))
     }
     /// Lane q's mask as bit q.
-    #[inline(always)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
     pub(super) fn bits(m: F4) -> i32 {
-        // SAFETY: as above.
-        unsafe { _mm256_movemask_pd(m) }
+        _mm256_movemask_pd(m)
     }
     /// Lanes `l..l + 4` of `a` (`l + 4 <= a.len()`).
-    #[inline(always)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
     pub(super) fn ld(a: &[f64; super::LANE_BATCH], l: usize) -> F4 {
         assert!(l + 4 <= a.len());
         // SAFETY: in bounds (checked above); AVX2 as above.
         unsafe { _mm256_loadu_pd(a.as_ptr().add(l)) }
     }
-    #[inline(always)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
     pub(super) fn st_(a: &mut [f64; super::LANE_BATCH], l: usize, v: F4) {
         assert!(l + 4 <= a.len());
         // SAFETY: as `ld`.
@@ -492,49 +495,58 @@ mod f4 {
     }
     /// Row `k` (0: position and radius, 1: velocity and inertia, 2: angular velocity
     /// and mass) of a particle's record.
-    #[inline(always)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
     pub(super) fn row(s: &crate::system::PState, k: usize) -> F4 {
-        const { assert!(core::mem::size_of::<crate::system::PState>() == 96) };
-        const { assert!(core::mem::align_of::<crate::system::PState>() >= 32) };
+        use crate::system::PState;
+        const { assert!(core::mem::size_of::<PState>() == 96) };
+        const { assert!(core::mem::align_of::<PState>() >= 32) };
+        const {
+            assert!(core::mem::offset_of!(PState, p) == 0 && core::mem::offset_of!(PState, r) == 24);
+            assert!(core::mem::offset_of!(PState, v) == 32 && core::mem::offset_of!(PState, me) == 56);
+            assert!(core::mem::offset_of!(PState, w) == 64 && core::mem::offset_of!(PState, m) == 88);
+        };
         assert!(k < 3);
-        // SAFETY: the record is 12 f64 in this order (`repr(C)`, checked sizes),
+        // SAFETY: the record is 12 f64 in this order (`repr(C)`, checked offsets),
         // 32-byte aligned; AVX2 as above.
-        unsafe { _mm256_load_pd((s as *const crate::system::PState as *const f64).add(4 * k)) }
+        unsafe { _mm256_load_pd((s as *const PState as *const f64).add(4 * k)) }
     }
-    #[inline(always)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
     pub(super) fn store4(dst: &mut [f64; 4], v: F4) {
         // SAFETY: four values; AVX2 as above.
         unsafe { _mm256_storeu_pd(dst.as_mut_ptr(), v) }
     }
-    #[inline(always)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
     pub(super) fn load4(src: &[f64; 4]) -> F4 {
         // SAFETY: four values; AVX2 as above.
         unsafe { _mm256_loadu_pd(src.as_ptr()) }
     }
     /// Four rows into four columns.
-    #[inline(always)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
     pub(super) fn transpose(r: [F4; 4]) -> [F4; 4] {
-        // SAFETY: as above.
-        unsafe {
-            let t0 = _mm256_unpacklo_pd(r[0], r[1]);
-            let t1 = _mm256_unpackhi_pd(r[0], r[1]);
-            let t2 = _mm256_unpacklo_pd(r[2], r[3]);
-            let t3 = _mm256_unpackhi_pd(r[2], r[3]);
-            [
-                _mm256_permute2f128_pd::<0x20>(t0, t2),
-                _mm256_permute2f128_pd::<0x20>(t1, t3),
-                _mm256_permute2f128_pd::<0x31>(t0, t2),
-                _mm256_permute2f128_pd::<0x31>(t1, t3),
-            ]
-        }
+        let t0 = _mm256_unpacklo_pd(r[0], r[1]);
+        let t1 = _mm256_unpackhi_pd(r[0], r[1]);
+        let t2 = _mm256_unpacklo_pd(r[2], r[3]);
+        let t3 = _mm256_unpackhi_pd(r[2], r[3]);
+        [
+            _mm256_permute2f128_pd::<0x20>(t0, t2),
+            _mm256_permute2f128_pd::<0x20>(t1, t3),
+            _mm256_permute2f128_pd::<0x31>(t0, t2),
+            _mm256_permute2f128_pd::<0x31>(t1, t3),
+        ]
     }
     /// nalgebra's `dot` of two 3-vectors: `(a0 b0 + a1 b1) + a2 b2`.
-    #[inline(always)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
     pub(super) fn dot(ax: F4, ay: F4, az: F4, bx: F4, by: F4, bz: F4) -> F4 {
         add(add(mul(ax, bx), mul(ay, by)), mul(az, bz))
     }
     /// nalgebra's `cross`.
-    #[inline(always)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
     pub(super) fn cross(ax: F4, ay: F4, az: F4, bx: F4, by: F4, bz: F4) -> (F4, F4, F4) {
         (
             sub(mul(ay, bz), mul(az, by)),
@@ -547,6 +559,10 @@ mod f4 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn state_of(lanes: &Lanes, l: usize) -> u8 {
+        lanes.state[l]
+    }
 
     /// xorshift64*: a fixed sequence in [0, 1).
     struct Rng(u64);
@@ -590,6 +606,7 @@ mod tests {
         let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
         let mut counts = [0usize; 3];
         let (mut exact_ok, mut slide_ok, mut uniform_ok) = (0usize, 0usize, 0usize);
+        let (mut off_plane_ok, mut past_series_ok, mut nan_apart) = (0usize, 0usize, 0usize);
         for tangential_damping in [true, false] {
             let cfg = KernelCfg {
                 dt: 5e-5,
@@ -610,10 +627,19 @@ mod tests {
                     let (ra, rb) = (0.004 + 0.004 * rng.next(), 0.004 + 0.004 * rng.next());
                     let pa = Vec3::new(rng.sym(1.0), rng.sym(1.0), rng.sym(1.0));
                     let dir = Vec3::new(rng.sym(1.0), rng.sym(1.0), rng.sym(1.0)).normalize();
-                    // overlaps up to 2 % of the radius, gaps past the screen's reach
-                    let delta = rng.sym(0.02 * ra.min(rb)) + 0.005 * ra.min(rb);
+                    // overlaps up to 2.5 % of the radius and gaps inside the kick window;
+                    // one pair in ten out of the screen's reach, one in a hundred at a NaN
+                    let u = rng.next();
+                    let delta = if u < 0.1 {
+                        -3.0 * ctx.window * (1.0 + rng.next())
+                    } else {
+                        rng.sym(0.02 * ra.min(rb)) + 0.005 * ra.min(rb)
+                    };
                     let a = body(&mut rng, pa, ra);
-                    let b = body(&mut rng, pa + dir * (ra + rb - delta), rb);
+                    let mut b = body(&mut rng, pa + dir * (ra + rb - delta), rb);
+                    if u > 0.99 {
+                        b.p.x = Real::NAN;
+                    }
                     st.push(a);
                     st.push(b);
                     let mi = (rng.next() < 0.1) as u32;
@@ -648,7 +674,16 @@ mod tests {
                 };
                 for l in 0..nl {
                     let mut h = hist[l];
-                    let scalar = eval_pair::<true>(2 * l, 2 * l + 1, &st, &mat, &ctx, &mut h);
+                    // the scalar pass: the screen, then the kernel
+                    let scalar = if within_reach(&st[2 * l], &st[2 * l + 1], ctx.window) {
+                        eval_pair::<true>(2 * l, 2 * l + 1, &st, &mat, &ctx, &mut h)
+                    } else {
+                        h = ContactHist::INACTIVE;
+                        None
+                    };
+                    if st[2 * l + 1].p.x.is_nan() && hist[l].is_active() {
+                        nan_apart += (state_of(&lanes, l) == LANE_APART) as usize;
+                    }
                     let state = lanes.state[l];
                     counts[state as usize] += 1;
                     match state {
@@ -679,17 +714,41 @@ mod tests {
                             if f_n > 0.0 && (f_t.norm() - mu * f_n).abs() <= 1e-9 * mu * f_n {
                                 slide_ok += 1;
                             }
+                            // the stored spring off the tangent plane (the series branch)
+                            let x0 = hist[l].xi;
+                            let an = x0.dot(&n);
+                            off_plane_ok += (an * an > 1e-16 * x0.norm_squared()) as usize;
+                            // the dashpot factor past its series
+                            let (ra, rb) = (a.r, b.r);
+                            let r_star = ra * rb / (ra + rb);
+                            let (m, inv_m) = (a.me * b.me / (a.me + b.me), (a.me + b.me) / (a.me * b.me));
+                            let w = v_c.dot(&n).abs() * (0.5 * cfg.dt);
+                            let pp = &table[mat[2 * l] as usize * 2];
+                            let t = crate::contact::hertz_window_terms(e.delta, w, r_star, m);
+                            let z = pp.sqrt_2e_star * t.smr0 * hist[l].damp * cfg.dt * inv_m;
+                            past_series_ok += (z >= 0.1) as usize;
                         }
                         LANE_APART => {
-                            assert!(scalar.is_none(), "a lane the batch found apart is apart for the scalar kernel");
+                            assert!(scalar.is_none(), "a lane the batch found apart is apart for the scalar pass");
                             assert!(!h.is_active());
                         }
-                        _ => {}
+                        _ => {
+                            // only the cases the lanes leave to the scalar kernel
+                            let (a, b) = (&st[2 * l], &st[2 * l + 1]);
+                            let n = (b.p - a.p).normalize();
+                            let x0 = hist[l].xi;
+                            let third_branch = {
+                                let an = x0.dot(&n);
+                                an * an > 1e-16 * x0.norm_squared() && an * an / x0.norm_squared() >= 1e-4
+                            };
+                            let why = !hist[l].is_active() || mat[2 * l] == 1 || third_branch || b.p.x.is_nan();
+                            assert!(why, "lane {l} left to the scalar kernel without a reason");
+                        }
                     }
                 }
                 // one table entry for every lane (`uniform`): the lanes of that entry's
                 // pairs give the same bits as when each lane loads its own
-                let before: Vec<_> = (0..nl).map(|l| (lanes.state[l], lanes.xi_of(l), lanes.result(l).f)).collect();
+                let before: Vec<_> = (0..nl).map(|l| (lanes.state[l], lanes.xi_of(l), lanes.result(l))).collect();
                 // SAFETY: AVX2 detected above.
                 unsafe { lanes.eval_avx2(nl, ctx.window, &ctx.cfg, Some(&table[0])) };
                 for (l, b) in before.iter().enumerate().filter(|&(l, _)| mat[2 * l] == 0) {
@@ -697,7 +756,11 @@ mod tests {
                     assert_eq!(lanes.state[l], b.0);
                     if b.0 == LANE_OK {
                         assert_eq!(bits(lanes.xi_of(l)), bits(b.1));
-                        assert_eq!(bits(lanes.result(l).f), bits(b.2));
+                        let r = lanes.result(l);
+                        assert_eq!(bits(r.f), bits(b.2.f));
+                        assert_eq!(bits(r.ti), bits(b.2.ti));
+                        assert_eq!(bits(r.tj), bits(b.2.tj));
+                        assert_eq!(r.delta.to_bits(), b.2.delta.to_bits());
                         uniform_ok += 1;
                     }
                 }
@@ -708,6 +771,12 @@ mod tests {
         assert!(counts.iter().all(|&c| c > 500), "outcomes {counts:?}");
         assert!(exact_ok > 100, "lanes in the exact window branch: {exact_ok}");
         assert!(slide_ok > 100, "lanes at the Coulomb limit: {slide_ok}");
-        eprintln!("outcomes {counts:?}, exact window {exact_ok}, sliding {slide_ok}");
+        assert!(off_plane_ok > 100, "lanes with the spring off the tangent plane: {off_plane_ok}");
+        assert!(past_series_ok > 100, "lanes past the dashpot series: {past_series_ok}");
+        assert!(nan_apart > 5, "active pairs at a NaN found apart (as the screen does): {nan_apart}");
+        eprintln!(
+            "outcomes {counts:?}, exact window {exact_ok}, sliding {slide_ok}, off plane {off_plane_ok}, \
+             past the series {past_series_ok}, NaN apart {nan_apart}"
+        );
     }
 }
