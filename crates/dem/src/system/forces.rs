@@ -59,7 +59,7 @@ impl DemSystem {
             self.lanes.resize_with(n_chunks(n, blk), Lanes::new);
         }
         let (pair_contacts, new_contacts, max_ratio) =
-            pair_pass::<HERTZ>(&ctx, pst, mat, &mut self.list, &mut self.fct, &mut self.lanes);
+            pair_pass::<HERTZ>(&ctx, pst, mat, &mut self.list, &mut self.fct, &mut self.lanes, true);
         let t1 = Instant::now();
         self.timings.pair_forces_s += (t1 - t0).as_secs_f64();
         wall_pass::<HERTZ>(
@@ -100,7 +100,8 @@ impl DemSystem {
 }
 
 /// The pair forces of one evaluation into `fct_v` (first sides, and second
-/// sides inside the owner block) and `list.out` (second sides leaving it).
+/// sides inside the owner block) and `list.out` (second sides leaving it);
+/// `lanes_allowed` false keeps every pair on the scalar kernel (a test compares both).
 /// Returns (touching pairs, new contacts, max overlap ratio).
 #[inline(never)]
 fn pair_pass<const HERTZ: bool>(
@@ -110,6 +111,7 @@ fn pair_pass<const HERTZ: bool>(
     list: &mut PairList,
     fct_v: &mut [Acc6],
     lanes: &mut [Lanes],
+    lanes_allowed: bool,
 ) -> (usize, usize, Real) {
     let n = mat.len();
     // Pair forces, owned by blocks of particles (see `pair_block`): block b
@@ -138,7 +140,7 @@ fn pair_pass<const HERTZ: bool>(
         hist,
         out,
         active,
-        lanes: HERTZ && !ctx.cfg.twisting && wide && cfg!(target_arch = "x86_64"),
+        lanes: lanes_allowed && HERTZ && !ctx.cfg.twisting && wide && cfg!(target_arch = "x86_64"),
         lane_sets,
     };
     (0..nb)
@@ -561,3 +563,59 @@ fn wall_pass<const HERTZ: bool>(
         });
 }
 
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The whole pair pass with its lanes and without: the same accumulators, contact
+    /// histories, second sides leaving their block and counts, bit for bit (a bed of
+    /// 3000 spheres falling onto its floor: new, lasting and ending contacts, four owner
+    /// blocks and the pairs across them).
+    #[test]
+    fn the_pair_pass_gives_the_same_bits_with_and_without_its_lanes() {
+        if !ifprs_core::cpu::wide_simd() {
+            eprintln!("no AVX2 on this CPU: the lanes are not used, nothing to compare");
+            return;
+        }
+        let mut sys = crate::scenes::bed(3000, 11, 0.1).unwrap();
+        for _ in 0..15 {
+            sys.advance(0.02).unwrap();
+        }
+        if !sys.state_valid {
+            sys.pack_state();
+        }
+        let n = sys.particles.len();
+        let (dt, window) = (5e-5, 2e-4);
+        let ctx = ForceCtx { cfg: sys.kernel_cfg(dt, dt), table: &sys.table, nmat: sys.materials.len(), window };
+        let hist0 = sys.list.hist.clone();
+        let mut lanes: Vec<Lanes> = (0..n_chunks(n, pair_block(n))).map(|_| Lanes::new()).collect();
+        let mat = sys.particles.material.as_slice();
+        let mut run = |on: bool| {
+            let list = &mut sys.list;
+            list.hist.copy_from_slice(&hist0);
+            list.out.iter_mut().for_each(|o| *o = PairOut::default());
+            list.active.iter_mut().for_each(|a| *a = 0);
+            let mut fct = vec![[0.0; 6]; n];
+            let r = pair_pass::<true>(&ctx, &sys.st, mat, list, &mut fct, &mut lanes, on);
+            let bits = |v: &[Real]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let f: Vec<u64> = fct.iter().flat_map(|a| bits(a)).collect();
+            let h: Vec<u64> = list.hist.iter().flat_map(|h| bits(&[h.xi.x, h.xi.y, h.xi.z, h.damp])).collect();
+            let o: Vec<u64> = list
+                .out
+                .iter()
+                .zip(&list.active)
+                .filter(|(_, &a)| a != 0)
+                .flat_map(|(o, _)| bits(&[o.f.x, o.f.y, o.f.z, o.t.x, o.t.y, o.t.z]))
+                .collect();
+            ((r.0, r.1, r.2.to_bits()), f, h, o, list.active.clone())
+        };
+        let (with, without) = (run(true), run(false));
+        assert!(with.0 .0 > 1000, "touching pairs: {}", with.0 .0);
+        assert!(with.4.iter().any(|&a| a != 0), "no pair leaves its block");
+        assert_eq!(with.0, without.0, "counts and the largest overlap ratio");
+        assert!(with.1 == without.1, "contact forces and torques");
+        assert!(with.2 == without.2, "contact histories");
+        assert!(with.3 == without.3 && with.4 == without.4, "second sides leaving their block");
+    }
+}
