@@ -58,8 +58,15 @@ impl DemSystem {
         if self.lanes.len() < n_chunks(n, blk) {
             self.lanes.resize_with(n_chunks(n, blk), Lanes::new);
         }
-        let (pair_contacts, new_contacts, max_ratio) =
-            pair_pass::<HERTZ>(&ctx, pst, mat, &mut self.list, &mut self.fct, &mut self.lanes, true);
+        let (pair_contacts, new_contacts, max_ratio) = pair_pass::<HERTZ>(
+            &ctx,
+            pst,
+            mat,
+            &mut self.list,
+            &mut self.fct,
+            &mut self.lanes,
+            true,
+        );
         let t1 = Instant::now();
         self.timings.pair_forces_s += (t1 - t0).as_secs_f64();
         wall_pass::<HERTZ>(
@@ -270,7 +277,10 @@ unsafe fn pair_block_forces<const HERTZ: bool>(
                 let keep = if act {
                     lanes.load_contact(nl, h);
                     if uniform.is_none() {
-                        lanes.load_properties(nl, &ctx.table[mat[i] as usize * ctx.nmat + mat[j] as usize]);
+                        lanes.load_properties(
+                            nl,
+                            &ctx.table[mat[i] as usize * ctx.nmat + mat[j] as usize],
+                        );
                     }
                     (ii[nl], jj[nl]) = (i as u32, j as u32);
                     nl += 1;
@@ -279,7 +289,10 @@ unsafe fn pair_block_forces<const HERTZ: bool>(
                     within_reach(&pst[i], &pst[j], window)
                 };
                 // cnt <= p1 - p0 < SCREEN_BLOCK: the mask only spares the bounds check
-                (near[cnt & (SCREEN_BLOCK - 1)], in_lane[cnt & (SCREEN_BLOCK - 1)]) = (p1 as u32, act);
+                (
+                    near[cnt & (SCREEN_BLOCK - 1)],
+                    in_lane[cnt & (SCREEN_BLOCK - 1)],
+                ) = (p1 as u32, act);
                 cnt += keep as usize;
                 p1 += 1;
             }
@@ -563,7 +576,6 @@ fn wall_pass<const HERTZ: bool>(
         });
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -587,9 +599,16 @@ mod tests {
         }
         let n = sys.particles.len();
         let (dt, window) = (5e-5, 2e-4);
-        let ctx = ForceCtx { cfg: sys.kernel_cfg(dt, dt), table: &sys.table, nmat: sys.materials.len(), window };
+        let ctx = ForceCtx {
+            cfg: sys.kernel_cfg(dt, dt),
+            table: &sys.table,
+            nmat: sys.materials.len(),
+            window,
+        };
         let hist0 = sys.list.hist.clone();
-        let mut lanes: Vec<Lanes> = (0..n_chunks(n, pair_block(n))).map(|_| Lanes::new()).collect();
+        let mut lanes: Vec<Lanes> = (0..n_chunks(n, pair_block(n)))
+            .map(|_| Lanes::new())
+            .collect();
         let mat = sys.particles.material.as_slice();
         let mut run = |on: bool| {
             let list = &mut sys.list;
@@ -600,7 +619,11 @@ mod tests {
             let r = pair_pass::<true>(&ctx, &sys.st, mat, list, &mut fct, &mut lanes, on);
             let bits = |v: &[Real]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             let f: Vec<u64> = fct.iter().flat_map(|a| bits(a)).collect();
-            let h: Vec<u64> = list.hist.iter().flat_map(|h| bits(&[h.xi.x, h.xi.y, h.xi.z, h.damp])).collect();
+            let h: Vec<u64> = list
+                .hist
+                .iter()
+                .flat_map(|h| bits(&[h.xi.x, h.xi.y, h.xi.z, h.damp]))
+                .collect();
             let o: Vec<u64> = list
                 .out
                 .iter()
@@ -616,6 +639,9 @@ mod tests {
         assert_eq!(with.0, without.0, "counts and the largest overlap ratio");
         assert!(with.1 == without.1, "contact forces and torques");
         assert!(with.2 == without.2, "contact histories");
-        assert!(with.3 == without.3 && with.4 == without.4, "second sides leaving their block");
+        assert!(
+            with.3 == without.3 && with.4 == without.4,
+            "second sides leaving their block"
+        );
     }
 }

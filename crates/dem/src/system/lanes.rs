@@ -159,8 +159,22 @@ impl Lanes {
                 &st[idx[if l + q < n { l + q } else { 0 }] as usize]
             };
             for (idx, pos, vel, om, rad, mass) in [
-                (ii, &mut self.pa, &mut self.va, &mut self.wa, &mut self.ra, &mut self.ma),
-                (jj, &mut self.pb, &mut self.vb, &mut self.wb, &mut self.rb, &mut self.mb),
+                (
+                    ii,
+                    &mut self.pa,
+                    &mut self.va,
+                    &mut self.wa,
+                    &mut self.ra,
+                    &mut self.ma,
+                ),
+                (
+                    jj,
+                    &mut self.pb,
+                    &mut self.vb,
+                    &mut self.wb,
+                    &mut self.rb,
+                    &mut self.mb,
+                ),
             ] {
                 let b = [pick(idx, 0), pick(idx, 1), pick(idx, 2), pick(idx, 3)];
                 let [px, py, pz, r] = transpose(b.map(|s| row(s, 0)));
@@ -169,7 +183,17 @@ impl Lanes {
                 let [p0, p1, p2] = pos;
                 let [v0, v1, v2] = vel;
                 let [w0, w1, w2] = om;
-                for (dst, v) in [(p0, px), (p1, py), (p2, pz), (v0, vx), (v1, vy), (v2, vz), (w0, wx), (w1, wy), (w2, wz)] {
+                for (dst, v) in [
+                    (p0, px),
+                    (p1, py),
+                    (p2, pz),
+                    (v0, vx),
+                    (v1, vy),
+                    (v2, vz),
+                    (w0, wx),
+                    (w1, wy),
+                    (w2, wz),
+                ] {
                     st_(dst, l, v);
                 }
                 st_(rad, l, r);
@@ -202,7 +226,8 @@ impl Lanes {
         let (dt, dt_hist, win) = (splat(cfg.dt), splat(cfg.dt_hist), splat(window));
         let (zero, one, half) = (splat(0.0), splat(1.0), splat(0.5));
         // the pair properties of lane group l: one entry for all, or each lane's
-        let prop = |a: &[Real; LANE_BATCH], l: usize, u: fn(&PairProperties) -> Real| match uniform {
+        let prop = |a: &[Real; LANE_BATCH], l: usize, u: fn(&PairProperties) -> Real| match uniform
+        {
             Some(pp) => splat(u(pp)),
             None => ld(a, l),
         };
@@ -276,12 +301,23 @@ impl Lanes {
                 let e025 = sub(mul(hi, qhi), mul(lo, qlo));
                 sa15 = select(exact, mul(div(mul(sr, e15), splat(2.5)), inv), sa15);
                 sa05 = select(exact, mul(div(mul(sr, e05), splat(1.5)), inv), sa05);
-                smr0 = select(exact, mul(div(mul(sqrt(mul(m, sr)), e025), splat(1.25)), inv), smr0);
+                smr0 = select(
+                    exact,
+                    mul(div(mul(sqrt(mul(m, sr)), e025), splat(1.25)), inv),
+                    smr0,
+                );
                 phi = select(exact, mul(sub(hi, lo), inv), phi);
             }
             let smr = mul(smr0, damp);
-            let eta = if cfg.tangential_damping { mul(prop(&self.s8g, l, |p| p.sqrt_8g_star), smr) } else { zero };
-            let f_el = mul(mul(splat(4.0 / 3.0), prop(&self.e_star, l, |p| p.e_star)), sa15);
+            let eta = if cfg.tangential_damping {
+                mul(prop(&self.s8g, l, |p| p.sqrt_8g_star), smr)
+            } else {
+                zero
+            };
+            let f_el = mul(
+                mul(splat(4.0 / 3.0), prop(&self.e_star, l, |p| p.e_star)),
+                sa15,
+            );
             let c_n = mul(prop(&self.s2e, l, |p| p.sqrt_2e_star), smr);
             let k_t = mul(mul(splat(8.0), prop(&self.g_star, l, |p| p.g_star)), sa05);
             // the dashpot factor in its series
@@ -317,9 +353,17 @@ impl Lanes {
             let vtx = sub(vcx, mul(rate, nx));
             let vty = sub(vcy, mul(rate, ny));
             let vtz = sub(vcz, mul(rate, nz));
-            let (hx, hy, hz) = (ld(&self.xi0[0], l), ld(&self.xi0[1], l), ld(&self.xi0[2], l));
+            let (hx, hy, hz) = (
+                ld(&self.xi0[0], l),
+                ld(&self.xi0[1], l),
+                ld(&self.xi0[2], l),
+            );
             let a_n = dot(hx, hy, hz, nx, ny, nz);
-            let (px, py, pz) = (sub(hx, mul(a_n, nx)), sub(hy, mul(a_n, ny)), sub(hz, mul(a_n, nz)));
+            let (px, py, pz) = (
+                sub(hx, mul(a_n, nx)),
+                sub(hy, mul(a_n, ny)),
+                sub(hz, mul(a_n, nz)),
+            );
             let old2 = dot(hx, hy, hz, hx, hy, hz);
             let aa = mul(a_n, a_n);
             let in_plane = le(aa, mul(splat(1e-16), old2));
@@ -345,14 +389,23 @@ impl Lanes {
             let lim_t = mul(prop(&self.mu, l, |p| p.sliding_friction), f_push);
             let ft2 = dot(ftx, fty, ftz, ftx, fty, ftz);
             let slide = gt(ft2, mul(lim_t, lim_t));
-            let (mut ftx, mut fty, mut ftz, mut xix, mut xiy, mut xiz) = (ftx, fty, ftz, xix, xiy, xiz);
+            let (mut ftx, mut fty, mut ftz, mut xix, mut xiy, mut xiz) =
+                (ftx, fty, ftz, xix, xiy, xiz);
             if bits(slide) != 0 {
                 let s = div(lim_t, sqrt(ft2));
                 let (sx, sy, sz) = (mul(ftx, s), mul(fty, s), mul(ftz, s));
                 let kpos = gt(k_t, zero);
                 let q = |v| select(kpos, div(neg(v), k_t), zero);
-                (xix, xiy, xiz) = (select(slide, q(sx), xix), select(slide, q(sy), xiy), select(slide, q(sz), xiz));
-                (ftx, fty, ftz) = (select(slide, sx, ftx), select(slide, sy, fty), select(slide, sz, ftz));
+                (xix, xiy, xiz) = (
+                    select(slide, q(sx), xix),
+                    select(slide, q(sy), xiy),
+                    select(slide, q(sz), xiz),
+                );
+                (ftx, fty, ftz) = (
+                    select(slide, sx, ftx),
+                    select(slide, sy, fty),
+                    select(slide, sz, ftz),
+                );
             }
             // forces and torques (m_roll = 0: ti adds it, tj's subtraction is exact)
             let nf_n = neg(f_n);
@@ -375,7 +428,12 @@ impl Lanes {
                 or(or(first, rolling), or(lo_neg_zero, z_nan)),
                 or(neg_zero, not(or(in_plane, near_plane))),
             );
-            let (oor, coin, ap, sl) = (bits(out_of_reach), bits(coincident), bits(apart), bits(slow));
+            let (oor, coin, ap, sl) = (
+                bits(out_of_reach),
+                bits(coincident),
+                bits(apart),
+                bits(slow),
+            );
             for q in 0..4 {
                 let b = 1 << q;
                 self.state[(l + q) % LANE_BATCH] = if oor & b != 0 {
@@ -393,9 +451,7 @@ impl Lanes {
             l += 4;
         }
     }
-
 }
-
 
 /// Four f64 lanes in an AVX register: each operation one IEEE instruction (no fused
 /// multiply-add), so a lane gives the bits of the scalar expression it spells. Every
@@ -502,9 +558,15 @@ mod f4 {
         const { assert!(core::mem::size_of::<PState>() == 96) };
         const { assert!(core::mem::align_of::<PState>() >= 32) };
         const {
-            assert!(core::mem::offset_of!(PState, p) == 0 && core::mem::offset_of!(PState, r) == 24);
-            assert!(core::mem::offset_of!(PState, v) == 32 && core::mem::offset_of!(PState, me) == 56);
-            assert!(core::mem::offset_of!(PState, w) == 64 && core::mem::offset_of!(PState, m) == 88);
+            assert!(
+                core::mem::offset_of!(PState, p) == 0 && core::mem::offset_of!(PState, r) == 24
+            );
+            assert!(
+                core::mem::offset_of!(PState, v) == 32 && core::mem::offset_of!(PState, me) == 56
+            );
+            assert!(
+                core::mem::offset_of!(PState, w) == 64 && core::mem::offset_of!(PState, m) == 88
+            );
         };
         assert!(k < 3);
         // SAFETY: the record is 12 f64 in this order (`repr(C)`, checked offsets),
@@ -601,7 +663,10 @@ mod tests {
             eprintln!("no AVX2 on this CPU: the lanes are not used, nothing to compare");
             return;
         }
-        let rolling = Material { rolling_friction: 0.1, ..Material::default() };
+        let rolling = Material {
+            rolling_friction: 0.1,
+            ..Material::default()
+        };
         let table = pair_table(&[Material::default(), rolling], &[]).unwrap();
         let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
         let mut counts = [0usize; 3];
@@ -618,7 +683,12 @@ mod tests {
                 v_ref: 1.0,
                 wet: None,
             };
-            let ctx = ForceCtx { cfg: cfg.clone(), table: &table, nmat: 2, window: 2.0 * 0.5 * 5e-5 * 4.0 };
+            let ctx = ForceCtx {
+                cfg: cfg.clone(),
+                table: &table,
+                nmat: 2,
+                window: 2.0 * 0.5 * 5e-5 * 4.0,
+            };
             for _batch in 0..200 {
                 let mut st = Vec::new();
                 let mut mat = Vec::new();
@@ -651,7 +721,11 @@ mod tests {
                     let xi = Vec3::new(rng.sym(1e-4), rng.sym(1e-4), rng.sym(1e-4));
                     let xi = xi - (1.0 - tilt) * xi.dot(&dir) * dir;
                     let h = if rng.next() < 0.9 {
-                        ContactHist { xi, damp: pp.hertz_damping, ..ContactHist::INACTIVE }
+                        ContactHist {
+                            xi,
+                            damp: pp.hertz_damping,
+                            ..ContactHist::INACTIVE
+                        }
                     } else {
                         ContactHist::INACTIVE
                     };
@@ -688,7 +762,9 @@ mod tests {
                     counts[state as usize] += 1;
                     match state {
                         LANE_OK => {
-                            let e = scalar.expect("a lane the batch evaluated is a contact for the scalar kernel");
+                            let e = scalar.expect(
+                                "a lane the batch evaluated is a contact for the scalar kernel",
+                            );
                             let v = lanes.result(l);
                             let bits = |x: Vec3| [x.x.to_bits(), x.y.to_bits(), x.z.to_bits()];
                             assert_eq!(bits(v.f), bits(e.f), "force of lane {l}");
@@ -721,7 +797,8 @@ mod tests {
                             // the dashpot factor past its series
                             let (ra, rb) = (a.r, b.r);
                             let r_star = ra * rb / (ra + rb);
-                            let (m, inv_m) = (a.me * b.me / (a.me + b.me), (a.me + b.me) / (a.me * b.me));
+                            let (m, inv_m) =
+                                (a.me * b.me / (a.me + b.me), (a.me + b.me) / (a.me * b.me));
                             let w = v_c.dot(&n).abs() * (0.5 * cfg.dt);
                             let pp = &table[mat[2 * l] as usize * 2];
                             let t = crate::contact::hertz_window_terms(e.delta, w, r_star, m);
@@ -729,7 +806,10 @@ mod tests {
                             past_series_ok += (z >= 0.1) as usize;
                         }
                         LANE_APART => {
-                            assert!(scalar.is_none(), "a lane the batch found apart is apart for the scalar pass");
+                            assert!(
+                                scalar.is_none(),
+                                "a lane the batch found apart is apart for the scalar pass"
+                            );
                             assert!(!h.is_active());
                         }
                         _ => {
@@ -739,16 +819,22 @@ mod tests {
                             let x0 = hist[l].xi;
                             let third_branch = {
                                 let an = x0.dot(&n);
-                                an * an > 1e-16 * x0.norm_squared() && an * an / x0.norm_squared() >= 1e-4
+                                an * an > 1e-16 * x0.norm_squared()
+                                    && an * an / x0.norm_squared() >= 1e-4
                             };
-                            let why = !hist[l].is_active() || mat[2 * l] == 1 || third_branch || b.p.x.is_nan();
+                            let why = !hist[l].is_active()
+                                || mat[2 * l] == 1
+                                || third_branch
+                                || b.p.x.is_nan();
                             assert!(why, "lane {l} left to the scalar kernel without a reason");
                         }
                     }
                 }
                 // one table entry for every lane (`uniform`): the lanes of that entry's
                 // pairs give the same bits as when each lane loads its own
-                let before: Vec<_> = (0..nl).map(|l| (lanes.state[l], lanes.xi_of(l), lanes.result(l))).collect();
+                let before: Vec<_> = (0..nl)
+                    .map(|l| (lanes.state[l], lanes.xi_of(l), lanes.result(l)))
+                    .collect();
                 // SAFETY: AVX2 detected above.
                 unsafe { lanes.eval_avx2(nl, ctx.window, &ctx.cfg, Some(&table[0])) };
                 for (l, b) in before.iter().enumerate().filter(|&(l, _)| mat[2 * l] == 0) {
@@ -769,11 +855,23 @@ mod tests {
         assert!(uniform_ok > 1000, "{uniform_ok}");
         // the draw reaches every outcome and both window branches
         assert!(counts.iter().all(|&c| c > 500), "outcomes {counts:?}");
-        assert!(exact_ok > 100, "lanes in the exact window branch: {exact_ok}");
+        assert!(
+            exact_ok > 100,
+            "lanes in the exact window branch: {exact_ok}"
+        );
         assert!(slide_ok > 100, "lanes at the Coulomb limit: {slide_ok}");
-        assert!(off_plane_ok > 100, "lanes with the spring off the tangent plane: {off_plane_ok}");
-        assert!(past_series_ok > 100, "lanes past the dashpot series: {past_series_ok}");
-        assert!(nan_apart > 5, "active pairs at a NaN found apart (as the screen does): {nan_apart}");
+        assert!(
+            off_plane_ok > 100,
+            "lanes with the spring off the tangent plane: {off_plane_ok}"
+        );
+        assert!(
+            past_series_ok > 100,
+            "lanes past the dashpot series: {past_series_ok}"
+        );
+        assert!(
+            nan_apart > 5,
+            "active pairs at a NaN found apart (as the screen does): {nan_apart}"
+        );
         eprintln!(
             "outcomes {counts:?}, exact window {exact_ok}, sliding {slide_ok}, off plane {off_plane_ok}, \
              past the series {past_series_ok}, NaN apart {nan_apart}"
