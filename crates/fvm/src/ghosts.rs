@@ -107,6 +107,34 @@ enum Rule {
     PeriodicFace,
 }
 
+/// The lines along axis `b` of a face array of component `a` whose ghosts a fill sets:
+/// the two transverse axes `c` (`c[0] = b + 1`, `c[1] = b + 2`, mod 3) with their ranges
+/// (a transverse axis below `b` includes its ghost layers, so the corners are filled
+/// once, by the later axis), the ghost width `g`, the node count `nb` and the stride
+/// `sb` along `b`, and the rules of its two sides.
+struct Lines {
+    c: [usize; 2],
+    r: [std::ops::Range<isize>; 2],
+    g: isize,
+    nb: isize,
+    sb: isize,
+    rules: [Rule; 2],
+}
+
+fn lines(lay: &Layout, a: usize, b: usize, n: [usize; 3], bcs: &crate::params::Boundaries, flux: bool) -> Lines {
+    let m = lay.m;
+    let c = [(b + 1) % 3, (b + 2) % 3];
+    let r = c.map(|cc| {
+        let gc = lay.g[cc] as isize;
+        if cc < b {
+            -gc..m[cc] as isize + gc
+        } else {
+            0..m[cc] as isize
+        }
+    });
+    Lines { c, r, g: lay.g[b] as isize, nb: n[b] as isize, sb: lay.s[b] as isize, rules: face_rules(bcs, a, b, flux) }
+}
+
 /// The rules of the two sides (min, max) of axis `b` for a face array of component `a`
 /// (a flux's ghosts are zero).
 fn face_rules(bcs: &crate::params::Boundaries, a: usize, b: usize, flux: bool) -> [Rule; 2] {
@@ -158,14 +186,7 @@ pub(crate) fn fill_face_ghosts(
         if flux && !per[b] {
             continue;
         }
-        let g = lay.g[b] as isize;
-        let (c1, c2) = ((b + 1) % 3, (b + 2) % 3);
-        let (g1, g2) = (lay.g[c1] as isize, lay.g[c2] as isize);
-        let r1 = if c1 < b { -g1..m[c1] as isize + g1 } else { 0..m[c1] as isize };
-        let r2 = if c2 < b { -g2..m[c2] as isize + g2 } else { 0..m[c2] as isize };
-        let nb = n[b] as isize;
-        let sb = lay.s[b] as isize;
-        let rules = face_rules(bcs, a, b, flux);
+        let Lines { c: [c1, c2], r: [r1, r2], g, nb, sb, rules } = lines(lay, a, b, n, bcs, flux);
         // Each line along b reads and writes only its own nodes, so the lines are
         // independent: the outer transverse axis (the higher one) runs in parallel. Where
         // the inner one is x (b = y or z), the lines of one outer index sit side by side in
@@ -336,14 +357,7 @@ mod tests {
             if flux && !per[b] {
                 continue;
             }
-            let g = lay.g[b] as isize;
-            let (c1, c2) = ((b + 1) % 3, (b + 2) % 3);
-            let (g1, g2) = (lay.g[c1] as isize, lay.g[c2] as isize);
-            let r1 = if c1 < b { -g1..m[c1] as isize + g1 } else { 0..m[c1] as isize };
-            let r2 = if c2 < b { -g2..m[c2] as isize + g2 } else { 0..m[c2] as isize };
-            let nb = n[b] as isize;
-            let sb = lay.s[b] as isize;
-            let rules = face_rules(bcs, a, b, flux);
+            let Lines { c: [c1, c2], r: [r1, r2], g, nb, sb, rules } = lines(lay, a, b, n, bcs, flux);
             for t2 in r2.clone() {
                 for t1 in r1.clone() {
                     let mut q = [0isize; 3];
