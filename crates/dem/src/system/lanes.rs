@@ -622,10 +622,6 @@ mod f4 {
 mod tests {
     use super::*;
 
-    fn state_of(lanes: &Lanes, l: usize) -> u8 {
-        lanes.state[l]
-    }
-
     /// xorshift64*: a fixed sequence in [0, 1).
     struct Rng(u64);
     impl Rng {
@@ -756,7 +752,7 @@ mod tests {
                         None
                     };
                     if st[2 * l + 1].p.x.is_nan() && hist[l].is_active() {
-                        nan_apart += (state_of(&lanes, l) == LANE_APART) as usize;
+                        nan_apart += (lanes.state[l] == LANE_APART) as usize;
                     }
                     let state = lanes.state[l];
                     counts[state as usize] += 1;
